@@ -1,0 +1,171 @@
+//! The JSON report (DESIGN.md contract) and the human summary.
+
+use crate::geometry::Pt;
+use crate::spec::Problem;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    Infeasible,
+    ContinuousInfeasible,
+    ContinuousSuboptimal,
+    NoObstruction,
+    Inconclusive,
+    InvalidSpec,
+}
+
+impl Verdict {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Infeasible => "infeasible",
+            Verdict::ContinuousInfeasible => "continuous-infeasible",
+            Verdict::ContinuousSuboptimal => "continuous-suboptimal",
+            Verdict::NoObstruction => "no-obstruction",
+            Verdict::Inconclusive => "inconclusive",
+            Verdict::InvalidSpec => "invalid-spec",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reason {
+    pub kind: String,
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TopologyReport {
+    pub cells: [usize; 2],
+    pub cell: f64,
+    pub components: usize,
+    pub holes: usize,
+    pub free_cells: usize,
+    pub mixed_cells: usize,
+    pub blocked_cells: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WitnessReport {
+    #[serde(rename = "loop")]
+    pub loop_pts: Vec<Pt>,
+    pub point: Pt,
+    pub winding: i64,
+    pub obstacle: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct SetReport {
+    pub contractible: Option<bool>,
+    pub witness: Option<WitnessReport>,
+    /// How contractibility was proved (`open-curve`, `loop-winds-zero`, `rectangles`).
+    #[serde(default)]
+    pub proof: Option<String>,
+    /// What is undecided, when `contractible` is null.
+    #[serde(default)]
+    pub undecided: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub version: u32,
+    pub tool_version: String,
+    pub spec: String,
+    pub verdict: Verdict,
+    pub reasons: Vec<Reason>,
+    pub topology: TopologyReport,
+    pub init: SetReport,
+    pub goal: SetReport,
+    pub classes: Vec<serde_json::Value>,
+    pub critical_states: Vec<Pt>,
+    pub required_modes: Option<u32>,
+    pub certificate: Option<String>,
+    pub tolerance: f64,
+    pub timings_ms: BTreeMap<String, f64>,
+}
+
+impl Report {
+    pub fn new(p: &Problem, tol: f64) -> Report {
+        Report {
+            version: 1,
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+            spec: p.name.clone(),
+            verdict: Verdict::Inconclusive,
+            reasons: vec![],
+            topology: TopologyReport::default(),
+            init: SetReport::default(),
+            goal: SetReport::default(),
+            classes: vec![],
+            critical_states: vec![],
+            required_modes: None,
+            certificate: None,
+            tolerance: tol,
+            timings_ms: BTreeMap::new(),
+        }
+    }
+
+    /// A summary for people, in the spec's units.
+    pub fn human(&self, p: &Problem) -> String {
+        let mut s = String::new();
+        let fmt_pt = |q: &Pt| format!("({}, {}) = ({:.3}, {:.3})", p.axes[0], p.axes[1], q[0], q[1]);
+        s.push_str(&format!("{}: {}\n", self.spec, self.verdict.as_str()));
+        for r in &self.reasons {
+            s.push_str(&format!("  {} - {}\n", r.kind, r.detail));
+        }
+        if self.verdict != Verdict::InvalidSpec {
+            let t = &self.topology;
+            s.push_str(&format!(
+                "grid: {} x {} cells of {} ({} free, {} mixed, {} blocked); free space: {} component{}, {} hole{}\n",
+                t.cells[0],
+                t.cells[1],
+                t.cell,
+                t.free_cells,
+                t.mixed_cells,
+                t.blocked_cells,
+                t.components,
+                if t.components == 1 { "" } else { "s" },
+                t.holes,
+                if t.holes == 1 { "" } else { "s" }
+            ));
+            for (name, set) in [("X_init", &self.init), ("X_goal", &self.goal)] {
+                let what = match set.contractible {
+                    Some(true) => format!("contractible (proof: {})", set.proof.as_deref().unwrap_or("?")),
+                    Some(false) => match &set.witness {
+                        Some(w) => format!(
+                            "NOT contractible: a loop of {} vertices inside it winds {} time{} around {} in obstacle `{}`",
+                            w.loop_pts.len(),
+                            w.winding,
+                            if w.winding.abs() == 1 { "" } else { "s" },
+                            fmt_pt(&w.point),
+                            w.obstacle
+                        ),
+                        None => "NOT contractible".into(),
+                    },
+                    None => format!("undecided: {}", set.undecided.as_deref().unwrap_or("")),
+                };
+                s.push_str(&format!("{name}: {what}\n"));
+            }
+        }
+        match self.required_modes {
+            Some(1) => s.push_str("policy modes needed: 1 (a continuous policy is not ruled out)\n"),
+            Some(k) => s.push_str(&format!("policy modes needed: at least {k}\n")),
+            None if self.verdict == Verdict::Infeasible => s.push_str("policy modes needed: none suffices\n"),
+            None => {}
+        }
+        if let Some(c) = &self.certificate {
+            s.push_str(&format!("certificate: {c}\n"));
+        }
+        let order = ["membership", "rasterize", "topology", "reachability", "contractibility"];
+        let parts: Vec<String> = order
+            .iter()
+            .filter_map(|k| self.timings_ms.get(*k).map(|v| format!("{k} {v:.1}")))
+            .collect();
+        s.push_str(&format!(
+            "time: {:.1} ms ({})\n",
+            self.timings_ms.get("total").copied().unwrap_or(0.0),
+            parts.join(", ")
+        ));
+        s
+    }
+}

@@ -1,0 +1,414 @@
+//! Certificates: the claims behind a verdict, with their witness data, in a
+//! versioned JSON format; and `check`, which re-verifies every claim from the
+//! spec with exact geometry, never rasterizing it.
+
+pub mod rects;
+
+use crate::geometry::{winding_number, Aabb, Pt, Shape, Winding};
+use crate::spec::{self, LoadOptions, Problem};
+use rects::Compressed;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub const SCHEMA: &str = "topocert-certificate";
+pub const SCHEMA_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpecRef {
+    /// Path of the spec, relative to the certificate file's folder when possible.
+    pub path: String,
+    pub sha256: String,
+    pub map_sha256: Option<String>,
+}
+
+/// A rectangle `[lo0, lo1, hi0, hi1]`.
+pub type RectArr = [f64; 4];
+
+pub fn rect_arr(b: &Aabb) -> RectArr {
+    [b.lo[0], b.lo[1], b.hi[0], b.hi[1]]
+}
+
+pub fn arr_rect(r: &RectArr) -> Aabb {
+    Aabb::new([r[0], r[1]], [r[2], r[3]])
+}
+
+/// One claim and the data that proves it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Claim {
+    /// X_init / X_goal lies in X_cstr: meets no (inflated) obstacle or map obstacle.
+    InsideCstr { id: String, set: String },
+    /// The set is noncontractible in X_cstr: `loop` lies in the set and winds
+    /// `winding` != 0 times around `point`, which lies in X_viol (`obstacle`).
+    Noncontractible {
+        id: String,
+        set: String,
+        #[serde(rename = "loop")]
+        loop_pts: Vec<Pt>,
+        point: Pt,
+        winding: i64,
+        obstacle: String,
+    },
+    /// The set is contractible in X_cstr. `method`: `open-curve`,
+    /// `loop-winds-zero`, or `rectangles` (closed rectangles inside X_cstr
+    /// whose union has no hole and covers the set).
+    Contractible {
+        id: String,
+        set: String,
+        method: String,
+        #[serde(default)]
+        rects: Vec<RectArr>,
+    },
+    /// No path in X_cstr joins `start` (a point of X_init) to X_goal: `start`
+    /// lies in the union of `region`, X_goal stays away from it, and every
+    /// boundary edge of `region` inside the box is covered by a `walls`
+    /// rectangle lying in X_viol.
+    Unreachable {
+        id: String,
+        start: Pt,
+        region: Vec<RectArr>,
+        walls: Vec<RectArr>,
+    },
+}
+
+impl Claim {
+    pub fn id(&self) -> &str {
+        match self {
+            Claim::InsideCstr { id, .. }
+            | Claim::Noncontractible { id, .. }
+            | Claim::Contractible { id, .. }
+            | Claim::Unreachable { id, .. } => id,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Certificate {
+    pub schema: String,
+    pub schema_version: u32,
+    pub tool_version: String,
+    pub spec: SpecRef,
+    pub verdict: String,
+    pub reason: Option<String>,
+    pub required_modes: Option<u32>,
+    /// The margin every "certainly" predicate keeps, in spec units.
+    pub tolerance: f64,
+    pub claims: Vec<Claim>,
+}
+
+/// The outcome of checking a certificate.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CheckOutcome {
+    Valid { claims: usize },
+    /// The claim (by id) that failed and why.
+    Invalid { claim: String, why: String },
+}
+
+/// Why a certificate could not be checked at all.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    #[error("cannot read certificate {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path} is not a topocert certificate: {why}")]
+    Format { path: PathBuf, why: String },
+    #[error("the spec named by the certificate could not be loaded: {0}")]
+    Spec(#[from] Box<spec::SpecError>),
+}
+
+fn fail(claim: &str, why: impl Into<String>) -> CheckOutcome {
+    CheckOutcome::Invalid { claim: claim.to_string(), why: why.into() }
+}
+
+/// Reads a certificate file and checks it against the spec it names.
+pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
+    let bytes = std::fs::read(path).map_err(|e| CheckError::Io { path: path.to_path_buf(), source: e })?;
+    let cert: Certificate = serde_json::from_slice(&bytes).map_err(|e| CheckError::Format {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    })?;
+    if cert.schema != SCHEMA || cert.schema_version != SCHEMA_VERSION {
+        return Err(CheckError::Format {
+            path: path.to_path_buf(),
+            why: format!(
+                "schema {:?} version {} (this checker reads {SCHEMA:?} version {SCHEMA_VERSION})",
+                cert.schema, cert.schema_version
+            ),
+        });
+    }
+    let base = path.parent().unwrap_or(Path::new("."));
+    let spec_path = base.join(&cert.spec.path);
+    let spec_bytes = std::fs::read(&spec_path).map_err(|e| CheckError::Io { path: spec_path.clone(), source: e })?;
+    if spec::sha256_hex(&spec_bytes) != cert.spec.sha256 {
+        return Ok(fail("spec", format!("sha256 of {} does not match the certificate", spec_path.display())));
+    }
+    let problem = spec::load_bytes(&spec_path, &spec_bytes, &LoadOptions { cell: None, cell_budget: u64::MAX })
+        .map_err(|e| CheckError::Spec(Box::new(e)))?;
+    if problem.source.map_sha256 != cert.spec.map_sha256 {
+        return Ok(fail("spec", "sha256 of the map image does not match the certificate"));
+    }
+    Ok(check(&problem, &cert))
+}
+
+/// Checks every claim of `cert` against `problem`, and that the verdict
+/// follows from the claims.
+pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
+    if !(cert.tolerance.is_finite() && cert.tolerance >= p.tolerance() * (1.0 - 1e-12)) {
+        return fail("tolerance", format!("tolerance {} is below this spec's {}", cert.tolerance, p.tolerance()));
+    }
+    for c in &cert.claims {
+        if let Err(why) = check_claim(p, c) {
+            return fail(c.id(), why);
+        }
+    }
+    let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
+    let inside = |s: &str| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if set == s));
+    match (cert.verdict.as_str(), cert.reason.as_deref()) {
+        ("continuous-infeasible", Some("theorem-2")) => {
+            if !inside("init") || !inside("goal") {
+                return fail("verdict", "theorem-2 needs inside-cstr claims for init and goal");
+            }
+            if !has(&|c| matches!(c, Claim::Noncontractible { set, .. } if set == "init")) {
+                return fail("verdict", "theorem-2 needs a noncontractible claim about init");
+            }
+            if !has(&|c| matches!(c, Claim::Contractible { set, .. } if set == "goal")) {
+                return fail("verdict", "theorem-2 needs a contractible claim about goal");
+            }
+            if cert.required_modes.is_some_and(|m| m < 2) {
+                return fail("verdict", "theorem-2 implies at least 2 modes");
+            }
+        }
+        ("infeasible", Some("goal-unreachable")) => {
+            if !inside("init") || !inside("goal") {
+                return fail("verdict", "goal-unreachable needs inside-cstr claims for init and goal");
+            }
+            if !has(&|c| matches!(c, Claim::Unreachable { .. })) {
+                return fail("verdict", "goal-unreachable needs an unreachable claim");
+            }
+            if cert.required_modes.is_some() {
+                return fail("verdict", "no number of modes works when the goal is unreachable");
+            }
+        }
+        ("continuous-infeasible", _) | ("infeasible", _) | ("continuous-suboptimal", _) => {
+            return fail("verdict", format!("verdict {} with reason {:?} cannot be checked by this version", cert.verdict, cert.reason));
+        }
+        _ => {}
+    }
+    CheckOutcome::Valid { claims: cert.claims.len() }
+}
+
+fn set_shape<'a>(p: &'a Problem, set: &str) -> Result<&'a Shape, String> {
+    match set {
+        "init" => Ok(&p.init),
+        "goal" => Ok(&p.goal),
+        other => Err(format!("unknown set {other:?}")),
+    }
+}
+
+fn cyclic_equal(a: &[Pt], b: &[Pt]) -> bool {
+    if a.len() != b.len() || a.is_empty() {
+        return false;
+    }
+    let n = a.len();
+    let rev: Vec<Pt> = b.iter().rev().copied().collect();
+    (0..n).any(|s| (0..n).all(|k| a[k] == b[(k + s) % n]) || (0..n).all(|k| a[k] == rev[(k + s) % n]))
+}
+
+fn finite_pts(pts: &[Pt]) -> bool {
+    pts.iter().flatten().all(|v| v.is_finite())
+}
+
+/// Checks one claim with exact geometry. `Err` says why it fails.
+pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
+    let tol = p.tolerance();
+    match c {
+        Claim::InsideCstr { set, .. } => {
+            let s = set_shape(p, set)?;
+            if !p.bounds.contains_box(&s.bbox()) {
+                return Err(format!("X_{set} is not inside space.bounds"));
+            }
+            let over = p.overlaps(s);
+            if !over.is_empty() {
+                return Err(format!("X_{set} meets {}", over.join(", ")));
+            }
+            Ok(())
+        }
+        Claim::Noncontractible { set, loop_pts, point, winding, .. } => {
+            let s = set_shape(p, set)?;
+            if loop_pts.len() < 3 || !finite_pts(loop_pts) || !finite_pts(&[*point]) {
+                return Err("the loop needs at least 3 finite vertices".into());
+            }
+            match s {
+                Shape::Loop(pts) => {
+                    if !cyclic_equal(loop_pts, pts) {
+                        return Err(format!("the loop is not the X_{set} loop of the spec"));
+                    }
+                }
+                _ => {
+                    for k in 0..loop_pts.len() {
+                        let (a, b) = (loop_pts[k], loop_pts[(k + 1) % loop_pts.len()]);
+                        if !s.contains_segment(a, b, tol) {
+                            return Err(format!("loop edge {k} from {a:?} to {b:?} leaves X_{set}"));
+                        }
+                    }
+                }
+            }
+            if p.violation_at(*point).is_none() {
+                return Err(format!("point {point:?} is not certainly in X_viol"));
+            }
+            match winding_number(loop_pts, *point) {
+                Winding::OnCurve => Err("the point lies on the loop".into()),
+                Winding::Number(w) if w != *winding => Err(format!("winding number is {w}, not {winding}")),
+                Winding::Number(0) => Err("winding number is 0".into()),
+                Winding::Number(_) => Ok(()),
+            }
+        }
+        Claim::Contractible { set, method, rects, .. } => {
+            let s = set_shape(p, set)?;
+            match method.as_str() {
+                "open-curve" => match s {
+                    Shape::Point(_) | Shape::Segment(..) | Shape::Polyline(_) => Ok(()),
+                    _ => Err(format!("X_{set} is a {}, not an open curve", s.kind())),
+                },
+                "loop-winds-zero" => {
+                    let Shape::Loop(pts) = s else {
+                        return Err(format!("X_{set} is a {}, not a loop", s.kind()));
+                    };
+                    loop_winds_zero(p, pts)
+                }
+                "rectangles" => {
+                    if rects.is_empty() {
+                        return Err("no rectangles".into());
+                    }
+                    let boxes: Vec<Aabb> = rects.iter().map(arr_rect).collect();
+                    for (k, b) in boxes.iter().enumerate() {
+                        if !b.is_finite() || !(b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
+                            return Err(format!("rectangle {k} is empty or not finite"));
+                        }
+                        if !p.box_is_free(b) {
+                            return Err(format!("rectangle {k} {:?} is not inside X_cstr", rect_arr(b)));
+                        }
+                    }
+                    let comp = Compressed::new(&boxes, &[s.bbox().inflate(2.0 * tol)]);
+                    if comp.union_has_hole() {
+                        return Err("the union of the rectangles has a hole".into());
+                    }
+                    if !comp.covers_shape(s, tol) {
+                        return Err(format!("the rectangles do not cover X_{set}"));
+                    }
+                    Ok(())
+                }
+                other => Err(format!("unknown method {other:?}")),
+            }
+        }
+        Claim::Unreachable { start, region, walls, .. } => check_unreachable(p, *start, region, walls),
+    }
+}
+
+/// A simple loop inside X_cstr is contractible iff it winds zero times
+/// around one point of every connected piece of the complement of X_cstr.
+pub fn loop_winds_zero(p: &Problem, pts: &[Pt]) -> Result<(), String> {
+    for ob in &p.obstacles {
+        for q in ob.shape.defining_points() {
+            match winding_number(pts, q) {
+                Winding::Number(0) => {}
+                _ => return Err(format!("the loop winds around obstacle {}", ob.name)),
+            }
+        }
+    }
+    if let Some(m) = &p.map {
+        let mut bb = Aabb::empty();
+        pts.iter().for_each(|q| bb.add(*q));
+        if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, bb.lo[0], bb.hi[0]), m.closed_range(1, bb.lo[1], bb.hi[1])) {
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    if m.is_obstacle(c, r) && winding_number(pts, m.pixel_center(c, r)) != Winding::Number(0) {
+                        return Err(format!("the loop winds around map pixel ({c}, {r})"));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_unreachable(p: &Problem, start: Pt, region: &[RectArr], walls: &[RectArr]) -> Result<(), String> {
+    let tol = p.tolerance();
+    if region.is_empty() {
+        return Err("empty region".into());
+    }
+    if !p.init.contains_point(start, 0.0, tol) && !p.init.defining_points().contains(&start) {
+        return Err(format!("start {start:?} is not a point of X_init"));
+    }
+    let rs: Vec<Aabb> = region.iter().map(arr_rect).collect();
+    let ws: Vec<Aabb> = walls.iter().map(arr_rect).collect();
+    for (k, b) in rs.iter().chain(ws.iter()).enumerate() {
+        if !b.is_finite() || !(b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
+            return Err(format!("rectangle {k} is empty or not finite"));
+        }
+    }
+    if !rs.iter().any(|b| b.contains(start)) {
+        return Err("start is not in the region".into());
+    }
+    for (k, w) in ws.iter().enumerate() {
+        if p.box_violation(w).is_none() {
+            return Err(format!("wall {k} {:?} is not inside X_viol", rect_arr(w)));
+        }
+    }
+    for (k, b) in rs.iter().enumerate() {
+        if p.goal.dist_box(b) <= tol {
+            return Err(format!("X_goal meets region rectangle {k}"));
+        }
+    }
+    // every edge between a region cell and a non-region cell that meets the
+    // open box must lie in a wall
+    let comp = Compressed::new(&rs, &[ws.clone(), vec![p.bounds]].concat());
+    let (w, h) = (comp.w(), comp.h());
+    let open_box_meets = |c: &Aabb| c.lo[0] < p.bounds.hi[0] && p.bounds.lo[0] < c.hi[0] && c.lo[1] < p.bounds.hi[1] && p.bounds.lo[1] < c.hi[1];
+    let in_wall = |a: Pt, b: Pt| ws.iter().any(|r| r.contains(a) && r.contains(b));
+    for j in 0..h {
+        for i in 0..w {
+            if !comp.is_covered(i, j) {
+                continue;
+            }
+            let c = comp.cell(i, j);
+            let nbrs: [(i64, i64, Pt, Pt); 4] = [
+                (i as i64 - 1, j as i64, c.lo, [c.lo[0], c.hi[1]]),
+                (i as i64 + 1, j as i64, [c.hi[0], c.lo[1]], c.hi),
+                (i as i64, j as i64 - 1, c.lo, [c.hi[0], c.lo[1]]),
+                (i as i64, j as i64 + 1, [c.lo[0], c.hi[1]], c.hi),
+            ];
+            for (ni, nj, a, b) in nbrs {
+                if ni < 0 || nj < 0 || ni as usize >= w || nj as usize >= h {
+                    return Err("region reaches the frame".into());
+                }
+                let (ni, nj) = (ni as usize, nj as usize);
+                if comp.is_covered(ni, nj) || !open_box_meets(&comp.cell(ni, nj)) {
+                    continue;
+                }
+                if !in_wall(a, b) {
+                    return Err(format!("boundary edge {a:?}-{b:?} of the region is not in a wall"));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Path of `target` relative to folder `base` (for the certificate's spec path).
+pub fn relative_path(target: &Path, base: &Path) -> String {
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (t, b) = (abs(target), abs(base));
+    let tc: Vec<_> = t.components().collect();
+    let bc: Vec<_> = b.components().collect();
+    let common = tc.iter().zip(&bc).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..bc.len() {
+        out.push("..");
+    }
+    for c in &tc[common..] {
+        out.push(c);
+    }
+    out.to_string_lossy().replace('\\', "/")
+}

@@ -1,0 +1,171 @@
+//! `topocert verify SPEC`
+
+use super::{out, render_atomic, report_diag, write_atomic, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE, EXIT_OK, EXIT_RULED_OUT};
+use std::path::PathBuf;
+use topocert::analysis::{self, Verdict};
+use topocert::spec::{self, LoadOptions};
+
+#[derive(clap::Args)]
+#[command(
+    about = "Verify a spec: contractibility of X_init and X_goal, verdict, certificate",
+    after_help = "Examples:\n  topocert verify specs/ring.toml\n  topocert verify specs/ring.toml --policy continuous   # exit 1: ruled out\n  topocert verify specs/ring.toml --json - | jq .verdict\n  topocert verify specs/ring.toml --cert ring.cert.json --render ring.svg\n\nExit codes: 0 verdict reached (and --policy not ruled out), 1 --policy ruled out,\n2 bad input or invalid-spec, 3 inconclusive at this resolution."
+)]
+pub struct Args {
+    /// The spec file (SPEC-FORMAT.md, version 1).
+    spec: PathBuf,
+    /// Write the JSON report to PATH, or to stdout with `-` (then no summary is printed).
+    #[arg(long, value_name = "PATH|-")]
+    json: Option<String>,
+    /// Write the certificate to PATH (re-check it with `topocert check PATH`).
+    #[arg(long, value_name = "PATH")]
+    cert: Option<PathBuf>,
+    /// Draw a picture (.svg or .png).
+    #[arg(long, value_name = "PATH")]
+    render: Option<PathBuf>,
+    /// Ask whether a policy class is ruled out: `continuous` or `mixture:K`.
+    #[arg(long, value_name = "continuous|mixture:K", value_parser = parse_policy)]
+    policy: Option<Policy>,
+    /// Grid cell edge length (overrides space.cell).
+    #[arg(long, value_name = "H")]
+    cell: Option<f64>,
+    /// Refuse grids with more cells than this.
+    #[arg(long, value_name = "N", default_value_t = spec::DEFAULT_CELL_BUDGET)]
+    max_cells: u64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum Policy {
+    Continuous,
+    Mixture(u32),
+}
+
+fn parse_policy(s: &str) -> Result<Policy, String> {
+    if s == "continuous" {
+        return Ok(Policy::Continuous);
+    }
+    if let Some(k) = s.strip_prefix("mixture:") {
+        return match k.parse::<u32>() {
+            Ok(k) if k >= 1 => Ok(Policy::Mixture(k)),
+            _ => Err(format!("mixture:K needs an integer K >= 1, got {k:?}")),
+        };
+    }
+    Err(format!("expected `continuous` or `mixture:K`, got {s:?}"))
+}
+
+/// Is the policy class ruled out by this verdict?
+pub fn ruled_out(policy: Policy, verdict: Verdict, required_modes: Option<u32>) -> bool {
+    match verdict {
+        Verdict::Infeasible => true,
+        Verdict::ContinuousInfeasible => match policy {
+            Policy::Continuous => true,
+            Policy::Mixture(k) => required_modes.is_some_and(|m| k < m),
+        },
+        _ => match policy {
+            Policy::Continuous => false,
+            Policy::Mixture(k) => required_modes.is_some_and(|m| k < m),
+        },
+    }
+}
+
+fn json_stdout(a: &Args) -> bool {
+    a.json.as_deref() == Some("-")
+}
+
+fn spec_error_json(path: &std::path::Path, e: &spec::SpecError) -> String {
+    let reasons: Vec<serde_json::Value> = if e.problems().is_empty() {
+        vec![serde_json::json!({"kind": "spec-error", "detail": e.to_string()})]
+    } else {
+        e.problems()
+            .iter()
+            .map(|p| serde_json::json!({"kind": "spec-error", "detail": p.to_string(), "line": p.line, "key": p.key}))
+            .collect()
+    };
+    let v = serde_json::json!({
+        "version": 1,
+        "spec": path.display().to_string(),
+        "verdict": "invalid-spec",
+        "reasons": reasons,
+        "topology": null, "init": null, "goal": null, "classes": [], "critical_states": [],
+        "required_modes": null, "certificate": null, "timings_ms": {}
+    });
+    format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
+}
+
+pub fn run(a: Args) -> u8 {
+    let opts = LoadOptions { cell: a.cell, cell_budget: a.max_cells };
+    let problem = match spec::load(&a.spec, &opts) {
+        Ok(p) => p,
+        Err(e) => {
+            if json_stdout(&a) {
+                out(&spec_error_json(&a.spec, &e));
+            }
+            report_diag(e);
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let mut analysis = analysis::verify(&problem);
+    let verdict = analysis.report.verdict;
+
+    if verdict == Verdict::InvalidSpec {
+        for r in &analysis.report.reasons {
+            eprintln!("error: {}: {}", a.spec.display(), r.detail);
+        }
+        if json_stdout(&a) {
+            out(&to_json(&analysis.report));
+        }
+        return EXIT_BAD_INPUT;
+    }
+
+    if let Some(cert_path) = &a.cert {
+        let dir = cert_path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+        analysis.certificate.spec.path = topocert::certificate::relative_path(&a.spec, dir);
+        let text = match serde_json::to_string_pretty(&analysis.certificate) {
+            Ok(t) => t + "\n",
+            Err(e) => {
+                eprintln!("error: cannot serialize the certificate: {e}");
+                return EXIT_BAD_INPUT;
+            }
+        };
+        if let Err(e) = write_atomic(cert_path, text.as_bytes()) {
+            eprintln!("error: cannot write {}: {e}", cert_path.display());
+            return EXIT_BAD_INPUT;
+        }
+        analysis.report.certificate = Some(cert_path.display().to_string());
+    }
+    if let Some(pic) = &a.render {
+        if let Err(e) = render_atomic(&problem, &analysis, pic) {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    }
+    match a.json.as_deref() {
+        Some("-") => out(&to_json(&analysis.report)),
+        Some(path) => {
+            if let Err(e) = write_atomic(std::path::Path::new(path), to_json(&analysis.report).as_bytes()) {
+                eprintln!("error: cannot write {path}: {e}");
+                return EXIT_BAD_INPUT;
+            }
+            out(&analysis.report.human(&problem));
+        }
+        None => out(&analysis.report.human(&problem)),
+    }
+    if verdict == Verdict::Inconclusive {
+        return EXIT_INCONCLUSIVE;
+    }
+    match a.policy {
+        Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
+            if !json_stdout(&a) {
+                eprintln!("policy {pol:?} is ruled out by the verdict {}", verdict.as_str());
+            }
+            EXIT_RULED_OUT
+        }
+        _ => EXIT_OK,
+    }
+}
+
+fn to_json(r: &analysis::Report) -> String {
+    match serde_json::to_string_pretty(r) {
+        Ok(s) => s + "\n",
+        Err(e) => format!("{{\"error\": \"cannot serialize report: {e}\"}}\n"),
+    }
+}

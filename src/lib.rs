@@ -1,0 +1,15 @@
+//! topocert: decides, before training, whether a continuous policy can solve
+//! a constrained control problem in the plane, and proves it when it cannot.
+//!
+//! Pipeline: [`spec`] → [`geometry`] → [`grid`] → [`topology`] →
+//! [`analysis`] (verdicts) → [`certificate`] (claims and the independent
+//! checker) → [`render`]. The library never prints and never exits.
+#![deny(clippy::unwrap_used)]
+
+pub mod analysis;
+pub mod certificate;
+pub mod geometry;
+pub mod grid;
+pub mod render;
+pub mod spec;
+pub mod topology;

@@ -1,0 +1,7 @@
+//! The `topocert` command line: `main → run → ExitCode`.
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::run()
+}

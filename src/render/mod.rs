@@ -1,0 +1,289 @@
+//! Pictures with plotters: the box, the grid's three values, the exact
+//! obstacles, X_init, X_goal, holes and the witness loop with its direction.
+//! SVG or PNG by the file extension.
+
+use crate::analysis::Analysis;
+use crate::geometry::{Pt, Shape};
+use crate::grid::{Cstr, Grid};
+use crate::spec::Problem;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("unsupported picture format {0:?} (use .svg or .png)")]
+    Format(String),
+    #[error("drawing failed: {0}")]
+    Draw(String),
+}
+
+fn draw_err<E: std::fmt::Debug>(e: E) -> RenderError {
+    RenderError::Draw(format!("{e:?}"))
+}
+
+const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
+const INIT: RGBColor = RGBColor(33, 102, 172);
+const GOAL: RGBColor = RGBColor(27, 158, 119);
+const WITNESS: RGBColor = RGBColor(215, 48, 39);
+const MIXED: RGBColor = RGBColor(222, 222, 222);
+const BLOCKED: RGBColor = RGBColor(160, 160, 160);
+
+/// Outline of a shape as closed polygons (regions) or polylines (curves).
+fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
+    let circle = |c: Pt, r: f64| -> Vec<Pt> {
+        (0..72)
+            .map(|k| {
+                let t = k as f64 / 72.0 * std::f64::consts::TAU;
+                [c[0] + r * t.cos(), c[1] + r * t.sin()]
+            })
+            .collect()
+    };
+    match s {
+        Shape::Point(p) => vec![(vec![*p], false)],
+        Shape::Segment(a, b) => vec![(vec![*a, *b], false)],
+        Shape::Polyline(pts) => vec![(pts.clone(), false)],
+        Shape::Loop(pts) => {
+            let mut v = pts.clone();
+            if let Some(f) = pts.first() {
+                v.push(*f);
+            }
+            vec![(v, false)]
+        }
+        Shape::Rect { region, .. } | Shape::Polygon(region) => {
+            let mut v = vec![(region.outer.clone(), true)];
+            for h in &region.holes {
+                v.push((h.clone(), false));
+            }
+            v
+        }
+        Shape::Disc { center, radius } => vec![(circle(*center, *radius), true)],
+        Shape::Capsule { a, b, radius } => {
+            let ang = (b[1] - a[1]).atan2(b[0] - a[0]);
+            let mut pts = Vec::new();
+            for k in 0..=36 {
+                let t = ang + std::f64::consts::FRAC_PI_2 + k as f64 / 36.0 * std::f64::consts::PI;
+                pts.push([a[0] + radius * t.cos(), a[1] + radius * t.sin()]);
+            }
+            for k in 0..=36 {
+                let t = ang - std::f64::consts::FRAC_PI_2 + k as f64 / 36.0 * std::f64::consts::PI;
+                pts.push([b[0] + radius * t.cos(), b[1] + radius * t.sin()]);
+            }
+            vec![(pts, true)]
+        }
+        Shape::Annulus { center, inner, outer } => vec![(circle(*center, *outer), true), (circle(*center, *inner), false)],
+        Shape::Union(parts) => parts.iter().flat_map(outlines).collect(),
+    }
+}
+
+/// Renders the analysis to `path` (.svg or .png).
+pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError> {
+    REGISTER.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let w = p.bounds.hi[0] - p.bounds.lo[0];
+    let h = p.bounds.hi[1] - p.bounds.lo[1];
+    let pw = 1100u32;
+    let ph = ((pw as f64 - 120.0) * h / w + 140.0).clamp(320.0, 1400.0) as u32;
+    match ext.as_str() {
+        "svg" => {
+            let root = SVGBackend::new(path, (pw, ph)).into_drawing_area();
+            draw(p, a, &root)?;
+            root.present().map_err(draw_err)
+        }
+        "png" => {
+            let root = BitMapBackend::new(path, (pw, ph)).into_drawing_area();
+            draw(p, a, &root)?;
+            root.present().map_err(draw_err)
+        }
+        other => Err(RenderError::Format(other.to_string())),
+    }
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+fn shade_grid<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, g: &Grid) -> Result<(), RenderError> {
+    // blocks of cells, at most ~300 along the longer side; a block shows its worst value
+    let step = (g.nx.max(g.ny) / 300).max(1);
+    let (bx, by) = (g.nx.div_ceil(step), g.ny.div_ceil(step));
+    let mut rects = Vec::new();
+    for bj in 0..by {
+        let mut run: Option<(usize, Cstr)> = None;
+        for bi in 0..=bx {
+            let v = if bi < bx {
+                let mut worst = Cstr::Free;
+                for j in bj * step..((bj + 1) * step).min(g.ny) {
+                    for i in bi * step..((bi + 1) * step).min(g.nx) {
+                        worst = worst.max(g.cstr(i, j));
+                    }
+                }
+                Some(worst)
+            } else {
+                None
+            };
+            match (run, v) {
+                (Some((s, c)), Some(v2)) if v2 == c => run = Some((s, c)),
+                (r, v2) => {
+                    if let Some((s, c)) = r {
+                        if c != Cstr::Free {
+                            let lo = g.cell_box(s * step, bj * step).lo;
+                            let hi = g.cell_box((bi * step).min(g.nx) - 1, ((bj + 1) * step).min(g.ny) - 1).hi;
+                            rects.push((lo, hi, c));
+                        }
+                    }
+                    run = v2.map(|c| (bi, c));
+                }
+            }
+        }
+    }
+    chart
+        .draw_series(rects.into_iter().map(|(lo, hi, c)| {
+            let col = if c == Cstr::Blocked { BLOCKED } else { MIXED };
+            Rectangle::new([(lo[0], lo[1]), (hi[0], hi[1])], col.filled())
+        }))
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, plotters::coord::Shift>) -> Result<(), RenderError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let r = &a.report;
+    let caption = format!("{}: {}", p.name, r.verdict.as_str());
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(56)
+        .build_cartesian_2d(p.bounds.lo[0]..p.bounds.hi[0], p.bounds.lo[1]..p.bounds.hi[1])
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(p.axes[0].as_str())
+        .y_desc(p.axes[1].as_str())
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
+
+    if let Some(g) = &a.grid {
+        shade_grid(&mut chart, g)?;
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(vec![(-1e300, -1e300)], BLOCKED.filled())))
+        .map_err(draw_err)?
+        .label("blocked cells")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], BLOCKED.filled()));
+    chart
+        .draw_series(std::iter::once(PathElement::new(vec![(-1e300, -1e300)], MIXED.filled())))
+        .map_err(draw_err)?
+        .label("undecided cells")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], MIXED.filled()));
+
+    // exact obstacles (inflated outline is not drawn; the footprint is noted)
+    let mut first = true;
+    for ob in &p.obstacles {
+        for (pts, filled) in outlines(&ob.shape) {
+            let line: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
+            let style = if filled { OBSTACLE.mix(0.35).filled() } else { OBSTACLE.stroke_width(2) };
+            let mut closed = line.clone();
+            if let Some(f) = line.first() {
+                closed.push(*f);
+            }
+            let s = chart
+                .draw_series(std::iter::once(Polygon::new(if filled { line.clone() } else { vec![] }, style)))
+                .map_err(draw_err)?;
+            if first {
+                s.label("obstacle (exact)")
+                    .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], OBSTACLE.mix(0.35).filled()));
+                first = false;
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(if filled { closed } else { line }, OBSTACLE.stroke_width(2))))
+                .map_err(draw_err)?;
+        }
+        if let Some(c) = ob.shape.defining_points().first() {
+            chart
+                .draw_series(std::iter::once(Text::new(ob.name.clone(), (c[0], c[1]), ("sans-serif", 13).into_font().color(&BLACK))))
+                .map_err(draw_err)?;
+        }
+    }
+
+    for (shape, col, label) in [(&p.init, INIT, "X_init"), (&p.goal, GOAL, "X_goal")] {
+        let mut first = true;
+        for (pts, filled) in outlines(shape) {
+            let line: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
+            if line.len() == 1 {
+                chart
+                    .draw_series(std::iter::once(Circle::new(line[0], 5, col.filled())))
+                    .map_err(draw_err)?;
+            } else if filled {
+                chart.draw_series(std::iter::once(Polygon::new(line.clone(), col.mix(0.3).filled()))).map_err(draw_err)?;
+            }
+            let mut closed = line.clone();
+            if filled {
+                if let Some(f) = line.first() {
+                    closed.push(*f);
+                }
+            }
+            let s = chart
+                .draw_series(std::iter::once(PathElement::new(closed, col.stroke_width(3))))
+                .map_err(draw_err)?;
+            if first {
+                s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(3)));
+                first = false;
+            }
+        }
+    }
+
+    if let Some(w) = &r.init.witness {
+        let mut line: Vec<(f64, f64)> = w.loop_pts.iter().map(|q| (q[0], q[1])).collect();
+        if let Some(f) = line.first() {
+            line.push(*f);
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(line.clone(), WITNESS.stroke_width(2))))
+            .map_err(draw_err)?
+            .label(format!("witness loop (winding {})", w.winding))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], WITNESS.stroke_width(2)));
+        // direction: arrow heads at a few edges
+        let n = line.len().saturating_sub(1);
+        let span = (p.bounds.hi[0] - p.bounds.lo[0]).max(p.bounds.hi[1] - p.bounds.lo[1]);
+        for k in (0..n).step_by((n / 6).max(1)) {
+            let (a, b) = (line[k], line[k + 1]);
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let l = dx.hypot(dy);
+            if l <= 0.0 {
+                continue;
+            }
+            let m = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
+            let s = 0.015 * span;
+            let (ux, uy) = (dx / l * s, dy / l * s);
+            let tip = (m.0 + ux, m.1 + uy);
+            let left = (m.0 - uy * 0.6, m.1 + ux * 0.6);
+            let right = (m.0 + uy * 0.6, m.1 - ux * 0.6);
+            chart
+                .draw_series(std::iter::once(Polygon::new(vec![tip, left, right], WITNESS.filled())))
+                .map_err(draw_err)?;
+        }
+        chart
+            .draw_series(std::iter::once(Cross::new((w.point[0], w.point[1]), 7, WITNESS.stroke_width(3))))
+            .map_err(draw_err)?
+            .label(format!("point in `{}` (hole)", w.obstacle))
+            .legend(|(x, y)| Cross::new((x + 7, y), 5, WITNESS.stroke_width(2)));
+    }
+
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}

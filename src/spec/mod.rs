@@ -1,0 +1,274 @@
+//! The spec: reading a TOML file (SPEC-FORMAT.md, version 1) into a typed
+//! [`Problem`]. Stage one (`raw`) mirrors the TOML with spans; stage two
+//! (`validate`) checks meaning and reports every problem at once.
+
+mod error;
+mod map;
+mod raw;
+mod validate;
+
+pub use error::{SpecError, SpecProblem};
+pub use map::{MapCell, OccupancyMap};
+
+use crate::geometry::{Aabb, Shape};
+use sha2::{Digest, Sha256};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// A validated constrained optimal-control problem in the plane.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    pub name: String,
+    pub description: Option<String>,
+    pub axes: [String; 2],
+    pub bounds: Aabb,
+    pub cell: f64,
+    /// Every obstacle is inflated by this radius (0 for a point footprint).
+    pub footprint_radius: f64,
+    pub obstacles: Vec<Obstacle>,
+    pub map: Option<OccupancyMap>,
+    pub init: Shape,
+    pub goal: Shape,
+    pub dynamics: Option<Dynamics>,
+    pub train: Option<Train>,
+    pub source: Source,
+}
+
+#[derive(Debug, Clone)]
+pub struct Obstacle {
+    /// The spec's name, or `obstacle-<index>` (1-based) when none was given.
+    pub name: String,
+    pub shape: Shape,
+}
+
+/// Where the problem came from, for error labels and certificate hashes.
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub path: PathBuf,
+    pub text: String,
+    pub sha256: String,
+    pub map_path: Option<PathBuf>,
+    pub map_sha256: Option<String>,
+    pub init_span: Range<usize>,
+    pub goal_span: Range<usize>,
+    pub obstacle_spans: Vec<Range<usize>>,
+    pub cell_span: Range<usize>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cost {
+    pub track: f64,
+    pub speed: f64,
+    pub effort: f64,
+}
+
+/// `[dynamics]`: progress along one axis at a fixed rate, a double
+/// integrator along the other. Parsed and validated here; used by the class
+/// analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dynamics {
+    /// Index (0 or 1) of the progress axis; the control axis is the other.
+    pub progress_axis: usize,
+    pub progress_rate: f64,
+    pub initial_velocity: f64,
+    pub velocity_bounds: [f64; 2],
+    pub accel_bounds: [f64; 2],
+    pub dt: f64,
+    pub horizon: f64,
+    pub reference: f64,
+    pub speed_reference: f64,
+    pub cost: Cost,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrainEnv {
+    PointMass,
+    Vehicle3Dof,
+}
+
+/// `[train]`: the environment and any hyper-parameter overrides.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Train {
+    pub env: Option<TrainEnv>,
+    pub ints: Vec<(String, i64)>,
+    pub floats: Vec<(String, f64)>,
+}
+
+/// Default limit on the number of grid cells (about 2^28).
+pub const DEFAULT_CELL_BUDGET: u64 = 1 << 28;
+
+/// Options that change how a spec is read.
+#[derive(Debug, Clone)]
+pub struct LoadOptions {
+    /// Replace `space.cell`.
+    pub cell: Option<f64>,
+    /// Refuse grids with more cells than this.
+    pub cell_budget: u64,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        LoadOptions {
+            cell: None,
+            cell_budget: DEFAULT_CELL_BUDGET,
+        }
+    }
+}
+
+/// Hex sha256 of some bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let digest = Sha256::digest(bytes);
+    let mut s = String::with_capacity(64);
+    for b in digest.iter() {
+        s.push_str(&format!("{b:02x}"));
+    }
+    s
+}
+
+/// Reads and validates a spec file.
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Problem, SpecError> {
+    let bytes = std::fs::read(path).map_err(|e| SpecError::io(path, e))?;
+    load_bytes(path, &bytes, opts)
+}
+
+/// Validates spec bytes as if read from `path` (maps resolve relative to it).
+pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Problem, SpecError> {
+    let text = match std::str::from_utf8(bytes) {
+        Ok(t) => t.to_string(),
+        Err(e) => return Err(SpecError::not_utf8(path, e.valid_up_to())),
+    };
+    validate::validate(path, text, sha256_hex(bytes), opts)
+}
+
+impl Problem {
+    /// Length scale used for geometric tolerances.
+    pub fn scale(&self) -> f64 {
+        let w = self.bounds.hi[0] - self.bounds.lo[0];
+        let h = self.bounds.hi[1] - self.bounds.lo[1];
+        w.abs().max(h.abs()).max(1e-300)
+    }
+
+    /// The outward tolerance used by every conservative predicate.
+    pub fn tolerance(&self) -> f64 {
+        tolerance_for(&self.bounds)
+    }
+
+    /// Index of an axis name.
+    pub fn axis_index(&self, name: &str) -> Option<usize> {
+        self.axes.iter().position(|a| a == name)
+    }
+}
+
+/// The outward tolerance for a box: 1e-9 of its larger extent.
+pub fn tolerance_for(b: &Aabb) -> f64 {
+    let w = (b.hi[0] - b.lo[0]).abs().max((b.hi[1] - b.lo[1]).abs());
+    1e-9 * w.max(1e-300)
+}
+
+/// Exact-geometry questions about a problem, shared by the analysis and by
+/// `check` (neither needs the grid for these).
+impl Problem {
+    /// Is the closed box certainly inside X_cstr (box, obstacles, map)?
+    pub fn box_is_free(&self, b: &Aabb) -> bool {
+        let tol = self.tolerance();
+        let r = self.footprint_radius;
+        if !self.bounds.contains_box(b) {
+            return false;
+        }
+        for ob in &self.obstacles {
+            if ob.shape.bbox().inflate(r + tol).intersects(b) && ob.shape.dist_box(b) <= r + tol {
+                return false;
+            }
+        }
+        match &self.map {
+            Some(m) => !map_box(m, b, r).0,
+            None => true,
+        }
+    }
+
+    /// If the closed box certainly lies in X_viol, which obstacle (or `map`) holds it.
+    pub fn box_violation(&self, b: &Aabb) -> Option<String> {
+        let tol = self.tolerance();
+        for ob in &self.obstacles {
+            if ob.shape.contains_box(b, self.footprint_radius, tol) {
+                return Some(ob.name.clone());
+            }
+        }
+        match &self.map {
+            Some(m) if map_box(m, b, self.footprint_radius).1 => Some("map".into()),
+            _ => None,
+        }
+    }
+
+    /// If `p` certainly lies in X_viol, the obstacle (or `map`) it lies in.
+    pub fn violation_at(&self, p: [f64; 2]) -> Option<String> {
+        let tol = self.tolerance();
+        for ob in &self.obstacles {
+            if ob.shape.contains_point(p, self.footprint_radius, tol) {
+                return Some(ob.name.clone());
+            }
+        }
+        if let Some(m) = &self.map {
+            if let Some((c, r)) = m.pixel_at(p, tol) {
+                if m.is_obstacle(c, r) {
+                    return Some("map".into());
+                }
+            }
+        }
+        None
+    }
+
+    /// Obstacles (by name) that a shape meets or comes within `tol` of, and
+    /// whether it meets an obstacle pixel of the map.
+    pub fn overlaps(&self, s: &Shape) -> Vec<String> {
+        let tol = self.tolerance();
+        let r = self.footprint_radius;
+        let mut out = Vec::new();
+        let bb = s.bbox();
+        for ob in &self.obstacles {
+            if ob.shape.bbox().inflate(r + tol).intersects(&bb) && s.dist_shape(&ob.shape) <= r + tol {
+                out.push(ob.name.clone());
+            }
+        }
+        if let Some(m) = &self.map {
+            let q = bb.inflate(r + tol);
+            if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, q.lo[0], q.hi[0]), m.closed_range(1, q.lo[1], q.hi[1])) {
+                'o: for row in r0..=r1 {
+                    for col in c0..=c1 {
+                        if m.is_obstacle(col, row) && s.dist_box(&m.pixel_box(col, row)) <= r + tol {
+                            out.push("map".into());
+                            break 'o;
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// What the map says about a closed box: (meets an obstacle pixel within
+/// `r`, lies inside obstacle pixels).
+pub fn map_box(m: &OccupancyMap, b: &Aabb, r: f64) -> (bool, bool) {
+    let mut meets = false;
+    if let (Some((c0, c1)), Some((r0, r1))) = (
+        m.closed_range(0, b.lo[0] - r, b.hi[0] + r),
+        m.closed_range(1, b.lo[1] - r, b.hi[1] + r),
+    ) {
+        'o: for row in r0..=r1 {
+            for col in c0..=c1 {
+                if m.is_obstacle(col, row) {
+                    meets = true;
+                    break 'o;
+                }
+            }
+        }
+    }
+    let inside = meets && m.extent().contains_box(b) && {
+        match (m.open_range(0, b.lo[0], b.hi[0]), m.open_range(1, b.lo[1], b.hi[1])) {
+            (Some((c0, c1)), Some((r0, r1))) => (r0..=r1).all(|row| (c0..=c1).all(|col| m.is_obstacle(col, row))),
+            _ => false,
+        }
+    };
+    (meets, inside)
+}

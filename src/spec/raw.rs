@@ -1,0 +1,224 @@
+//! Stage one of the spec: serde types that mirror the TOML exactly.
+//!
+//! Every value is `Spanned` so that validation can point into the source.
+//! Nothing here checks meaning; `validate` does that and is the only reader.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+pub type P = Spanned<[f64; 2]>;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpec {
+    pub version: Spanned<i64>,
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub description: Option<Spanned<String>>,
+    pub space: Spanned<RawSpace>,
+    #[serde(default)]
+    pub footprint: Option<Spanned<RawFootprint>>,
+    #[serde(default)]
+    pub obstacles: Vec<Spanned<RawObstacle>>,
+    #[serde(default)]
+    pub map: Option<Spanned<RawMap>>,
+    pub init: Spanned<RawShape>,
+    pub goal: Spanned<RawShape>,
+    #[serde(default)]
+    pub dynamics: Option<Spanned<RawDynamics>>,
+    #[serde(default)]
+    pub train: Option<Spanned<RawTrain>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpace {
+    pub axes: Spanned<Vec<Spanned<String>>>,
+    pub bounds: Spanned<[[f64; 2]; 2]>,
+    pub cell: Spanned<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFootprint {
+    pub kind: Spanned<String>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+}
+
+/// An obstacle: an optional name plus the keys of a shape.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawObstacle {
+    #[serde(default)]
+    pub name: Option<Spanned<String>>,
+    pub kind: Spanned<String>,
+    #[serde(default)]
+    pub at: Option<P>,
+    #[serde(default)]
+    pub from: Option<P>,
+    #[serde(default)]
+    pub to: Option<P>,
+    #[serde(default)]
+    pub points: Option<Spanned<Vec<[f64; 2]>>>,
+    #[serde(default)]
+    pub center: Option<P>,
+    #[serde(default)]
+    pub size: Option<P>,
+    #[serde(default)]
+    pub angle: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub holes: Option<Spanned<Vec<Vec<[f64; 2]>>>>,
+    #[serde(default)]
+    pub inner: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub outer: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub parts: Option<Spanned<Vec<Spanned<RawShape>>>>,
+}
+
+/// A shape: one struct with every shape key optional; validation checks
+/// which keys the `kind` allows (serde's tagged enums lose spans).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawShape {
+    pub kind: Spanned<String>,
+    #[serde(default)]
+    pub at: Option<P>,
+    #[serde(default)]
+    pub from: Option<P>,
+    #[serde(default)]
+    pub to: Option<P>,
+    #[serde(default)]
+    pub points: Option<Spanned<Vec<[f64; 2]>>>,
+    #[serde(default)]
+    pub center: Option<P>,
+    #[serde(default)]
+    pub size: Option<P>,
+    #[serde(default)]
+    pub angle: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub holes: Option<Spanned<Vec<Vec<[f64; 2]>>>>,
+    #[serde(default)]
+    pub inner: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub outer: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub parts: Option<Spanned<Vec<Spanned<RawShape>>>>,
+}
+
+impl RawObstacle {
+    /// The shape keys of an obstacle, without its name.
+    pub fn into_shape(self) -> (Option<Spanned<String>>, RawShape) {
+        (
+            self.name,
+            RawShape {
+                kind: self.kind,
+                at: self.at,
+                from: self.from,
+                to: self.to,
+                points: self.points,
+                center: self.center,
+                size: self.size,
+                angle: self.angle,
+                radius: self.radius,
+                holes: self.holes,
+                inner: self.inner,
+                outer: self.outer,
+                parts: self.parts,
+            },
+        )
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMap {
+    pub image: Spanned<String>,
+    pub resolution: Spanned<f64>,
+    pub origin: P,
+    #[serde(default)]
+    pub occupied_thresh: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub free_thresh: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub negate: Option<Spanned<bool>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCost {
+    #[serde(default)]
+    pub track: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub speed: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub effort: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDynamics {
+    pub model: Spanned<String>,
+    pub progress_axis: Spanned<String>,
+    pub progress_rate: Spanned<f64>,
+    pub control_axis: Spanned<String>,
+    #[serde(default)]
+    pub initial_velocity: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub velocity_bounds: Option<Spanned<[f64; 2]>>,
+    pub accel_bounds: Spanned<[f64; 2]>,
+    pub dt: Spanned<f64>,
+    pub horizon: Spanned<f64>,
+    #[serde(default)]
+    pub reference: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub speed_reference: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub cost: Option<Spanned<RawCost>>,
+}
+
+/// `[train]`: `env` is binding; the other keys are this trainer's (see README).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTrain {
+    pub env: Spanned<String>,
+    #[serde(default)]
+    pub seed: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub iterations: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub components: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub envs: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub batch: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub buffer: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub warmup: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub gamma: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub tau: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub lr: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub lr_final: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub hidden: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub layers: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub lipschitz: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub penalty: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub eval_every: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub episode_steps: Option<Spanned<i64>>,
+}

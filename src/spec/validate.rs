@@ -1,0 +1,706 @@
+//! Stage two of the spec: meaning. Turns the raw, spanned TOML into a
+//! [`Problem`], collecting every problem instead of stopping at the first.
+
+use super::error::Problems;
+use super::map::{classify, decode_pgm, OccupancyMap};
+use super::raw::{RawShape, RawSpec};
+use super::{Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv};
+use crate::geometry::{Aabb, Pt, Region, Shape};
+use geo::Validation;
+use std::path::Path;
+use toml::Spanned;
+
+pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOptions) -> Result<Problem, SpecError> {
+    let mut probs = Problems::new(path, &text);
+    let raw: RawSpec = match toml::from_str(&text) {
+        Ok(r) => r,
+        Err(e) => {
+            let span = e.span().unwrap_or(0..0);
+            let msg = e.message().to_string();
+            let key = key_from_toml_message(&msg);
+            let help = if msg.contains("unknown field") {
+                Some("SPEC-FORMAT.md lists every key a version-1 spec may use".to_string())
+            } else {
+                None
+            };
+            probs.push(span, &key, msg, help);
+            return Err(probs.into_error(path));
+        }
+    };
+
+    if *raw.version.get_ref() != 1 {
+        probs.push(
+            raw.version.span(),
+            "version",
+            format!("unsupported spec version {}", raw.version.get_ref()),
+            Some("this topocert reads version = 1".into()),
+        );
+    }
+    let name = raw.name.get_ref().clone();
+    if name.is_empty() || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-') {
+        probs.push(
+            raw.name.span(),
+            "name",
+            format!("name {name:?} must match [a-z0-9_-]+"),
+            Some("it is used for output file names".into()),
+        );
+    }
+
+    // [space]
+    let space = raw.space.get_ref();
+    let axes: Vec<String> = space.axes.get_ref().iter().map(|a| a.get_ref().clone()).collect();
+    if axes.len() != 2 || axes[0] == axes[1] || axes.iter().any(|a| a.is_empty()) {
+        probs.add(space.axes.span(), "space.axes", "axes must be exactly two distinct, non-empty names");
+    }
+    let axes2 = [
+        axes.first().cloned().unwrap_or_else(|| "a0".into()),
+        axes.get(1).cloned().unwrap_or_else(|| "a1".into()),
+    ];
+    let bb = space.bounds.get_ref();
+    let mut bounds_ok = true;
+    for (k, r) in bb.iter().enumerate() {
+        if !(r[0].is_finite() && r[1].is_finite()) || r[0] >= r[1] {
+            probs.add(
+                space.bounds.span(),
+                "space.bounds",
+                format!("bounds of axis {k} must be finite with min < max, got [{}, {}]", r[0], r[1]),
+            );
+            bounds_ok = false;
+        }
+    }
+    let bounds = Aabb::new([bb[0][0], bb[1][0]], [bb[0][1], bb[1][1]]);
+    let cell = opts.cell.unwrap_or(*space.cell.get_ref());
+    if !(cell.is_finite() && cell > 0.0) {
+        probs.add(space.cell.span(), "space.cell", format!("cell must be a finite number > 0, got {cell}"));
+    } else if bounds_ok {
+        let nx = ((bounds.hi[0] - bounds.lo[0]) / cell).ceil();
+        let ny = ((bounds.hi[1] - bounds.lo[1]) / cell).ceil();
+        let cells = nx * ny;
+        if cells > opts.cell_budget as f64 {
+            let area = (bounds.hi[0] - bounds.lo[0]) * (bounds.hi[1] - bounds.lo[1]);
+            let suggest = (area / opts.cell_budget as f64).sqrt();
+            probs.push(
+                space.cell.span(),
+                "space.cell",
+                format!(
+                    "cell {cell} makes a grid of {nx} x {ny} = {cells:.3e} cells, above the budget of {} cells",
+                    opts.cell_budget
+                ),
+                Some(format!(
+                    "use a cell of at least {:.3e} (e.g. --cell {:.3e}), or raise the budget with --max-cells",
+                    suggest,
+                    suggest * 1.01
+                )),
+            );
+        }
+    }
+
+    // [footprint]
+    let mut footprint_radius = 0.0;
+    if let Some(fp) = &raw.footprint {
+        let fp = fp.get_ref();
+        match fp.kind.get_ref().as_str() {
+            "point" => {
+                if let Some(r) = &fp.radius {
+                    probs.add(r.span(), "footprint.radius", "a point footprint takes no radius");
+                }
+            }
+            "disc" => match &fp.radius {
+                Some(r) if r.get_ref().is_finite() && *r.get_ref() > 0.0 => footprint_radius = *r.get_ref(),
+                Some(r) => probs.add(r.span(), "footprint.radius", format!("radius must be finite and > 0, got {}", r.get_ref())),
+                None => probs.add(fp.kind.span(), "footprint.radius", "a disc footprint needs `radius`"),
+            },
+            other => probs.push(
+                fp.kind.span(),
+                "footprint.kind",
+                format!("unknown footprint kind {other:?}"),
+                Some("expected \"point\" or \"disc\"".into()),
+            ),
+        }
+    }
+
+    // [[obstacles]]
+    let mut obstacles = Vec::new();
+    let mut obstacle_spans = Vec::new();
+    let mut names: Vec<(String, std::ops::Range<usize>)> = Vec::new();
+    for (i, ob) in raw.obstacles.into_iter().enumerate() {
+        let span = ob.span();
+        let (oname, shape_raw) = ob.into_inner().into_shape();
+        let key = format!("obstacles[{i}]");
+        let name = match &oname {
+            Some(n) => {
+                let s = n.get_ref().clone();
+                if let Some((_, first)) = names.iter().find(|(m, _)| *m == s) {
+                    let line = probs.line_of(first.start);
+                    probs.add(n.span(), &format!("{key}.name"), format!("obstacle name {s:?} is already used on line {line}"));
+                }
+                if s.is_empty() {
+                    probs.add(n.span(), &format!("{key}.name"), "obstacle name must not be empty");
+                }
+                names.push((s.clone(), n.span()));
+                s
+            }
+            None => format!("obstacle-{}", i + 1),
+        };
+        if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
+            if bounds_ok && !shape.bbox().inflate(footprint_radius).intersects(&bounds) {
+                probs.add(span.clone(), &key, "obstacle lies entirely outside space.bounds");
+            }
+            obstacles.push(Obstacle { name, shape });
+            obstacle_spans.push(span);
+        }
+    }
+
+    // [map]
+    let mut map = None;
+    let mut map_path = None;
+    let mut map_sha256 = None;
+    if let Some(m) = &raw.map {
+        let m = m.get_ref();
+        let res = *m.resolution.get_ref();
+        if !(res.is_finite() && res > 0.0) {
+            probs.add(m.resolution.span(), "map.resolution", format!("resolution must be finite and > 0, got {res}"));
+        }
+        let origin = *m.origin.get_ref();
+        if !origin.iter().all(|v| v.is_finite()) {
+            probs.add(m.origin.span(), "map.origin", "origin must be finite");
+        }
+        let occ = m.occupied_thresh.as_ref().map(|s| *s.get_ref()).unwrap_or(0.65);
+        let free = m.free_thresh.as_ref().map(|s| *s.get_ref()).unwrap_or(0.196);
+        for (val, sp, key) in [
+            (occ, m.occupied_thresh.as_ref().map(|s| s.span()), "map.occupied_thresh"),
+            (free, m.free_thresh.as_ref().map(|s| s.span()), "map.free_thresh"),
+        ] {
+            if !(0.0..=1.0).contains(&val) {
+                probs.add(sp.unwrap_or(m.image.span()), key, format!("threshold must be in [0, 1], got {val}"));
+            }
+        }
+        if free > occ {
+            probs.add(
+                m.free_thresh.as_ref().map(|s| s.span()).unwrap_or(m.image.span()),
+                "map.free_thresh",
+                format!("free_thresh {free} exceeds occupied_thresh {occ}"),
+            );
+        }
+        let negate = m.negate.as_ref().map(|s| *s.get_ref()).unwrap_or(false);
+        let img = path.parent().unwrap_or(Path::new(".")).join(m.image.get_ref());
+        match std::fs::read(&img) {
+            Err(e) => probs.push(
+                m.image.span(),
+                "map.image",
+                format!("cannot read map image {}: {e}", img.display()),
+                Some("the path is relative to the spec file".into()),
+            ),
+            Ok(bytes) => match decode_pgm(&bytes) {
+                Err(e) => probs.add(m.image.span(), "map.image", format!("{}: {e}", img.display())),
+                Ok((w, h, vals)) => {
+                    map_sha256 = Some(super::sha256_hex(&bytes));
+                    map = Some(OccupancyMap {
+                        width: w,
+                        height: h,
+                        resolution: res,
+                        origin,
+                        obstacle: classify(w, h, &vals, occ, free, negate),
+                    });
+                    map_path = Some(img);
+                }
+            },
+        }
+    }
+
+    // [init], [goal]
+    let init_span = raw.init.span();
+    let goal_span = raw.goal.span();
+    let init = shape(raw.init.get_ref(), "init", &mut probs);
+    let goal = shape(raw.goal.get_ref(), "goal", &mut probs);
+    for (s, key, span) in [(&init, "init", &init_span), (&goal, "goal", &goal_span)] {
+        if let Some(s) = s {
+            if bounds_ok && !bounds.contains_box(&s.bbox()) {
+                probs.push(
+                    span.clone(),
+                    key,
+                    format!("[{key}] is not inside space.bounds"),
+                    Some("X_init and X_goal must lie in the box".into()),
+                );
+            }
+        }
+    }
+
+    // [dynamics]
+    let dynamics = raw
+        .dynamics
+        .as_ref()
+        .and_then(|d| dynamics(d.get_ref(), &axes2, goal.as_ref(), &mut probs));
+
+    // [train]
+    let train = raw.train.as_ref().map(|t| train(t.get_ref(), &mut probs));
+
+    if !probs.is_empty() {
+        return Err(probs.into_error(path));
+    }
+    let (Some(init), Some(goal)) = (init, goal) else {
+        return Err(probs.into_error(path));
+    };
+    Ok(Problem {
+        name,
+        description: raw.description.map(|d| d.into_inner()),
+        axes: axes2,
+        bounds,
+        cell,
+        footprint_radius,
+        obstacles,
+        map,
+        init,
+        goal,
+        dynamics,
+        train,
+        source: Source {
+            path: path.to_path_buf(),
+            text,
+            sha256,
+            map_path,
+            map_sha256,
+            init_span,
+            goal_span,
+            obstacle_spans,
+            cell_span: space.cell.span(),
+        },
+    })
+}
+
+/// Best-effort key name from a toml/serde message ("unknown field `foo`").
+fn key_from_toml_message(msg: &str) -> String {
+    if let Some(rest) = msg.split("field `").nth(1) {
+        if let Some(k) = rest.split('`').next() {
+            return k.to_string();
+        }
+    }
+    "toml".to_string()
+}
+
+const SHAPE_KEYS: [&str; 12] = [
+    "at", "from", "to", "points", "center", "size", "angle", "radius", "holes", "inner", "outer", "parts",
+];
+
+fn allowed_keys(kind: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
+    // (required, optional)
+    Some(match kind {
+        "point" => (&["at"], &[]),
+        "segment" => (&["from", "to"], &[]),
+        "polyline" => (&["points"], &[]),
+        "loop" => (&["points"], &[]),
+        "rect" => (&["center", "size"], &["angle"]),
+        "disc" => (&["center", "radius"], &[]),
+        "capsule" => (&["from", "to", "radius"], &[]),
+        "polygon" => (&["points"], &["holes"]),
+        "annulus" => (&["center", "inner", "outer"], &[]),
+        "union" => (&["parts"], &[]),
+        _ => return None,
+    })
+}
+
+fn present_keys(r: &RawShape) -> Vec<(&'static str, std::ops::Range<usize>)> {
+    let mut v = Vec::new();
+    macro_rules! k {
+        ($f:ident) => {
+            if let Some(x) = &r.$f {
+                v.push((stringify!($f), x.span()));
+            }
+        };
+    }
+    k!(at);
+    k!(from);
+    k!(to);
+    k!(points);
+    k!(center);
+    k!(size);
+    k!(angle);
+    k!(radius);
+    k!(holes);
+    k!(inner);
+    k!(outer);
+    k!(parts);
+    v
+}
+
+fn finite_pt(p: &Spanned<Pt>, key: &str, probs: &mut Problems) -> Option<Pt> {
+    let v = *p.get_ref();
+    if v.iter().all(|x| x.is_finite()) {
+        Some(v)
+    } else {
+        probs.add(p.span(), key, format!("coordinates must be finite numbers, got [{}, {}]", v[0], v[1]));
+        None
+    }
+}
+
+fn finite_pts(p: &Spanned<Vec<Pt>>, key: &str, min: usize, probs: &mut Problems) -> Option<Vec<Pt>> {
+    let v = p.get_ref();
+    if v.len() < min {
+        probs.add(p.span(), key, format!("needs at least {min} points, got {}", v.len()));
+        return None;
+    }
+    if !v.iter().flatten().all(|x| x.is_finite()) {
+        probs.add(p.span(), key, "coordinates must be finite numbers (no nan or inf)");
+        return None;
+    }
+    Some(v.clone())
+}
+
+fn positive(v: &Spanned<f64>, key: &str, probs: &mut Problems) -> Option<f64> {
+    let x = *v.get_ref();
+    if x.is_finite() && x > 0.0 {
+        Some(x)
+    } else {
+        probs.add(v.span(), key, format!("must be a finite number > 0, got {x}"));
+        None
+    }
+}
+
+fn ring_ok(pts: &[Pt], span: std::ops::Range<usize>, key: &str, what: &str, probs: &mut Problems) -> bool {
+    let region = Region::new(pts.to_vec(), vec![]);
+    let errs = region.geo().validation_errors();
+    if errs.is_empty() {
+        true
+    } else {
+        probs.push(
+            span,
+            key,
+            format!("{what} is not a simple closed curve: {}", errs[0]),
+            Some("points must not repeat and edges must not cross".into()),
+        );
+        false
+    }
+}
+
+/// Validates one shape; `None` when it has problems (already recorded).
+pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Shape> {
+    let kind = r.kind.get_ref().as_str();
+    let Some((required, optional)) = allowed_keys(kind) else {
+        probs.push(
+            r.kind.span(),
+            &format!("{key}.kind"),
+            format!("unknown shape kind {kind:?}"),
+            Some("expected one of point, segment, polyline, loop, rect, disc, capsule, polygon, annulus, union".into()),
+        );
+        return None;
+    };
+    let present = present_keys(r);
+    let mut ok = true;
+    for (k, span) in &present {
+        if !required.contains(k) && !optional.contains(k) {
+            let mut expect: Vec<&str> = required.to_vec();
+            expect.extend_from_slice(optional);
+            probs.push(
+                span.clone(),
+                &format!("{key}.{k}"),
+                format!("key `{k}` is not valid for a {kind}"),
+                Some(format!("a {kind} takes: {}", expect.join(", "))),
+            );
+            ok = false;
+        }
+    }
+    for k in required {
+        if !present.iter().any(|(p, _)| p == k) {
+            probs.add(r.kind.span(), &format!("{key}.{k}"), format!("a {kind} needs `{k}`"));
+            ok = false;
+        }
+    }
+    debug_assert!(SHAPE_KEYS.len() == 12);
+    if !ok {
+        return None;
+    }
+    let k = |f: &str| format!("{key}.{f}");
+    let s = match kind {
+        "point" => Shape::Point(finite_pt(r.at.as_ref()?, &k("at"), probs)?),
+        "segment" => {
+            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
+            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
+            Shape::Segment(a?, b?)
+        }
+        "polyline" => Shape::Polyline(finite_pts(r.points.as_ref()?, &k("points"), 2, probs)?),
+        "loop" => {
+            let p = r.points.as_ref()?;
+            let pts = finite_pts(p, &k("points"), 3, probs)?;
+            if !ring_ok(&pts, p.span(), &k("points"), "loop", probs) {
+                return None;
+            }
+            Shape::Loop(pts)
+        }
+        "rect" => {
+            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+            let sz = r.size.as_ref()?;
+            let size = *sz.get_ref();
+            let size_ok = size.iter().all(|v| v.is_finite() && *v > 0.0);
+            if !size_ok {
+                probs.add(sz.span(), &k("size"), format!("size must be finite and > 0, got [{}, {}]", size[0], size[1]));
+            }
+            let angle = match &r.angle {
+                Some(a) if !a.get_ref().is_finite() => {
+                    probs.add(a.span(), &k("angle"), "angle must be finite");
+                    return None;
+                }
+                Some(a) => *a.get_ref(),
+                None => 0.0,
+            };
+            if !size_ok {
+                return None;
+            }
+            Shape::rect(c?, size, angle)
+        }
+        "disc" => {
+            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
+            Shape::Disc { center: c?, radius: rad? }
+        }
+        "capsule" => {
+            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
+            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
+            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
+            Shape::Capsule { a: a?, b: b?, radius: rad? }
+        }
+        "polygon" => {
+            let p = r.points.as_ref()?;
+            let outer = finite_pts(p, &k("points"), 3, probs)?;
+            let mut holes = Vec::new();
+            if let Some(h) = &r.holes {
+                for (i, hole) in h.get_ref().iter().enumerate() {
+                    if hole.len() < 3 || !hole.iter().flatten().all(|x| x.is_finite()) {
+                        probs.add(h.span(), &k(&format!("holes[{i}]")), "a hole needs at least 3 finite points");
+                        return None;
+                    }
+                    holes.push(hole.clone());
+                }
+            }
+            let region = Region::new(outer, holes);
+            let errs = region.geo().validation_errors();
+            if let Some(e) = errs.first() {
+                probs.push(
+                    p.span(),
+                    &k("points"),
+                    format!("invalid polygon: {e}"),
+                    Some("the outline must be simple and holes must lie inside it without crossing".into()),
+                );
+                return None;
+            }
+            Shape::Polygon(region)
+        }
+        "annulus" => {
+            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+            let inner = positive(r.inner.as_ref()?, &k("inner"), probs);
+            let outer = positive(r.outer.as_ref()?, &k("outer"), probs);
+            let (inner, outer) = (inner?, outer?);
+            if inner >= outer {
+                probs.add(
+                    r.inner.as_ref()?.span(),
+                    &k("inner"),
+                    format!("inner radius {inner} must be smaller than outer radius {outer}"),
+                );
+                return None;
+            }
+            Shape::Annulus { center: c?, inner, outer }
+        }
+        "union" => {
+            let parts = r.parts.as_ref()?;
+            if parts.get_ref().is_empty() {
+                probs.add(parts.span(), &k("parts"), "a union needs at least one part");
+                return None;
+            }
+            let mut out = Vec::new();
+            let mut all = true;
+            for (i, p) in parts.get_ref().iter().enumerate() {
+                match shape(p.get_ref(), &format!("{key}.parts[{i}]"), probs) {
+                    Some(s) => out.push(s),
+                    None => all = false,
+                }
+            }
+            if !all {
+                return None;
+            }
+            Shape::Union(out)
+        }
+        _ => return None,
+    };
+    Some(s)
+}
+
+fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape>, probs: &mut Problems) -> Option<Dynamics> {
+    let mut ok = true;
+    if d.model.get_ref() != "double-integrator" {
+        probs.push(
+            d.model.span(),
+            "dynamics.model",
+            format!("unknown model {:?}", d.model.get_ref()),
+            Some("version 1 supports model = \"double-integrator\"".into()),
+        );
+        ok = false;
+    }
+    let axis = |s: &Spanned<String>, key: &str, probs: &mut Problems| -> Option<usize> {
+        let i = axes.iter().position(|a| a == s.get_ref());
+        if i.is_none() {
+            probs.add(s.span(), key, format!("{:?} is not one of space.axes {:?}", s.get_ref(), axes));
+        }
+        i
+    };
+    let p = axis(&d.progress_axis, "dynamics.progress_axis", probs);
+    let c = axis(&d.control_axis, "dynamics.control_axis", probs);
+    if let (Some(p), Some(c)) = (p, c) {
+        if p == c {
+            probs.add(d.control_axis.span(), "dynamics.control_axis", "control_axis must differ from progress_axis");
+            ok = false;
+        }
+    }
+    let rate = positive(&d.progress_rate, "dynamics.progress_rate", probs);
+    let dt = positive(&d.dt, "dynamics.dt", probs);
+    let horizon = positive(&d.horizon, "dynamics.horizon", probs);
+    if let (Some(dt), Some(h)) = (dt, horizon) {
+        if h < dt {
+            probs.add(d.horizon.span(), "dynamics.horizon", format!("horizon {h} is shorter than one step dt = {dt}"));
+            ok = false;
+        } else if h / dt > 1e6 {
+            probs.add(d.horizon.span(), "dynamics.horizon", "horizon / dt exceeds 1e6 steps");
+            ok = false;
+        }
+    }
+    let pair = |v: &Spanned<[f64; 2]>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
+        let x = *v.get_ref();
+        if x.iter().any(|a| a.is_nan()) || x[0] >= x[1] {
+            probs.add(v.span(), key, format!("bounds must be [lo, hi] with lo < hi, got [{}, {}]", x[0], x[1]));
+            None
+        } else {
+            Some(x)
+        }
+    };
+    let accel = pair(&d.accel_bounds, "dynamics.accel_bounds", probs);
+    if let Some(a) = accel {
+        if !a.iter().all(|v| v.is_finite()) {
+            probs.add(d.accel_bounds.span(), "dynamics.accel_bounds", "acceleration bounds must be finite");
+            ok = false;
+        }
+    }
+    let vel = match &d.velocity_bounds {
+        Some(v) => pair(v, "dynamics.velocity_bounds", probs),
+        None => Some([f64::NEG_INFINITY, f64::INFINITY]),
+    };
+    let finite_opt = |v: &Option<Spanned<f64>>, key: &str, probs: &mut Problems| -> Option<Option<f64>> {
+        match v {
+            Some(x) if !x.get_ref().is_finite() => {
+                probs.add(x.span(), key, format!("must be finite, got {}", x.get_ref()));
+                None
+            }
+            Some(x) => Some(Some(*x.get_ref())),
+            None => Some(None),
+        }
+    };
+    let v0 = finite_opt(&d.initial_velocity, "dynamics.initial_velocity", probs);
+    let reference = finite_opt(&d.reference, "dynamics.reference", probs);
+    let speed_ref = finite_opt(&d.speed_reference, "dynamics.speed_reference", probs);
+    if let (Some(Some(v)), Some(b)) = (v0, vel) {
+        if v < b[0] || v > b[1] {
+            if let Some(s) = &d.initial_velocity {
+                probs.add(s.span(), "dynamics.initial_velocity", format!("initial velocity {v} is outside velocity_bounds"));
+            }
+            ok = false;
+        }
+    }
+    let mut cost = Cost { track: 1.0, speed: 0.0, effort: 0.1 };
+    if let Some(cs) = &d.cost {
+        let cs = cs.get_ref();
+        for (slot, v, key) in [
+            (&mut cost.track, &cs.track, "dynamics.cost.track"),
+            (&mut cost.speed, &cs.speed, "dynamics.cost.speed"),
+            (&mut cost.effort, &cs.effort, "dynamics.cost.effort"),
+        ] {
+            if let Some(x) = v {
+                let val = *x.get_ref();
+                if val.is_finite() && val >= 0.0 {
+                    *slot = val;
+                } else {
+                    probs.add(x.span(), key, format!("cost weight must be finite and >= 0, got {val}"));
+                    ok = false;
+                }
+            }
+        }
+    }
+    let (p, c) = (p?, c?);
+    let v0 = v0?.unwrap_or(0.0);
+    let reference = match reference? {
+        Some(r) => r,
+        None => goal?.bbox().center()[c],
+    };
+    if !ok {
+        return None;
+    }
+    Some(Dynamics {
+        progress_axis: p,
+        progress_rate: rate?,
+        initial_velocity: v0,
+        velocity_bounds: vel?,
+        accel_bounds: accel?,
+        dt: dt?,
+        horizon: horizon?,
+        reference,
+        speed_reference: speed_ref?.unwrap_or(v0),
+        cost,
+    })
+}
+
+fn train(t: &super::raw::RawTrain, probs: &mut Problems) -> Train {
+    let env = match t.env.get_ref().as_str() {
+        "point-mass" => Some(TrainEnv::PointMass),
+        "vehicle-3dof" => Some(TrainEnv::Vehicle3Dof),
+        other => {
+            probs.push(
+                t.env.span(),
+                "train.env",
+                format!("unknown training environment {other:?}"),
+                Some("expected \"point-mass\" or \"vehicle-3dof\"".into()),
+            );
+            None
+        }
+    };
+    let mut out = Train { env, ..Train::default() };
+    let ints = [
+        ("seed", &t.seed),
+        ("iterations", &t.iterations),
+        ("components", &t.components),
+        ("envs", &t.envs),
+        ("batch", &t.batch),
+        ("buffer", &t.buffer),
+        ("warmup", &t.warmup),
+        ("hidden", &t.hidden),
+        ("layers", &t.layers),
+        ("eval_every", &t.eval_every),
+        ("episode_steps", &t.episode_steps),
+    ];
+    for (name, v) in ints {
+        if let Some(v) = v {
+            let x = *v.get_ref();
+            let min = if name == "seed" || name == "warmup" { 0 } else { 1 };
+            if x < min {
+                probs.add(v.span(), &format!("train.{name}"), format!("must be an integer >= {min}, got {x}"));
+            } else {
+                out.ints.push((name.to_string(), x));
+            }
+        }
+    }
+    let floats = [
+        ("gamma", &t.gamma),
+        ("tau", &t.tau),
+        ("lr", &t.lr),
+        ("lr_final", &t.lr_final),
+        ("lipschitz", &t.lipschitz),
+        ("penalty", &t.penalty),
+    ];
+    for (name, v) in floats {
+        if let Some(v) = v {
+            let x = *v.get_ref();
+            let bad = !x.is_finite() || x < 0.0 || ((name == "gamma" || name == "tau") && x > 1.0);
+            if bad {
+                probs.add(v.span(), &format!("train.{name}"), format!("invalid value {x}"));
+            } else {
+                out.floats.push((name.to_string(), x));
+            }
+        }
+    }
+    out
+}
