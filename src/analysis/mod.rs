@@ -7,11 +7,11 @@ mod report;
 
 pub use report::{Reason, Report, SetReport, TopologyReport, Verdict, WitnessReport};
 
-use crate::certificate::{self, rect_arr, Certificate, Claim, SpecRef};
+use crate::certificate::{self, Certificate, Claim, SpecRef, rect_arr};
 use crate::geometry::{Aabb, Shape};
 use crate::grid::{self, Cstr, Grid, Member};
 use crate::spec::Problem;
-use crate::topology::{self, label::Labels, Contractibility, Proof, Which, Witness};
+use crate::topology::{self, Contractibility, Proof, Which, Witness, label::Labels};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -35,7 +35,9 @@ pub fn contractibility(p: &Problem, g: &Grid, which: Which) -> Contractibility {
         Which::Goal => &p.goal,
     };
     match s {
-        Shape::Point(_) | Shape::Segment(..) | Shape::Polyline(_) => Contractibility::Contractible(Proof::OpenCurve),
+        Shape::Point(_) | Shape::Segment(..) | Shape::Polyline(_) => {
+            Contractibility::Contractible(Proof::OpenCurve)
+        }
         Shape::Loop(pts) => match certificate::loop_winds_zero(p, pts) {
             Ok(()) => Contractibility::Contractible(Proof::LoopWindsZero),
             Err(_) => loop_witness(p, pts),
@@ -47,7 +49,7 @@ pub fn contractibility(p: &Problem, g: &Grid, which: Which) -> Contractibility {
 /// The witness for a loop-shaped set: the loop itself and a violation point
 /// it winds around.
 fn loop_witness(p: &Problem, pts: &[[f64; 2]]) -> Contractibility {
-    use crate::geometry::{winding_number, Winding};
+    use crate::geometry::{Winding, winding_number};
     let mut cands: Vec<([f64; 2], String)> = Vec::new();
     for ob in &p.obstacles {
         for q in ob.shape.defining_points() {
@@ -57,7 +59,10 @@ fn loop_witness(p: &Problem, pts: &[[f64; 2]]) -> Contractibility {
     if let Some(m) = &p.map {
         let mut bb = Aabb::empty();
         pts.iter().for_each(|q| bb.add(*q));
-        if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, bb.lo[0], bb.hi[0]), m.closed_range(1, bb.lo[1], bb.hi[1])) {
+        if let (Some((c0, c1)), Some((r0, r1))) = (
+            m.closed_range(0, bb.lo[0], bb.hi[0]),
+            m.closed_range(1, bb.lo[1], bb.hi[1]),
+        ) {
             for r in r0..=r1 {
                 for c in c0..=c1 {
                     if m.is_obstacle(c, r) {
@@ -80,7 +85,9 @@ fn loop_witness(p: &Problem, pts: &[[f64; 2]]) -> Contractibility {
             }
         }
     }
-    Contractibility::Undecided("the loop winds around an obstacle but no point of it is certainly in X_viol".into())
+    Contractibility::Undecided(
+        "the loop winds around an obstacle but no point of it is certainly in X_viol".into(),
+    )
 }
 
 /// Part of X_init certainly in a component of the outer approximation of
@@ -99,8 +106,12 @@ fn unreachable_claim(p: &Problem, g: &Grid, free: &Labels) -> Option<Claim> {
         }
     }
     for start in p.init.defining_points() {
-        let Some((i, j)) = g.cell_of(start) else { continue };
-        let Some(c) = free.component_at(i as i64, j as i64) else { continue };
+        let Some((i, j)) = g.cell_of(start) else {
+            continue;
+        };
+        let Some(c) = free.component_at(i as i64, j as i64) else {
+            continue;
+        };
         if goal_comps.contains(&c) {
             continue;
         }
@@ -194,6 +205,7 @@ fn set_report(c: &Contractibility) -> SetReport {
                 point: w.point,
                 winding: w.winding,
                 obstacle: w.obstacle.clone(),
+                raw_vertices: w.raw_vertices,
             }),
             proof: None,
             undecided: None,
@@ -216,7 +228,12 @@ fn claim_of(c: &Contractibility, which: Which) -> Option<Claim> {
                 Proof::LoopWindsZero => ("loop-winds-zero", vec![]),
                 Proof::Rects(r) => ("rectangles", r.iter().map(rect_arr).collect()),
             };
-            Some(Claim::Contractible { id: format!("{set}-contractible"), set, method: method.into(), rects })
+            Some(Claim::Contractible {
+                id: format!("{set}-contractible"),
+                set,
+                method: method.into(),
+                rects,
+            })
         }
         Contractibility::Noncontractible(w) => Some(Claim::Noncontractible {
             id: format!("{set}-noncontractible"),
@@ -242,7 +259,10 @@ pub fn verify(p: &Problem) -> Analysis {
     let t = Instant::now();
     let mut invalid = Vec::new();
     for which in [Which::Init, Which::Goal] {
-        let claim = Claim::InsideCstr { id: format!("{}-inside-cstr", which.name()), set: which.name().into() };
+        let claim = Claim::InsideCstr {
+            id: format!("{}-inside-cstr", which.name()),
+            set: which.name().into(),
+        };
         match certificate::check_claim(p, &claim) {
             Ok(()) => claims.push(claim),
             Err(why) => invalid.push(format!("X_{} is not inside X_cstr: {why}", which.name())),
@@ -253,13 +273,22 @@ pub fn verify(p: &Problem) -> Analysis {
     if !invalid.is_empty() {
         report.verdict = Verdict::InvalidSpec;
         for d in invalid {
-            reasons.push(Reason { kind: "overlap".into(), detail: d });
+            reasons.push(Reason {
+                kind: "overlap".into(),
+                detail: d,
+            });
         }
         report.reasons = reasons;
         timings.insert("total".into(), ms(t_all));
         report.timings_ms = timings;
         let certificate = make_cert(p, &report, vec![]);
-        return Analysis { report, certificate, grid: None, init: None, goal: None };
+        return Analysis {
+            report,
+            certificate,
+            grid: None,
+            init: None,
+            goal: None,
+        };
     }
 
     let t = Instant::now();
@@ -292,7 +321,9 @@ pub fn verify(p: &Problem) -> Analysis {
     for (c, which) in [(&mut ic, Which::Init), (&mut gc, Which::Goal)] {
         if let Some(claim) = claim_of(c, which) {
             if let Err(why) = certificate::check_claim(p, &claim) {
-                *c = Contractibility::Undecided(format!("the grid suggested a proof that exact geometry rejects ({why})"));
+                *c = Contractibility::Undecided(format!(
+                    "the grid suggested a proof that exact geometry rejects ({why})"
+                ));
             }
         }
     }
@@ -354,10 +385,17 @@ pub fn verify(p: &Problem) -> Analysis {
                     report.verdict = Verdict::NoObstruction;
                     report.required_modes = Some(1);
                     let why = match (&ic, &gc) {
-                        (Contractibility::Contractible(_), _) => "X_init is contractible, so Theorem 2 does not apply",
-                        _ => "X_init is noncontractible, but so is X_goal, so Theorem 2 does not apply",
+                        (Contractibility::Contractible(_), _) => {
+                            "X_init is contractible, so Theorem 2 does not apply"
+                        }
+                        _ => {
+                            "X_init is noncontractible, but so is X_goal, so Theorem 2 does not apply"
+                        }
                     };
-                    reasons.push(Reason { kind: "no-obstruction".into(), detail: why.into() });
+                    reasons.push(Reason {
+                        kind: "no-obstruction".into(),
+                        detail: why.into(),
+                    });
                 }
             }
         }
@@ -371,7 +409,13 @@ pub fn verify(p: &Problem) -> Analysis {
     timings.insert("total".into(), ms(t_all));
     report.timings_ms = timings;
     let certificate = make_cert(p, &report, claims);
-    Analysis { report, certificate, grid: Some(g), init: Some(ic), goal: Some(gc) }
+    Analysis {
+        report,
+        certificate,
+        grid: Some(g),
+        init: Some(ic),
+        goal: Some(gc),
+    }
 }
 
 fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {

@@ -53,6 +53,9 @@ pub struct WitnessReport {
     pub point: Pt,
     pub winding: i64,
     pub obstacle: String,
+    /// Vertices of the cell-centre staircase before simplification.
+    #[serde(default)]
+    pub raw_vertices: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -108,7 +111,12 @@ impl Report {
     /// A summary for people, in the spec's units.
     pub fn human(&self, p: &Problem) -> String {
         let mut s = String::new();
-        let fmt_pt = |q: &Pt| format!("({}, {}) = ({:.3}, {:.3})", p.axes[0], p.axes[1], q[0], q[1]);
+        let fmt_pt = |q: &Pt| {
+            format!(
+                "({}, {}) = ({:.3}, {:.3})",
+                p.axes[0], p.axes[1], q[0], q[1]
+            )
+        };
         s.push_str(&format!("{}: {}\n", self.spec, self.verdict.as_str()));
         for r in &self.reasons {
             s.push_str(&format!("  {} - {}\n", r.kind, r.detail));
@@ -130,7 +138,10 @@ impl Report {
             ));
             for (name, set) in [("X_init", &self.init), ("X_goal", &self.goal)] {
                 let what = match set.contractible {
-                    Some(true) => format!("contractible (proof: {})", set.proof.as_deref().unwrap_or("?")),
+                    Some(true) => format!(
+                        "contractible (proof: {})",
+                        set.proof.as_deref().unwrap_or("?")
+                    ),
                     Some(false) => match &set.witness {
                         Some(w) => format!(
                             "NOT contractible: a loop of {} vertices inside it winds {} time{} around {} in obstacle `{}`",
@@ -148,15 +159,25 @@ impl Report {
             }
         }
         match self.required_modes {
-            Some(1) => s.push_str("policy modes needed: 1 (a continuous policy is not ruled out)\n"),
+            Some(1) => {
+                s.push_str("policy modes needed: 1 (a continuous policy is not ruled out)\n")
+            }
             Some(k) => s.push_str(&format!("policy modes needed: at least {k}\n")),
-            None if self.verdict == Verdict::Infeasible => s.push_str("policy modes needed: none suffices\n"),
+            None if self.verdict == Verdict::Infeasible => {
+                s.push_str("policy modes needed: none suffices\n")
+            }
             None => {}
         }
         if let Some(c) = &self.certificate {
             s.push_str(&format!("certificate: {c}\n"));
         }
-        let order = ["membership", "rasterize", "topology", "reachability", "contractibility"];
+        let order = [
+            "membership",
+            "rasterize",
+            "topology",
+            "reachability",
+            "contractibility",
+        ];
         let parts: Vec<String> = order
             .iter()
             .filter_map(|k| self.timings_ms.get(*k).map(|v| format!("{k} {v:.1}")))

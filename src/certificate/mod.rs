@@ -4,7 +4,7 @@
 
 pub mod rects;
 
-use crate::geometry::{winding_number, Aabb, Pt, Shape, Winding};
+use crate::geometry::{Aabb, Pt, Shape, Winding, winding_number};
 use crate::spec::{self, LoadOptions, Problem};
 use rects::Compressed;
 use serde::{Deserialize, Serialize};
@@ -101,16 +101,24 @@ pub struct Certificate {
 /// The outcome of checking a certificate.
 #[derive(Debug, Clone, PartialEq)]
 pub enum CheckOutcome {
-    Valid { claims: usize },
+    Valid {
+        claims: usize,
+    },
     /// The claim (by id) that failed and why.
-    Invalid { claim: String, why: String },
+    Invalid {
+        claim: String,
+        why: String,
+    },
 }
 
 /// Why a certificate could not be checked at all.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckError {
     #[error("cannot read certificate {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path} is not a topocert certificate: {why}")]
     Format { path: PathBuf, why: String },
     #[error("the spec named by the certificate could not be loaded: {0}")]
@@ -118,12 +126,18 @@ pub enum CheckError {
 }
 
 fn fail(claim: &str, why: impl Into<String>) -> CheckOutcome {
-    CheckOutcome::Invalid { claim: claim.to_string(), why: why.into() }
+    CheckOutcome::Invalid {
+        claim: claim.to_string(),
+        why: why.into(),
+    }
 }
 
 /// Reads a certificate file and checks it against the spec it names.
 pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
-    let bytes = std::fs::read(path).map_err(|e| CheckError::Io { path: path.to_path_buf(), source: e })?;
+    let bytes = std::fs::read(path).map_err(|e| CheckError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
     let cert: Certificate = serde_json::from_slice(&bytes).map_err(|e| CheckError::Format {
         path: path.to_path_buf(),
         why: e.to_string(),
@@ -139,14 +153,33 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
     }
     let base = path.parent().unwrap_or(Path::new("."));
     let spec_path = base.join(&cert.spec.path);
-    let spec_bytes = std::fs::read(&spec_path).map_err(|e| CheckError::Io { path: spec_path.clone(), source: e })?;
+    let spec_bytes = std::fs::read(&spec_path).map_err(|e| CheckError::Io {
+        path: spec_path.clone(),
+        source: e,
+    })?;
     if spec::sha256_hex(&spec_bytes) != cert.spec.sha256 {
-        return Ok(fail("spec", format!("sha256 of {} does not match the certificate", spec_path.display())));
+        return Ok(fail(
+            "spec",
+            format!(
+                "sha256 of {} does not match the certificate",
+                spec_path.display()
+            ),
+        ));
     }
-    let problem = spec::load_bytes(&spec_path, &spec_bytes, &LoadOptions { cell: None, cell_budget: u64::MAX })
-        .map_err(|e| CheckError::Spec(Box::new(e)))?;
+    let problem = spec::load_bytes(
+        &spec_path,
+        &spec_bytes,
+        &LoadOptions {
+            cell: None,
+            cell_budget: u64::MAX,
+        },
+    )
+    .map_err(|e| CheckError::Spec(Box::new(e)))?;
     if problem.source.map_sha256 != cert.spec.map_sha256 {
-        return Ok(fail("spec", "sha256 of the map image does not match the certificate"));
+        return Ok(fail(
+            "spec",
+            "sha256 of the map image does not match the certificate",
+        ));
     }
     Ok(check(&problem, &cert))
 }
@@ -155,7 +188,14 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
 /// follows from the claims.
 pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     if !(cert.tolerance.is_finite() && cert.tolerance >= p.tolerance() * (1.0 - 1e-12)) {
-        return fail("tolerance", format!("tolerance {} is below this spec's {}", cert.tolerance, p.tolerance()));
+        return fail(
+            "tolerance",
+            format!(
+                "tolerance {} is below this spec's {}",
+                cert.tolerance,
+                p.tolerance()
+            ),
+        );
     }
     for c in &cert.claims {
         if let Err(why) = check_claim(p, c) {
@@ -167,10 +207,16 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     match (cert.verdict.as_str(), cert.reason.as_deref()) {
         ("continuous-infeasible", Some("theorem-2")) => {
             if !inside("init") || !inside("goal") {
-                return fail("verdict", "theorem-2 needs inside-cstr claims for init and goal");
+                return fail(
+                    "verdict",
+                    "theorem-2 needs inside-cstr claims for init and goal",
+                );
             }
             if !has(&|c| matches!(c, Claim::Noncontractible { set, .. } if set == "init")) {
-                return fail("verdict", "theorem-2 needs a noncontractible claim about init");
+                return fail(
+                    "verdict",
+                    "theorem-2 needs a noncontractible claim about init",
+                );
             }
             if !has(&|c| matches!(c, Claim::Contractible { set, .. } if set == "goal")) {
                 return fail("verdict", "theorem-2 needs a contractible claim about goal");
@@ -181,21 +227,35 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
         }
         ("infeasible", Some("goal-unreachable")) => {
             if !inside("init") || !inside("goal") {
-                return fail("verdict", "goal-unreachable needs inside-cstr claims for init and goal");
+                return fail(
+                    "verdict",
+                    "goal-unreachable needs inside-cstr claims for init and goal",
+                );
             }
             if !has(&|c| matches!(c, Claim::Unreachable { .. })) {
                 return fail("verdict", "goal-unreachable needs an unreachable claim");
             }
             if cert.required_modes.is_some() {
-                return fail("verdict", "no number of modes works when the goal is unreachable");
+                return fail(
+                    "verdict",
+                    "no number of modes works when the goal is unreachable",
+                );
             }
         }
         ("continuous-infeasible", _) | ("infeasible", _) | ("continuous-suboptimal", _) => {
-            return fail("verdict", format!("verdict {} with reason {:?} cannot be checked by this version", cert.verdict, cert.reason));
+            return fail(
+                "verdict",
+                format!(
+                    "verdict {} with reason {:?} cannot be checked by this version",
+                    cert.verdict, cert.reason
+                ),
+            );
         }
         _ => {}
     }
-    CheckOutcome::Valid { claims: cert.claims.len() }
+    CheckOutcome::Valid {
+        claims: cert.claims.len(),
+    }
 }
 
 fn set_shape<'a>(p: &'a Problem, set: &str) -> Result<&'a Shape, String> {
@@ -212,7 +272,8 @@ fn cyclic_equal(a: &[Pt], b: &[Pt]) -> bool {
     }
     let n = a.len();
     let rev: Vec<Pt> = b.iter().rev().copied().collect();
-    (0..n).any(|s| (0..n).all(|k| a[k] == b[(k + s) % n]) || (0..n).all(|k| a[k] == rev[(k + s) % n]))
+    (0..n)
+        .any(|s| (0..n).all(|k| a[k] == b[(k + s) % n]) || (0..n).all(|k| a[k] == rev[(k + s) % n]))
 }
 
 fn finite_pts(pts: &[Pt]) -> bool {
@@ -234,7 +295,13 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
             }
             Ok(())
         }
-        Claim::Noncontractible { set, loop_pts, point, winding, .. } => {
+        Claim::Noncontractible {
+            set,
+            loop_pts,
+            point,
+            winding,
+            ..
+        } => {
             let s = set_shape(p, set)?;
             if loop_pts.len() < 3 || !finite_pts(loop_pts) || !finite_pts(&[*point]) {
                 return Err("the loop needs at least 3 finite vertices".into());
@@ -249,7 +316,9 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
                     for k in 0..loop_pts.len() {
                         let (a, b) = (loop_pts[k], loop_pts[(k + 1) % loop_pts.len()]);
                         if !s.contains_segment(a, b, tol) {
-                            return Err(format!("loop edge {k} from {a:?} to {b:?} leaves X_{set}"));
+                            return Err(format!(
+                                "loop edge {k} from {a:?} to {b:?} leaves X_{set}"
+                            ));
                         }
                     }
                 }
@@ -259,12 +328,16 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
             }
             match winding_number(loop_pts, *point) {
                 Winding::OnCurve => Err("the point lies on the loop".into()),
-                Winding::Number(w) if w != *winding => Err(format!("winding number is {w}, not {winding}")),
+                Winding::Number(w) if w != *winding => {
+                    Err(format!("winding number is {w}, not {winding}"))
+                }
                 Winding::Number(0) => Err("winding number is 0".into()),
                 Winding::Number(_) => Ok(()),
             }
         }
-        Claim::Contractible { set, method, rects, .. } => {
+        Claim::Contractible {
+            set, method, rects, ..
+        } => {
             let s = set_shape(p, set)?;
             match method.as_str() {
                 "open-curve" => match s {
@@ -287,7 +360,10 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
                             return Err(format!("rectangle {k} is empty or not finite"));
                         }
                         if !p.box_is_free(b) {
-                            return Err(format!("rectangle {k} {:?} is not inside X_cstr", rect_arr(b)));
+                            return Err(format!(
+                                "rectangle {k} {:?} is not inside X_cstr",
+                                rect_arr(b)
+                            ));
                         }
                     }
                     let comp = Compressed::new(&boxes, &[s.bbox().inflate(2.0 * tol)]);
@@ -302,7 +378,12 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
                 other => Err(format!("unknown method {other:?}")),
             }
         }
-        Claim::Unreachable { start, region, walls, .. } => check_unreachable(p, *start, region, walls),
+        Claim::Unreachable {
+            start,
+            region,
+            walls,
+            ..
+        } => check_unreachable(p, *start, region, walls),
     }
 }
 
@@ -320,10 +401,15 @@ pub fn loop_winds_zero(p: &Problem, pts: &[Pt]) -> Result<(), String> {
     if let Some(m) = &p.map {
         let mut bb = Aabb::empty();
         pts.iter().for_each(|q| bb.add(*q));
-        if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, bb.lo[0], bb.hi[0]), m.closed_range(1, bb.lo[1], bb.hi[1])) {
+        if let (Some((c0, c1)), Some((r0, r1))) = (
+            m.closed_range(0, bb.lo[0], bb.hi[0]),
+            m.closed_range(1, bb.lo[1], bb.hi[1]),
+        ) {
             for r in r0..=r1 {
                 for c in c0..=c1 {
-                    if m.is_obstacle(c, r) && winding_number(pts, m.pixel_center(c, r)) != Winding::Number(0) {
+                    if m.is_obstacle(c, r)
+                        && winding_number(pts, m.pixel_center(c, r)) != Winding::Number(0)
+                    {
                         return Err(format!("the loop winds around map pixel ({c}, {r})"));
                     }
                 }
@@ -333,7 +419,12 @@ pub fn loop_winds_zero(p: &Problem, pts: &[Pt]) -> Result<(), String> {
     Ok(())
 }
 
-fn check_unreachable(p: &Problem, start: Pt, region: &[RectArr], walls: &[RectArr]) -> Result<(), String> {
+fn check_unreachable(
+    p: &Problem,
+    start: Pt,
+    region: &[RectArr],
+    walls: &[RectArr],
+) -> Result<(), String> {
     let tol = p.tolerance();
     if region.is_empty() {
         return Err("empty region".into());
@@ -365,7 +456,12 @@ fn check_unreachable(p: &Problem, start: Pt, region: &[RectArr], walls: &[RectAr
     // open box must lie in a wall
     let comp = Compressed::new(&rs, &[ws.clone(), vec![p.bounds]].concat());
     let (w, h) = (comp.w(), comp.h());
-    let open_box_meets = |c: &Aabb| c.lo[0] < p.bounds.hi[0] && p.bounds.lo[0] < c.hi[0] && c.lo[1] < p.bounds.hi[1] && p.bounds.lo[1] < c.hi[1];
+    let open_box_meets = |c: &Aabb| {
+        c.lo[0] < p.bounds.hi[0]
+            && p.bounds.lo[0] < c.hi[0]
+            && c.lo[1] < p.bounds.hi[1]
+            && p.bounds.lo[1] < c.hi[1]
+    };
     let in_wall = |a: Pt, b: Pt| ws.iter().any(|r| r.contains(a) && r.contains(b));
     for j in 0..h {
         for i in 0..w {
@@ -388,7 +484,9 @@ fn check_unreachable(p: &Problem, start: Pt, region: &[RectArr], walls: &[RectAr
                     continue;
                 }
                 if !in_wall(a, b) {
-                    return Err(format!("boundary edge {a:?}-{b:?} of the region is not in a wall"));
+                    return Err(format!(
+                        "boundary edge {a:?}-{b:?} of the region is not in a wall"
+                    ));
                 }
             }
         }

@@ -3,7 +3,7 @@
 //! used, so the answers are exact.
 
 use crate::geometry::{Aabb, Shape};
-use crate::topology::label::{label, Window};
+use crate::topology::label::{Window, label};
 
 /// The cells cut by every rectangle edge, with a frame around them.
 pub struct Compressed {
@@ -29,7 +29,10 @@ impl Compressed {
             ys.extend([r.lo[1], r.hi[1]]);
             all = all.union(r);
         }
-        let pad = 1.0 + (all.hi[0] - all.lo[0]).abs().max((all.hi[1] - all.lo[1]).abs());
+        let pad = 1.0
+            + (all.hi[0] - all.lo[0])
+                .abs()
+                .max((all.hi[1] - all.lo[1]).abs());
         xs.extend([all.lo[0] - pad, all.hi[0] + pad]);
         ys.extend([all.lo[1] - pad, all.hi[1] + pad]);
         let xs = sorted_unique(xs);
@@ -66,14 +69,19 @@ impl Compressed {
     /// The union is closed, so its complement is 4-connected between cells.
     pub fn union_has_hole(&self) -> bool {
         let (w, h) = (self.w(), self.h());
-        let l = label(Window { x0: 0, y0: 0, w, h }, false, |i, j| !self.covered[j as usize * w + i as usize]);
+        let l = label(Window { x0: 0, y0: 0, w, h }, false, |i, j| {
+            !self.covered[j as usize * w + i as usize]
+        });
         l.bounded_count() > 0
     }
 
     /// Is the union connected? (Closed cells touching at a corner connect.)
     pub fn union_components(&self) -> usize {
         let (w, h) = (self.w(), self.h());
-        label(Window { x0: 0, y0: 0, w, h }, true, |i, j| self.covered[j as usize * w + i as usize]).count
+        label(Window { x0: 0, y0: 0, w, h }, true, |i, j| {
+            self.covered[j as usize * w + i as usize]
+        })
+        .count
     }
 
     /// Is `shape` inside the union? Every compressed cell the shape may meet
@@ -82,7 +90,11 @@ impl Compressed {
     pub fn covers_shape(&self, shape: &Shape, tol: f64) -> bool {
         let bb = shape.bbox().inflate(tol);
         let (w, h) = (self.w(), self.h());
-        if !(self.xs[0] < bb.lo[0] && bb.hi[0] < self.xs[w] && self.ys[0] < bb.lo[1] && bb.hi[1] < self.ys[h]) {
+        if !(self.xs[0] < bb.lo[0]
+            && bb.hi[0] < self.xs[w]
+            && self.ys[0] < bb.lo[1]
+            && bb.hi[1] < self.ys[h])
+        {
             return false;
         }
         for j in 0..h {
@@ -110,7 +122,12 @@ mod tests {
 
     #[test]
     fn frame_of_four_rects_has_a_hole() {
-        let rects = [r(0., 0., 3., 1.), r(0., 2., 3., 3.), r(0., 0., 1., 3.), r(2., 0., 3., 3.)];
+        let rects = [
+            r(0., 0., 3., 1.),
+            r(0., 2., 3., 3.),
+            r(0., 0., 1., 3.),
+            r(2., 0., 3., 3.),
+        ];
         let c = Compressed::new(&rects, &[]);
         assert!(c.union_has_hole());
         assert_eq!(c.union_components(), 1);

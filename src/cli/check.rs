@@ -1,8 +1,8 @@
 //! `topocert check CERT`
 
-use super::{out, EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT};
+use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out};
 use std::path::PathBuf;
-use topocert::certificate::{check_file, CheckOutcome};
+use topocert::certificate::{CheckOutcome, check_file};
 
 #[derive(clap::Args)]
 #[command(
@@ -17,11 +17,17 @@ pub struct Args {
 pub fn run(a: Args) -> u8 {
     match check_file(&a.cert) {
         Ok(CheckOutcome::Valid { claims }) => {
-            out(&format!("{}: valid ({claims} claims re-verified)\n", a.cert.display()));
+            out(&format!(
+                "{}: valid ({claims} claims re-verified)\n",
+                a.cert.display()
+            ));
             EXIT_OK
         }
         Ok(CheckOutcome::Invalid { claim, why }) => {
-            out(&format!("{}: INVALID: claim `{claim}` fails: {why}\n", a.cert.display()));
+            out(&format!(
+                "{}: INVALID: claim `{claim}` fails: {why}\n",
+                a.cert.display()
+            ));
             EXIT_RULED_OUT
         }
         Err(e) => {

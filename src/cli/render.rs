@@ -1,6 +1,6 @@
 //! `topocert render SPEC -o PATH`
 
-use super::{render_atomic, report_diag, EXIT_BAD_INPUT, EXIT_OK};
+use super::{EXIT_BAD_INPUT, EXIT_OK, render_atomic, report_diag};
 use std::path::PathBuf;
 use topocert::spec::{self, LoadOptions};
 
@@ -24,7 +24,13 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> u8 {
-    let problem = match spec::load(&a.spec, &LoadOptions { cell: a.cell, cell_budget: a.max_cells }) {
+    let problem = match spec::load(
+        &a.spec,
+        &LoadOptions {
+            cell: a.cell,
+            cell_budget: a.max_cells,
+        },
+    ) {
         Ok(p) => p,
         Err(e) => {
             report_diag(e);

@@ -1,6 +1,9 @@
 //! `topocert verify SPEC`
 
-use super::{out, render_atomic, report_diag, write_atomic, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE, EXIT_OK, EXIT_RULED_OUT};
+use super::{
+    EXIT_BAD_INPUT, EXIT_INCONCLUSIVE, EXIT_OK, EXIT_RULED_OUT, out, render_atomic, report_diag,
+    write_atomic,
+};
 use std::path::PathBuf;
 use topocert::analysis::{self, Verdict};
 use topocert::spec::{self, LoadOptions};
@@ -92,7 +95,10 @@ fn spec_error_json(path: &std::path::Path, e: &spec::SpecError) -> String {
 }
 
 pub fn run(a: Args) -> u8 {
-    let opts = LoadOptions { cell: a.cell, cell_budget: a.max_cells };
+    let opts = LoadOptions {
+        cell: a.cell,
+        cell_budget: a.max_cells,
+    };
     let problem = match spec::load(&a.spec, &opts) {
         Ok(p) => p,
         Err(e) => {
@@ -117,7 +123,10 @@ pub fn run(a: Args) -> u8 {
     }
 
     if let Some(cert_path) = &a.cert {
-        let dir = cert_path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+        let dir = cert_path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
         analysis.certificate.spec.path = topocert::certificate::relative_path(&a.spec, dir);
         let text = match serde_json::to_string_pretty(&analysis.certificate) {
             Ok(t) => t + "\n",
@@ -141,7 +150,10 @@ pub fn run(a: Args) -> u8 {
     match a.json.as_deref() {
         Some("-") => out(&to_json(&analysis.report)),
         Some(path) => {
-            if let Err(e) = write_atomic(std::path::Path::new(path), to_json(&analysis.report).as_bytes()) {
+            if let Err(e) = write_atomic(
+                std::path::Path::new(path),
+                to_json(&analysis.report).as_bytes(),
+            ) {
                 eprintln!("error: cannot write {path}: {e}");
                 return EXIT_BAD_INPUT;
             }
@@ -155,7 +167,10 @@ pub fn run(a: Args) -> u8 {
     match a.policy {
         Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
             if !json_stdout(&a) {
-                eprintln!("policy {pol:?} is ruled out by the verdict {}", verdict.as_str());
+                eprintln!(
+                    "policy {pol:?} is ruled out by the verdict {}",
+                    verdict.as_str()
+                );
             }
             EXIT_RULED_OUT
         }

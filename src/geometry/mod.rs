@@ -10,7 +10,7 @@
 
 mod winding;
 
-pub use winding::{winding_number, Winding};
+pub use winding::{Winding, winding_number};
 
 use geo::{Coord, LineString, Polygon};
 use parry2d_f64::math::{Pose, Vector};
@@ -55,17 +55,26 @@ impl Aabb {
         }
     }
     pub fn intersects(&self, o: &Aabb) -> bool {
-        self.lo[0] <= o.hi[0] && o.lo[0] <= self.hi[0] && self.lo[1] <= o.hi[1] && o.lo[1] <= self.hi[1]
+        self.lo[0] <= o.hi[0]
+            && o.lo[0] <= self.hi[0]
+            && self.lo[1] <= o.hi[1]
+            && o.lo[1] <= self.hi[1]
     }
     /// `o` lies inside this closed box.
     pub fn contains_box(&self, o: &Aabb) -> bool {
-        self.lo[0] <= o.lo[0] && o.hi[0] <= self.hi[0] && self.lo[1] <= o.lo[1] && o.hi[1] <= self.hi[1]
+        self.lo[0] <= o.lo[0]
+            && o.hi[0] <= self.hi[0]
+            && self.lo[1] <= o.lo[1]
+            && o.hi[1] <= self.hi[1]
     }
     pub fn contains(&self, p: Pt) -> bool {
         self.lo[0] <= p[0] && p[0] <= self.hi[0] && self.lo[1] <= p[1] && p[1] <= self.hi[1]
     }
     pub fn center(&self) -> Pt {
-        [0.5 * (self.lo[0] + self.hi[0]), 0.5 * (self.lo[1] + self.hi[1])]
+        [
+            0.5 * (self.lo[0] + self.hi[0]),
+            0.5 * (self.lo[1] + self.hi[1]),
+        ]
     }
     pub fn corners(&self) -> [Pt; 4] {
         [
@@ -120,7 +129,10 @@ fn orient(a: Pt, b: Pt, c: Pt) -> f64 {
 }
 
 fn on_segment(p: Pt, a: Pt, b: Pt) -> bool {
-    p[0] >= a[0].min(b[0]) && p[0] <= a[0].max(b[0]) && p[1] >= a[1].min(b[1]) && p[1] <= a[1].max(b[1])
+    p[0] >= a[0].min(b[0])
+        && p[0] <= a[0].max(b[0])
+        && p[1] >= a[1].min(b[1])
+        && p[1] <= a[1].max(b[1])
 }
 
 /// Do the closed segments `ab` and `cd` share a point? Exact (robust orientation).
@@ -129,7 +141,9 @@ pub fn segments_intersect(a: Pt, b: Pt, c: Pt, d: Pt) -> bool {
     let d2 = orient(c, d, b);
     let d3 = orient(a, b, c);
     let d4 = orient(a, b, d);
-    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)) {
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
         return true;
     }
     (d1 == 0.0 && on_segment(a, c, d))
@@ -181,7 +195,13 @@ pub struct Region {
 
 impl Region {
     pub fn new(outer: Vec<Pt>, holes: Vec<Vec<Pt>>) -> Self {
-        let ring = |pts: &[Pt]| LineString::from(pts.iter().map(|p| Coord { x: p[0], y: p[1] }).collect::<Vec<_>>());
+        let ring = |pts: &[Pt]| {
+            LineString::from(
+                pts.iter()
+                    .map(|p| Coord { x: p[0], y: p[1] })
+                    .collect::<Vec<_>>(),
+            )
+        };
         let poly = Polygon::new(ring(&outer), holes.iter().map(|h| ring(h)).collect());
         let mut bbox = Aabb::empty();
         for p in &outer {
@@ -287,7 +307,12 @@ impl Shape {
                 [center[0] - hx, center[1] + hy],
             ]
         } else {
-            vec![corner(-hx, -hy), corner(hx, -hy), corner(hx, hy), corner(-hx, hy)]
+            vec![
+                corner(-hx, -hy),
+                corner(hx, -hy),
+                corner(hx, hy),
+                corner(-hx, hy),
+            ]
         };
         Shape::Rect {
             center,
@@ -329,7 +354,11 @@ impl Shape {
             Shape::Rect { region, .. } | Shape::Polygon(region) => out.push(Atom::Poly(region)),
             Shape::Disc { center, radius } => out.push(Atom::Seg(*center, *center, *radius)),
             Shape::Capsule { a, b, radius } => out.push(Atom::Seg(*a, *b, *radius)),
-            Shape::Annulus { center, inner, outer } => out.push(Atom::Ann(*center, *inner, *outer)),
+            Shape::Annulus {
+                center,
+                inner,
+                outer,
+            } => out.push(Atom::Ann(*center, *inner, *outer)),
             Shape::Union(parts) => {
                 for p in parts {
                     p.atoms(out);
@@ -357,7 +386,9 @@ impl Shape {
                 b.add(*q);
             }
             Shape::Polyline(pts) | Shape::Loop(pts) => pts.iter().for_each(|p| b.add(*p)),
-            Shape::Rect { region, .. } | Shape::Polygon(region) => region.outer.iter().for_each(|p| b.add(*p)),
+            Shape::Rect { region, .. } | Shape::Polygon(region) => {
+                region.outer.iter().for_each(|p| b.add(*p))
+            }
             Shape::Disc { center, radius } => {
                 b.add(*center);
                 b = b.inflate(*radius);
@@ -391,7 +422,11 @@ impl Shape {
             Shape::Polygon(r) => r.outer.clone(),
             Shape::Disc { center, .. } => vec![*center],
             Shape::Capsule { a, b, .. } => vec![*a, *b],
-            Shape::Annulus { center, inner, outer } => vec![[center[0] + 0.5 * (inner + outer), center[1]]],
+            Shape::Annulus {
+                center,
+                inner,
+                outer,
+            } => vec![[center[0] + 0.5 * (inner + outer), center[1]]],
             Shape::Union(parts) => parts.iter().flat_map(|p| p.defining_points()).collect(),
         }
     }
@@ -400,7 +435,10 @@ impl Shape {
     pub fn dist_box(&self, b: &Aabb) -> f64 {
         let mut atoms = Vec::new();
         self.atoms(&mut atoms);
-        atoms.iter().map(|a| atom_dist_box(a, b)).fold(f64::INFINITY, f64::min)
+        atoms
+            .iter()
+            .map(|a| atom_dist_box(a, b))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Distance between two shapes (0 when they meet).
@@ -467,7 +505,8 @@ impl Shape {
         }
         if atoms.len() > 1 && depth < 12 {
             let m = [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])];
-            return self.contains_segment_depth(p, m, tol, depth + 1) && self.contains_segment_depth(m, q, tol, depth + 1);
+            return self.contains_segment_depth(p, m, tol, depth + 1)
+                && self.contains_segment_depth(m, q, tol, depth + 1);
         }
         false
     }
@@ -476,15 +515,21 @@ impl Shape {
 fn atom_contains_segment(a: &Atom, p: Pt, q: Pt, tol: f64) -> bool {
     match a {
         Atom::Seg(s, e, rr) => {
-            *rr > 0.0 && dist_point_segment(p, *s, *e) <= rr - tol && dist_point_segment(q, *s, *e) <= rr - tol
+            *rr > 0.0
+                && dist_point_segment(p, *s, *e) <= rr - tol
+                && dist_point_segment(q, *s, *e) <= rr - tol
         }
         Atom::Poly(reg) => {
             reg.side(p) == Side::Inside
                 && reg.side(q) == Side::Inside
-                && reg.edges().all(|(u, v)| dist_segment_segment(p, q, u, v) > tol)
+                && reg
+                    .edges()
+                    .all(|(u, v)| dist_segment_segment(p, q, u, v) > tol)
         }
         Atom::Ann(c, ri, ro) => {
-            dist(p, *c) <= ro - tol && dist(q, *c) <= ro - tol && dist_point_segment(*c, p, q) >= ri + tol
+            dist(p, *c) <= ro - tol
+                && dist(q, *c) <= ro - tol
+                && dist_point_segment(*c, p, q) >= ri + tol
         }
     }
 }
@@ -494,7 +539,10 @@ fn atom_contains_box(a: &Atom, b: &Aabb, r: f64, tol: f64) -> bool {
     match a {
         Atom::Seg(s, e, rr) => {
             let rad = rr + r;
-            rad > 0.0 && corners.iter().all(|c| dist_point_segment(*c, *s, *e) <= rad - tol)
+            rad > 0.0
+                && corners
+                    .iter()
+                    .all(|c| dist_point_segment(*c, *s, *e) <= rad - tol)
         }
         Atom::Poly(reg) => {
             let exact = corners.iter().all(|c| reg.side(*c) == Side::Inside)
@@ -535,7 +583,9 @@ fn region_box_dist(reg: &Region, b: &Aabb) -> f64 {
     if reg.outer.first().is_some_and(|p| b.contains(*p)) {
         return 0.0;
     }
-    reg.edges().map(|(u, v)| seg_box_dist(u, v, b)).fold(f64::INFINITY, f64::min)
+    reg.edges()
+        .map(|(u, v)| seg_box_dist(u, v, b))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Range [lo, hi] of distances from `c` over the atom.
@@ -583,7 +633,9 @@ fn atom_dist_box(a: &Atom, b: &Aabb) -> f64 {
 
 fn atom_dist(x: &Atom, y: &Atom) -> f64 {
     match (x, y) {
-        (Atom::Seg(a, b, r1), Atom::Seg(c, d, r2)) => (dist_segment_segment(*a, *b, *c, *d) - r1 - r2).max(0.0),
+        (Atom::Seg(a, b, r1), Atom::Seg(c, d, r2)) => {
+            (dist_segment_segment(*a, *b, *c, *d) - r1 - r2).max(0.0)
+        }
         (Atom::Seg(a, b, r), Atom::Poly(reg)) | (Atom::Poly(reg), Atom::Seg(a, b, r)) => {
             let d = if reg.side(*a) != Side::Outside || reg.side(*b) != Side::Outside {
                 0.0
@@ -595,7 +647,9 @@ fn atom_dist(x: &Atom, y: &Atom) -> f64 {
             (d - r).max(0.0)
         }
         (Atom::Poly(p), Atom::Poly(q)) => {
-            if p.outer.iter().any(|v| q.side(*v) != Side::Outside) || q.outer.iter().any(|v| p.side(*v) != Side::Outside) {
+            if p.outer.iter().any(|v| q.side(*v) != Side::Outside)
+                || q.outer.iter().any(|v| p.side(*v) != Side::Outside)
+            {
                 return 0.0;
             }
             let mut best = f64::INFINITY;
@@ -623,7 +677,10 @@ mod tests {
 
     #[test]
     fn disc_box_distances() {
-        let d = Shape::Disc { center: [3.0, 0.5], radius: 1.0 };
+        let d = Shape::Disc {
+            center: [3.0, 0.5],
+            radius: 1.0,
+        };
         assert!((d.dist_box(&unit_box()) - 1.0).abs() < 1e-12);
         assert!(!d.contains_box(&unit_box(), 0.0, 1e-9));
         assert!(d.contains_box(&unit_box(), 2.5, 1e-9));
@@ -647,21 +704,37 @@ mod tests {
 
     #[test]
     fn annulus_distances() {
-        let a = Shape::Annulus { center: [0.0, 0.0], inner: 2.0, outer: 3.0 };
+        let a = Shape::Annulus {
+            center: [0.0, 0.0],
+            inner: 2.0,
+            outer: 3.0,
+        };
         assert!((a.dist_point([0.5, 0.0]) - 1.5).abs() < 1e-12);
         assert!((a.dist_point([5.0, 0.0]) - 2.0).abs() < 1e-12);
         assert_eq!(a.dist_point([2.5, 0.0]), 0.0);
         assert!(a.contains_segment([2.5, 0.0], [0.0, 2.5], 1e-9) == false);
         assert!(a.contains_segment([2.5, 0.0], [2.4, 0.3], 1e-9));
-        let disc = Shape::Disc { center: [0.0, 0.0], radius: 1.0 };
+        let disc = Shape::Disc {
+            center: [0.0, 0.0],
+            radius: 1.0,
+        };
         assert!((a.dist_shape(&disc) - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn segment_distances_are_exact_zero_on_touch() {
-        assert_eq!(dist_segment_segment([0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]), 0.0);
-        assert_eq!(dist_segment_segment([0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [2.0, 5.0]), 0.0);
-        assert!((dist_segment_segment([0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(
+            dist_segment_segment([0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]),
+            0.0
+        );
+        assert_eq!(
+            dist_segment_segment([0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [2.0, 5.0]),
+            0.0
+        );
+        assert!(
+            (dist_segment_segment([0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]) - 1.0).abs()
+                < 1e-12
+        );
     }
 
     #[test]

@@ -54,11 +54,23 @@ pub fn cells_along(extent: f64, h: f64) -> usize {
 
 impl Grid {
     pub fn cell_box(&self, i: usize, j: usize) -> Aabb {
-        let lo = [self.origin[0] + i as f64 * self.h, self.origin[1] + j as f64 * self.h];
-        Aabb::new(lo, [self.origin[0] + (i + 1) as f64 * self.h, self.origin[1] + (j + 1) as f64 * self.h])
+        let lo = [
+            self.origin[0] + i as f64 * self.h,
+            self.origin[1] + j as f64 * self.h,
+        ];
+        Aabb::new(
+            lo,
+            [
+                self.origin[0] + (i + 1) as f64 * self.h,
+                self.origin[1] + (j + 1) as f64 * self.h,
+            ],
+        )
     }
     pub fn center(&self, i: usize, j: usize) -> Pt {
-        [self.origin[0] + (i as f64 + 0.5) * self.h, self.origin[1] + (j as f64 + 0.5) * self.h]
+        [
+            self.origin[0] + (i as f64 + 0.5) * self.h,
+            self.origin[1] + (j as f64 + 0.5) * self.h,
+        ]
     }
     #[inline]
     pub fn idx(&self, i: usize, j: usize) -> usize {
@@ -134,60 +146,89 @@ pub fn rasterize(p: &Problem) -> Grid {
     let h = p.cell;
     let nx = cells_along(p.bounds.hi[0] - p.bounds.lo[0], h);
     let ny = cells_along(p.bounds.hi[1] - p.bounds.lo[1], h);
-    let mut grid = Grid { nx, ny, origin: p.bounds.lo, h, cells: vec![0u8; nx * ny] };
+    let mut grid = Grid {
+        nx,
+        ny,
+        origin: p.bounds.lo,
+        h,
+        cells: vec![0u8; nx * ny],
+    };
     let tol = p.tolerance();
     let r = p.footprint_radius;
     let init_bb = p.init.bbox().inflate(tol);
     let goal_bb = p.goal.bbox().inflate(tol);
-    let ob_bbs: Vec<Aabb> = p.obstacles.iter().map(|o| o.shape.bbox().inflate(r + tol)).collect();
+    let ob_bbs: Vec<Aabb> = p
+        .obstacles
+        .iter()
+        .map(|o| o.shape.bbox().inflate(r + tol))
+        .collect();
     let origin = grid.origin;
     let cell_box = move |i: usize, j: usize| {
         Aabb::new(
             [origin[0] + i as f64 * h, origin[1] + j as f64 * h],
-            [origin[0] + (i + 1) as f64 * h, origin[1] + (j + 1) as f64 * h],
+            [
+                origin[0] + (i + 1) as f64 * h,
+                origin[1] + (j + 1) as f64 * h,
+            ],
         )
     };
     let fast_map = p.map.as_ref().map(|m| MapRows::new(m, &grid, r));
-    grid.cells.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-        let band = Aabb::new([f64::NEG_INFINITY, origin[1] + j as f64 * h], [f64::INFINITY, origin[1] + (j + 1) as f64 * h]);
-        let active: Vec<usize> = (0..p.obstacles.len()).filter(|&k| ob_bbs[k].intersects(&band)).collect();
-        let map_row = fast_map.as_ref().map(|f| f.row(j));
-        for (i, slot) in row.iter_mut().enumerate() {
-            let b = cell_box(i, j);
-            let mut meets = !p.bounds.contains_box(&b);
-            let mut blocked = false;
-            for &k in &active {
-                if !ob_bbs[k].intersects(&b) {
-                    continue;
+    grid.cells
+        .par_chunks_mut(nx)
+        .enumerate()
+        .for_each(|(j, row)| {
+            let band = Aabb::new(
+                [f64::NEG_INFINITY, origin[1] + j as f64 * h],
+                [f64::INFINITY, origin[1] + (j + 1) as f64 * h],
+            );
+            let active: Vec<usize> = (0..p.obstacles.len())
+                .filter(|&k| ob_bbs[k].intersects(&band))
+                .collect();
+            let map_row = fast_map.as_ref().map(|f| f.row(j));
+            for (i, slot) in row.iter_mut().enumerate() {
+                let b = cell_box(i, j);
+                let mut meets = !p.bounds.contains_box(&b);
+                let mut blocked = false;
+                for &k in &active {
+                    if !ob_bbs[k].intersects(&b) {
+                        continue;
+                    }
+                    let s = &p.obstacles[k].shape;
+                    if s.contains_box(&b, r, tol) {
+                        blocked = true;
+                        break;
+                    }
+                    if !meets && s.dist_box(&b) <= r + tol {
+                        meets = true;
+                    }
                 }
-                let s = &p.obstacles[k].shape;
-                if s.contains_box(&b, r, tol) {
-                    blocked = true;
-                    break;
+                if !blocked {
+                    if let (Some(f), Some(mr)) = (&fast_map, &map_row) {
+                        let (mm, inside) = f.query(mr, i);
+                        blocked = inside;
+                        meets |= mm;
+                    }
                 }
-                if !meets && s.dist_box(&b) <= r + tol {
-                    meets = true;
-                }
+                let c = if blocked {
+                    Cstr::Blocked
+                } else if meets {
+                    Cstr::Mixed
+                } else {
+                    Cstr::Free
+                };
+                let mi = if init_bb.intersects(&b) {
+                    member_of(&p.init, &b, tol)
+                } else {
+                    Member::Out
+                };
+                let mg = if goal_bb.intersects(&b) {
+                    member_of(&p.goal, &b, tol)
+                } else {
+                    Member::Out
+                };
+                *slot = c as u8 | (mi as u8) << 2 | (mg as u8) << 4;
             }
-            if !blocked {
-                if let (Some(f), Some(mr)) = (&fast_map, &map_row) {
-                    let (mm, inside) = f.query(mr, i);
-                    blocked = inside;
-                    meets |= mm;
-                }
-            }
-            let c = if blocked {
-                Cstr::Blocked
-            } else if meets {
-                Cstr::Mixed
-            } else {
-                Cstr::Free
-            };
-            let mi = if init_bb.intersects(&b) { member_of(&p.init, &b, tol) } else { Member::Out };
-            let mg = if goal_bb.intersects(&b) { member_of(&p.goal, &b, tol) } else { Member::Out };
-            *slot = c as u8 | (mi as u8) << 2 | (mg as u8) << 4;
-        }
-    });
+        });
     grid
 }
 
@@ -215,7 +256,12 @@ struct MapRow {
 impl<'a> MapRows<'a> {
     fn new(m: &'a OccupancyMap, g: &Grid, r: f64) -> Self {
         let ext = m.extent();
-        let cb = |i: usize, axis: usize| (g.origin[axis] + i as f64 * g.h, g.origin[axis] + (i + 1) as f64 * g.h);
+        let cb = |i: usize, axis: usize| {
+            (
+                g.origin[axis] + i as f64 * g.h,
+                g.origin[axis] + (i + 1) as f64 * g.h,
+            )
+        };
         let mut s = MapRows {
             m,
             nx: g.nx,
@@ -236,7 +282,8 @@ impl<'a> MapRows<'a> {
             let (lo, hi) = cb(j, 1);
             s.rows_closed.push(m.closed_range(1, lo - r, hi + r));
             s.rows_open.push(m.open_range(1, lo, hi));
-            s.inside_extent_rows.push(ext.lo[1] <= lo && hi <= ext.hi[1]);
+            s.inside_extent_rows
+                .push(ext.lo[1] <= lo && hi <= ext.hi[1]);
         }
         s
     }
@@ -268,7 +315,11 @@ impl<'a> MapRows<'a> {
             any_prefix[c + 1] = any_prefix[c] + u32::from(any[c]);
             all_prefix[c + 1] = all_prefix[c] + u32::from(all[c]);
         }
-        MapRow { any_prefix, all_prefix, open_rows }
+        MapRow {
+            any_prefix,
+            all_prefix,
+            open_rows,
+        }
     }
 
     fn query(&self, row: &MapRow, i: usize) -> (bool, bool) {
@@ -281,7 +332,9 @@ impl<'a> MapRows<'a> {
             && row.open_rows
             && self.inside_extent[i]
             && match self.cols_open[i] {
-                Some((c0, c1)) => (row.all_prefix[c1 + 1] - row.all_prefix[c0]) as usize == c1 - c0 + 1,
+                Some((c0, c1)) => {
+                    (row.all_prefix[c1 + 1] - row.all_prefix[c0]) as usize == c1 - c0 + 1
+                }
                 None => false,
             };
         (meets, inside)
@@ -291,14 +344,19 @@ impl<'a> MapRows<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::{load_bytes, LoadOptions};
+    use crate::spec::{LoadOptions, load_bytes};
     use std::path::Path;
 
     fn problem(body: &str) -> Problem {
         let text = format!(
             "version = 1\nname = \"t\"\n[space]\naxes = [\"x\", \"y\"]\nbounds = [[0.0, 10.0], [0.0, 10.0]]\ncell = 1.0\n{body}"
         );
-        load_bytes(Path::new("t.toml"), text.as_bytes(), &LoadOptions::default()).unwrap()
+        load_bytes(
+            Path::new("t.toml"),
+            text.as_bytes(),
+            &LoadOptions::default(),
+        )
+        .unwrap()
     }
 
     #[test]

@@ -75,7 +75,14 @@ fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
             }
             vec![(pts, true)]
         }
-        Shape::Annulus { center, inner, outer } => vec![(circle(*center, *outer), true), (circle(*center, *inner), false)],
+        Shape::Annulus {
+            center,
+            inner,
+            outer,
+        } => vec![
+            (circle(*center, *outer), true),
+            (circle(*center, *inner), false),
+        ],
         Shape::Union(parts) => parts.iter().flat_map(outlines).collect(),
     }
 }
@@ -85,7 +92,11 @@ pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError>
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let w = p.bounds.hi[0] - p.bounds.lo[0];
     let h = p.bounds.hi[1] - p.bounds.lo[1];
     let pw = 1100u32;
@@ -132,7 +143,12 @@ fn shade_grid<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, g: &Grid) -> Result
                     if let Some((s, c)) = r {
                         if c != Cstr::Free {
                             let lo = g.cell_box(s * step, bj * step).lo;
-                            let hi = g.cell_box((bi * step).min(g.nx) - 1, ((bj + 1) * step).min(g.ny) - 1).hi;
+                            let hi = g
+                                .cell_box(
+                                    (bi * step).min(g.nx) - 1,
+                                    ((bj + 1) * step).min(g.ny) - 1,
+                                )
+                                .hi;
                             rects.push((lo, hi, c));
                         }
                     }
@@ -150,7 +166,11 @@ fn shade_grid<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, g: &Grid) -> Result
     Ok(())
 }
 
-fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, plotters::coord::Shift>) -> Result<(), RenderError> {
+fn draw<DB: DrawingBackend>(
+    p: &Problem,
+    a: &Analysis,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), RenderError> {
     root.fill(&WHITE).map_err(draw_err)?;
     let r = &a.report;
     let caption = format!("{}: {}", p.name, r.verdict.as_str());
@@ -159,7 +179,10 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
-        .build_cartesian_2d(p.bounds.lo[0]..p.bounds.hi[0], p.bounds.lo[1]..p.bounds.hi[1])
+        .build_cartesian_2d(
+            p.bounds.lo[0]..p.bounds.hi[0],
+            p.bounds.lo[1]..p.bounds.hi[1],
+        )
         .map_err(draw_err)?;
     chart
         .configure_mesh()
@@ -174,12 +197,18 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
         shade_grid(&mut chart, g)?;
     }
     chart
-        .draw_series(std::iter::once(PathElement::new(vec![(-1e300, -1e300)], BLOCKED.filled())))
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(-1e300, -1e300)],
+            BLOCKED.filled(),
+        )))
         .map_err(draw_err)?
         .label("blocked cells")
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], BLOCKED.filled()));
     chart
-        .draw_series(std::iter::once(PathElement::new(vec![(-1e300, -1e300)], MIXED.filled())))
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(-1e300, -1e300)],
+            MIXED.filled(),
+        )))
         .map_err(draw_err)?
         .label("undecided cells")
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], MIXED.filled()));
@@ -189,26 +218,41 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
     for ob in &p.obstacles {
         for (pts, filled) in outlines(&ob.shape) {
             let line: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
-            let style = if filled { OBSTACLE.mix(0.35).filled() } else { OBSTACLE.stroke_width(2) };
+            let style = if filled {
+                OBSTACLE.mix(0.35).filled()
+            } else {
+                OBSTACLE.stroke_width(2)
+            };
             let mut closed = line.clone();
             if let Some(f) = line.first() {
                 closed.push(*f);
             }
             let s = chart
-                .draw_series(std::iter::once(Polygon::new(if filled { line.clone() } else { vec![] }, style)))
+                .draw_series(std::iter::once(Polygon::new(
+                    if filled { line.clone() } else { vec![] },
+                    style,
+                )))
                 .map_err(draw_err)?;
             if first {
-                s.label("obstacle (exact)")
-                    .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], OBSTACLE.mix(0.35).filled()));
+                s.label("obstacle (exact)").legend(|(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], OBSTACLE.mix(0.35).filled())
+                });
                 first = false;
             }
             chart
-                .draw_series(std::iter::once(PathElement::new(if filled { closed } else { line }, OBSTACLE.stroke_width(2))))
+                .draw_series(std::iter::once(PathElement::new(
+                    if filled { closed } else { line },
+                    OBSTACLE.stroke_width(2),
+                )))
                 .map_err(draw_err)?;
         }
         if let Some(c) = ob.shape.defining_points().first() {
             chart
-                .draw_series(std::iter::once(Text::new(ob.name.clone(), (c[0], c[1]), ("sans-serif", 13).into_font().color(&BLACK))))
+                .draw_series(std::iter::once(Text::new(
+                    ob.name.clone(),
+                    (c[0], c[1]),
+                    ("sans-serif", 13).into_font().color(&BLACK),
+                )))
                 .map_err(draw_err)?;
         }
     }
@@ -222,7 +266,12 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
                     .draw_series(std::iter::once(Circle::new(line[0], 5, col.filled())))
                     .map_err(draw_err)?;
             } else if filled {
-                chart.draw_series(std::iter::once(Polygon::new(line.clone(), col.mix(0.3).filled()))).map_err(draw_err)?;
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        line.clone(),
+                        col.mix(0.3).filled(),
+                    )))
+                    .map_err(draw_err)?;
             }
             let mut closed = line.clone();
             if filled {
@@ -231,10 +280,15 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
                 }
             }
             let s = chart
-                .draw_series(std::iter::once(PathElement::new(closed, col.stroke_width(3))))
+                .draw_series(std::iter::once(PathElement::new(
+                    closed,
+                    col.stroke_width(3),
+                )))
                 .map_err(draw_err)?;
             if first {
-                s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(3)));
+                s.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(3))
+                });
                 first = false;
             }
         }
@@ -246,7 +300,10 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
             line.push(*f);
         }
         chart
-            .draw_series(std::iter::once(PathElement::new(line.clone(), WITNESS.stroke_width(2))))
+            .draw_series(std::iter::once(PathElement::new(
+                line.clone(),
+                WITNESS.stroke_width(2),
+            )))
             .map_err(draw_err)?
             .label(format!("witness loop (winding {})", w.winding))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], WITNESS.stroke_width(2)));
@@ -267,11 +324,18 @@ fn draw<DB: DrawingBackend>(p: &Problem, a: &Analysis, root: &DrawingArea<DB, pl
             let left = (m.0 - uy * 0.6, m.1 + ux * 0.6);
             let right = (m.0 + uy * 0.6, m.1 - ux * 0.6);
             chart
-                .draw_series(std::iter::once(Polygon::new(vec![tip, left, right], WITNESS.filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    vec![tip, left, right],
+                    WITNESS.filled(),
+                )))
                 .map_err(draw_err)?;
         }
         chart
-            .draw_series(std::iter::once(Cross::new((w.point[0], w.point[1]), 7, WITNESS.stroke_width(3))))
+            .draw_series(std::iter::once(Cross::new(
+                (w.point[0], w.point[1]),
+                7,
+                WITNESS.stroke_width(3),
+            )))
             .map_err(draw_err)?
             .label(format!("point in `{}` (hole)", w.obstacle))
             .legend(|(x, y)| Cross::new((x + 7, y), 5, WITNESS.stroke_width(2)));

@@ -53,7 +53,10 @@ impl Diagnostic for SpecProblem {
 #[derive(Debug)]
 pub enum SpecError {
     /// The file (or the map it names) could not be read.
-    Io { path: PathBuf, error: std::io::Error },
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     /// The bytes are not UTF-8 text.
     NotUtf8 { path: PathBuf, valid_up_to: usize },
     /// One or more problems, all reported.
@@ -123,9 +126,9 @@ impl Diagnostic for SpecError {
     }
     fn related<'a>(&'a self) -> Option<Box<dyn Iterator<Item = &'a dyn Diagnostic> + 'a>> {
         match self {
-            SpecError::Invalid { problems, .. } => Some(Box::new(
-                problems.iter().map(|p| p as &dyn Diagnostic),
-            )),
+            SpecError::Invalid { problems, .. } => {
+                Some(Box::new(problems.iter().map(|p| p as &dyn Diagnostic)))
+            }
             _ => None,
         }
     }
@@ -162,7 +165,13 @@ impl Problems {
         }
     }
 
-    pub fn push(&mut self, span: Range<usize>, key: &str, message: impl Into<String>, help: Option<String>) {
+    pub fn push(
+        &mut self,
+        span: Range<usize>,
+        key: &str,
+        message: impl Into<String>,
+        help: Option<String>,
+    ) {
         let start = span.start.min(self.text_len);
         let end = span.end.clamp(start, self.text_len);
         self.list.push(SpecProblem {

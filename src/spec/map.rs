@@ -40,8 +40,14 @@ impl OccupancyMap {
     pub fn pixel_box(&self, col: usize, row: usize) -> Aabb {
         let r = self.resolution;
         Aabb::new(
-            [self.origin[0] + col as f64 * r, self.origin[1] + row as f64 * r],
-            [self.origin[0] + (col + 1) as f64 * r, self.origin[1] + (row + 1) as f64 * r],
+            [
+                self.origin[0] + col as f64 * r,
+                self.origin[1] + row as f64 * r,
+            ],
+            [
+                self.origin[0] + (col + 1) as f64 * r,
+                self.origin[1] + (row + 1) as f64 * r,
+            ],
         )
     }
     pub fn pixel_center(&self, col: usize, row: usize) -> [f64; 2] {
@@ -74,7 +80,10 @@ impl OccupancyMap {
             return None;
         }
         let b = self.pixel_box(c, r);
-        let inside = p[0] - b.lo[0] >= tol && b.hi[0] - p[0] >= tol && p[1] - b.lo[1] >= tol && b.hi[1] - p[1] >= tol;
+        let inside = p[0] - b.lo[0] >= tol
+            && b.hi[0] - p[0] >= tol
+            && p[1] - b.lo[1] >= tol
+            && b.hi[1] - p[1] >= tol;
         inside.then_some((c, r))
     }
 }
@@ -139,7 +148,10 @@ pub fn decode_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), PgmError> {
         pos += 1;
         let data = &bytes[pos..];
         if data.len() < n {
-            return Err(PgmError::Truncated { expected: n, found: data.len() });
+            return Err(PgmError::Truncated {
+                expected: n,
+                found: data.len(),
+            });
         }
         for &v in &data[..n] {
             if u64::from(v) > maxval {
@@ -149,7 +161,8 @@ pub fn decode_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), PgmError> {
         }
     } else {
         for found in 0..n {
-            let v = next_number(bytes, &mut pos).ok_or(PgmError::Truncated { expected: n, found })?;
+            let v =
+                next_number(bytes, &mut pos).ok_or(PgmError::Truncated { expected: n, found })?;
             if v > maxval {
                 return Err(PgmError::BadValue(v));
             }
@@ -185,13 +198,24 @@ fn next_number(bytes: &[u8], pos: &mut usize) -> Option<u64> {
 /// Applies the ROS thresholds: p = (255 - v)/255 (v/255 when negated);
 /// p > occupied is an obstacle, p < free is free, else unknown = obstacle.
 /// Flips rows so that row 0 is the bottom of the image.
-pub fn classify(width: usize, height: usize, values: &[u8], occupied: f64, free: f64, negate: bool) -> Vec<bool> {
+pub fn classify(
+    width: usize,
+    height: usize,
+    values: &[u8],
+    occupied: f64,
+    free: f64,
+    negate: bool,
+) -> Vec<bool> {
     let mut out = vec![true; width * height];
     for top_row in 0..height {
         let row = height - 1 - top_row;
         for col in 0..width {
             let v = f64::from(values[top_row * width + col]);
-            let p = if negate { v / 255.0 } else { (255.0 - v) / 255.0 };
+            let p = if negate {
+                v / 255.0
+            } else {
+                (255.0 - v) / 255.0
+            };
             out[row * width + col] = !(p < free) || p > occupied;
         }
     }
@@ -222,7 +246,13 @@ mod tests {
     #[test]
     fn bad_pgm_is_an_error() {
         assert_eq!(decode_pgm(b"P6\n1 1\n255\n\0"), Err(PgmError::BadMagic));
-        assert_eq!(decode_pgm(b"P5\n2 2\n255\n\0"), Err(PgmError::Truncated { expected: 4, found: 1 }));
+        assert_eq!(
+            decode_pgm(b"P5\n2 2\n255\n\0"),
+            Err(PgmError::Truncated {
+                expected: 4,
+                found: 1
+            })
+        );
         assert!(decode_pgm(b"P5\n").is_err());
         assert_eq!(decode_pgm(b"P2 1 1 300 5"), Err(PgmError::BadMaxval(300)));
     }

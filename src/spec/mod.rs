@@ -226,16 +226,22 @@ impl Problem {
         let mut out = Vec::new();
         let bb = s.bbox();
         for ob in &self.obstacles {
-            if ob.shape.bbox().inflate(r + tol).intersects(&bb) && s.dist_shape(&ob.shape) <= r + tol {
+            if ob.shape.bbox().inflate(r + tol).intersects(&bb)
+                && s.dist_shape(&ob.shape) <= r + tol
+            {
                 out.push(ob.name.clone());
             }
         }
         if let Some(m) = &self.map {
             let q = bb.inflate(r + tol);
-            if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, q.lo[0], q.hi[0]), m.closed_range(1, q.lo[1], q.hi[1])) {
+            if let (Some((c0, c1)), Some((r0, r1))) = (
+                m.closed_range(0, q.lo[0], q.hi[0]),
+                m.closed_range(1, q.lo[1], q.hi[1]),
+            ) {
                 'o: for row in r0..=r1 {
                     for col in c0..=c1 {
-                        if m.is_obstacle(col, row) && s.dist_box(&m.pixel_box(col, row)) <= r + tol {
+                        if m.is_obstacle(col, row) && s.dist_box(&m.pixel_box(col, row)) <= r + tol
+                        {
                             out.push("map".into());
                             break 'o;
                         }
@@ -265,8 +271,13 @@ pub fn map_box(m: &OccupancyMap, b: &Aabb, r: f64) -> (bool, bool) {
         }
     }
     let inside = meets && m.extent().contains_box(b) && {
-        match (m.open_range(0, b.lo[0], b.hi[0]), m.open_range(1, b.lo[1], b.hi[1])) {
-            (Some((c0, c1)), Some((r0, r1))) => (r0..=r1).all(|row| (c0..=c1).all(|col| m.is_obstacle(col, row))),
+        match (
+            m.open_range(0, b.lo[0], b.hi[0]),
+            m.open_range(1, b.lo[1], b.hi[1]),
+        ) {
+            (Some((c0, c1)), Some((r0, r1))) => {
+                (r0..=r1).all(|row| (c0..=c1).all(|col| m.is_obstacle(col, row)))
+            }
             _ => false,
         }
     };

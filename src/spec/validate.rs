@@ -2,7 +2,7 @@
 //! [`Problem`], collecting every problem instead of stopping at the first.
 
 use super::error::Problems;
-use super::map::{classify, decode_pgm, OccupancyMap};
+use super::map::{OccupancyMap, classify, decode_pgm};
 use super::raw::{RawShape, RawSpec};
 use super::{Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv};
 use crate::geometry::{Aabb, Pt, Region, Shape};
@@ -10,7 +10,12 @@ use geo::Validation;
 use std::path::Path;
 use toml::Spanned;
 
-pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOptions) -> Result<Problem, SpecError> {
+pub(super) fn validate(
+    path: &Path,
+    text: String,
+    sha256: String,
+    opts: &LoadOptions,
+) -> Result<Problem, SpecError> {
     let mut probs = Problems::new(path, &text);
     let raw: RawSpec = match toml::from_str(&text) {
         Ok(r) => r,
@@ -37,7 +42,11 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
         );
     }
     let name = raw.name.get_ref().clone();
-    if name.is_empty() || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-') {
+    if name.is_empty()
+        || !name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-')
+    {
         probs.push(
             raw.name.span(),
             "name",
@@ -48,9 +57,18 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
 
     // [space]
     let space = raw.space.get_ref();
-    let axes: Vec<String> = space.axes.get_ref().iter().map(|a| a.get_ref().clone()).collect();
+    let axes: Vec<String> = space
+        .axes
+        .get_ref()
+        .iter()
+        .map(|a| a.get_ref().clone())
+        .collect();
     if axes.len() != 2 || axes[0] == axes[1] || axes.iter().any(|a| a.is_empty()) {
-        probs.add(space.axes.span(), "space.axes", "axes must be exactly two distinct, non-empty names");
+        probs.add(
+            space.axes.span(),
+            "space.axes",
+            "axes must be exactly two distinct, non-empty names",
+        );
     }
     let axes2 = [
         axes.first().cloned().unwrap_or_else(|| "a0".into()),
@@ -63,7 +81,10 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
             probs.add(
                 space.bounds.span(),
                 "space.bounds",
-                format!("bounds of axis {k} must be finite with min < max, got [{}, {}]", r[0], r[1]),
+                format!(
+                    "bounds of axis {k} must be finite with min < max, got [{}, {}]",
+                    r[0], r[1]
+                ),
             );
             bounds_ok = false;
         }
@@ -71,7 +92,11 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
     let bounds = Aabb::new([bb[0][0], bb[1][0]], [bb[0][1], bb[1][1]]);
     let cell = opts.cell.unwrap_or(*space.cell.get_ref());
     if !(cell.is_finite() && cell > 0.0) {
-        probs.add(space.cell.span(), "space.cell", format!("cell must be a finite number > 0, got {cell}"));
+        probs.add(
+            space.cell.span(),
+            "space.cell",
+            format!("cell must be a finite number > 0, got {cell}"),
+        );
     } else if bounds_ok {
         let nx = ((bounds.hi[0] - bounds.lo[0]) / cell).ceil();
         let ny = ((bounds.hi[1] - bounds.lo[1]) / cell).ceil();
@@ -102,13 +127,27 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
         match fp.kind.get_ref().as_str() {
             "point" => {
                 if let Some(r) = &fp.radius {
-                    probs.add(r.span(), "footprint.radius", "a point footprint takes no radius");
+                    probs.add(
+                        r.span(),
+                        "footprint.radius",
+                        "a point footprint takes no radius",
+                    );
                 }
             }
             "disc" => match &fp.radius {
-                Some(r) if r.get_ref().is_finite() && *r.get_ref() > 0.0 => footprint_radius = *r.get_ref(),
-                Some(r) => probs.add(r.span(), "footprint.radius", format!("radius must be finite and > 0, got {}", r.get_ref())),
-                None => probs.add(fp.kind.span(), "footprint.radius", "a disc footprint needs `radius`"),
+                Some(r) if r.get_ref().is_finite() && *r.get_ref() > 0.0 => {
+                    footprint_radius = *r.get_ref()
+                }
+                Some(r) => probs.add(
+                    r.span(),
+                    "footprint.radius",
+                    format!("radius must be finite and > 0, got {}", r.get_ref()),
+                ),
+                None => probs.add(
+                    fp.kind.span(),
+                    "footprint.radius",
+                    "a disc footprint needs `radius`",
+                ),
             },
             other => probs.push(
                 fp.kind.span(),
@@ -132,10 +171,18 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
                 let s = n.get_ref().clone();
                 if let Some((_, first)) = names.iter().find(|(m, _)| *m == s) {
                     let line = probs.line_of(first.start);
-                    probs.add(n.span(), &format!("{key}.name"), format!("obstacle name {s:?} is already used on line {line}"));
+                    probs.add(
+                        n.span(),
+                        &format!("{key}.name"),
+                        format!("obstacle name {s:?} is already used on line {line}"),
+                    );
                 }
                 if s.is_empty() {
-                    probs.add(n.span(), &format!("{key}.name"), "obstacle name must not be empty");
+                    probs.add(
+                        n.span(),
+                        &format!("{key}.name"),
+                        "obstacle name must not be empty",
+                    );
                 }
                 names.push((s.clone(), n.span()));
                 s
@@ -144,7 +191,11 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
         };
         if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
             if bounds_ok && !shape.bbox().inflate(footprint_radius).intersects(&bounds) {
-                probs.add(span.clone(), &key, "obstacle lies entirely outside space.bounds");
+                probs.add(
+                    span.clone(),
+                    &key,
+                    "obstacle lies entirely outside space.bounds",
+                );
             }
             obstacles.push(Obstacle { name, shape });
             obstacle_spans.push(span);
@@ -159,31 +210,61 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
         let m = m.get_ref();
         let res = *m.resolution.get_ref();
         if !(res.is_finite() && res > 0.0) {
-            probs.add(m.resolution.span(), "map.resolution", format!("resolution must be finite and > 0, got {res}"));
+            probs.add(
+                m.resolution.span(),
+                "map.resolution",
+                format!("resolution must be finite and > 0, got {res}"),
+            );
         }
         let origin = *m.origin.get_ref();
         if !origin.iter().all(|v| v.is_finite()) {
             probs.add(m.origin.span(), "map.origin", "origin must be finite");
         }
-        let occ = m.occupied_thresh.as_ref().map(|s| *s.get_ref()).unwrap_or(0.65);
-        let free = m.free_thresh.as_ref().map(|s| *s.get_ref()).unwrap_or(0.196);
+        let occ = m
+            .occupied_thresh
+            .as_ref()
+            .map(|s| *s.get_ref())
+            .unwrap_or(0.65);
+        let free = m
+            .free_thresh
+            .as_ref()
+            .map(|s| *s.get_ref())
+            .unwrap_or(0.196);
         for (val, sp, key) in [
-            (occ, m.occupied_thresh.as_ref().map(|s| s.span()), "map.occupied_thresh"),
-            (free, m.free_thresh.as_ref().map(|s| s.span()), "map.free_thresh"),
+            (
+                occ,
+                m.occupied_thresh.as_ref().map(|s| s.span()),
+                "map.occupied_thresh",
+            ),
+            (
+                free,
+                m.free_thresh.as_ref().map(|s| s.span()),
+                "map.free_thresh",
+            ),
         ] {
             if !(0.0..=1.0).contains(&val) {
-                probs.add(sp.unwrap_or(m.image.span()), key, format!("threshold must be in [0, 1], got {val}"));
+                probs.add(
+                    sp.unwrap_or(m.image.span()),
+                    key,
+                    format!("threshold must be in [0, 1], got {val}"),
+                );
             }
         }
         if free > occ {
             probs.add(
-                m.free_thresh.as_ref().map(|s| s.span()).unwrap_or(m.image.span()),
+                m.free_thresh
+                    .as_ref()
+                    .map(|s| s.span())
+                    .unwrap_or(m.image.span()),
                 "map.free_thresh",
                 format!("free_thresh {free} exceeds occupied_thresh {occ}"),
             );
         }
         let negate = m.negate.as_ref().map(|s| *s.get_ref()).unwrap_or(false);
-        let img = path.parent().unwrap_or(Path::new(".")).join(m.image.get_ref());
+        let img = path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(m.image.get_ref());
         match std::fs::read(&img) {
             Err(e) => probs.push(
                 m.image.span(),
@@ -192,7 +273,11 @@ pub(super) fn validate(path: &Path, text: String, sha256: String, opts: &LoadOpt
                 Some("the path is relative to the spec file".into()),
             ),
             Ok(bytes) => match decode_pgm(&bytes) {
-                Err(e) => probs.add(m.image.span(), "map.image", format!("{}: {e}", img.display())),
+                Err(e) => probs.add(
+                    m.image.span(),
+                    "map.image",
+                    format!("{}: {e}", img.display()),
+                ),
                 Ok((w, h, vals)) => {
                     map_sha256 = Some(super::sha256_hex(&bytes));
                     map = Some(OccupancyMap {
@@ -279,7 +364,8 @@ fn key_from_toml_message(msg: &str) -> String {
 }
 
 const SHAPE_KEYS: [&str; 12] = [
-    "at", "from", "to", "points", "center", "size", "angle", "radius", "holes", "inner", "outer", "parts",
+    "at", "from", "to", "points", "center", "size", "angle", "radius", "holes", "inner", "outer",
+    "parts",
 ];
 
 fn allowed_keys(kind: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
@@ -328,19 +414,39 @@ fn finite_pt(p: &Spanned<Pt>, key: &str, probs: &mut Problems) -> Option<Pt> {
     if v.iter().all(|x| x.is_finite()) {
         Some(v)
     } else {
-        probs.add(p.span(), key, format!("coordinates must be finite numbers, got [{}, {}]", v[0], v[1]));
+        probs.add(
+            p.span(),
+            key,
+            format!(
+                "coordinates must be finite numbers, got [{}, {}]",
+                v[0], v[1]
+            ),
+        );
         None
     }
 }
 
-fn finite_pts(p: &Spanned<Vec<Pt>>, key: &str, min: usize, probs: &mut Problems) -> Option<Vec<Pt>> {
+fn finite_pts(
+    p: &Spanned<Vec<Pt>>,
+    key: &str,
+    min: usize,
+    probs: &mut Problems,
+) -> Option<Vec<Pt>> {
     let v = p.get_ref();
     if v.len() < min {
-        probs.add(p.span(), key, format!("needs at least {min} points, got {}", v.len()));
+        probs.add(
+            p.span(),
+            key,
+            format!("needs at least {min} points, got {}", v.len()),
+        );
         return None;
     }
     if !v.iter().flatten().all(|x| x.is_finite()) {
-        probs.add(p.span(), key, "coordinates must be finite numbers (no nan or inf)");
+        probs.add(
+            p.span(),
+            key,
+            "coordinates must be finite numbers (no nan or inf)",
+        );
         return None;
     }
     Some(v.clone())
@@ -351,12 +457,22 @@ fn positive(v: &Spanned<f64>, key: &str, probs: &mut Problems) -> Option<f64> {
     if x.is_finite() && x > 0.0 {
         Some(x)
     } else {
-        probs.add(v.span(), key, format!("must be a finite number > 0, got {x}"));
+        probs.add(
+            v.span(),
+            key,
+            format!("must be a finite number > 0, got {x}"),
+        );
         None
     }
 }
 
-fn ring_ok(pts: &[Pt], span: std::ops::Range<usize>, key: &str, what: &str, probs: &mut Problems) -> bool {
+fn ring_ok(
+    pts: &[Pt],
+    span: std::ops::Range<usize>,
+    key: &str,
+    what: &str,
+    probs: &mut Problems,
+) -> bool {
     let region = Region::new(pts.to_vec(), vec![]);
     let errs = region.geo().validation_errors();
     if errs.is_empty() {
@@ -401,7 +517,11 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
     }
     for k in required {
         if !present.iter().any(|(p, _)| p == k) {
-            probs.add(r.kind.span(), &format!("{key}.{k}"), format!("a {kind} needs `{k}`"));
+            probs.add(
+                r.kind.span(),
+                &format!("{key}.{k}"),
+                format!("a {kind} needs `{k}`"),
+            );
             ok = false;
         }
     }
@@ -432,7 +552,14 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             let size = *sz.get_ref();
             let size_ok = size.iter().all(|v| v.is_finite() && *v > 0.0);
             if !size_ok {
-                probs.add(sz.span(), &k("size"), format!("size must be finite and > 0, got [{}, {}]", size[0], size[1]));
+                probs.add(
+                    sz.span(),
+                    &k("size"),
+                    format!(
+                        "size must be finite and > 0, got [{}, {}]",
+                        size[0], size[1]
+                    ),
+                );
             }
             let angle = match &r.angle {
                 Some(a) if !a.get_ref().is_finite() => {
@@ -450,13 +577,20 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
         "disc" => {
             let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
             let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
-            Shape::Disc { center: c?, radius: rad? }
+            Shape::Disc {
+                center: c?,
+                radius: rad?,
+            }
         }
         "capsule" => {
             let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
             let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
             let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
-            Shape::Capsule { a: a?, b: b?, radius: rad? }
+            Shape::Capsule {
+                a: a?,
+                b: b?,
+                radius: rad?,
+            }
         }
         "polygon" => {
             let p = r.points.as_ref()?;
@@ -465,7 +599,11 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             if let Some(h) = &r.holes {
                 for (i, hole) in h.get_ref().iter().enumerate() {
                     if hole.len() < 3 || !hole.iter().flatten().all(|x| x.is_finite()) {
-                        probs.add(h.span(), &k(&format!("holes[{i}]")), "a hole needs at least 3 finite points");
+                        probs.add(
+                            h.span(),
+                            &k(&format!("holes[{i}]")),
+                            "a hole needs at least 3 finite points",
+                        );
                         return None;
                     }
                     holes.push(hole.clone());
@@ -478,7 +616,10 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
                     p.span(),
                     &k("points"),
                     format!("invalid polygon: {e}"),
-                    Some("the outline must be simple and holes must lie inside it without crossing".into()),
+                    Some(
+                        "the outline must be simple and holes must lie inside it without crossing"
+                            .into(),
+                    ),
                 );
                 return None;
             }
@@ -497,7 +638,11 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
                 );
                 return None;
             }
-            Shape::Annulus { center: c?, inner, outer }
+            Shape::Annulus {
+                center: c?,
+                inner,
+                outer,
+            }
         }
         "union" => {
             let parts = r.parts.as_ref()?;
@@ -523,7 +668,12 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
     Some(s)
 }
 
-fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape>, probs: &mut Problems) -> Option<Dynamics> {
+fn dynamics(
+    d: &super::raw::RawDynamics,
+    axes: &[String; 2],
+    goal: Option<&Shape>,
+    probs: &mut Problems,
+) -> Option<Dynamics> {
     let mut ok = true;
     if d.model.get_ref() != "double-integrator" {
         probs.push(
@@ -537,7 +687,11 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
     let axis = |s: &Spanned<String>, key: &str, probs: &mut Problems| -> Option<usize> {
         let i = axes.iter().position(|a| a == s.get_ref());
         if i.is_none() {
-            probs.add(s.span(), key, format!("{:?} is not one of space.axes {:?}", s.get_ref(), axes));
+            probs.add(
+                s.span(),
+                key,
+                format!("{:?} is not one of space.axes {:?}", s.get_ref(), axes),
+            );
         }
         i
     };
@@ -545,7 +699,11 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
     let c = axis(&d.control_axis, "dynamics.control_axis", probs);
     if let (Some(p), Some(c)) = (p, c) {
         if p == c {
-            probs.add(d.control_axis.span(), "dynamics.control_axis", "control_axis must differ from progress_axis");
+            probs.add(
+                d.control_axis.span(),
+                "dynamics.control_axis",
+                "control_axis must differ from progress_axis",
+            );
             ok = false;
         }
     }
@@ -554,17 +712,32 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
     let horizon = positive(&d.horizon, "dynamics.horizon", probs);
     if let (Some(dt), Some(h)) = (dt, horizon) {
         if h < dt {
-            probs.add(d.horizon.span(), "dynamics.horizon", format!("horizon {h} is shorter than one step dt = {dt}"));
+            probs.add(
+                d.horizon.span(),
+                "dynamics.horizon",
+                format!("horizon {h} is shorter than one step dt = {dt}"),
+            );
             ok = false;
         } else if h / dt > 1e6 {
-            probs.add(d.horizon.span(), "dynamics.horizon", "horizon / dt exceeds 1e6 steps");
+            probs.add(
+                d.horizon.span(),
+                "dynamics.horizon",
+                "horizon / dt exceeds 1e6 steps",
+            );
             ok = false;
         }
     }
     let pair = |v: &Spanned<[f64; 2]>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
         let x = *v.get_ref();
         if x.iter().any(|a| a.is_nan()) || x[0] >= x[1] {
-            probs.add(v.span(), key, format!("bounds must be [lo, hi] with lo < hi, got [{}, {}]", x[0], x[1]));
+            probs.add(
+                v.span(),
+                key,
+                format!(
+                    "bounds must be [lo, hi] with lo < hi, got [{}, {}]",
+                    x[0], x[1]
+                ),
+            );
             None
         } else {
             Some(x)
@@ -573,7 +746,11 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
     let accel = pair(&d.accel_bounds, "dynamics.accel_bounds", probs);
     if let Some(a) = accel {
         if !a.iter().all(|v| v.is_finite()) {
-            probs.add(d.accel_bounds.span(), "dynamics.accel_bounds", "acceleration bounds must be finite");
+            probs.add(
+                d.accel_bounds.span(),
+                "dynamics.accel_bounds",
+                "acceleration bounds must be finite",
+            );
             ok = false;
         }
     }
@@ -581,28 +758,41 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
         Some(v) => pair(v, "dynamics.velocity_bounds", probs),
         None => Some([f64::NEG_INFINITY, f64::INFINITY]),
     };
-    let finite_opt = |v: &Option<Spanned<f64>>, key: &str, probs: &mut Problems| -> Option<Option<f64>> {
-        match v {
-            Some(x) if !x.get_ref().is_finite() => {
-                probs.add(x.span(), key, format!("must be finite, got {}", x.get_ref()));
-                None
+    let finite_opt =
+        |v: &Option<Spanned<f64>>, key: &str, probs: &mut Problems| -> Option<Option<f64>> {
+            match v {
+                Some(x) if !x.get_ref().is_finite() => {
+                    probs.add(
+                        x.span(),
+                        key,
+                        format!("must be finite, got {}", x.get_ref()),
+                    );
+                    None
+                }
+                Some(x) => Some(Some(*x.get_ref())),
+                None => Some(None),
             }
-            Some(x) => Some(Some(*x.get_ref())),
-            None => Some(None),
-        }
-    };
+        };
     let v0 = finite_opt(&d.initial_velocity, "dynamics.initial_velocity", probs);
     let reference = finite_opt(&d.reference, "dynamics.reference", probs);
     let speed_ref = finite_opt(&d.speed_reference, "dynamics.speed_reference", probs);
     if let (Some(Some(v)), Some(b)) = (v0, vel) {
         if v < b[0] || v > b[1] {
             if let Some(s) = &d.initial_velocity {
-                probs.add(s.span(), "dynamics.initial_velocity", format!("initial velocity {v} is outside velocity_bounds"));
+                probs.add(
+                    s.span(),
+                    "dynamics.initial_velocity",
+                    format!("initial velocity {v} is outside velocity_bounds"),
+                );
             }
             ok = false;
         }
     }
-    let mut cost = Cost { track: 1.0, speed: 0.0, effort: 0.1 };
+    let mut cost = Cost {
+        track: 1.0,
+        speed: 0.0,
+        effort: 0.1,
+    };
     if let Some(cs) = &d.cost {
         let cs = cs.get_ref();
         for (slot, v, key) in [
@@ -615,7 +805,11 @@ fn dynamics(d: &super::raw::RawDynamics, axes: &[String; 2], goal: Option<&Shape
                 if val.is_finite() && val >= 0.0 {
                     *slot = val;
                 } else {
-                    probs.add(x.span(), key, format!("cost weight must be finite and >= 0, got {val}"));
+                    probs.add(
+                        x.span(),
+                        key,
+                        format!("cost weight must be finite and >= 0, got {val}"),
+                    );
                     ok = false;
                 }
             }
@@ -658,7 +852,10 @@ fn train(t: &super::raw::RawTrain, probs: &mut Problems) -> Train {
             None
         }
     };
-    let mut out = Train { env, ..Train::default() };
+    let mut out = Train {
+        env,
+        ..Train::default()
+    };
     let ints = [
         ("seed", &t.seed),
         ("iterations", &t.iterations),
@@ -675,9 +872,17 @@ fn train(t: &super::raw::RawTrain, probs: &mut Problems) -> Train {
     for (name, v) in ints {
         if let Some(v) = v {
             let x = *v.get_ref();
-            let min = if name == "seed" || name == "warmup" { 0 } else { 1 };
+            let min = if name == "seed" || name == "warmup" {
+                0
+            } else {
+                1
+            };
             if x < min {
-                probs.add(v.span(), &format!("train.{name}"), format!("must be an integer >= {min}, got {x}"));
+                probs.add(
+                    v.span(),
+                    &format!("train.{name}"),
+                    format!("must be an integer >= {min}, got {x}"),
+                );
             } else {
                 out.ints.push((name.to_string(), x));
             }
@@ -696,7 +901,11 @@ fn train(t: &super::raw::RawTrain, probs: &mut Problems) -> Train {
             let x = *v.get_ref();
             let bad = !x.is_finite() || x < 0.0 || ((name == "gamma" || name == "tau") && x > 1.0);
             if bad {
-                probs.add(v.span(), &format!("train.{name}"), format!("invalid value {x}"));
+                probs.add(
+                    v.span(),
+                    &format!("train.{name}"),
+                    format!("invalid value {x}"),
+                );
             } else {
                 out.floats.push((name.to_string(), x));
             }

@@ -186,7 +186,12 @@ mod tests {
     #[test]
     fn diagonal_cells_join_only_under_8_adjacency() {
         let g = grid(&["#.", ".#"]);
-        let w = Window { x0: 0, y0: 0, w: 2, h: 2 };
+        let w = Window {
+            x0: 0,
+            y0: 0,
+            w: 2,
+            h: 2,
+        };
         assert_eq!(label(w, true, &g).count, 2 - 1);
         assert_eq!(label(w, false, &g).count, 2);
     }
@@ -195,12 +200,19 @@ mod tests {
     fn ring_has_one_bounded_complement_component() {
         let rows = [".....", ".###.", ".#.#.", ".###.", "....."];
         let g = grid(&rows);
-        let w = Window { x0: 0, y0: 0, w: 5, h: 5 };
+        let w = Window {
+            x0: 0,
+            y0: 0,
+            w: 5,
+            h: 5,
+        };
         assert_eq!(label(w, true, &g).count, 1);
         let comp = label(w, false, |i, j| !g(i, j));
         assert_eq!(comp.count, 2);
         assert_eq!(comp.bounded_count(), 1);
-        let hole = (0..comp.count as u32).find(|c| !comp.touches_border[*c as usize]).unwrap();
+        let hole = (0..comp.count as u32)
+            .find(|c| !comp.touches_border[*c as usize])
+            .unwrap();
         assert_eq!(comp.cells_of(hole).collect::<Vec<_>>(), vec![(2, 2)]);
         assert_eq!(comp.component_at(2, 2), Some(hole));
         assert_eq!(comp.component_at(1, 1), None);

@@ -8,10 +8,10 @@
 
 pub mod label;
 
-use crate::geometry::{winding_number, Aabb, Pt, Winding};
+use crate::geometry::{Aabb, Pt, Winding, winding_number};
 use crate::grid::{Cstr, Grid, Member};
 use crate::spec::Problem;
-use label::{label, Labels, Window};
+use label::{Labels, Window, label};
 use petgraph::graph::{NodeIndex, UnGraph};
 
 /// b0 and b1 of the outer approximation of X_cstr (closed non-Blocked cells).
@@ -23,16 +23,30 @@ pub struct Betti {
 
 /// Labels of the non-Blocked cells (8-adjacency) over the whole grid.
 pub fn free_labels(g: &Grid) -> Labels {
-    let w = Window { x0: 0, y0: 0, w: g.nx, h: g.ny };
-    label(w, true, |i, j| g.cstr(i as usize, j as usize) != Cstr::Blocked)
+    let w = Window {
+        x0: 0,
+        y0: 0,
+        w: g.nx,
+        h: g.ny,
+    };
+    label(w, true, |i, j| {
+        g.cstr(i as usize, j as usize) != Cstr::Blocked
+    })
 }
 
 /// b0, b1 of the closed non-Blocked cells: components, and bounded
 /// 4-components of the Blocked cells (those not touching the grid border,
 /// beyond which lies the unbounded outside).
 pub fn betti(g: &Grid, free: &Labels) -> Betti {
-    let w = Window { x0: 0, y0: 0, w: g.nx, h: g.ny };
-    let blocked = label(w, false, |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked);
+    let w = Window {
+        x0: 0,
+        y0: 0,
+        w: g.nx,
+        h: g.ny,
+    };
+    let blocked = label(w, false, |i, j| {
+        g.cstr(i as usize, j as usize) == Cstr::Blocked
+    });
     Betti {
         components: free.count,
         holes: blocked.bounded_count(),
@@ -120,9 +134,15 @@ fn violation_candidates(p: &Problem, g: &Grid, win: &Window) -> Vec<(Pt, String)
         }
     }
     if let Some(m) = &p.map {
-        let lo = [g.origin[0] + win.x0 as f64 * g.h, g.origin[1] + win.y0 as f64 * g.h];
+        let lo = [
+            g.origin[0] + win.x0 as f64 * g.h,
+            g.origin[1] + win.y0 as f64 * g.h,
+        ];
         let hi = [lo[0] + win.w as f64 * g.h, lo[1] + win.h as f64 * g.h];
-        if let (Some((c0, c1)), Some((r0, r1))) = (m.closed_range(0, lo[0], hi[0]), m.closed_range(1, lo[1], hi[1])) {
+        if let (Some((c0, c1)), Some((r0, r1))) = (
+            m.closed_range(0, lo[0], hi[0]),
+            m.closed_range(1, lo[1], hi[1]),
+        ) {
             for r in r0..=r1 {
                 for c in c0..=c1 {
                     if m.is_obstacle(c, r) {
@@ -143,30 +163,19 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
         Which::Goal => &p.goal,
     };
     let is_in = |i: i64, j: i64| {
-        i >= 0 && j >= 0 && (i as usize) < g.nx && (j as usize) < g.ny && which.member(g, i as usize, j as usize) == Member::In
+        i >= 0
+            && j >= 0
+            && (i as usize) < g.nx
+            && (j as usize) < g.ny
+            && which.member(g, i as usize, j as usize) == Member::In
     };
     // (a) a hole of the inner approximation that contains a point of X_viol
     if let Some(win) = bbox_window(g, |i, j| which.member(g, i, j) == Member::In) {
         let comp = label(win, false, |i, j| !is_in(i, j));
         if comp.bounded_count() > 0 {
             let mut found: Option<(u32, Pt, String)> = None;
-            // Blocked cells inside a hole
-            'holes: for c in 0..comp.count as u32 {
-                if comp.touches_border[c as usize] {
-                    continue;
-                }
-                for (i, j) in comp.cells_of(c) {
-                    let (iu, ju) = (i as usize, j as usize);
-                    if iu < g.nx && ju < g.ny && g.cstr(iu, ju) == Cstr::Blocked {
-                        let q = g.center(iu, ju);
-                        if let Some(name) = p.violation_at(q) {
-                            found = Some((c, q, name));
-                            break 'holes;
-                        }
-                    }
-                }
-            }
-            if found.is_none() {
+            // exact obstacle points first (they read best), then Blocked cell centres
+            {
                 for (q, _) in violation_candidates(p, g, &win) {
                     if let Some((i, j)) = g.cell_of(q) {
                         if let Some(c) = comp.component_at(i as i64, j as i64) {
@@ -180,22 +189,52 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
                     }
                 }
             }
+            // Blocked cells inside a hole
+            if found.is_none() {
+                'holes: for c in 0..comp.count as u32 {
+                    if comp.touches_border[c as usize] {
+                        continue;
+                    }
+                    for (i, j) in comp.cells_of(c) {
+                        let (iu, ju) = (i as usize, j as usize);
+                        if iu < g.nx && ju < g.ny && g.cstr(iu, ju) == Cstr::Blocked {
+                            let q = g.center(iu, ju);
+                            if let Some(name) = p.violation_at(q) {
+                                found = Some((c, q, name));
+                                break 'holes;
+                            }
+                        }
+                    }
+                }
+            }
             if let Some((c, q, name)) = found {
                 if let Some(w) = witness_loop(p, g, &comp, c, q, &is_in, tol, shape) {
-                    return Contractibility::Noncontractible(Witness { obstacle: name, ..w });
+                    return Contractibility::Noncontractible(Witness {
+                        obstacle: name,
+                        ..w
+                    });
                 }
             }
         }
     }
     // (b) fill the holes of the cells that may meet the set; all filled cells Free?
     let maybe = |i: i64, j: i64| {
-        i >= 0 && j >= 0 && (i as usize) < g.nx && (j as usize) < g.ny && which.member(g, i as usize, j as usize) != Member::Out
+        i >= 0
+            && j >= 0
+            && (i as usize) < g.nx
+            && (j as usize) < g.ny
+            && which.member(g, i as usize, j as usize) != Member::Out
     };
     let Some(win) = bbox_window(g, |i, j| which.member(g, i, j) != Member::Out) else {
         return Contractibility::Undecided(format!("X_{} meets no grid cell", which.name()));
     };
     let comp = label(win, false, |i, j| !maybe(i, j));
-    let filled = |i: i64, j: i64| maybe(i, j) || comp.component_at(i, j).is_some_and(|c| !comp.touches_border[c as usize]);
+    let filled = |i: i64, j: i64| {
+        maybe(i, j)
+            || comp
+                .component_at(i, j)
+                .is_some_and(|c| !comp.touches_border[c as usize])
+    };
     let mut bad = 0usize;
     let mut rows: Vec<(i64, i64, i64)> = Vec::new();
     for lj in 0..win.h {
@@ -261,7 +300,10 @@ pub fn merge_runs(g: &Grid, runs: &[(i64, i64, i64)]) -> Vec<Aabb> {
         .map(|&(i0, i1, j0, j1)| {
             Aabb::new(
                 [g.origin[0] + i0 as f64 * g.h, g.origin[1] + j0 as f64 * g.h],
-                [g.origin[0] + (i1 + 1) as f64 * g.h, g.origin[1] + (j1 + 1) as f64 * g.h],
+                [
+                    g.origin[0] + (i1 + 1) as f64 * g.h,
+                    g.origin[1] + (j1 + 1) as f64 * g.h,
+                ],
             )
         })
         .collect()
@@ -300,7 +342,11 @@ fn witness_loop(
             let simple = simplify(&raw, shape, tol);
             for cand in [simple, raw] {
                 if let Winding::Number(w) = winding_number(&cand, q) {
-                    if w != 0 && (0..cand.len()).all(|k| shape.contains_segment(cand[k], cand[(k + 1) % cand.len()], tol)) {
+                    if w != 0
+                        && (0..cand.len()).all(|k| {
+                            shape.contains_segment(cand[k], cand[(k + 1) % cand.len()], tol)
+                        })
+                    {
                         return Some(Witness {
                             loop_pts: cand,
                             point: q,
@@ -318,7 +364,12 @@ fn witness_loop(
 
 /// Finds a cycle of 8-adjacent `In` cells whose centre polyline crosses the
 /// ray from `q` towards +x exactly once: its winding number around `q` is ±1.
-fn loop_in_window(g: &Grid, win: (i64, i64, i64, i64), q: Pt, is_in: &dyn Fn(i64, i64) -> bool) -> Option<Vec<Pt>> {
+fn loop_in_window(
+    g: &Grid,
+    win: (i64, i64, i64, i64),
+    q: Pt,
+    is_in: &dyn Fn(i64, i64) -> bool,
+) -> Option<Vec<Pt>> {
     let (wi0, wj0, wi1, wj1) = win;
     let w = (wi1 - wi0 + 1) as usize;
     let hgt = (wj1 - wj0 + 1) as usize;

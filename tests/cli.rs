@@ -1,0 +1,214 @@
+//! The binary on every shipped spec: verdicts, exit codes, JSON, pictures,
+//! certificates and `check` (including tampered certificates).
+
+mod common;
+use common::*;
+
+/// (spec, verdict, exit code without --policy, exit code with --policy continuous)
+const SHIPPED: &[(&str, &str, i32, i32)] = &[
+    ("specs/ring.toml", "continuous-infeasible", 0, 1),
+    ("specs/thin-wall.toml", "continuous-infeasible", 0, 1),
+    ("specs/office.toml", "continuous-infeasible", 0, 1),
+    ("specs/walled-garden.toml", "infeasible", 0, 1),
+    ("specs/two-rings.toml", "no-obstruction", 0, 0),
+    ("specs/hallway.toml", "no-obstruction", 0, 0),
+    ("specs/bypass.toml", "inconclusive", 3, 3),
+    ("specs/encounter.toml", "inconclusive", 3, 3),
+];
+
+#[test]
+fn every_shipped_spec_has_its_verdict_and_exit_codes() {
+    for (spec, verdict, code, code_cont) in SHIPPED {
+        let (r, rep) = report(spec, &[]);
+        assert_eq!(rep.verdict, *verdict, "{spec}");
+        assert_eq!(r.code, *code, "{spec}: {}", r.stderr);
+        assert_eq!(rep.version, 1);
+        assert!(!rep.reasons.is_empty(), "{spec} gives a reason");
+        assert!(rep.timings_ms.contains_key("total"));
+        assert!(rep.topology.cells[0] > 0 && rep.topology.cell > 0.0);
+        let (r2, _) = report(spec, &["--policy", "continuous"]);
+        assert_eq!(r2.code, *code_cont, "{spec} --policy continuous");
+        // the human summary names the verdict
+        let h = topocert(&["verify", spec]);
+        assert!(h.stdout.contains(verdict), "{spec}: {}", h.stdout);
+    }
+}
+
+#[test]
+fn ring_is_theorem_2_around_the_pillar() {
+    let (_, rep) = report("specs/ring.toml", &[]);
+    assert_eq!(rep.reasons[0].kind, "theorem-2");
+    assert!(rep.reasons[0].detail.contains("pillar"));
+    assert_eq!(rep.init.contractible, Some(false));
+    assert_eq!(rep.goal.contractible, Some(true));
+    assert_eq!(rep.required_modes, Some(2));
+    assert_eq!(rep.topology.components, 1);
+    assert_eq!(rep.topology.holes, 1);
+    let w = rep.init.witness.expect("witness");
+    assert_eq!(w.winding.abs(), 1);
+    assert_eq!(w.obstacle, "pillar");
+    // the witness point is in the pillar, every loop vertex in the ring
+    assert!(w.point[0].hypot(w.point[1]) <= 0.5);
+    for q in &w.loop_pts {
+        let r = q[0].hypot(q[1]);
+        assert!((1.5..=2.0).contains(&r), "vertex {q:?} at radius {r}");
+    }
+    // simplified: far fewer vertices than the ~190 cells of the staircase
+    assert!(w.loop_pts.len() < 40, "{} vertices", w.loop_pts.len());
+    assert!(rep.critical_states.is_empty() && rep.classes.is_empty());
+}
+
+#[test]
+fn mixture_policies_are_ruled_out_below_required_modes() {
+    assert_eq!(topocert(&["verify", "specs/ring.toml", "--policy", "mixture:1"]).code, 1);
+    assert_eq!(topocert(&["verify", "specs/ring.toml", "--policy", "mixture:2"]).code, 0);
+    assert_eq!(topocert(&["verify", "specs/walled-garden.toml", "--policy", "mixture:8"]).code, 1);
+    assert_eq!(topocert(&["verify", "specs/hallway.toml", "--policy", "mixture:1"]).code, 0);
+    let bad = topocert(&["verify", "specs/ring.toml", "--policy", "mixture:x"]);
+    assert_eq!(bad.code, 2);
+    assert!(bad.stderr.contains("mixture:K"));
+}
+
+#[test]
+fn json_stdout_is_exactly_one_document() {
+    let r = topocert(&["verify", "specs/ring.toml", "--json", "-"]);
+    let mut de = serde_json::Deserializer::from_str(&r.stdout).into_iter::<serde_json::Value>();
+    let first = de.next().expect("one document").expect("valid JSON");
+    assert!(de.next().is_none(), "exactly one JSON document");
+    for key in [
+        "version", "spec", "verdict", "reasons", "topology", "init", "goal", "classes", "critical_states",
+        "required_modes", "certificate", "timings_ms",
+    ] {
+        assert!(first.get(key).is_some(), "missing {key}");
+    }
+}
+
+#[test]
+fn certificates_round_trip_and_tampering_is_caught() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = dir.path().join("ring.toml");
+    std::fs::copy(root().join("specs/ring.toml"), &spec).expect("copy");
+    let cert = dir.path().join("ring.cert.json");
+    let r = topocert_in(dir.path(), &["verify", "ring.toml", "--cert", "ring.cert.json", "--json", "-"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let rep: Report = serde_json::from_str(&r.stdout).expect("json");
+    assert_eq!(rep.certificate.as_deref(), Some("ring.cert.json"));
+    assert_eq!(topocert_in(dir.path(), &["check", "ring.cert.json"]).code, 0);
+
+    let original: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).expect("read")).expect("json");
+    let claim = |v: &serde_json::Value, id: &str| -> usize {
+        v["claims"].as_array().expect("claims").iter().position(|c| c["id"] == id).expect("claim")
+    };
+    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+        ("init-noncontractible", Box::new(|v| {
+            let k = claim(v, "init-noncontractible");
+            v["claims"][k]["winding"] = serde_json::json!(2);
+        })),
+        ("init-noncontractible", Box::new(|v| {
+            let k = claim(v, "init-noncontractible");
+            v["claims"][k]["point"] = serde_json::json!([0.0, 1.7]);
+        })),
+        ("init-noncontractible", Box::new(|v| {
+            let k = claim(v, "init-noncontractible");
+            v["claims"][k]["loop"][0] = serde_json::json!([0.0, 0.0]);
+        })),
+        ("goal-contractible", Box::new(|v| {
+            let k = claim(v, "goal-contractible");
+            v["claims"][k]["rects"][0] = serde_json::json!([-1.0, -1.0, 4.0, 1.0]);
+        })),
+        ("goal-contractible", Box::new(|v| {
+            let k = claim(v, "goal-contractible");
+            v["claims"][k]["rects"] = serde_json::json!([[3.0, -0.1, 3.2, 0.1]]);
+        })),
+        ("verdict", Box::new(|v| {
+            let k = claim(v, "goal-contractible");
+            v["claims"].as_array_mut().expect("claims").remove(k);
+        })),
+        ("spec", Box::new(|v| {
+            v["spec"]["sha256"] = serde_json::json!("00");
+        })),
+    ];
+    for (n, (expect, tamper)) in cases.iter().enumerate() {
+        let mut v = original.clone();
+        tamper(&mut v);
+        let name = format!("t{n}.cert.json");
+        std::fs::write(dir.path().join(&name), serde_json::to_string(&v).expect("ser")).expect("write");
+        let r = topocert_in(dir.path(), &["check", &name]);
+        assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
+        assert!(r.stdout.contains(&format!("`{expect}`")), "case {n} names {expect}: {}", r.stdout);
+    }
+    // editing the spec invalidates the hash
+    std::fs::write(&spec, std::fs::read_to_string(&spec).expect("read").replace("radius = 0.5", "radius = 0.4")).expect("write");
+    let r = topocert_in(dir.path(), &["check", "ring.cert.json"]);
+    assert_eq!(r.code, 1);
+    assert!(r.stdout.contains("`spec`"));
+    // unreadable certificates exit 2
+    std::fs::write(dir.path().join("junk.json"), b"\x00\x01garbage").expect("write");
+    assert_eq!(topocert_in(dir.path(), &["check", "junk.json"]).code, 2);
+    assert_eq!(topocert_in(dir.path(), &["check", "missing.json"]).code, 2);
+}
+
+#[test]
+fn shipped_certificates_check() {
+    let mut n = 0;
+    for e in std::fs::read_dir(root().join("proofs/certs")).expect("proofs/certs") {
+        let p = e.expect("entry").path();
+        if p.to_string_lossy().ends_with(".cert.json") {
+            let r = topocert(&["check", &p.to_string_lossy()]);
+            assert_eq!(r.code, 0, "{}: {}", p.display(), r.stdout);
+            n += 1;
+        }
+    }
+    assert!(n >= 8, "certificates for the shipped specs ({n})");
+}
+
+#[test]
+fn pictures_are_written_in_both_formats() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for ext in ["svg", "png"] {
+        let out = dir.path().join(format!("ring.{ext}"));
+        let r = topocert(&["verify", "specs/ring.toml", "--render", &out.to_string_lossy()]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let bytes = std::fs::read(&out).expect("picture");
+        assert!(bytes.len() > 2000);
+        if ext == "svg" {
+            let s = String::from_utf8_lossy(&bytes);
+            assert!(s.contains("<svg") && s.contains("witness loop"));
+        } else {
+            assert_eq!(&bytes[1..4], b"PNG");
+        }
+    }
+    let out = dir.path().join("office.png");
+    assert_eq!(topocert(&["render", "specs/office.toml", "-o", &out.to_string_lossy()]).code, 0);
+    assert!(out.exists());
+    let bad = dir.path().join("ring.gif");
+    let r = topocert(&["render", "specs/ring.toml", "-o", &bad.to_string_lossy()]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("svg"));
+    assert!(!bad.exists(), "nothing half-written");
+}
+
+#[test]
+fn help_and_version() {
+    for sub in ["verify", "check", "render"] {
+        let r = topocert(&[sub, "--help"]);
+        assert_eq!(r.code, 0);
+        assert!(r.stdout.contains("Examples"), "{sub} --help shows examples");
+    }
+    let v = topocert(&["--version"]);
+    assert_eq!(v.code, 0);
+    assert!(v.stdout.contains(env!("CARGO_PKG_VERSION")));
+    assert_eq!(topocert(&[]).code, 2);
+}
+
+#[test]
+fn cell_override_changes_the_grid_not_the_verdict() {
+    let (_, a) = report("specs/ring.toml", &["--cell", "0.1"]);
+    assert_eq!(a.topology.cells, [100, 100]);
+    assert_eq!(a.verdict, "continuous-infeasible");
+    // far too coarse: undecided, never a wrong answer
+    let (r, b) = report("specs/ring.toml", &["--cell", "1.0"]);
+    assert_eq!(b.verdict, "inconclusive");
+    assert_eq!(r.code, 3);
+    assert!(b.reasons[0].detail.contains("--cell"));
+}

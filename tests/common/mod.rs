@@ -1,0 +1,90 @@
+//! Helpers shared by the integration tests: run the real binary, read its
+//! JSON with our own types (as a consumer would).
+#![allow(dead_code)]
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub struct Run {
+    pub code: i32,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+pub fn topocert(args: &[&str]) -> Run {
+    topocert_in(&root(), args)
+}
+
+pub fn topocert_in(dir: &Path, args: &[&str]) -> Run {
+    let out: Output = Command::new(env!("CARGO_BIN_EXE_topocert"))
+        .args(args)
+        .current_dir(dir)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("binary runs");
+    let r = Run {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    };
+    assert!(!r.stderr.contains("panicked"), "the binary panicked: {}", r.stderr);
+    r
+}
+
+#[derive(Debug, Deserialize)]
+pub struct Reason {
+    pub kind: String,
+    pub detail: String,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct Topology {
+    pub cells: [usize; 2],
+    pub cell: f64,
+    pub components: usize,
+    pub holes: usize,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct Witness {
+    #[serde(rename = "loop")]
+    pub loop_pts: Vec<[f64; 2]>,
+    pub point: [f64; 2],
+    pub winding: i64,
+    pub obstacle: String,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct SetInfo {
+    pub contractible: Option<bool>,
+    pub witness: Option<Witness>,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct Report {
+    pub version: u32,
+    pub spec: String,
+    pub verdict: String,
+    pub reasons: Vec<Reason>,
+    pub topology: Topology,
+    pub init: SetInfo,
+    pub goal: SetInfo,
+    pub classes: Vec<serde_json::Value>,
+    pub critical_states: Vec<[f64; 2]>,
+    pub required_modes: Option<u32>,
+    pub certificate: Option<String>,
+    pub timings_ms: std::collections::BTreeMap<String, f64>,
+}
+
+pub fn report(spec: &str, extra: &[&str]) -> (Run, Report) {
+    let mut args = vec!["verify", spec, "--json", "-"];
+    args.extend_from_slice(extra);
+    let r = topocert(&args);
+    let rep: Report = serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {}", r.stdout));
+    (r, rep)
+}
