@@ -5,6 +5,7 @@
 //! [`analysis`] (verdicts) → [`certificate`] (claims and the independent
 //! checker) → [`render`]. The library never prints and never exits.
 #![deny(clippy::unwrap_used)]
+#![cfg_attr(test, allow(clippy::unwrap_used))]
 
 pub mod analysis;
 pub mod certificate;

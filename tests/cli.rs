@@ -60,10 +60,28 @@ fn ring_is_theorem_2_around_the_pillar() {
 
 #[test]
 fn mixture_policies_are_ruled_out_below_required_modes() {
-    assert_eq!(topocert(&["verify", "specs/ring.toml", "--policy", "mixture:1"]).code, 1);
-    assert_eq!(topocert(&["verify", "specs/ring.toml", "--policy", "mixture:2"]).code, 0);
-    assert_eq!(topocert(&["verify", "specs/walled-garden.toml", "--policy", "mixture:8"]).code, 1);
-    assert_eq!(topocert(&["verify", "specs/hallway.toml", "--policy", "mixture:1"]).code, 0);
+    assert_eq!(
+        topocert(&["verify", "specs/ring.toml", "--policy", "mixture:1"]).code,
+        1
+    );
+    assert_eq!(
+        topocert(&["verify", "specs/ring.toml", "--policy", "mixture:2"]).code,
+        0
+    );
+    assert_eq!(
+        topocert(&[
+            "verify",
+            "specs/walled-garden.toml",
+            "--policy",
+            "mixture:8"
+        ])
+        .code,
+        1
+    );
+    assert_eq!(
+        topocert(&["verify", "specs/hallway.toml", "--policy", "mixture:1"]).code,
+        0
+    );
     let bad = topocert(&["verify", "specs/ring.toml", "--policy", "mixture:x"]);
     assert_eq!(bad.code, 2);
     assert!(bad.stderr.contains("mixture:K"));
@@ -76,8 +94,18 @@ fn json_stdout_is_exactly_one_document() {
     let first = de.next().expect("one document").expect("valid JSON");
     assert!(de.next().is_none(), "exactly one JSON document");
     for key in [
-        "version", "spec", "verdict", "reasons", "topology", "init", "goal", "classes", "critical_states",
-        "required_modes", "certificate", "timings_ms",
+        "version",
+        "spec",
+        "verdict",
+        "reasons",
+        "topology",
+        "init",
+        "goal",
+        "classes",
+        "critical_states",
+        "required_modes",
+        "certificate",
+        "timings_ms",
     ] {
         assert!(first.get(key).is_some(), "missing {key}");
     }
@@ -89,56 +117,111 @@ fn certificates_round_trip_and_tampering_is_caught() {
     let spec = dir.path().join("ring.toml");
     std::fs::copy(root().join("specs/ring.toml"), &spec).expect("copy");
     let cert = dir.path().join("ring.cert.json");
-    let r = topocert_in(dir.path(), &["verify", "ring.toml", "--cert", "ring.cert.json", "--json", "-"]);
+    let r = topocert_in(
+        dir.path(),
+        &[
+            "verify",
+            "ring.toml",
+            "--cert",
+            "ring.cert.json",
+            "--json",
+            "-",
+        ],
+    );
     assert_eq!(r.code, 0, "{}", r.stderr);
     let rep: Report = serde_json::from_str(&r.stdout).expect("json");
     assert_eq!(rep.certificate.as_deref(), Some("ring.cert.json"));
-    assert_eq!(topocert_in(dir.path(), &["check", "ring.cert.json"]).code, 0);
+    assert_eq!(
+        topocert_in(dir.path(), &["check", "ring.cert.json"]).code,
+        0
+    );
 
-    let original: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).expect("read")).expect("json");
+    let original: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).expect("read")).expect("json");
     let claim = |v: &serde_json::Value, id: &str| -> usize {
-        v["claims"].as_array().expect("claims").iter().position(|c| c["id"] == id).expect("claim")
+        v["claims"]
+            .as_array()
+            .expect("claims")
+            .iter()
+            .position(|c| c["id"] == id)
+            .expect("claim")
     };
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
-        ("init-noncontractible", Box::new(|v| {
-            let k = claim(v, "init-noncontractible");
-            v["claims"][k]["winding"] = serde_json::json!(2);
-        })),
-        ("init-noncontractible", Box::new(|v| {
-            let k = claim(v, "init-noncontractible");
-            v["claims"][k]["point"] = serde_json::json!([0.0, 1.7]);
-        })),
-        ("init-noncontractible", Box::new(|v| {
-            let k = claim(v, "init-noncontractible");
-            v["claims"][k]["loop"][0] = serde_json::json!([0.0, 0.0]);
-        })),
-        ("goal-contractible", Box::new(|v| {
-            let k = claim(v, "goal-contractible");
-            v["claims"][k]["rects"][0] = serde_json::json!([-1.0, -1.0, 4.0, 1.0]);
-        })),
-        ("goal-contractible", Box::new(|v| {
-            let k = claim(v, "goal-contractible");
-            v["claims"][k]["rects"] = serde_json::json!([[3.0, -0.1, 3.2, 0.1]]);
-        })),
-        ("verdict", Box::new(|v| {
-            let k = claim(v, "goal-contractible");
-            v["claims"].as_array_mut().expect("claims").remove(k);
-        })),
-        ("spec", Box::new(|v| {
-            v["spec"]["sha256"] = serde_json::json!("00");
-        })),
+    type Tamper<'a> = Box<dyn Fn(&mut serde_json::Value) + 'a>;
+    let cases: Vec<(&str, Tamper)> = vec![
+        (
+            "init-noncontractible",
+            Box::new(|v| {
+                let k = claim(v, "init-noncontractible");
+                v["claims"][k]["winding"] = serde_json::json!(2);
+            }),
+        ),
+        (
+            "init-noncontractible",
+            Box::new(|v| {
+                let k = claim(v, "init-noncontractible");
+                v["claims"][k]["point"] = serde_json::json!([0.0, 1.7]);
+            }),
+        ),
+        (
+            "init-noncontractible",
+            Box::new(|v| {
+                let k = claim(v, "init-noncontractible");
+                v["claims"][k]["loop"][0] = serde_json::json!([0.0, 0.0]);
+            }),
+        ),
+        (
+            "goal-contractible",
+            Box::new(|v| {
+                let k = claim(v, "goal-contractible");
+                v["claims"][k]["rects"][0] = serde_json::json!([-1.0, -1.0, 4.0, 1.0]);
+            }),
+        ),
+        (
+            "goal-contractible",
+            Box::new(|v| {
+                let k = claim(v, "goal-contractible");
+                v["claims"][k]["rects"] = serde_json::json!([[3.0, -0.1, 3.2, 0.1]]);
+            }),
+        ),
+        (
+            "verdict",
+            Box::new(|v| {
+                let k = claim(v, "goal-contractible");
+                v["claims"].as_array_mut().expect("claims").remove(k);
+            }),
+        ),
+        (
+            "spec",
+            Box::new(|v| {
+                v["spec"]["sha256"] = serde_json::json!("00");
+            }),
+        ),
     ];
     for (n, (expect, tamper)) in cases.iter().enumerate() {
         let mut v = original.clone();
         tamper(&mut v);
         let name = format!("t{n}.cert.json");
-        std::fs::write(dir.path().join(&name), serde_json::to_string(&v).expect("ser")).expect("write");
+        std::fs::write(
+            dir.path().join(&name),
+            serde_json::to_string(&v).expect("ser"),
+        )
+        .expect("write");
         let r = topocert_in(dir.path(), &["check", &name]);
         assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
-        assert!(r.stdout.contains(&format!("`{expect}`")), "case {n} names {expect}: {}", r.stdout);
+        assert!(
+            r.stdout.contains(&format!("`{expect}`")),
+            "case {n} names {expect}: {}",
+            r.stdout
+        );
     }
     // editing the spec invalidates the hash
-    std::fs::write(&spec, std::fs::read_to_string(&spec).expect("read").replace("radius = 0.5", "radius = 0.4")).expect("write");
+    std::fs::write(
+        &spec,
+        std::fs::read_to_string(&spec)
+            .expect("read")
+            .replace("radius = 0.5", "radius = 0.4"),
+    )
+    .expect("write");
     let r = topocert_in(dir.path(), &["check", "ring.cert.json"]);
     assert_eq!(r.code, 1);
     assert!(r.stdout.contains("`spec`"));
@@ -167,7 +250,12 @@ fn pictures_are_written_in_both_formats() {
     let dir = tempfile::tempdir().expect("tempdir");
     for ext in ["svg", "png"] {
         let out = dir.path().join(format!("ring.{ext}"));
-        let r = topocert(&["verify", "specs/ring.toml", "--render", &out.to_string_lossy()]);
+        let r = topocert(&[
+            "verify",
+            "specs/ring.toml",
+            "--render",
+            &out.to_string_lossy(),
+        ]);
         assert_eq!(r.code, 0, "{}", r.stderr);
         let bytes = std::fs::read(&out).expect("picture");
         assert!(bytes.len() > 2000);
@@ -179,7 +267,10 @@ fn pictures_are_written_in_both_formats() {
         }
     }
     let out = dir.path().join("office.png");
-    assert_eq!(topocert(&["render", "specs/office.toml", "-o", &out.to_string_lossy()]).code, 0);
+    assert_eq!(
+        topocert(&["render", "specs/office.toml", "-o", &out.to_string_lossy()]).code,
+        0
+    );
     assert!(out.exists());
     let bad = dir.path().join("ring.gif");
     let r = topocert(&["render", "specs/ring.toml", "-o", &bad.to_string_lossy()]);

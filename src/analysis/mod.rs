@@ -73,16 +73,17 @@ fn loop_witness(p: &Problem, pts: &[[f64; 2]]) -> Contractibility {
         }
     }
     for (q, name) in cands {
-        if let Winding::Number(w) = winding_number(pts, q) {
-            if w != 0 && p.violation_at(q).is_some() {
-                return Contractibility::Noncontractible(Witness {
-                    loop_pts: pts.to_vec(),
-                    point: q,
-                    winding: w,
-                    obstacle: name,
-                    raw_vertices: pts.len(),
-                });
-            }
+        if let Winding::Number(w) = winding_number(pts, q)
+            && w != 0
+            && p.violation_at(q).is_some()
+        {
+            return Contractibility::Noncontractible(Witness {
+                loop_pts: pts.to_vec(),
+                point: q,
+                winding: w,
+                obstacle: name,
+                raw_vertices: pts.len(),
+            });
         }
     }
     Contractibility::Undecided(
@@ -96,12 +97,11 @@ fn unreachable_claim(p: &Problem, g: &Grid, free: &Labels) -> Option<Claim> {
     let mut goal_comps: Vec<u32> = Vec::new();
     for j in 0..g.ny {
         for i in 0..g.nx {
-            if g.goal(i, j) != Member::Out {
-                if let Some(c) = free.component_at(i as i64, j as i64) {
-                    if !goal_comps.contains(&c) {
-                        goal_comps.push(c);
-                    }
-                }
+            if g.goal(i, j) != Member::Out
+                && let Some(c) = free.component_at(i as i64, j as i64)
+                && !goal_comps.contains(&c)
+            {
+                goal_comps.push(c);
             }
         }
     }
@@ -181,6 +181,43 @@ fn split_walls(p: &Problem, g: &Grid, runs: &[(i64, i64, i64)]) -> Vec<Aabb> {
         }
     }
     out
+}
+
+/// Is every start joined to the goal inside X_cstr? Proved when every cell
+/// that may meet X_init or X_goal is `Free` and all of them lie in one
+/// 8-component of `Free` cells (closed cells touching at a corner share it,
+/// and every closed `Free` cell lies in X_cstr).
+fn reachable(g: &Grid) -> Result<(), String> {
+    use crate::topology::label::{Window, label};
+    let w = Window {
+        x0: 0,
+        y0: 0,
+        w: g.nx,
+        h: g.ny,
+    };
+    let free = label(w, true, |i, j| g.cstr(i as usize, j as usize) == Cstr::Free);
+    let mut comp: Option<u32> = None;
+    for j in 0..g.ny {
+        for i in 0..g.nx {
+            if g.init(i, j) == Member::Out && g.goal(i, j) == Member::Out {
+                continue;
+            }
+            let Some(c) = free.component_at(i as i64, j as i64) else {
+                return Err(
+                    "X_init or X_goal comes too close to an obstacle to prove the goal reachable"
+                        .into(),
+                );
+            };
+            match comp {
+                None => comp = Some(c),
+                Some(c0) if c0 != c => {
+                    return Err("the goal could not be shown reachable from every start".into());
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 fn set_report(c: &Contractibility) -> SetReport {
@@ -319,12 +356,12 @@ pub fn verify(p: &Problem) -> Analysis {
     let mut gc = contractibility(p, &g, Which::Goal);
     // self-check every claim with the independent checker before use
     for (c, which) in [(&mut ic, Which::Init), (&mut gc, Which::Goal)] {
-        if let Some(claim) = claim_of(c, which) {
-            if let Err(why) = certificate::check_claim(p, &claim) {
-                *c = Contractibility::Undecided(format!(
-                    "the grid suggested a proof that exact geometry rejects ({why})"
-                ));
-            }
+        if let Some(claim) = claim_of(c, which)
+            && let Err(why) = certificate::check_claim(p, &claim)
+        {
+            *c = Contractibility::Undecided(format!(
+                "the grid suggested a proof that exact geometry rejects ({why})"
+            ));
         }
     }
     timings.insert("contractibility".into(), ms(t));
@@ -375,7 +412,13 @@ pub fn verify(p: &Problem) -> Analysis {
                 });
             }
             _ => {
-                if p.dynamics.is_some() {
+                if let Err(why) = reachable(&g) {
+                    report.verdict = Verdict::Inconclusive;
+                    reasons.push(Reason {
+                        kind: "reachability-undecided".into(),
+                        detail: format!("no topological obstruction was found, but {why} at cell {}; try --cell {finer}", g.h),
+                    });
+                } else if p.dynamics.is_some() {
                     report.verdict = Verdict::Inconclusive;
                     reasons.push(Reason {
                         kind: "classes-not-analyzed".into(),

@@ -356,7 +356,7 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
                     }
                     let boxes: Vec<Aabb> = rects.iter().map(arr_rect).collect();
                     for (k, b) in boxes.iter().enumerate() {
-                        if !b.is_finite() || !(b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
+                        if !(b.is_finite() && b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
                             return Err(format!("rectangle {k} is empty or not finite"));
                         }
                         if !p.box_is_free(b) {
@@ -435,7 +435,7 @@ fn check_unreachable(
     let rs: Vec<Aabb> = region.iter().map(arr_rect).collect();
     let ws: Vec<Aabb> = walls.iter().map(arr_rect).collect();
     for (k, b) in rs.iter().chain(ws.iter()).enumerate() {
-        if !b.is_finite() || !(b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
+        if !(b.is_finite() && b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
             return Err(format!("rectangle {k} is empty or not finite"));
         }
     }

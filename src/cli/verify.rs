@@ -141,11 +141,11 @@ pub fn run(a: Args) -> u8 {
         }
         analysis.report.certificate = Some(cert_path.display().to_string());
     }
-    if let Some(pic) = &a.render {
-        if let Err(e) = render_atomic(&problem, &analysis, pic) {
-            eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
-        }
+    if let Some(pic) = &a.render
+        && let Err(e) = render_atomic(&problem, &analysis, pic)
+    {
+        eprintln!("error: {e}");
+        return EXIT_BAD_INPUT;
     }
     match a.json.as_deref() {
         Some("-") => out(&to_json(&analysis.report)),

@@ -37,9 +37,9 @@ impl Aabb {
         }
     }
     pub fn add(&mut self, p: Pt) {
-        for k in 0..2 {
-            self.lo[k] = self.lo[k].min(p[k]);
-            self.hi[k] = self.hi[k].max(p[k]);
+        for (k, v) in p.iter().enumerate() {
+            self.lo[k] = self.lo[k].min(*v);
+            self.hi[k] = self.hi[k].max(*v);
         }
     }
     pub fn union(&self, o: &Aabb) -> Aabb {
@@ -712,7 +712,7 @@ mod tests {
         assert!((a.dist_point([0.5, 0.0]) - 1.5).abs() < 1e-12);
         assert!((a.dist_point([5.0, 0.0]) - 2.0).abs() < 1e-12);
         assert_eq!(a.dist_point([2.5, 0.0]), 0.0);
-        assert!(a.contains_segment([2.5, 0.0], [0.0, 2.5], 1e-9) == false);
+        assert!(!a.contains_segment([2.5, 0.0], [0.0, 2.5], 1e-9));
         assert!(a.contains_segment([2.5, 0.0], [2.4, 0.3], 1e-9));
         let disc = Shape::Disc {
             center: [0.0, 0.0],

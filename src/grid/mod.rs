@@ -202,12 +202,10 @@ pub fn rasterize(p: &Problem) -> Grid {
                         meets = true;
                     }
                 }
-                if !blocked {
-                    if let (Some(f), Some(mr)) = (&fast_map, &map_row) {
-                        let (mm, inside) = f.query(mr, i);
-                        blocked = inside;
-                        meets |= mm;
-                    }
+                if !blocked && let (Some(f), Some(mr)) = (&fast_map, &map_row) {
+                    let (mm, inside) = f.query(mr, i);
+                    blocked = inside;
+                    meets |= mm;
                 }
                 let c = if blocked {
                     Cstr::Blocked

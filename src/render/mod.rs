@@ -140,17 +140,14 @@ fn shade_grid<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, g: &Grid) -> Result
             match (run, v) {
                 (Some((s, c)), Some(v2)) if v2 == c => run = Some((s, c)),
                 (r, v2) => {
-                    if let Some((s, c)) = r {
-                        if c != Cstr::Free {
-                            let lo = g.cell_box(s * step, bj * step).lo;
-                            let hi = g
-                                .cell_box(
-                                    (bi * step).min(g.nx) - 1,
-                                    ((bj + 1) * step).min(g.ny) - 1,
-                                )
-                                .hi;
-                            rects.push((lo, hi, c));
-                        }
+                    if let Some((s, c)) = r
+                        && c != Cstr::Free
+                    {
+                        let lo = g.cell_box(s * step, bj * step).lo;
+                        let hi = g
+                            .cell_box((bi * step).min(g.nx) - 1, ((bj + 1) * step).min(g.ny) - 1)
+                            .hi;
+                        rects.push((lo, hi, c));
                     }
                     run = v2.map(|c| (bi, c));
                 }
@@ -274,10 +271,8 @@ fn draw<DB: DrawingBackend>(
                     .map_err(draw_err)?;
             }
             let mut closed = line.clone();
-            if filled {
-                if let Some(f) = line.first() {
-                    closed.push(*f);
-                }
+            if filled && let Some(f) = line.first() {
+                closed.push(*f);
             }
             let s = chart
                 .draw_series(std::iter::once(PathElement::new(

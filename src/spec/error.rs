@@ -104,11 +104,7 @@ impl fmt::Display for SpecError {
                     "invalid spec {}: {n} problem{}",
                     path.display(),
                     if n == 1 { "" } else { "s" }
-                )?;
-                for p in problems {
-                    write!(f, "\n  {p}")?;
-                }
-                Ok(())
+                )
             }
         }
     }

@@ -216,7 +216,7 @@ pub fn classify(
             } else {
                 (255.0 - v) / 255.0
             };
-            out[row * width + col] = !(p < free) || p > occupied;
+            out[row * width + col] = p >= free || p > occupied;
         }
     }
     out

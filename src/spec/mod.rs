@@ -208,12 +208,11 @@ impl Problem {
                 return Some(ob.name.clone());
             }
         }
-        if let Some(m) = &self.map {
-            if let Some((c, r)) = m.pixel_at(p, tol) {
-                if m.is_obstacle(c, r) {
-                    return Some("map".into());
-                }
-            }
+        if let Some(m) = &self.map
+            && let Some((c, r)) = m.pixel_at(p, tol)
+            && m.is_obstacle(c, r)
+        {
+            return Some("map".into());
         }
         None
     }

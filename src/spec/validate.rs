@@ -299,15 +299,16 @@ pub(super) fn validate(
     let init = shape(raw.init.get_ref(), "init", &mut probs);
     let goal = shape(raw.goal.get_ref(), "goal", &mut probs);
     for (s, key, span) in [(&init, "init", &init_span), (&goal, "goal", &goal_span)] {
-        if let Some(s) = s {
-            if bounds_ok && !bounds.contains_box(&s.bbox()) {
-                probs.push(
-                    span.clone(),
-                    key,
-                    format!("[{key}] is not inside space.bounds"),
-                    Some("X_init and X_goal must lie in the box".into()),
-                );
-            }
+        if let Some(s) = s
+            && bounds_ok
+            && !bounds.contains_box(&s.bbox())
+        {
+            probs.push(
+                span.clone(),
+                key,
+                format!("[{key}] is not inside space.bounds"),
+                Some("X_init and X_goal must lie in the box".into()),
+            );
         }
     }
 
@@ -355,10 +356,10 @@ pub(super) fn validate(
 
 /// Best-effort key name from a toml/serde message ("unknown field `foo`").
 fn key_from_toml_message(msg: &str) -> String {
-    if let Some(rest) = msg.split("field `").nth(1) {
-        if let Some(k) = rest.split('`').next() {
-            return k.to_string();
-        }
+    if let Some(rest) = msg.split("field `").nth(1)
+        && let Some(k) = rest.split('`').next()
+    {
+        return k.to_string();
     }
     "toml".to_string()
 }
@@ -697,15 +698,15 @@ fn dynamics(
     };
     let p = axis(&d.progress_axis, "dynamics.progress_axis", probs);
     let c = axis(&d.control_axis, "dynamics.control_axis", probs);
-    if let (Some(p), Some(c)) = (p, c) {
-        if p == c {
-            probs.add(
-                d.control_axis.span(),
-                "dynamics.control_axis",
-                "control_axis must differ from progress_axis",
-            );
-            ok = false;
-        }
+    if let (Some(p), Some(c)) = (p, c)
+        && p == c
+    {
+        probs.add(
+            d.control_axis.span(),
+            "dynamics.control_axis",
+            "control_axis must differ from progress_axis",
+        );
+        ok = false;
     }
     let rate = positive(&d.progress_rate, "dynamics.progress_rate", probs);
     let dt = positive(&d.dt, "dynamics.dt", probs);
@@ -744,15 +745,15 @@ fn dynamics(
         }
     };
     let accel = pair(&d.accel_bounds, "dynamics.accel_bounds", probs);
-    if let Some(a) = accel {
-        if !a.iter().all(|v| v.is_finite()) {
-            probs.add(
-                d.accel_bounds.span(),
-                "dynamics.accel_bounds",
-                "acceleration bounds must be finite",
-            );
-            ok = false;
-        }
+    if let Some(a) = accel
+        && !a.iter().all(|v| v.is_finite())
+    {
+        probs.add(
+            d.accel_bounds.span(),
+            "dynamics.accel_bounds",
+            "acceleration bounds must be finite",
+        );
+        ok = false;
     }
     let vel = match &d.velocity_bounds {
         Some(v) => pair(v, "dynamics.velocity_bounds", probs),
@@ -776,17 +777,17 @@ fn dynamics(
     let v0 = finite_opt(&d.initial_velocity, "dynamics.initial_velocity", probs);
     let reference = finite_opt(&d.reference, "dynamics.reference", probs);
     let speed_ref = finite_opt(&d.speed_reference, "dynamics.speed_reference", probs);
-    if let (Some(Some(v)), Some(b)) = (v0, vel) {
-        if v < b[0] || v > b[1] {
-            if let Some(s) = &d.initial_velocity {
-                probs.add(
-                    s.span(),
-                    "dynamics.initial_velocity",
-                    format!("initial velocity {v} is outside velocity_bounds"),
-                );
-            }
-            ok = false;
+    if let (Some(Some(v)), Some(b)) = (v0, vel)
+        && (v < b[0] || v > b[1])
+    {
+        if let Some(s) = &d.initial_velocity {
+            probs.add(
+                s.span(),
+                "dynamics.initial_velocity",
+                format!("initial velocity {v} is outside velocity_bounds"),
+            );
         }
+        ok = false;
     }
     let mut cost = Cost {
         track: 1.0,

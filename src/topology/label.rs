@@ -141,13 +141,13 @@ where
     let mut comp = vec![0u32; n];
     let mut root_id = vec![u32::MAX; n];
     let mut count = 0u32;
-    for k in 0..n {
+    for (k, slot) in comp.iter_mut().enumerate() {
         let root = uf.find_mut(k as u32) as usize;
         if root_id[root] == u32::MAX {
             root_id[root] = count;
             count += 1;
         }
-        comp[k] = root_id[root];
+        *slot = root_id[root];
     }
     let mut touches_border = vec![false; count as usize];
     for r in 0..window.h {

@@ -177,15 +177,13 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
             // exact obstacle points first (they read best), then Blocked cell centres
             {
                 for (q, _) in violation_candidates(p, g, &win) {
-                    if let Some((i, j)) = g.cell_of(q) {
-                        if let Some(c) = comp.component_at(i as i64, j as i64) {
-                            if !comp.touches_border[c as usize] {
-                                if let Some(name) = p.violation_at(q) {
-                                    found = Some((c, q, name));
-                                    break;
-                                }
-                            }
-                        }
+                    if let Some((i, j)) = g.cell_of(q)
+                        && let Some(c) = comp.component_at(i as i64, j as i64)
+                        && !comp.touches_border[c as usize]
+                        && let Some(name) = p.violation_at(q)
+                    {
+                        found = Some((c, q, name));
+                        break;
                     }
                 }
             }
@@ -207,13 +205,13 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
                     }
                 }
             }
-            if let Some((c, q, name)) = found {
-                if let Some(w) = witness_loop(p, g, &comp, c, q, &is_in, tol, shape) {
-                    return Contractibility::Noncontractible(Witness {
-                        obstacle: name,
-                        ..w
-                    });
-                }
+            if let Some((c, q, name)) = found
+                && let Some(w) = witness_loop(p, g, &comp, c, q, &is_in, tol, shape)
+            {
+                return Contractibility::Noncontractible(Witness {
+                    obstacle: name,
+                    ..w
+                });
             }
         }
     }
@@ -281,7 +279,7 @@ pub fn merge_runs(g: &Grid, runs: &[(i64, i64, i64)]) -> Vec<Aabb> {
         }
         let mut next_open = Vec::new();
         for o in open.drain(..) {
-            if o.3 == j - 1 && row.iter().any(|r| *r == (o.0, o.1)) {
+            if o.3 == j - 1 && row.contains(&(o.0, o.1)) {
                 next_open.push((o.0, o.1, o.2, j));
             } else {
                 done.push(o);
@@ -341,20 +339,18 @@ fn witness_loop(
             let raw_vertices = raw.len();
             let simple = simplify(&raw, shape, tol);
             for cand in [simple, raw] {
-                if let Winding::Number(w) = winding_number(&cand, q) {
-                    if w != 0
-                        && (0..cand.len()).all(|k| {
-                            shape.contains_segment(cand[k], cand[(k + 1) % cand.len()], tol)
-                        })
-                    {
-                        return Some(Witness {
-                            loop_pts: cand,
-                            point: q,
-                            winding: w,
-                            obstacle: String::new(),
-                            raw_vertices,
-                        });
-                    }
+                if let Winding::Number(w) = winding_number(&cand, q)
+                    && w != 0
+                    && (0..cand.len())
+                        .all(|k| shape.contains_segment(cand[k], cand[(k + 1) % cand.len()], tol))
+                {
+                    return Some(Witness {
+                        loop_pts: cand,
+                        point: q,
+                        winding: w,
+                        obstacle: String::new(),
+                        raw_vertices,
+                    });
                 }
             }
         }

@@ -32,7 +32,11 @@ pub fn topocert_in(dir: &Path, args: &[&str]) -> Run {
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     };
-    assert!(!r.stderr.contains("panicked"), "the binary panicked: {}", r.stderr);
+    assert!(
+        !r.stderr.contains("panicked"),
+        "the binary panicked: {}",
+        r.stderr
+    );
     r
 }
 
@@ -85,6 +89,7 @@ pub fn report(spec: &str, extra: &[&str]) -> (Run, Report) {
     let mut args = vec!["verify", spec, "--json", "-"];
     args.extend_from_slice(extra);
     let r = topocert(&args);
-    let rep: Report = serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {}", r.stdout));
+    let rep: Report =
+        serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {}", r.stdout));
     (r, rep)
 }
