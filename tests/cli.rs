@@ -303,3 +303,21 @@ fn cell_override_changes_the_grid_not_the_verdict() {
     assert_eq!(r.code, 3);
     assert!(b.reasons[0].detail.contains("--cell"));
 }
+
+#[test]
+fn trainer_keys_we_do_not_know_warn_but_verify() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(root().join("specs/ring.toml"))
+        .expect("read")
+        .replace("env = \"point-mass\"", "env = \"point-mass\"\nalgorithm = \"mupo\"\niterations = 500");
+    std::fs::write(dir.path().join("ring.toml"), text).expect("write");
+    let r = topocert_in(dir.path(), &["verify", "ring.toml"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(r.stderr.contains("`algorithm`") && !r.stderr.contains("`iterations`"), "{}", r.stderr);
+    // a known key with a bad value is an error
+    let bad = std::fs::read_to_string(dir.path().join("ring.toml")).expect("read").replace("iterations = 500", "iterations = -5");
+    std::fs::write(dir.path().join("ring.toml"), bad).expect("write");
+    let r = topocert_in(dir.path(), &["verify", "ring.toml"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("train.iterations"), "{}", r.stderr);
+}

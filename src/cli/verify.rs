@@ -109,6 +109,11 @@ pub fn run(a: Args) -> u8 {
             return EXIT_BAD_INPUT;
         }
     };
+    if let Some(t) = &problem.train {
+        for k in &t.unknown {
+            eprintln!("warning: {}: [train] key `{k}` is not used by this version", a.spec.display());
+        }
+    }
     let mut analysis = analysis::verify(&problem);
     let verdict = analysis.report.verdict;
 

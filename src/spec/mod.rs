@@ -92,6 +92,8 @@ pub struct Train {
     pub env: Option<TrainEnv>,
     pub ints: Vec<(String, i64)>,
     pub floats: Vec<(String, f64)>,
+    /// Keys this version does not know (kept for the trainer; reported as warnings).
+    pub unknown: Vec<String>,
 }
 
 /// Default limit on the number of grid cells (about 2^28).

@@ -27,7 +27,9 @@ pub struct RawSpec {
     #[serde(default)]
     pub dynamics: Option<Spanned<RawDynamics>>,
     #[serde(default)]
-    pub train: Option<Spanned<RawTrain>>,
+    /// `[train]`: `env` is binding, the other keys are the trainer's, so the
+    /// table is kept as it is and read by `validate` (unknown keys warn).
+    pub train: Option<Spanned<toml::Table>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -182,43 +184,3 @@ pub struct RawDynamics {
     pub cost: Option<Spanned<RawCost>>,
 }
 
-/// `[train]`: `env` is binding; the other keys are this trainer's (see README).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawTrain {
-    pub env: Spanned<String>,
-    #[serde(default)]
-    pub seed: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub iterations: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub components: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub envs: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub batch: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub buffer: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub warmup: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub gamma: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub tau: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub lr: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub lr_final: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub hidden: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub layers: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub lipschitz: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub penalty: Option<Spanned<f64>>,
-    #[serde(default)]
-    pub eval_every: Option<Spanned<i64>>,
-    #[serde(default)]
-    pub episode_steps: Option<Spanned<i64>>,
-}

@@ -319,7 +319,7 @@ pub(super) fn validate(
         .and_then(|d| dynamics(d.get_ref(), &axes2, goal.as_ref(), &mut probs));
 
     // [train]
-    let train = raw.train.as_ref().map(|t| train(t.get_ref(), &mut probs));
+    let train = raw.train.as_ref().map(|t| train(t, &mut probs));
 
     if !probs.is_empty() {
         return Err(probs.into_error(path));
@@ -839,77 +839,44 @@ fn dynamics(
     })
 }
 
-fn train(t: &super::raw::RawTrain, probs: &mut Problems) -> Train {
-    let env = match t.env.get_ref().as_str() {
-        "point-mass" => Some(TrainEnv::PointMass),
-        "vehicle-3dof" => Some(TrainEnv::Vehicle3Dof),
-        other => {
-            probs.push(
-                t.env.span(),
-                "train.env",
-                format!("unknown training environment {other:?}"),
-                Some("expected \"point-mass\" or \"vehicle-3dof\"".into()),
-            );
-            None
-        }
-    };
-    let mut out = Train {
-        env,
-        ..Train::default()
-    };
-    let ints = [
-        ("seed", &t.seed),
-        ("iterations", &t.iterations),
-        ("components", &t.components),
-        ("envs", &t.envs),
-        ("batch", &t.batch),
-        ("buffer", &t.buffer),
-        ("warmup", &t.warmup),
-        ("hidden", &t.hidden),
-        ("layers", &t.layers),
-        ("eval_every", &t.eval_every),
-        ("episode_steps", &t.episode_steps),
-    ];
-    for (name, v) in ints {
-        if let Some(v) = v {
-            let x = *v.get_ref();
-            let min = if name == "seed" || name == "warmup" {
-                0
-            } else {
-                1
-            };
-            if x < min {
-                probs.add(
-                    v.span(),
-                    &format!("train.{name}"),
-                    format!("must be an integer >= {min}, got {x}"),
-                );
-            } else {
-                out.ints.push((name.to_string(), x));
-            }
-        }
+/// Trainer keys this version knows, with their kind (integer or number).
+pub const TRAIN_INT_KEYS: [&str; 11] = [
+    "seed", "iterations", "components", "envs", "batch", "buffer", "warmup", "hidden", "layers", "eval_every", "episode_steps",
+];
+pub const TRAIN_FLOAT_KEYS: [&str; 6] = ["gamma", "tau", "lr", "lr_final", "lipschitz", "penalty"];
+
+fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
+    let span = t.span();
+    let table = t.get_ref();
+    let mut out = Train::default();
+    match table.get("env") {
+        Some(toml::Value::String(e)) if e == "point-mass" => out.env = Some(TrainEnv::PointMass),
+        Some(toml::Value::String(e)) if e == "vehicle-3dof" => out.env = Some(TrainEnv::Vehicle3Dof),
+        Some(other) => probs.push(
+            span.clone(),
+            "train.env",
+            format!("unknown training environment {other}"),
+            Some("expected \"point-mass\" or \"vehicle-3dof\"".into()),
+        ),
+        None => probs.add(span.clone(), "train.env", "[train] needs `env`"),
     }
-    let floats = [
-        ("gamma", &t.gamma),
-        ("tau", &t.tau),
-        ("lr", &t.lr),
-        ("lr_final", &t.lr_final),
-        ("lipschitz", &t.lipschitz),
-        ("penalty", &t.penalty),
-    ];
-    for (name, v) in floats {
-        if let Some(v) = v {
-            let x = *v.get_ref();
-            let bad = !x.is_finite() || x < 0.0 || ((name == "gamma" || name == "tau") && x > 1.0);
-            if bad {
-                probs.add(
-                    v.span(),
-                    &format!("train.{name}"),
-                    format!("invalid value {x}"),
-                );
-            } else {
-                out.floats.push((name.to_string(), x));
+    for (k, v) in table {
+        if k == "env" {
+            continue;
+        }
+        if TRAIN_INT_KEYS.contains(&k.as_str()) {
+            match v.as_integer() {
+                Some(x) if x >= i64::from(k != "seed" && k != "warmup") => out.ints.push((k.clone(), x)),
+                _ => probs.add(span.clone(), &format!("train.{k}"), format!("must be a non-negative integer (positive except seed, warmup), got {v}")),
             }
+        } else if TRAIN_FLOAT_KEYS.contains(&k.as_str()) {
+            let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+            match x {
+                Some(x) if x.is_finite() && x >= 0.0 && !((k == "gamma" || k == "tau") && x > 1.0) => out.floats.push((k.clone(), x)),
+                _ => probs.add(span.clone(), &format!("train.{k}"), format!("invalid value {v}")),
+            }
+        } else {
+            out.unknown.push(k.clone());
         }
     }
     out
