@@ -9,7 +9,7 @@
 use std::path::Path;
 use std::time::Instant;
 use topocert::grid::rasterize;
-use topocert::spec::{load, LoadOptions};
+use topocert::spec::{LoadOptions, load};
 use topocert::topology::{betti, free_labels};
 
 fn peak_rss_kib() -> u64 {
@@ -24,7 +24,10 @@ fn peak_rss_kib() -> u64 {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     if args.len() < 2 {
         eprintln!("usage: cargo bench --bench topology -- MAPDIR SIZE [REPS]");
         std::process::exit(2);

@@ -309,13 +309,22 @@ fn trainer_keys_we_do_not_know_warn_but_verify() {
     let dir = tempfile::tempdir().expect("tempdir");
     let text = std::fs::read_to_string(root().join("specs/ring.toml"))
         .expect("read")
-        .replace("env = \"point-mass\"", "env = \"point-mass\"\nalgorithm = \"mupo\"\niterations = 500");
+        .replace(
+            "env = \"point-mass\"",
+            "env = \"point-mass\"\nalgorithm = \"mupo\"\niterations = 500",
+        );
     std::fs::write(dir.path().join("ring.toml"), text).expect("write");
     let r = topocert_in(dir.path(), &["verify", "ring.toml"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
-    assert!(r.stderr.contains("`algorithm`") && !r.stderr.contains("`iterations`"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("`algorithm`") && !r.stderr.contains("`iterations`"),
+        "{}",
+        r.stderr
+    );
     // a known key with a bad value is an error
-    let bad = std::fs::read_to_string(dir.path().join("ring.toml")).expect("read").replace("iterations = 500", "iterations = -5");
+    let bad = std::fs::read_to_string(dir.path().join("ring.toml"))
+        .expect("read")
+        .replace("iterations = 500", "iterations = -5");
     std::fs::write(dir.path().join("ring.toml"), bad).expect("write");
     let r = topocert_in(dir.path(), &["verify", "ring.toml"]);
     assert_eq!(r.code, 2);

@@ -111,7 +111,10 @@ pub fn run(a: Args) -> u8 {
     };
     if let Some(t) = &problem.train {
         for k in &t.unknown {
-            eprintln!("warning: {}: [train] key `{k}` is not used by this version", a.spec.display());
+            eprintln!(
+                "warning: {}: [train] key `{k}` is not used by this version",
+                a.spec.display()
+            );
         }
     }
     let mut analysis = analysis::verify(&problem);

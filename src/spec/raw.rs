@@ -183,4 +183,3 @@ pub struct RawDynamics {
     #[serde(default)]
     pub cost: Option<Spanned<RawCost>>,
 }
-

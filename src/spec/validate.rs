@@ -841,7 +841,17 @@ fn dynamics(
 
 /// Trainer keys this version knows, with their kind (integer or number).
 pub const TRAIN_INT_KEYS: [&str; 11] = [
-    "seed", "iterations", "components", "envs", "batch", "buffer", "warmup", "hidden", "layers", "eval_every", "episode_steps",
+    "seed",
+    "iterations",
+    "components",
+    "envs",
+    "batch",
+    "buffer",
+    "warmup",
+    "hidden",
+    "layers",
+    "eval_every",
+    "episode_steps",
 ];
 pub const TRAIN_FLOAT_KEYS: [&str; 6] = ["gamma", "tau", "lr", "lr_final", "lipschitz", "penalty"];
 
@@ -851,7 +861,9 @@ fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
     let mut out = Train::default();
     match table.get("env") {
         Some(toml::Value::String(e)) if e == "point-mass" => out.env = Some(TrainEnv::PointMass),
-        Some(toml::Value::String(e)) if e == "vehicle-3dof" => out.env = Some(TrainEnv::Vehicle3Dof),
+        Some(toml::Value::String(e)) if e == "vehicle-3dof" => {
+            out.env = Some(TrainEnv::Vehicle3Dof)
+        }
         Some(other) => probs.push(
             span.clone(),
             "train.env",
@@ -866,14 +878,30 @@ fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
         }
         if TRAIN_INT_KEYS.contains(&k.as_str()) {
             match v.as_integer() {
-                Some(x) if x >= i64::from(k != "seed" && k != "warmup") => out.ints.push((k.clone(), x)),
-                _ => probs.add(span.clone(), &format!("train.{k}"), format!("must be a non-negative integer (positive except seed, warmup), got {v}")),
+                Some(x) if x >= i64::from(k != "seed" && k != "warmup") => {
+                    out.ints.push((k.clone(), x))
+                }
+                _ => probs.add(
+                    span.clone(),
+                    &format!("train.{k}"),
+                    format!(
+                        "must be a non-negative integer (positive except seed, warmup), got {v}"
+                    ),
+                ),
             }
         } else if TRAIN_FLOAT_KEYS.contains(&k.as_str()) {
             let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
             match x {
-                Some(x) if x.is_finite() && x >= 0.0 && !((k == "gamma" || k == "tau") && x > 1.0) => out.floats.push((k.clone(), x)),
-                _ => probs.add(span.clone(), &format!("train.{k}"), format!("invalid value {v}")),
+                Some(x)
+                    if x.is_finite() && x >= 0.0 && !((k == "gamma" || k == "tau") && x > 1.0) =>
+                {
+                    out.floats.push((k.clone(), x))
+                }
+                _ => probs.add(
+                    span.clone(),
+                    &format!("train.{k}"),
+                    format!("invalid value {v}"),
+                ),
             }
         } else {
             out.unknown.push(k.clone());
