@@ -9,6 +9,7 @@
 
 pub mod analysis;
 pub mod certificate;
+pub mod classes;
 pub mod geometry;
 pub mod grid;
 pub mod render;

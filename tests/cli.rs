@@ -12,8 +12,8 @@ const SHIPPED: &[(&str, &str, i32, i32)] = &[
     ("specs/walled-garden.toml", "infeasible", 0, 1),
     ("specs/two-rings.toml", "no-obstruction", 0, 0),
     ("specs/hallway.toml", "no-obstruction", 0, 0),
-    ("specs/bypass.toml", "inconclusive", 3, 3),
-    ("specs/encounter.toml", "inconclusive", 3, 3),
+    ("specs/bypass.toml", "continuous-infeasible", 0, 1),
+    ("specs/encounter.toml", "continuous-infeasible", 0, 1),
 ];
 
 #[test]
@@ -329,4 +329,156 @@ fn trainer_keys_we_do_not_know_warn_but_verify() {
     let r = topocert_in(dir.path(), &["verify", "ring.toml"]);
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("train.iterations"), "{}", r.stderr);
+}
+
+#[test]
+fn bypass_is_class_disjoint_with_a_switch_near_zero() {
+    let (_, rep) = report("specs/bypass.toml", &[]);
+    assert_eq!(rep.reasons[0].kind, "class-disjoint");
+    assert_eq!(rep.required_modes, Some(2));
+    assert_eq!(rep.classes.len(), 2);
+    for c in &rep.classes {
+        for key in [
+            "id",
+            "label",
+            "feasible",
+            "infeasible",
+            "undecided",
+            "optimal",
+        ] {
+            assert!(c.get(key).is_some(), "class field {key}");
+        }
+        assert!(
+            c["infeasible"].as_u64().expect("count") > 0,
+            "each class fails from some start"
+        );
+        assert!(
+            c["feasible"].as_u64().expect("count") > 0,
+            "each class works from some start"
+        );
+    }
+    let labels: Vec<&str> = rep
+        .classes
+        .iter()
+        .map(|c| c["label"].as_str().expect("label"))
+        .collect();
+    assert!(
+        labels.iter().any(|l| l.contains("parked-car: left"))
+            && labels.iter().any(|l| l.contains("parked-car: right"))
+    );
+    // the optimal class switches near y0 = 0, by symmetry
+    assert!(
+        rep.critical_states
+            .iter()
+            .any(|q| q[0] == 0.0 && q[1].abs() < 0.05),
+        "{:?}",
+        rep.critical_states
+    );
+    // certified infeasibility thresholds bracket the kinematic one (about +-0.54)
+    assert!(
+        rep.critical_states
+            .iter()
+            .any(|q| q[1] < -0.54 && q[1] > -1.0),
+        "{:?}",
+        rep.critical_states
+    );
+    assert!(rep.timings_ms.contains_key("classes"));
+}
+
+#[test]
+fn tampered_class_certificates_are_rejected() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::copy(
+        root().join("specs/bypass.toml"),
+        dir.path().join("bypass.toml"),
+    )
+    .expect("copy");
+    let r = topocert_in(
+        dir.path(),
+        &["verify", "bypass.toml", "--cert", "b.cert.json"],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(topocert_in(dir.path(), &["check", "b.cert.json"]).code, 0);
+    let original: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("b.cert.json")).expect("read"),
+    )
+    .expect("json");
+    let class_claim = original["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .position(|c| c["kind"] == "class-infeasible")
+        .expect("class claim");
+    let walls = original["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .position(|c| c["kind"] == "walls")
+        .expect("walls");
+    type Tamper<'a> = Box<dyn Fn(&mut serde_json::Value) + 'a>;
+    let cases: Vec<(&str, Tamper)> = vec![
+        (
+            "class-",
+            Box::new(|v| {
+                let ray = v["claims"][class_claim]["ray"].as_array_mut().expect("ray");
+                for y in ray.iter_mut() {
+                    *y = serde_json::json!(y.as_f64().expect("f64") * 0.5);
+                }
+                ray[2] = serde_json::json!(ray[2].as_f64().expect("f64") + 1.0);
+            }),
+        ),
+        (
+            "class-",
+            Box::new(|v| {
+                let ray = v["claims"][class_claim]["ray"].as_array_mut().expect("ray");
+                for y in ray.iter_mut() {
+                    *y = serde_json::json!(0.0);
+                }
+            }),
+        ),
+        (
+            "class-",
+            Box::new(|v| {
+                v["claims"][class_claim]["start"][1] = serde_json::json!(9.0);
+            }),
+        ),
+        (
+            "walls",
+            Box::new(|v| {
+                v["claims"][walls]["walls"][0][3] = serde_json::json!(4.0);
+            }),
+        ),
+        (
+            "walls",
+            Box::new(|v| {
+                v["claims"][walls]["walls"][0][1] = serde_json::json!(1.0);
+            }),
+        ),
+        (
+            "verdict",
+            Box::new(|v| {
+                v["claims"]
+                    .as_array_mut()
+                    .expect("claims")
+                    .remove(class_claim);
+            }),
+        ),
+    ];
+    for (n, (expect, tamper)) in cases.iter().enumerate() {
+        let mut v = original.clone();
+        tamper(&mut v);
+        let name = format!("t{n}.cert.json");
+        std::fs::write(
+            dir.path().join(&name),
+            serde_json::to_string(&v).expect("ser"),
+        )
+        .expect("write");
+        let r = topocert_in(dir.path(), &["check", &name]);
+        assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
+        assert!(
+            r.stdout.contains(&format!("`{expect}")),
+            "case {n} names {expect}: {}",
+            r.stdout
+        );
+    }
 }

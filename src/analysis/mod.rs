@@ -8,8 +8,10 @@ mod report;
 pub use report::{Reason, Report, SetReport, TopologyReport, Verdict, WitnessReport};
 
 use crate::certificate::{self, Certificate, Claim, SpecRef, rect_arr};
+use crate::classes::{self, Status};
 use crate::geometry::{Aabb, Shape};
 use crate::grid::{self, Cstr, Grid, Member};
+use crate::spec::Dynamics;
 use crate::spec::Problem;
 use crate::topology::{self, Contractibility, Proof, Which, Witness, label::Labels};
 use std::collections::BTreeMap;
@@ -22,6 +24,15 @@ pub struct Analysis {
     pub grid: Option<Grid>,
     pub init: Option<Contractibility>,
     pub goal: Option<Contractibility>,
+    /// The class analysis, when [dynamics] was analyzed.
+    pub classes: Option<ClassOutcome>,
+}
+
+/// The class stage's result.
+#[derive(Debug, Clone)]
+pub enum ClassOutcome {
+    Done(classes::Analysis),
+    Skipped(String),
 }
 
 fn ms(t: Instant) -> f64 {
@@ -286,11 +297,38 @@ fn claim_of(c: &Contractibility, which: Which) -> Option<Claim> {
 
 /// Runs the whole verification.
 pub fn verify(p: &Problem) -> Analysis {
+    verify_with(p, &Options::default())
+}
+
+/// Knobs of the analysis (CLI flags).
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Beyond this many classes the verdict is `inconclusive`.
+    pub max_classes: usize,
+    /// Starts in the coarse sweep along X_init.
+    pub coarse_starts: usize,
+    /// Bisection tolerance along the control axis, as a fraction of the cell.
+    pub bisect_cells: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_classes: 64,
+            coarse_starts: 21,
+            bisect_cells: 0.1,
+        }
+    }
+}
+
+/// Runs the whole verification with options.
+pub fn verify_with(p: &Problem, opts: &Options) -> Analysis {
     let t_all = Instant::now();
     let mut timings = BTreeMap::new();
     let tol = p.tolerance();
     let mut claims = Vec::new();
     let mut reasons = Vec::new();
+    let mut class_data: Option<ClassOutcome> = None;
 
     // membership: X_init and X_goal inside X_cstr (exact geometry)
     let t = Instant::now();
@@ -325,6 +363,7 @@ pub fn verify(p: &Problem) -> Analysis {
             grid: None,
             init: None,
             goal: None,
+            classes: None,
         };
     }
 
@@ -418,12 +457,18 @@ pub fn verify(p: &Problem) -> Analysis {
                         kind: "reachability-undecided".into(),
                         detail: format!("no topological obstruction was found, but {why} at cell {}; try --cell {finer}", g.h),
                     });
-                } else if p.dynamics.is_some() {
-                    report.verdict = Verdict::Inconclusive;
-                    reasons.push(Reason {
-                        kind: "classes-not-analyzed".into(),
-                        detail: "no topological obstruction (Theorem 2 does not apply), but [dynamics] is given and this version does not yet run the homotopy-class analysis that decides it".into(),
-                    });
+                } else if let Some(d) = &p.dynamics {
+                    let t = Instant::now();
+                    let outcome = class_stage(p, d, &g, opts);
+                    timings.insert("classes".into(), ms(t));
+                    class_data = Some(apply_classes(
+                        p,
+                        d,
+                        outcome,
+                        &mut report,
+                        &mut reasons,
+                        &mut claims,
+                    ));
                 } else {
                     report.verdict = Verdict::NoObstruction;
                     report.required_modes = Some(1);
@@ -458,6 +503,7 @@ pub fn verify(p: &Problem) -> Analysis {
         grid: Some(g),
         init: Some(ic),
         goal: Some(gc),
+        classes: class_data,
     }
 }
 
@@ -477,4 +523,278 @@ fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
         tolerance: p.tolerance(),
         claims,
     }
+}
+
+/// Runs the class analysis when X_init is a piece along the control axis.
+fn class_stage(p: &Problem, d: &Dynamics, g: &Grid, opts: &Options) -> ClassOutcome {
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let pts: Vec<[f64; 2]> = match &p.init {
+        Shape::Point(q) => vec![*q],
+        Shape::Segment(a, b) => vec![*a, *b],
+        Shape::Polyline(v) => v.clone(),
+        other => {
+            return ClassOutcome::Skipped(format!(
+                "the class analysis in this version needs X_init to be a point, segment or polyline across the control axis, not a {}",
+                other.kind()
+            ));
+        }
+    };
+    let p0 = pts[0][pa];
+    if pts.iter().any(|q| q[pa] != p0) {
+        return ClassOutcome::Skipped(
+            "the class analysis in this version needs every start at the same progress value"
+                .into(),
+        );
+    }
+    let n = classes::steps(d);
+    let pn = classes::progress_at(d, p0, n);
+    if pn > p.bounds.hi[pa] || pn < p.bounds.lo[pa] {
+        return ClassOutcome::Skipped(format!(
+            "progress at the horizon ({pn}) is outside space.bounds"
+        ));
+    }
+    let cl = classes::build(p, d, g, p0);
+    let count = 1u64.checked_shl(cl.chains.len() as u32).unwrap_or(u64::MAX);
+    if count > opts.max_classes as u64 {
+        return ClassOutcome::Skipped(format!(
+            "{count} classes exceed --max-classes {}",
+            opts.max_classes
+        ));
+    }
+    let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
+    ClassOutcome::Done(classes::sweep(
+        p,
+        d,
+        g,
+        cl,
+        lo,
+        hi,
+        opts.coarse_starts,
+        g.h * opts.bisect_cells,
+    ))
+}
+
+fn fmt_c(p: &Problem, d: &Dynamics, c: f64) -> String {
+    format!("{}0 = {c:.3}", p.axes[1 - d.progress_axis])
+}
+
+/// Turns the class analysis into the verdict, reasons, report fields and claims.
+fn apply_classes(
+    p: &Problem,
+    d: &Dynamics,
+    outcome: ClassOutcome,
+    report: &mut Report,
+    reasons: &mut Vec<Reason>,
+    claims: &mut Vec<Claim>,
+) -> ClassOutcome {
+    let a = match &outcome {
+        ClassOutcome::Skipped(why) => {
+            report.verdict = Verdict::Inconclusive;
+            reasons.push(Reason {
+                kind: "classes-not-analyzed".into(),
+                detail: format!("no topological obstruction; {why}"),
+            });
+            return outcome;
+        }
+        ClassOutcome::Done(a) => a,
+    };
+    let m = a.sides.len();
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let point = |c: f64| {
+        if pa == 0 {
+            [a.classes.p0, c]
+        } else {
+            [c, a.classes.p0]
+        }
+    };
+    let _ = ca;
+    let labels: Vec<String> = a
+        .sides
+        .iter()
+        .map(|s| classes::class_label(p, d, &a.classes, s))
+        .collect();
+    // per-class counts
+    for (i, label) in labels.iter().enumerate() {
+        let count =
+            |f: &dyn Fn(&Status) -> bool| a.samples.iter().filter(|s| f(&s.status[i])).count();
+        report.classes.push(serde_json::json!({
+            "id": i,
+            "label": label,
+            "sides": a.sides[i],
+            "feasible": count(&|x| matches!(x, Status::Feasible(_))),
+            "infeasible": count(&|x| matches!(x, Status::Infeasible(_))),
+            "undecided": count(&|x| matches!(x, Status::Undecided)),
+            "optimal": a.samples.iter().filter(|s| s.optimal() == Some(i)).count(),
+        }));
+    }
+    report.critical_states = a.critical.iter().map(|c| point(*c)).collect();
+    let walls_claim = Claim::Walls {
+        id: "walls".into(),
+        p0: a.classes.p0,
+        walls: a
+            .classes
+            .walls
+            .iter()
+            .map(|w| [w.step as f64, w.p, w.lo, w.hi])
+            .collect(),
+        chains: a.classes.chains.clone(),
+    };
+    let class_claim = |i: usize, s: &classes::Sample| -> Option<Claim> {
+        match &s.status[i] {
+            Status::Infeasible(y) => Some(Claim::ClassInfeasible {
+                id: format!("class-{i}-infeasible"),
+                label: labels[i].clone(),
+                sides: a.sides[i].clone(),
+                start: point(s.c0),
+                ray: y.clone(),
+            }),
+            _ => None,
+        }
+    };
+    let solves = format!("{} starts x {m} classes", a.samples.len());
+    // a start from which every class is certified infeasible
+    if let Some(s) = a
+        .samples
+        .iter()
+        .find(|s| s.status.iter().all(|x| matches!(x, Status::Infeasible(_))))
+    {
+        report.verdict = Verdict::Infeasible;
+        report.required_modes = None;
+        reasons.push(Reason {
+            kind: "no-class-feasible".into(),
+            detail: format!("from the start {} no trajectory of any class reaches the goal safely ({solves} analyzed)", fmt_c(p, d, s.c0)),
+        });
+        claims.push(walls_claim);
+        claims.extend((0..m).filter_map(|i| class_claim(i, s)));
+        return outcome;
+    }
+    let witness: Vec<Option<&classes::Sample>> = (0..m)
+        .map(|i| {
+            a.samples
+                .iter()
+                .find(|s| matches!(s.status[i], Status::Infeasible(_)))
+        })
+        .collect();
+    // where each class is the only feasible one
+    let only: Vec<String> = (0..m)
+        .filter_map(|i| {
+            let cs: Vec<f64> = a
+                .samples
+                .iter()
+                .filter(|s| s.feasible() == vec![i])
+                .map(|s| s.c0)
+                .collect();
+            if cs.is_empty() {
+                return None;
+            }
+            let (lo, hi) = (
+                cs.iter().cloned().fold(f64::INFINITY, f64::min),
+                cs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            );
+            Some(format!(
+                "starts with {} in [{lo:.3}, {hi:.3}] can only pass as `{}`",
+                p.axes[1 - pa],
+                labels[i]
+            ))
+        })
+        .collect();
+    if witness.iter().all(|w| w.is_some()) && m >= 1 {
+        report.verdict = Verdict::ContinuousInfeasible;
+        report.required_modes = Some(classes::min_cover(a).unwrap_or(2).max(2) as u32);
+        let crit = a
+            .critical
+            .iter()
+            .map(|c| format!("{c:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        reasons.push(Reason {
+            kind: "class-disjoint".into(),
+            detail: format!(
+                "no single class of trajectories is feasible from every start: {}; a continuous policy cannot change class along X_init, so it violates a constraint from some start in between (critical {} near {crit}; {solves} analyzed)",
+                if only.is_empty() { "every class fails from some start".to_string() } else { only.join("; ") },
+                p.axes[1 - pa]
+            ),
+        });
+        claims.push(walls_claim);
+        for (i, w) in witness.iter().enumerate() {
+            if let Some(s) = w {
+                claims.extend(class_claim(i, s));
+            }
+        }
+        return outcome;
+    }
+    let everywhere: Vec<usize> = (0..m)
+        .filter(|&i| {
+            a.samples
+                .iter()
+                .all(|s| matches!(s.status[i], Status::Feasible(_)))
+        })
+        .collect();
+    if everywhere.is_empty() {
+        report.verdict = Verdict::Inconclusive;
+        reasons.push(Reason {
+            kind: "classes-undecided".into(),
+            detail: format!(
+                "some (start, class) pairs are undecided at cell {}; try a finer --cell",
+                p.cell
+            ),
+        });
+        return outcome;
+    }
+    report.required_modes = Some(1);
+    let opt: Vec<Option<usize>> = a.samples.iter().map(|s| s.optimal()).collect();
+    let switches = opt.windows(2).any(|w| w[0] != w[1]);
+    if switches {
+        // the gap a continuous policy must pay: best single class versus per-start optimum
+        let cost = |s: &classes::Sample, i: usize| {
+            if let Status::Feasible(t) = &s.status[i] {
+                t.cost
+            } else {
+                f64::INFINITY
+            }
+        };
+        let best = |s: &classes::Sample| {
+            s.feasible()
+                .iter()
+                .map(|&i| cost(s, i))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let gaps: Vec<(usize, f64, f64)> = everywhere
+            .iter()
+            .map(|&i| {
+                let g: Vec<f64> = a.samples.iter().map(|s| cost(s, i) - best(s)).collect();
+                (
+                    i,
+                    g.iter().sum::<f64>() / g.len() as f64,
+                    g.iter().cloned().fold(0.0, f64::max),
+                )
+            })
+            .collect();
+        let (bi, mean, worst) = gaps
+            .iter()
+            .cloned()
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .unwrap_or((0, 0.0, 0.0));
+        report.verdict = Verdict::ContinuousSuboptimal;
+        reasons.push(Reason {
+            kind: "class-switch".into(),
+            detail: format!(
+                "every start can pass as `{}`, but the optimal class changes along X_init (near {}): no continuous policy is optimal (Theorem 1); the best single class costs {mean:.4} more on average and {worst:.4} more at worst than the per-start optimum (upper-bound costs from the inner programs)",
+                labels[bi],
+                a.critical.iter().map(|c| fmt_c(p, d, *c)).collect::<Vec<_>>().join(", ")
+            ),
+        });
+        report.gap = Some(serde_json::json!({"class": bi, "mean": mean, "worst": worst}));
+    } else {
+        report.verdict = Verdict::NoObstruction;
+        reasons.push(Reason {
+            kind: "no-obstruction".into(),
+            detail: format!(
+                "class `{}` is feasible and optimal from every sampled start ({solves})",
+                labels[everywhere[0]]
+            ),
+        });
+    }
+    outcome
 }

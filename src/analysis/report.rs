@@ -84,6 +84,9 @@ pub struct Report {
     pub critical_states: Vec<Pt>,
     pub required_modes: Option<u32>,
     pub certificate: Option<String>,
+    /// With `continuous-suboptimal`: the cost a continuous policy gives up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap: Option<serde_json::Value>,
     pub tolerance: f64,
     pub timings_ms: BTreeMap<String, f64>,
 }
@@ -103,6 +106,7 @@ impl Report {
             critical_states: vec![],
             required_modes: None,
             certificate: None,
+            gap: None,
             tolerance: tol,
             timings_ms: BTreeMap::new(),
         }

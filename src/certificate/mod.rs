@@ -4,6 +4,7 @@
 
 pub mod rects;
 
+use crate::classes::{self, Wall};
 use crate::geometry::{Aabb, Pt, Shape, Winding, winding_number};
 use crate::spec::{self, LoadOptions, Problem};
 use rects::Compressed;
@@ -70,6 +71,25 @@ pub enum Claim {
         region: Vec<RectArr>,
         walls: Vec<RectArr>,
     },
+    /// Walls `[step, p, lo, hi]` (segments {p} x [lo, hi] in X_viol at the
+    /// progress of step `step` from starts at progress `p0`) and chains of
+    /// walls joined by spines in X_viol. Every feasible trajectory from such a
+    /// start has one side per chain: its class.
+    Walls {
+        id: String,
+        p0: f64,
+        walls: Vec<[f64; 4]>,
+        chains: Vec<Vec<usize>>,
+    },
+    /// From `start`, no trajectory of class `sides` exists: `ray` proves the
+    /// outer LP (rebuilt from the spec and the walls) infeasible.
+    ClassInfeasible {
+        id: String,
+        label: String,
+        sides: Vec<bool>,
+        start: Pt,
+        ray: Vec<f64>,
+    },
 }
 
 impl Claim {
@@ -78,7 +98,9 @@ impl Claim {
             Claim::InsideCstr { id, .. }
             | Claim::Noncontractible { id, .. }
             | Claim::Contractible { id, .. }
-            | Claim::Unreachable { id, .. } => id,
+            | Claim::Unreachable { id, .. }
+            | Claim::Walls { id, .. }
+            | Claim::ClassInfeasible { id, .. } => id,
         }
     }
 }
@@ -197,8 +219,21 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             ),
         );
     }
+    let walls = cert.claims.iter().find_map(|c| match c {
+        Claim::Walls {
+            p0, walls, chains, ..
+        } => Some((*p0, walls.clone(), chains.clone())),
+        _ => None,
+    });
     for c in &cert.claims {
-        if let Err(why) = check_claim(p, c) {
+        let r = match c {
+            Claim::ClassInfeasible { .. } => match &walls {
+                Some(w) => check_class_claim(p, c, w),
+                None => Err("no walls claim to build the class's program from".into()),
+            },
+            _ => check_claim(p, c),
+        };
+        if let Err(why) = r {
             return fail(c.id(), why);
         }
     }
@@ -240,6 +275,43 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
                     "verdict",
                     "no number of modes works when the goal is unreachable",
                 );
+            }
+        }
+        ("continuous-infeasible", Some("class-disjoint"))
+        | ("infeasible", Some("no-class-feasible")) => {
+            let Some((_, _, chains)) = &walls else {
+                return fail("verdict", "class verdicts need a walls claim");
+            };
+            let m = chains.len();
+            if m > 20 {
+                return fail("verdict", "too many chains");
+            }
+            let same_start = cert.reason.as_deref() == Some("no-class-feasible");
+            let claims: Vec<(&Vec<bool>, &Pt)> = cert
+                .claims
+                .iter()
+                .filter_map(|c| match c {
+                    Claim::ClassInfeasible { sides, start, .. } => Some((sides, start)),
+                    _ => None,
+                })
+                .collect();
+            let first_start = claims.first().map(|c| *c.1);
+            for bits in 0..1u64 << m {
+                let want: Vec<bool> = (0..m).map(|j| bits >> j & 1 == 1).collect();
+                let ok = claims
+                    .iter()
+                    .any(|(s, st)| **s == want && (!same_start || Some(**st) == first_start));
+                if !ok {
+                    return fail(
+                        "verdict",
+                        format!("no infeasibility claim for class {want:?}"),
+                    );
+                }
+            }
+            if cert.reason.as_deref() == Some("class-disjoint")
+                && cert.required_modes.is_some_and(|k| k < 2)
+            {
+                return fail("verdict", "class-disjoint implies at least 2 modes");
             }
         }
         ("continuous-infeasible", _) | ("infeasible", _) | ("continuous-suboptimal", _) => {
@@ -384,7 +456,140 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
             walls,
             ..
         } => check_unreachable(p, *start, region, walls),
+        Claim::Walls {
+            p0, walls, chains, ..
+        } => check_walls(p, *p0, walls, chains),
+        Claim::ClassInfeasible { .. } => Err("a class claim is checked with its walls".into()),
     }
+}
+
+fn to_walls(p: &Problem, p0: f64, walls: &[[f64; 4]]) -> Result<Vec<Wall>, String> {
+    let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
+    let n = classes::steps(d);
+    walls
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let step = w[0];
+            if !(step >= 1.0 && step <= n as f64 && step.fract() == 0.0) {
+                return Err(format!("wall {i} has a bad step {step}"));
+            }
+            let step = step as usize;
+            if w[1] != classes::progress_at(d, p0, step) {
+                return Err(format!("wall {i} is not at the progress of step {step}"));
+            }
+            if !(w[2].is_finite() && w[3].is_finite() && w[2] <= w[3]) {
+                return Err(format!("wall {i} has a bad extent"));
+            }
+            Ok(Wall::new(step, w[1], w[2], w[3]))
+        })
+        .collect()
+}
+
+fn check_walls(
+    p: &Problem,
+    p0: f64,
+    walls: &[[f64; 4]],
+    chains: &[Vec<usize>],
+) -> Result<(), String> {
+    let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
+    let ws = to_walls(p, p0, walls)?;
+    let at = |pp: f64, c: f64| {
+        if d.progress_axis == 0 {
+            [pp, c]
+        } else {
+            [c, pp]
+        }
+    };
+    for (i, w) in ws.iter().enumerate() {
+        if p.segment_violation(at(w.p, w.lo), at(w.p, w.hi)).is_none() {
+            return Err(format!("wall {i} is not inside X_viol"));
+        }
+    }
+    let mut used = vec![false; ws.len()];
+    for (ci, chain) in chains.iter().enumerate() {
+        if chain.is_empty() {
+            return Err(format!("chain {ci} is empty"));
+        }
+        for (k, &wi) in chain.iter().enumerate() {
+            let w = ws
+                .get(wi)
+                .ok_or(format!("chain {ci} names a missing wall"))?;
+            if used[wi] {
+                return Err(format!("wall {wi} is in two chains"));
+            }
+            used[wi] = true;
+            if k > 0 {
+                let a = &ws[chain[k - 1]];
+                if a.step + 1 != w.step {
+                    return Err(format!(
+                        "chain {ci}: walls {} and {wi} are not at consecutive steps",
+                        chain[k - 1]
+                    ));
+                }
+                let ma = at(a.p, 0.5 * (a.lo + a.hi));
+                let mb = at(w.p, 0.5 * (w.lo + w.hi));
+                if p.segment_violation(ma, mb).is_none() {
+                    return Err(format!(
+                        "chain {ci}: the spine from wall {} to wall {wi} is not inside X_viol",
+                        chain[k - 1]
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Is `start` a point of X_init with progress exactly `p0`, on a piece of
+/// X_init parallel to the control axis (so all such starts lie on one
+/// connected piece)?
+pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
+    let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let pts: Vec<Pt> = match &p.init {
+        Shape::Point(q) => vec![*q],
+        Shape::Segment(a, b) => vec![*a, *b],
+        Shape::Polyline(v) => v.clone(),
+        other => {
+            return Err(format!(
+                "class claims need a point, segment or polyline X_init, not a {}",
+                other.kind()
+            ));
+        }
+    };
+    if pts.iter().any(|q| q[pa] != p0) || start[pa] != p0 {
+        return Err("X_init and the start must lie at progress p0 exactly".into());
+    }
+    let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
+    if !(start[ca] >= lo && start[ca] <= hi) {
+        return Err(format!("start {start:?} is not on X_init"));
+    }
+    Ok(())
+}
+
+type WallsData = (f64, Vec<[f64; 4]>, Vec<Vec<usize>>);
+
+fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), String> {
+    let Claim::ClassInfeasible {
+        sides, start, ray, ..
+    } = c
+    else {
+        return Err("not a class claim".into());
+    };
+    let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
+    let (p0, wl, chains) = walls;
+    if sides.len() != chains.len() {
+        return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
+    }
+    start_on_init(p, *p0, *start)?;
+    let ws = to_walls(p, *p0, wl)?;
+    if chains.iter().flatten().any(|&i| i >= ws.len()) {
+        return Err("a chain names a missing wall".into());
+    }
+    let (rows, bounds) = classes::outer_rows(p, d, &ws, chains, sides, start[1 - d.progress_axis]);
+    classes::exact::verify_ray(&rows, ray, &bounds)
 }
 
 /// A simple loop inside X_cstr is contractible iff it winds zero times

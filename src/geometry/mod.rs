@@ -191,6 +191,8 @@ pub struct Region {
     pub holes: Vec<Vec<Pt>>,
     poly: Polygon<f64>,
     bbox: Aabb,
+    /// No holes and a convex outline (decided with robust orientation).
+    convex: bool,
 }
 
 impl Region {
@@ -207,11 +209,18 @@ impl Region {
         for p in &outer {
             bbox.add(*p);
         }
+        let n = outer.len();
+        let turns: Vec<f64> = (0..n)
+            .map(|i| orient(outer[i], outer[(i + 1) % n], outer[(i + 2) % n]))
+            .collect();
+        let convex = holes.is_empty()
+            && (turns.iter().all(|t| *t >= 0.0) || turns.iter().all(|t| *t <= 0.0));
         Region {
             outer,
             holes,
             poly,
             bbox,
+            convex,
         }
     }
     pub fn geo(&self) -> &Polygon<f64> {
@@ -494,42 +503,55 @@ impl Shape {
     /// Used to verify witness loops; regions only (a curve contains no segment
     /// with margin).
     pub fn contains_segment(&self, p: Pt, q: Pt, tol: f64) -> bool {
-        self.contains_segment_depth(p, q, tol, 0)
+        self.contains_segment_inflated(p, q, 0.0, tol)
     }
 
-    fn contains_segment_depth(&self, p: Pt, q: Pt, tol: f64, depth: u32) -> bool {
+    /// Does the closed segment `pq` lie inside the shape inflated by `r`, with margin `tol`?
+    pub fn contains_segment_inflated(&self, p: Pt, q: Pt, r: f64, tol: f64) -> bool {
+        self.contains_segment_depth(p, q, r, tol, 0)
+    }
+
+    fn contains_segment_depth(&self, p: Pt, q: Pt, r: f64, tol: f64, depth: u32) -> bool {
         let mut atoms = Vec::new();
         self.atoms(&mut atoms);
-        if atoms.iter().any(|a| atom_contains_segment(a, p, q, tol)) {
+        if atoms.iter().any(|a| atom_contains_segment(a, p, q, r, tol)) {
             return true;
         }
         if atoms.len() > 1 && depth < 12 {
             let m = [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])];
-            return self.contains_segment_depth(p, m, tol, depth + 1)
-                && self.contains_segment_depth(m, q, tol, depth + 1);
+            return self.contains_segment_depth(p, m, r, tol, depth + 1)
+                && self.contains_segment_depth(m, q, r, tol, depth + 1);
         }
         false
     }
 }
 
-fn atom_contains_segment(a: &Atom, p: Pt, q: Pt, tol: f64) -> bool {
+fn atom_contains_segment(a: &Atom, p: Pt, q: Pt, r: f64, tol: f64) -> bool {
     match a {
         Atom::Seg(s, e, rr) => {
-            *rr > 0.0
-                && dist_point_segment(p, *s, *e) <= rr - tol
-                && dist_point_segment(q, *s, *e) <= rr - tol
+            let rad = rr + r;
+            rad > 0.0
+                && dist_point_segment(p, *s, *e) <= rad - tol
+                && dist_point_segment(q, *s, *e) <= rad - tol
         }
         Atom::Poly(reg) => {
-            reg.side(p) == Side::Inside
+            let exact = reg.side(p) == Side::Inside
                 && reg.side(q) == Side::Inside
                 && reg
                     .edges()
-                    .all(|(u, v)| dist_segment_segment(p, q, u, v) > tol)
+                    .all(|(u, v)| dist_segment_segment(p, q, u, v) > tol);
+            // an inflated convex region (rect) is convex: its endpoints suffice
+            exact
+                || (r > 0.0
+                    && reg.convex
+                    && reg.dist_point(p) <= r - tol
+                    && reg.dist_point(q) <= r - tol)
         }
         Atom::Ann(c, ri, ro) => {
+            let (ri, ro) = (ri - r, ro + r);
             dist(p, *c) <= ro - tol
                 && dist(q, *c) <= ro - tol
-                && dist_point_segment(*c, p, q) >= ri + tol
+                && (ri <= 0.0 || dist_point_segment(*c, p, q) >= ri + tol)
         }
     }
 }

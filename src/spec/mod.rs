@@ -219,6 +219,48 @@ impl Problem {
         None
     }
 
+    /// If the closed segment `ab` certainly lies in X_viol, the obstacle (or
+    /// `map`) holding it; pieces may lie in different obstacles.
+    pub fn segment_violation(&self, a: [f64; 2], b: [f64; 2]) -> Option<String> {
+        self.segment_violation_depth(a, b, 0)
+    }
+
+    fn segment_violation_depth(&self, a: [f64; 2], b: [f64; 2], depth: u32) -> Option<String> {
+        let tol = self.tolerance();
+        for ob in &self.obstacles {
+            if ob
+                .shape
+                .contains_segment_inflated(a, b, self.footprint_radius, tol)
+            {
+                return Some(ob.name.clone());
+            }
+        }
+        if let Some(m) = &self.map {
+            let seg = Shape::Segment(a, b);
+            let bb = seg.bbox();
+            if m.extent().contains_box(&bb)
+                && let (Some((c0, c1)), Some((r0, r1))) = (
+                    m.closed_range(0, bb.lo[0], bb.hi[0]),
+                    m.closed_range(1, bb.lo[1], bb.hi[1]),
+                )
+            {
+                let all = (r0..=r1).all(|r| {
+                    (c0..=c1).all(|c| m.is_obstacle(c, r) || seg.dist_box(&m.pixel_box(c, r)) > tol)
+                });
+                if all {
+                    return Some("map".into());
+                }
+            }
+        }
+        if depth < 8 {
+            let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+            let first = self.segment_violation_depth(a, mid, depth + 1)?;
+            self.segment_violation_depth(mid, b, depth + 1)?;
+            return Some(first);
+        }
+        None
+    }
+
     /// Obstacles (by name) that a shape meets or comes within `tol` of, and
     /// whether it meets an obstacle pixel of the map.
     pub fn overlaps(&self, s: &Shape) -> Vec<String> {

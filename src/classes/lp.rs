@@ -1,0 +1,143 @@
+//! The per-class convex programs, built once as exact data (rows with f64
+//! coefficients that are exact rationals of the spec's numbers) and solved
+//! with Clarabel. Clarabel's types stay inside this file.
+//!
+//! Variables: c_0..c_N, v_0..v_N (outer LP), plus a_0..a_{N-1} (inner QP).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+/// A linear system `A x (=|<=) b`: `eq` rows first, then `le` rows.
+#[derive(Debug, Clone, Default)]
+pub struct Rows {
+    pub n: usize,
+    /// (row entries (var, coeff), rhs)
+    pub eq: Vec<(Vec<(usize, f64)>, f64)>,
+    pub le: Vec<(Vec<(usize, f64)>, f64)>,
+}
+
+impl Rows {
+    pub fn new(n: usize) -> Self {
+        Rows {
+            n,
+            ..Default::default()
+        }
+    }
+    pub fn eq(&mut self, row: Vec<(usize, f64)>, rhs: f64) {
+        self.eq.push((row, rhs));
+    }
+    pub fn le(&mut self, row: Vec<(usize, f64)>, rhs: f64) {
+        self.le.push((row, rhs));
+    }
+    pub fn m(&self) -> usize {
+        self.eq.len() + self.le.len()
+    }
+    fn matrix(&self) -> (CscMatrix<f64>, Vec<f64>) {
+        let (mut ii, mut jj, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (r, (row, rhs)) in self.eq.iter().chain(self.le.iter()).enumerate() {
+            for &(j, v) in row {
+                ii.push(r);
+                jj.push(j);
+                vv.push(v);
+            }
+            b.push(*rhs);
+        }
+        (
+            CscMatrix::new_from_triplets(self.m(), self.n, ii, jj, vv),
+            b,
+        )
+    }
+}
+
+/// What a solve found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// An optimal (or feasible) point.
+    Solved(Vec<f64>),
+    /// A Farkas ray y (one entry per row, eq rows first): y_le >= 0,
+    /// A^T y ~ 0, b^T y < 0.
+    Infeasible(Vec<f64>),
+    /// Anything else (iteration limit, numerical trouble).
+    Unknown(String),
+}
+
+/// Minimizes 1/2 x^T diag(p) x + q^T x subject to the rows.
+pub fn solve(rows: &Rows, p_diag: &[f64], q: &[f64]) -> Outcome {
+    let n = rows.n;
+    let (a, b) = rows.matrix();
+    let pi: Vec<usize> = (0..n)
+        .filter(|&i| p_diag.get(i).is_some_and(|v| *v != 0.0))
+        .collect();
+    let p = CscMatrix::new_from_triplets(
+        n,
+        n,
+        pi.clone(),
+        pi.clone(),
+        pi.iter().map(|&i| p_diag[i]).collect(),
+    );
+    let mut qv = q.to_vec();
+    qv.resize(n, 0.0);
+    let cones = [
+        SupportedConeT::ZeroConeT(rows.eq.len()),
+        SupportedConeT::NonnegativeConeT(rows.le.len()),
+    ];
+    let settings = match DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_iter(200)
+        .tol_gap_abs(1e-7)
+        .tol_gap_rel(1e-7)
+        .tol_feas(1e-7)
+        .build()
+    {
+        Ok(s) => s,
+        Err(e) => return Outcome::Unknown(format!("solver settings: {e:?}")),
+    };
+    let mut solver = match DefaultSolver::new(&p, &qv, &a, &b, &cones, settings) {
+        Ok(s) => s,
+        Err(e) => return Outcome::Unknown(format!("solver setup: {e:?}")),
+    };
+    solver.solve();
+    let sol = &solver.solution;
+    match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Outcome::Solved(sol.x.clone()),
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            let mut y = sol.z.clone();
+            for v in y.iter_mut().skip(rows.eq.len()) {
+                *v = v.max(0.0);
+            }
+            Outcome::Infeasible(y)
+        }
+        other => Outcome::Unknown(format!("{other:?}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_lp_and_infeasible_lp() {
+        // x0 + x1 = 1, x0 <= 0.2, minimize x1^2 -> x1 = 0.8 (x0 = 0.2)
+        let mut r = Rows::new(2);
+        r.eq(vec![(0, 1.0), (1, 1.0)], 1.0);
+        r.le(vec![(0, 1.0)], 0.2);
+        match solve(&r, &[0.0, 2.0], &[0.0, 0.0]) {
+            Outcome::Solved(x) => assert!((x[1] - 0.8).abs() < 1e-6, "{x:?}"),
+            o => panic!("{o:?}"),
+        }
+        // x0 >= 1 and x0 <= 0: infeasible, with a ray
+        let mut r = Rows::new(1);
+        r.le(vec![(0, -1.0)], -1.0);
+        r.le(vec![(0, 1.0)], 0.0);
+        match solve(&r, &[0.0], &[0.0]) {
+            Outcome::Infeasible(y) => {
+                assert!(y[0] > 0.0 && y[1] > 0.0);
+                assert!((y[1] - y[0]).abs() < 1e-6 * y[0].abs().max(1.0));
+            }
+            o => panic!("{o:?}"),
+        }
+    }
+}

@@ -1,0 +1,1020 @@
+//! Homotopy classes with dynamics: walls, classes, per-(start, class)
+//! convex programs, sweeps along X_init, and the class verdicts.
+//!
+//! Trajectories advance along the progress axis at a fixed rate, so at step k
+//! every trajectory from a start with progress p0 sits at progress
+//! p_k = p0 + rate k dt. A *wall* is a segment {p_k} x [lo, hi] certainly in
+//! X_viol (cut from a column of `Blocked` cells of one hole, re-checked with
+//! exact geometry): a feasible trajectory is strictly above or below it, and
+//! under a continuous policy that side cannot change along a connected start
+//! set. Walls of one hole at consecutive steps are joined by a *spine*, a
+//! segment in X_viol from one wall to the next; a trajectory cannot be above
+//! one and below the next without crossing it. A *chain* is a run of joined
+//! walls, a *class* a side for every chain.
+
+pub mod exact;
+pub mod lp;
+
+use crate::geometry::{Aabb, Pt};
+use crate::grid::{Cstr, Grid, Member};
+use crate::spec::{Dynamics, Problem};
+use crate::topology::label::{Labels, Window, label};
+use lp::{Outcome, Rows};
+use rayon::prelude::*;
+
+/// A wall {p} x [lo, hi] at step `step`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Wall {
+    pub step: usize,
+    pub p: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub obstacle: String,
+    hole: u32,
+}
+
+impl Wall {
+    /// A wall read back from a certificate (obstacle and hole unknown).
+    pub fn new(step: usize, p: f64, lo: f64, hi: f64) -> Wall {
+        Wall {
+            step,
+            p,
+            lo,
+            hi,
+            obstacle: String::new(),
+            hole: u32::MAX,
+        }
+    }
+}
+
+/// The class structure of a problem for starts at progress `p0`.
+#[derive(Debug, Clone)]
+pub struct Classes {
+    pub p0: f64,
+    pub steps: usize,
+    pub walls: Vec<Wall>,
+    /// Indices into `walls`, by increasing step.
+    pub chains: Vec<Vec<usize>>,
+    /// Human names for each chain's obstacle.
+    pub chain_obstacle: Vec<String>,
+}
+
+/// A class: for every chain, true = the side of larger control values.
+pub type Sides = Vec<bool>;
+
+/// The (progress, control) coordinates of a point.
+pub fn pc(d: &Dynamics, q: Pt) -> (f64, f64) {
+    (q[d.progress_axis], q[1 - d.progress_axis])
+}
+
+/// Number of steps N = horizon / dt (rounded when within 1e-9).
+pub fn steps(d: &Dynamics) -> usize {
+    crate::grid::cells_along(d.horizon, d.dt)
+}
+
+/// Progress at step k.
+pub fn progress_at(d: &Dynamics, p0: f64, k: usize) -> f64 {
+    p0 + d.progress_rate * (k as f64 * d.dt)
+}
+
+/// Words for the two sides of an obstacle.
+pub fn side_word(p: &Problem, d: &Dynamics, up: bool) -> String {
+    let ctrl = &p.axes[1 - d.progress_axis];
+    // with (progress, control) right-handed, larger control is on the left
+    let left = (d.progress_axis == 0) == up;
+    format!(
+        "{} ({}{ctrl})",
+        if left { "left" } else { "right" },
+        if up { "+" } else { "-" }
+    )
+}
+
+pub fn class_label(p: &Problem, d: &Dynamics, cl: &Classes, sides: &[bool]) -> String {
+    if sides.is_empty() {
+        return "free".into();
+    }
+    cl.chain_obstacle
+        .iter()
+        .zip(sides)
+        .map(|(o, s)| format!("{o}: {}", side_word(p, d, *s)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+struct Cols<'a> {
+    g: &'a Grid,
+    pa: usize,
+}
+
+impl Cols<'_> {
+    fn ncols(&self) -> usize {
+        if self.pa == 0 { self.g.nx } else { self.g.ny }
+    }
+    fn nrows(&self) -> usize {
+        if self.pa == 0 { self.g.ny } else { self.g.nx }
+    }
+    fn cstr(&self, col: usize, r: usize) -> Cstr {
+        if self.pa == 0 {
+            self.g.cstr(col, r)
+        } else {
+            self.g.cstr(r, col)
+        }
+    }
+    fn goal(&self, col: usize, r: usize) -> Member {
+        if self.pa == 0 {
+            self.g.goal(col, r)
+        } else {
+            self.g.goal(r, col)
+        }
+    }
+    /// Global (i, j) of (column, row).
+    fn ij(&self, col: usize, r: usize) -> (i64, i64) {
+        if self.pa == 0 {
+            (col as i64, r as i64)
+        } else {
+            (r as i64, col as i64)
+        }
+    }
+    fn lo(&self, axis_pc: usize) -> f64 {
+        // axis_pc 0: progress, 1: control
+        let a = if axis_pc == 0 { self.pa } else { 1 - self.pa };
+        self.g.origin[a]
+    }
+    /// Columns whose closed extent contains progress values in [a, b].
+    fn cols_spanning(&self, a: f64, b: f64) -> Option<(usize, usize)> {
+        let h = self.g.h;
+        let lo = self.lo(0);
+        let nc = self.ncols() as f64;
+        let (fa, fb) = ((a - lo) / h, (b - lo) / h);
+        if fa < -1e-9
+            || fb > nc + 1e-9
+            || fa.partial_cmp(&fb) == Some(std::cmp::Ordering::Greater)
+            || fa.is_nan()
+            || fb.is_nan()
+        {
+            return None;
+        }
+        // closed columns: a value on a column edge belongs to both neighbours
+        let c0 = (fa - 1e-9).floor().clamp(0.0, nc - 1.0);
+        let c1 = (fb + 1e-9).floor().clamp(0.0, nc - 1.0);
+        Some((c0 as usize, c1 as usize))
+    }
+    /// Runs (r0, r1) of cells in column `col` satisfying `f`.
+    fn runs(&self, col: usize, f: impl Fn(Cstr) -> bool) -> Vec<(usize, usize)> {
+        let mut v = Vec::new();
+        let mut start = None;
+        for r in 0..=self.nrows() {
+            let on = r < self.nrows() && f(self.cstr(col, r));
+            match (on, start) {
+                (true, None) => start = Some(r),
+                (false, Some(s)) => {
+                    v.push((s, r - 1));
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        v
+    }
+    fn row_lo(&self, r: usize) -> f64 {
+        self.lo(1) + r as f64 * self.g.h
+    }
+    fn row_hi(&self, r: usize) -> f64 {
+        self.lo(1) + (r + 1) as f64 * self.g.h
+    }
+}
+
+fn pt(d: &Dynamics, p: f64, c: f64) -> Pt {
+    if d.progress_axis == 0 { [p, c] } else { [c, p] }
+}
+
+/// Walls and chains from the grid, each piece re-checked with exact geometry.
+pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
+    let cols = Cols {
+        g,
+        pa: d.progress_axis,
+    };
+    let n = steps(d);
+    let blocked: Labels = label(
+        Window {
+            x0: 0,
+            y0: 0,
+            w: g.nx,
+            h: g.ny,
+        },
+        false,
+        |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked,
+    );
+    let mut walls: Vec<Wall> = Vec::new();
+    for k in 1..=n {
+        let pk = progress_at(d, p0, k);
+        let Some((c0, c1)) = cols.cols_spanning(pk, pk) else {
+            continue;
+        };
+        // a column whose closed extent holds p_k; prefer the one strictly containing it
+        let col = c0.max(c1.min(c0));
+        for (r0, r1) in cols.runs(col, |c| c == Cstr::Blocked) {
+            let (i, j) = cols.ij(col, r0);
+            let Some(hole) = blocked.component_at(i, j) else {
+                continue;
+            };
+            if blocked.touches_border[hole as usize] {
+                continue;
+            }
+            let (lo, hi) = (cols.row_lo(r0), cols.row_hi(r1));
+            if let Some(name) = p.segment_violation(pt(d, pk, lo), pt(d, pk, hi)) {
+                walls.push(Wall {
+                    step: k,
+                    p: pk,
+                    lo,
+                    hi,
+                    obstacle: name,
+                    hole,
+                });
+            }
+        }
+    }
+    // chains: join a hole's single wall at step k to its single wall at step k-1
+    let mut chains: Vec<Vec<usize>> = Vec::new();
+    let mut chain_of: Vec<usize> = vec![usize::MAX; walls.len()];
+    for w in 0..walls.len() {
+        let (k, hole) = (walls[w].step, walls[w].hole);
+        let same_now = walls
+            .iter()
+            .filter(|x| x.step == k && x.hole == hole)
+            .count();
+        let prev: Vec<usize> = (0..w)
+            .filter(|&x| walls[x].step + 1 == k && walls[x].hole == hole)
+            .collect();
+        let mut joined = false;
+        if same_now == 1 && prev.len() == 1 {
+            let a = &walls[prev[0]];
+            let b = &walls[w];
+            let ma = pt(d, a.p, 0.5 * (a.lo + a.hi));
+            let mb = pt(d, b.p, 0.5 * (b.lo + b.hi));
+            if p.segment_violation(ma, mb).is_some() {
+                let c = chain_of[prev[0]];
+                chains[c].push(w);
+                chain_of[w] = c;
+                joined = true;
+            }
+        }
+        if !joined {
+            chain_of[w] = chains.len();
+            chains.push(vec![w]);
+        }
+    }
+    let chain_obstacle = chains
+        .iter()
+        .map(|c| walls[c[0]].obstacle.clone())
+        .collect();
+    Classes {
+        p0,
+        steps: n,
+        walls,
+        chains,
+        chain_obstacle,
+    }
+}
+
+/// Every class (side vector), in a fixed order.
+pub fn all_classes(cl: &Classes) -> Vec<Sides> {
+    let m = cl.chains.len();
+    (0..1u64 << m)
+        .map(|bits| (0..m).map(|j| bits >> j & 1 == 1).collect())
+        .collect()
+}
+
+fn vel_bound(d: &Dynamics, k: usize) -> f64 {
+    let amax = d.accel_bounds[0].abs().max(d.accel_bounds[1].abs());
+    let vb = d.velocity_bounds[0].abs().max(d.velocity_bounds[1].abs());
+    if vb.is_finite() {
+        vb.max(d.initial_velocity.abs())
+    } else {
+        d.initial_velocity.abs() + amax * d.dt * k as f64 + 1.0
+    }
+}
+
+/// The outer LP for one start and class, from exact data only (the spec's
+/// numbers and the walls). Variables c_0..c_N, v_0..v_N. Returns the rows and
+/// a bound |x_i| <= M_i every feasible point satisfies.
+pub fn outer_rows(
+    p: &Problem,
+    d: &Dynamics,
+    walls: &[Wall],
+    chains: &[Vec<usize>],
+    sides: &[bool],
+    c0: f64,
+) -> (Rows, Vec<f64>) {
+    let n = steps(d);
+    let ci = |k: usize| k;
+    let vi = |k: usize| n + 1 + k;
+    let mut r = Rows::new(2 * (n + 1));
+    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+    let dt = d.dt;
+    r.eq(vec![(ci(0), 1.0)], c0);
+    r.eq(vec![(vi(0), 1.0)], d.initial_velocity);
+    // |e| <= w dt^2/4 with e = c1 - c0 - v0 dt/2 - v1 dt/2
+    let w = 0.5 * (hi - lo) * dt * dt / 4.0;
+    let half = 0.5 * dt;
+    for k in 0..n {
+        r.le(vec![(vi(k + 1), 1.0), (vi(k), -1.0)], hi * dt);
+        r.le(vec![(vi(k + 1), -1.0), (vi(k), 1.0)], -(lo * dt));
+        r.le(
+            vec![
+                (ci(k + 1), 1.0),
+                (ci(k), -1.0),
+                (vi(k), -half),
+                (vi(k + 1), -half),
+            ],
+            w,
+        );
+        r.le(
+            vec![
+                (ci(k + 1), -1.0),
+                (ci(k), 1.0),
+                (vi(k), half),
+                (vi(k + 1), half),
+            ],
+            w,
+        );
+    }
+    let ca = 1 - d.progress_axis;
+    let (blo, bhi) = (p.bounds.lo[ca], p.bounds.hi[ca]);
+    for k in 1..=n {
+        r.le(vec![(ci(k), 1.0)], bhi);
+        r.le(vec![(ci(k), -1.0)], -blo);
+        if d.velocity_bounds[1].is_finite() {
+            r.le(vec![(vi(k), 1.0)], d.velocity_bounds[1]);
+        }
+        if d.velocity_bounds[0].is_finite() {
+            r.le(vec![(vi(k), -1.0)], -d.velocity_bounds[0]);
+        }
+    }
+    for (chain, up) in chains.iter().zip(sides) {
+        for &wi in chain {
+            let wl = &walls[wi];
+            if *up {
+                r.le(vec![(ci(wl.step), -1.0)], -wl.hi);
+            } else {
+                r.le(vec![(ci(wl.step), 1.0)], wl.lo);
+            }
+        }
+    }
+    let gb = p.goal.bbox();
+    r.le(vec![(ci(n), 1.0)], gb.hi[ca]);
+    r.le(vec![(ci(n), -1.0)], -gb.lo[ca]);
+    let cm = blo.abs().max(bhi.abs()).max(c0.abs());
+    let mut bounds = vec![cm; n + 1];
+    bounds.extend((0..=n).map(|k| vel_bound(d, k)));
+    (r, bounds)
+}
+
+/// A trajectory of the exact zero-order-hold dynamics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub c0: f64,
+    pub accel: Vec<f64>,
+    pub cost: f64,
+}
+
+/// Re-simulates a trajectory and returns (c_k, v_k) for k = 0..N.
+pub fn simulate(d: &Dynamics, c0: f64, accel: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut c = vec![c0];
+    let mut v = vec![d.initial_velocity];
+    for a in accel {
+        let (ck, vk) = (c[c.len() - 1], v[v.len() - 1]);
+        c.push(ck + vk * d.dt + 0.5 * a * d.dt * d.dt);
+        v.push(vk + a * d.dt);
+    }
+    (c, v)
+}
+
+pub fn cost_of(d: &Dynamics, c: &[f64], v: &[f64], a: &[f64]) -> f64 {
+    let w = &d.cost;
+    (0..a.len())
+        .map(|k| {
+            d.dt * (w.track * (c[k] - d.reference).powi(2)
+                + w.speed * (v[k] - d.speed_reference).powi(2)
+                + w.effort * a[k] * a[k])
+        })
+        .sum()
+}
+
+/// Is the motion of one step during [ta, tb] inside X_cstr? The box spanned
+/// by its progress and its control range (chord range plus the parabola's
+/// bulge |a| (tb - ta)^2 / 8) must be free; halves are tried when it is not.
+#[allow(clippy::too_many_arguments)]
+fn step_is_free(
+    p: &Problem,
+    d: &Dynamics,
+    pk: f64,
+    ck: f64,
+    vk: f64,
+    a: f64,
+    ta: f64,
+    tb: f64,
+    depth: u32,
+) -> bool {
+    let tol = p.tolerance();
+    let at = |t: f64| ck + vk * t + 0.5 * a * t * t;
+    let (ca, cb) = (at(ta), at(tb));
+    let dev = a.abs() * (tb - ta) * (tb - ta) / 8.0 + tol;
+    let (cl, ch) = (ca.min(cb) - dev, ca.max(cb) + dev);
+    let (xa, xb) = (pk + d.progress_rate * ta, pk + d.progress_rate * tb);
+    let b = if d.progress_axis == 0 {
+        Aabb::new([xa, cl], [xb, ch])
+    } else {
+        Aabb::new([cl, xa], [ch, xb])
+    };
+    if p.box_is_free(&b) {
+        return true;
+    }
+    if depth >= 10 {
+        return false;
+    }
+    let tm = 0.5 * (ta + tb);
+    step_is_free(p, d, pk, ck, vk, a, ta, tm, depth + 1)
+        && step_is_free(p, d, pk, ck, vk, a, tm, tb, depth + 1)
+}
+
+/// Checks with exact geometry that a trajectory from (p0, c0) is safe in
+/// continuous time and ends in X_goal (see [`step_is_free`]).
+pub fn check_trajectory(
+    p: &Problem,
+    d: &Dynamics,
+    p0: f64,
+    c0: f64,
+    accel: &[f64],
+) -> Result<(), String> {
+    let n = steps(d);
+    if accel.len() != n {
+        return Err(format!("{} accelerations for {n} steps", accel.len()));
+    }
+    let tol = p.tolerance();
+    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+    if let Some(k) = accel
+        .iter()
+        .position(|a| !a.is_finite() || *a < lo || *a > hi)
+    {
+        return Err(format!("acceleration {k} is outside accel_bounds"));
+    }
+    let (c, v) = simulate(d, c0, accel);
+    if let Some(k) = v
+        .iter()
+        .position(|x| *x < d.velocity_bounds[0] - tol || *x > d.velocity_bounds[1] + tol)
+    {
+        return Err(format!("velocity at step {k} is outside velocity_bounds"));
+    }
+    for k in 0..n {
+        if !step_is_free(
+            p,
+            d,
+            progress_at(d, p0, k),
+            c[k],
+            v[k],
+            accel[k],
+            0.0,
+            d.dt,
+            0,
+        ) {
+            return Err(format!(
+                "step {k} (from progress {:.3}) may leave X_cstr",
+                progress_at(d, p0, k)
+            ));
+        }
+    }
+    let end = pt(d, progress_at(d, p0, n), c[n]);
+    let in_goal = if p.goal.is_curve() {
+        p.goal.dist_point(end) <= tol
+    } else {
+        p.goal.contains_point(end, 0.0, tol)
+    };
+    if !in_goal {
+        return Err(format!("the end point {end:?} is not certainly in X_goal"));
+    }
+    Ok(())
+}
+
+/// A piece of the inner corridor: during [ta, tb] of its step, the control
+/// value must stay in [lo, hi] (a run of `Free` cells of one column).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Piece {
+    ta: f64,
+    tb: f64,
+    lo: f64,
+    hi: f64,
+}
+
+/// The inner corridor per step for a class, from `Free` runs, one piece per
+/// column the step crosses (merged where the run is the same).
+fn corridor(
+    d: &Dynamics,
+    g: &Grid,
+    cl: &Classes,
+    sides: &[bool],
+    blocked: &Labels,
+    p0: f64,
+) -> Option<Vec<Vec<Piece>>> {
+    let cols = Cols {
+        g,
+        pa: d.progress_axis,
+    };
+    let n = cl.steps;
+    let mut hole_side: Vec<(u32, bool)> = Vec::new();
+    for (chain, up) in cl.chains.iter().zip(sides) {
+        let h = cl.walls[chain[0]].hole;
+        match hole_side.iter().find(|(x, _)| *x == h) {
+            Some((_, s)) if s != up => return None,
+            Some(_) => {}
+            None => hole_side.push((h, *up)),
+        }
+    }
+    // the Free runs a column offers to this class, and whether a hole of the
+    // class fixes the side there
+    let column = |col: usize| -> (bool, Vec<(f64, f64)>) {
+        let blocked_runs: Vec<(usize, usize, Option<bool>)> = cols
+            .runs(col, |c| c == Cstr::Blocked)
+            .into_iter()
+            .map(|(r0, r1)| {
+                let (i, j) = cols.ij(col, r0);
+                let side = blocked
+                    .component_at(i, j)
+                    .and_then(|h| hole_side.iter().find(|(x, _)| *x == h).map(|(_, s)| *s));
+                (r0, r1, side)
+            })
+            .collect();
+        let constrained = blocked_runs.iter().any(|b| b.2.is_some());
+        let cands = cols
+            .runs(col, |c| c == Cstr::Free)
+            .into_iter()
+            .filter(|&(r0, r1)| {
+                blocked_runs.iter().all(|&(b0, b1, side)| match side {
+                    Some(true) => r0 > b1,
+                    Some(false) => r1 < b0,
+                    None => true,
+                })
+            })
+            .map(|(r0, r1)| (cols.row_lo(r0), cols.row_hi(r1)))
+            .collect();
+        (constrained, cands)
+    };
+    let widest = |c: &[(f64, f64)]| {
+        c.iter()
+            .copied()
+            .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)))
+    };
+    let best = |c: &[(f64, f64)], r: (f64, f64)| {
+        let overlap = |x: &(f64, f64)| x.1.min(r.1) - x.0.max(r.0);
+        c.iter()
+            .copied()
+            .filter(|x| overlap(x) > 0.0)
+            .max_by(|x, y| overlap(x).total_cmp(&overlap(y)))
+    };
+    let (first, _) = cols.cols_spanning(progress_at(d, p0, 0), progress_at(d, p0, 0))?;
+    let (_, last) = cols.cols_spanning(progress_at(d, p0, n), progress_at(d, p0, n))?;
+    let info: Vec<(bool, Vec<(f64, f64)>)> = (first..=last).map(column).collect();
+    // constrained columns pick their widest admissible run
+    let fixed: Vec<Option<(f64, f64)>> = info
+        .iter()
+        .map(|(c, cands)| if *c { widest(cands) } else { None })
+        .collect();
+    let reach = ((d.progress_rate * d.dt / g.h).ceil() as usize).max(1) * 2;
+    let mut pick: Vec<Option<(f64, f64)>> = vec![None; info.len()];
+    let mut prev: Option<(f64, f64)> = None;
+    for (off, (constrained, cands)) in info.iter().enumerate() {
+        let choice = if *constrained {
+            fixed[off]
+        } else {
+            // the nearest constrained column within reach sets the side
+            let near = (1..=reach).find_map(|dd| {
+                fixed
+                    .get(off + dd)
+                    .copied()
+                    .flatten()
+                    .or_else(|| off.checked_sub(dd).and_then(|o| fixed[o]))
+            });
+            match near.or(prev) {
+                Some(r) => best(cands, r).or_else(|| widest(cands)),
+                None => widest(cands),
+            }
+        };
+        pick[off] = choice;
+        if choice.is_some() {
+            prev = choice;
+        }
+    }
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let (pa, pb) = (progress_at(d, p0, k), progress_at(d, p0, k + 1));
+        let (c0, c1) = cols.cols_spanning(pa, pb)?;
+        let picks: Vec<Option<(f64, f64)>> = (c0..=c1)
+            .map(|c| pick.get(c.checked_sub(first)?).copied().flatten())
+            .collect();
+        let plo = cols.lo(0);
+        let mut pieces: Vec<Piece> = Vec::new();
+        for (off, pick) in picks.iter().enumerate() {
+            let (lo, hi) = (*pick)?;
+            let col = c0 + off;
+            let (xa, xb) = (plo + col as f64 * g.h, plo + (col + 1) as f64 * g.h);
+            let ta = ((xa - pa) / d.progress_rate).clamp(0.0, d.dt);
+            let tb = ((xb - pa) / d.progress_rate).clamp(0.0, d.dt);
+            match pieces.last_mut() {
+                Some(last) if last.lo == lo && last.hi == hi => last.tb = tb,
+                _ => pieces.push(Piece { ta, tb, lo, hi }),
+            }
+        }
+        out.push(pieces);
+    }
+    Some(out)
+}
+
+/// The goal interval along the control axis at progress `pn`, from `In` cells.
+fn goal_interval(p: &Problem, d: &Dynamics, g: &Grid, pn: f64) -> Option<(f64, f64)> {
+    // a goal segment across the control axis at the final progress
+    if let crate::geometry::Shape::Segment(a, b) = &p.goal {
+        let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+        if a[pa] == b[pa] && (a[pa] - pn).abs() <= 0.5 * p.tolerance() {
+            let gm = 4.0 * p.tolerance();
+            return Some((a[ca].min(b[ca]) + gm, a[ca].max(b[ca]) - gm)).filter(|(l, h)| l < h);
+        }
+    }
+    let cols = Cols {
+        g,
+        pa: d.progress_axis,
+    };
+    let (c0, c1) = cols.cols_spanning(pn, pn)?;
+    let mut best: Option<(f64, f64)> = None;
+    for col in c0..=c1 {
+        let mut start = None;
+        for r in 0..=cols.nrows() {
+            let on = r < cols.nrows() && cols.goal(col, r) == Member::In;
+            match (on, start) {
+                (true, None) => start = Some(r),
+                (false, Some(s)) => {
+                    let iv = (cols.row_lo(s), cols.row_hi(r - 1));
+                    if best.is_none_or(|b| iv.1 - iv.0 > b.1 - b.0) {
+                        best = Some(iv);
+                    }
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    best
+}
+
+/// The inner QP: a real safe trajectory of the class with the least cost.
+pub fn inner(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: &Classes,
+    blocked: &Labels,
+    sides: &[bool],
+    c0: f64,
+) -> Option<Trajectory> {
+    let prep = prepare(p, d, g, cl, blocked, sides)?;
+    inner_prepared(p, d, cl, &prep, c0)
+}
+
+/// What the inner QP of a class needs that does not depend on the start.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    corridor: Vec<Vec<Piece>>,
+    goal: (f64, f64),
+}
+
+/// The corridor and goal interval of a class (None: no inner program).
+pub fn prepare(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: &Classes,
+    blocked: &Labels,
+    sides: &[bool],
+) -> Option<Prepared> {
+    let corridor = corridor(d, g, cl, sides, blocked, cl.p0)?;
+    let goal = goal_interval(p, d, g, progress_at(d, cl.p0, cl.steps))?;
+    Some(Prepared { corridor, goal })
+}
+
+fn inner_prepared(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    prep: &Prepared,
+    c0: f64,
+) -> Option<Trajectory> {
+    let n = cl.steps;
+    let corr = &prep.corridor;
+    let (glo, ghi) = prep.goal;
+    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+    let dt = d.dt;
+    let amax = lo.abs().max(hi.abs());
+    let ci = |k: usize| k;
+    let vi = |k: usize| n + 1 + k;
+    let ai = |k: usize| 2 * (n + 1) + k;
+    let mut r = Rows::new(3 * n + 2);
+    r.eq(vec![(ci(0), 1.0)], c0);
+    r.eq(vec![(vi(0), 1.0)], d.initial_velocity);
+    for (k, pieces) in corr.iter().enumerate().take(n) {
+        r.eq(vec![(vi(k + 1), 1.0), (vi(k), -1.0), (ai(k), -dt)], 0.0);
+        r.eq(
+            vec![
+                (ci(k + 1), 1.0),
+                (ci(k), -1.0),
+                (vi(k), -dt),
+                (ai(k), -0.5 * dt * dt),
+            ],
+            0.0,
+        );
+        r.le(vec![(ai(k), 1.0)], hi);
+        r.le(vec![(ai(k), -1.0)], -lo);
+        // c(tau) = c_k + v_k tau + a_k tau^2 / 2 within each piece, at both ends,
+        // shrunk by the most a parabola can bulge over the piece
+        for pc in pieces {
+            let sigma = pc.tb - pc.ta;
+            let bulge = amax * sigma * sigma / 8.0 * (1.0 + 1e-9) + 2.0 * p.tolerance();
+            for tau in [pc.ta, pc.tb] {
+                let row = vec![(ci(k), 1.0), (vi(k), tau), (ai(k), 0.5 * tau * tau)];
+                r.le(row.clone(), pc.hi - bulge);
+                r.le(
+                    row.into_iter().map(|(j, v)| (j, -v)).collect(),
+                    -(pc.lo + bulge),
+                );
+            }
+        }
+    }
+    for k in 1..=n {
+        if d.velocity_bounds[1].is_finite() {
+            r.le(vec![(vi(k), 1.0)], d.velocity_bounds[1]);
+        }
+        if d.velocity_bounds[0].is_finite() {
+            r.le(vec![(vi(k), -1.0)], -d.velocity_bounds[0]);
+        }
+    }
+    let gm = 2.0 * p.tolerance();
+    r.le(vec![(ci(n), 1.0)], ghi - gm);
+    r.le(vec![(ci(n), -1.0)], -(glo + gm));
+    let w = &d.cost;
+    let mut pd = vec![0.0; 3 * n + 2];
+    let mut q = vec![0.0; 3 * n + 2];
+    for k in 0..n {
+        pd[ci(k)] = 2.0 * dt * w.track;
+        q[ci(k)] = -2.0 * dt * w.track * d.reference;
+        pd[vi(k)] = 2.0 * dt * w.speed;
+        q[vi(k)] = -2.0 * dt * w.speed * d.speed_reference;
+        pd[ai(k)] = 2.0 * dt * w.effort;
+    }
+    let Outcome::Solved(x) = lp::solve(&r, &pd, &q) else {
+        return None;
+    };
+    let accel: Vec<f64> = (0..n).map(|k| x[ai(k)].clamp(lo, hi)).collect();
+    check_trajectory(p, d, cl.p0, c0, &accel).ok()?;
+    let (c, v) = simulate(d, c0, &accel);
+    Some(Trajectory {
+        c0,
+        cost: cost_of(d, &c, &v, &accel),
+        accel,
+    })
+}
+
+/// What is known about one (start, class).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    Feasible(Trajectory),
+    Infeasible(Vec<f64>),
+    Undecided,
+}
+
+/// One sampled start and its per-class results.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    pub c0: f64,
+    pub status: Vec<Status>,
+}
+
+impl Sample {
+    pub fn feasible(&self) -> Vec<usize> {
+        (0..self.status.len())
+            .filter(|&i| matches!(self.status[i], Status::Feasible(_)))
+            .collect()
+    }
+    /// The class of least cost among the feasible ones.
+    pub fn optimal(&self) -> Option<usize> {
+        self.feasible().into_iter().min_by(|&a, &b| {
+            let ca = if let Status::Feasible(t) = &self.status[a] {
+                t.cost
+            } else {
+                f64::INFINITY
+            };
+            let cb = if let Status::Feasible(t) = &self.status[b] {
+                t.cost
+            } else {
+                f64::INFINITY
+            };
+            ca.total_cmp(&cb)
+        })
+    }
+    fn signature(&self) -> (Vec<u8>, Option<usize>) {
+        let s = self
+            .status
+            .iter()
+            .map(|x| match x {
+                Status::Feasible(_) => 0u8,
+                Status::Infeasible(_) => 1,
+                Status::Undecided => 2,
+            })
+            .collect();
+        (s, self.optimal())
+    }
+}
+
+/// Everything the class analysis found along one piece of X_init.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    pub classes: Classes,
+    pub sides: Vec<Sides>,
+    /// Sorted by c0.
+    pub samples: Vec<Sample>,
+    /// Starts (control value) where the feasible set or the optimal class changes.
+    pub critical: Vec<f64>,
+    pub solves: usize,
+}
+
+fn solve_start(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    sides: &[Sides],
+    prep: &[Option<Prepared>],
+    c0: f64,
+) -> Sample {
+    // the outer LP is cheap: when it proves a class impossible, skip the QP
+    let status = sides
+        .par_iter()
+        .zip(prep.par_iter())
+        .map(|(s, pr)| {
+            let (rows, bounds) = outer_rows(p, d, &cl.walls, &cl.chains, s, c0);
+            if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
+                && exact::verify_ray(&rows, &y, &bounds).is_ok()
+            {
+                return Status::Infeasible(y);
+            }
+            match pr.as_ref().and_then(|pr| inner_prepared(p, d, cl, pr, c0)) {
+                Some(t) => Status::Feasible(t),
+                None => Status::Undecided,
+            }
+        })
+        .collect();
+    Sample { c0, status }
+}
+
+/// Sweeps the control interval [lo, hi] of a start piece at progress p0:
+/// a coarse sweep, then bisection wherever the outcome changes, down to `tol`.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: Classes,
+    lo: f64,
+    hi: f64,
+    coarse: usize,
+    tol: f64,
+) -> Analysis {
+    let sides = all_classes(&cl);
+    let blocked = label(
+        Window {
+            x0: 0,
+            y0: 0,
+            w: g.nx,
+            h: g.ny,
+        },
+        false,
+        |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked,
+    );
+    let prep: Vec<Option<Prepared>> = sides
+        .iter()
+        .map(|s| prepare(p, d, g, &cl, &blocked, s))
+        .collect();
+    let n = coarse.max(2);
+    let starts: Vec<f64> = if hi > lo {
+        (0..n)
+            .map(|i| {
+                if i + 1 == n {
+                    hi
+                } else {
+                    lo + (hi - lo) * i as f64 / (n - 1) as f64
+                }
+            })
+            .collect()
+    } else {
+        vec![lo]
+    };
+    let mut samples: Vec<Sample> = starts
+        .par_iter()
+        .map(|&c| solve_start(p, d, &cl, &sides, &prep, c))
+        .collect();
+    // bisect every bracket whose ends differ, brackets in parallel
+    let brackets: Vec<(Sample, Sample)> = samples
+        .windows(2)
+        .filter(|w| w[0].signature() != w[1].signature())
+        .map(|w| (w[0].clone(), w[1].clone()))
+        .collect();
+    let refined: Vec<(f64, Vec<Sample>)> = brackets
+        .into_par_iter()
+        .map(|(mut a, mut b)| {
+            let mut extra = Vec::new();
+            while b.c0 - a.c0 > tol {
+                let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0));
+                if m.signature() == a.signature() {
+                    a = m.clone();
+                } else {
+                    b = m.clone();
+                }
+                extra.push(m);
+            }
+            (0.5 * (a.c0 + b.c0), extra)
+        })
+        .collect();
+    let mut critical = Vec::new();
+    for (c, extra) in refined {
+        critical.push(c);
+        samples.extend(extra);
+    }
+    samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
+    let solves = samples.len() * sides.len();
+    Analysis {
+        classes: cl,
+        sides,
+        samples,
+        critical,
+        solves,
+    }
+}
+
+/// The least number of classes whose feasible sets cover every sample with a
+/// feasible class (exhaustive over subsets; at most 64 classes, small in practice).
+pub fn min_cover(a: &Analysis) -> Option<usize> {
+    let m = a.sides.len();
+    let sets: Vec<u64> = a
+        .samples
+        .iter()
+        .map(|s| s.feasible().iter().fold(0u64, |acc, &i| acc | 1 << i))
+        .collect();
+    if sets.contains(&0) {
+        return None;
+    }
+    if m > 16 {
+        // greedy bound for many classes
+        let mut left: Vec<u64> = sets.clone();
+        let mut used = 0;
+        while !left.is_empty() {
+            let best = (0..m).max_by_key(|&i| left.iter().filter(|s| *s >> i & 1 == 1).count())?;
+            left.retain(|s| s >> best & 1 == 0);
+            used += 1;
+        }
+        return Some(used);
+    }
+    (1..=m).find(|&k| {
+        (0u64..1 << m)
+            .filter(|x| x.count_ones() as usize == k)
+            .any(|pick| sets.iter().all(|s| s & pick != 0))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dyn_(v0: f64) -> Dynamics {
+        Dynamics {
+            progress_axis: 0,
+            progress_rate: 1.0,
+            initial_velocity: v0,
+            velocity_bounds: [f64::NEG_INFINITY, f64::INFINITY],
+            accel_bounds: [-1.0, 1.0],
+            dt: 0.1,
+            horizon: 1.0,
+            reference: 0.0,
+            speed_reference: 0.0,
+            cost: crate::spec::Cost {
+                track: 1.0,
+                speed: 0.0,
+                effort: 0.1,
+            },
+        }
+    }
+
+    #[test]
+    fn simulate_matches_closed_form() {
+        let d = dyn_(0.5);
+        let (c, v) = simulate(&d, 1.0, &[1.0; 10]);
+        // c(1) = 1 + 0.5 + 0.5
+        assert!((c[10] - 2.0).abs() < 1e-12);
+        assert!((v[10] - 1.5).abs() < 1e-12);
+    }
+}

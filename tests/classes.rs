@@ -1,0 +1,201 @@
+//! The class analysis on double-integrator cases with closed-form answers.
+
+use std::path::Path;
+use topocert::analysis::{Verdict, verify};
+use topocert::classes::{Status, check_trajectory, simulate};
+use topocert::spec::{LoadOptions, load_bytes};
+
+/// A gate: an obstacle over x in [3, 4], y in [0, 5]; progress x = t
+/// (rate 1); starts at x = 0 with y0 in [lo, hi], at rest, |a| <= 1.
+/// Passing below needs y(3) = y0 - 4.5 < 0 at best: feasible iff y0 < 4.5.
+fn gate(lo: f64, hi: f64, cell: f64) -> String {
+    format!(
+        r#"version = 1
+name = "gate"
+[space]
+axes = ["x", "y"]
+bounds = [[0.0, 6.5], [-10.0, 10.0]]
+cell = {cell}
+[[obstacles]]
+name = "gate"
+kind = "rect"
+center = [3.5, 2.5]
+size = [1.0, 5.0]
+[init]
+kind = "segment"
+from = [0.0, {lo}]
+to = [0.0, {hi}]
+[goal]
+kind = "rect"
+center = [6.0, 0.0]
+size = [0.4, 19.0]
+[dynamics]
+model = "double-integrator"
+progress_axis = "x"
+progress_rate = 1.0
+control_axis = "y"
+initial_velocity = 0.0
+accel_bounds = [-1.0, 1.0]
+dt = 0.1
+horizon = 6.0
+"#
+    )
+}
+
+#[test]
+fn certified_boundaries_bracket_the_closed_form_threshold() {
+    let p = load_bytes(
+        Path::new("gate.toml"),
+        gate(3.0, 6.0, 0.05).as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("spec");
+    let a = verify(&p);
+    let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
+        panic!("class analysis ran")
+    };
+    let below = cl
+        .sides
+        .iter()
+        .position(|s| s == &vec![false])
+        .expect("below class");
+    let above = 1 - below;
+    let feasible: Vec<f64> = cl
+        .samples
+        .iter()
+        .filter(|s| matches!(s.status[below], Status::Feasible(_)))
+        .map(|s| s.c0)
+        .collect();
+    let infeasible: Vec<f64> = cl
+        .samples
+        .iter()
+        .filter(|s| matches!(s.status[below], Status::Infeasible(_)))
+        .map(|s| s.c0)
+        .collect();
+    assert!(!feasible.is_empty() && !infeasible.is_empty());
+    let fmax = feasible.iter().cloned().fold(f64::MIN, f64::max);
+    let imin = infeasible.iter().cloned().fold(f64::MAX, f64::min);
+    // sound on both sides of the true threshold 4.5 ...
+    assert!(
+        fmax < 4.5,
+        "inner-feasible start {fmax} beyond the threshold"
+    );
+    assert!(
+        imin > 4.5,
+        "outer-infeasible start {imin} below the threshold"
+    );
+    // ... and tight within the discretization (a few steps' worth)
+    assert!(imin - fmax < 0.8, "bracket [{fmax}, {imin}]");
+    // passing above works from every start
+    assert!(
+        cl.samples
+            .iter()
+            .all(|s| matches!(s.status[above], Status::Feasible(_)))
+    );
+    // one class everywhere, the optimal one switches: suboptimal, not infeasible
+    assert_eq!(
+        a.report.verdict,
+        Verdict::ContinuousSuboptimal,
+        "{:?}",
+        a.report.reasons
+    );
+    assert_eq!(a.report.required_modes, Some(1));
+}
+
+#[test]
+fn inner_solutions_resimulated_densely_never_touch_the_obstacle() {
+    let p = load_bytes(
+        Path::new("gate.toml"),
+        gate(3.0, 6.0, 0.05).as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("spec");
+    let d = p.dynamics.clone().expect("dynamics");
+    let a = verify(&p);
+    let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
+        panic!("class analysis ran")
+    };
+    let mut checked = 0;
+    for s in &cl.samples {
+        for st in &s.status {
+            if let Status::Feasible(t) = st {
+                assert!(check_trajectory(&p, &d, 0.0, t.c0, &t.accel).is_ok());
+                let (c, v) = simulate(&d, t.c0, &t.accel);
+                for k in 0..t.accel.len() {
+                    for j in 0..=50 {
+                        let tau = d.dt * j as f64 / 50.0;
+                        let y = c[k] + v[k] * tau + 0.5 * t.accel[k] * tau * tau;
+                        let x = (k as f64 * d.dt) + tau;
+                        let inside = (3.0..=4.0).contains(&x) && (0.0..=5.0).contains(&y);
+                        assert!(
+                            !inside,
+                            "trajectory from {} touches the gate at ({x}, {y})",
+                            t.c0
+                        );
+                    }
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 10);
+}
+
+#[test]
+fn mirroring_the_spec_mirrors_the_classes() {
+    let text = gate(3.0, 6.0, 0.05);
+    let mirrored = text
+        .replace("center = [3.5, 2.5]", "center = [3.5, -2.5]")
+        .replace("from = [0.0, 3]", "from = [0.0, -3]")
+        .replace("to = [0.0, 6]", "to = [0.0, -6]");
+    let p = load_bytes(
+        Path::new("g.toml"),
+        text.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("spec");
+    let q = load_bytes(
+        Path::new("m.toml"),
+        mirrored.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("spec");
+    let (a, b) = (verify(&p), verify(&q));
+    assert_eq!(a.report.verdict, b.report.verdict);
+    let count = |r: &topocert::analysis::Report, side: bool| {
+        r.classes
+            .iter()
+            .find(|c| c["sides"][0] == side)
+            .map(|c| (c["feasible"].clone(), c["infeasible"].clone()))
+    };
+    assert_eq!(count(&a.report, false), count(&b.report, true));
+    assert_eq!(count(&a.report, true), count(&b.report, false));
+}
+
+#[test]
+fn an_unavoidable_wall_is_infeasible_from_every_class() {
+    // the gate spans the whole reachable band: y0 in [0.5, 1] cannot go around
+    let text = gate(0.5, 1.0, 0.05)
+        .replace("size = [1.0, 5.0]", "size = [1.0, 17.0]")
+        .replace("center = [3.5, 2.5]", "center = [3.5, 0.0]");
+    let p = load_bytes(
+        Path::new("w.toml"),
+        text.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("spec");
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::Infeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    assert_eq!(a.report.reasons[0].kind, "no-class-feasible");
+    assert_eq!(
+        topocert::certificate::check(&p, &a.certificate),
+        topocert::certificate::CheckOutcome::Valid {
+            claims: a.certificate.claims.len()
+        }
+    );
+}
