@@ -14,6 +14,8 @@ const SHIPPED: &[(&str, &str, i32, i32)] = &[
     ("specs/hallway.toml", "no-obstruction", 0, 0),
     ("specs/bypass.toml", "continuous-infeasible", 0, 1),
     ("specs/encounter.toml", "continuous-infeasible", 0, 1),
+    ("specs/bypass-far.toml", "continuous-suboptimal", 0, 0),
+    ("specs/slalom.toml", "no-obstruction", 0, 0),
 ];
 
 #[test]
@@ -481,4 +483,34 @@ fn tampered_class_certificates_are_rejected() {
             r.stdout
         );
     }
+}
+
+#[test]
+fn too_many_classes_is_inconclusive_with_the_count() {
+    let (r, rep) = report("specs/slalom.toml", &["--max-classes", "4"]);
+    assert_eq!(r.code, 3);
+    assert_eq!(rep.verdict, "inconclusive");
+    assert!(
+        rep.reasons[0].detail.contains("8 classes"),
+        "{}",
+        rep.reasons[0].detail
+    );
+}
+
+#[test]
+fn far_bypass_reports_the_gap_of_a_continuous_policy() {
+    let r = topocert(&["verify", "specs/bypass-far.toml", "--json", "-"]);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).expect("json");
+    assert_eq!(v["verdict"], "continuous-suboptimal");
+    assert_eq!(v["reasons"][0]["kind"], "class-switch");
+    assert!(v["gap"]["mean"].as_f64().expect("mean") >= 0.0);
+    assert!(v["gap"]["worst"].as_f64().expect("worst") >= v["gap"]["mean"].as_f64().expect("mean"));
+    assert_eq!(v["required_modes"], 1);
+    assert!(
+        v["critical_states"]
+            .as_array()
+            .expect("critical")
+            .iter()
+            .any(|q| q[1].as_f64().expect("y").abs() < 0.05)
+    );
 }

@@ -788,11 +788,22 @@ fn apply_classes(
         report.gap = Some(serde_json::json!({"class": bi, "mean": mean, "worst": worst}));
     } else {
         report.verdict = Verdict::NoObstruction;
+        let best = opt.first().copied().flatten().unwrap_or(everywhere[0]);
+        let undecided = a
+            .samples
+            .iter()
+            .map(|s| {
+                s.status
+                    .iter()
+                    .filter(|x| matches!(x, Status::Undecided))
+                    .count()
+            })
+            .sum::<usize>();
         reasons.push(Reason {
             kind: "no-obstruction".into(),
             detail: format!(
-                "class `{}` is feasible and optimal from every sampled start ({solves})",
-                labels[everywhere[0]]
+                "class `{}` is feasible from every sampled start and optimal among the classes shown feasible there ({solves}; {undecided} pairs undecided): a continuous policy is not ruled out",
+                labels[best]
             ),
         });
     }

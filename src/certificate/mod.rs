@@ -314,7 +314,7 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
                 return fail("verdict", "class-disjoint implies at least 2 modes");
             }
         }
-        ("continuous-infeasible", _) | ("infeasible", _) | ("continuous-suboptimal", _) => {
+        ("continuous-infeasible", _) | ("infeasible", _) => {
             return fail(
                 "verdict",
                 format!(

@@ -34,6 +34,12 @@ pub struct Args {
     /// Refuse grids with more cells than this.
     #[arg(long, value_name = "N", default_value_t = spec::DEFAULT_CELL_BUDGET)]
     max_cells: u64,
+    /// With [dynamics]: beyond this many trajectory classes the verdict is inconclusive.
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    max_classes: usize,
+    /// With [dynamics]: starts in the coarse sweep along X_init (bisection refines).
+    #[arg(long, value_name = "N", default_value_t = 21)]
+    starts: usize,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -117,7 +123,12 @@ pub fn run(a: Args) -> u8 {
             );
         }
     }
-    let mut analysis = analysis::verify(&problem);
+    let opts = analysis::Options {
+        max_classes: a.max_classes,
+        coarse_starts: a.starts.max(2),
+        ..Default::default()
+    };
+    let mut analysis = analysis::verify_with(&problem, &opts);
     let verdict = analysis.report.verdict;
 
     if verdict == Verdict::InvalidSpec {

@@ -2,9 +2,11 @@
 //! obstacles, X_init, X_goal, holes and the witness loop with its direction.
 //! SVG or PNG by the file extension.
 
-use crate::analysis::Analysis;
+use crate::analysis::{Analysis, ClassOutcome};
+use crate::classes::{self, Status};
 use crate::geometry::{Pt, Shape};
 use crate::grid::{Cstr, Grid};
+use crate::spec::Dynamics;
 use crate::spec::Problem;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -100,7 +102,10 @@ pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError>
     let w = p.bounds.hi[0] - p.bounds.lo[0];
     let h = p.bounds.hi[1] - p.bounds.lo[1];
     let pw = 1100u32;
-    let ph = ((pw as f64 - 120.0) * h / w + 140.0).clamp(320.0, 1400.0) as u32;
+    let mut ph = ((pw as f64 - 120.0) * h / w + 140.0).clamp(320.0, 1400.0) as u32;
+    if matches!(a.classes, Some(ClassOutcome::Done(_))) {
+        ph += 360;
+    }
     match ext.as_str() {
         "svg" => {
             let root = SVGBackend::new(path, (pw, ph)).into_drawing_area();
@@ -163,12 +168,129 @@ fn shade_grid<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, g: &Grid) -> Result
     Ok(())
 }
 
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(230, 97, 1),
+    RGBColor(94, 60, 153),
+    RGBColor(1, 133, 113),
+    RGBColor(202, 0, 32),
+    RGBColor(64, 64, 200),
+    RGBColor(166, 97, 26),
+    RGBColor(77, 172, 38),
+    RGBColor(208, 28, 139),
+];
+
 fn draw<DB: DrawingBackend>(
     p: &Problem,
     a: &Analysis,
     root: &DrawingArea<DB, plotters::coord::Shift>,
 ) -> Result<(), RenderError> {
     root.fill(&WHITE).map_err(draw_err)?;
+    if let (Some(ClassOutcome::Done(cl)), Some(d)) = (&a.classes, &p.dynamics) {
+        let (_, h) = root.dim_in_pixel();
+        let (top, bottom) = root.split_vertically(h.saturating_sub(360).max(200));
+        draw_map(p, a, &top, Some((cl, d)))?;
+        return draw_costs(p, cl, d, &bottom);
+    }
+    draw_map(p, a, root, None)
+}
+
+/// Each class's optimal cost against the start coordinate (feasible starts).
+fn draw_costs<DB: DrawingBackend>(
+    p: &Problem,
+    cl: &classes::Analysis,
+    d: &Dynamics,
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), RenderError> {
+    let pts: Vec<(usize, f64, f64)> = cl
+        .samples
+        .iter()
+        .flat_map(|s| {
+            s.status
+                .iter()
+                .enumerate()
+                .filter_map(move |(i, st)| match st {
+                    Status::Feasible(t) => Some((i, s.c0, t.cost)),
+                    _ => None,
+                })
+        })
+        .collect();
+    let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in &cl.samples {
+        x0 = x0.min(s.c0);
+        x1 = x1.max(s.c0);
+    }
+    for &(_, _, c) in &pts {
+        y0 = y0.min(c);
+        y1 = y1.max(c);
+    }
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+        x1 = x0 + 1.0;
+    }
+    if y0.partial_cmp(&y1) != Some(std::cmp::Ordering::Less) {
+        y0 = if y0.is_finite() { y0 - 1.0 } else { 0.0 };
+        y1 = y0 + 2.0;
+    }
+    let ctrl = &p.axes[1 - d.progress_axis];
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "optimal cost of each class against the start",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..(y1 + 0.05 * (y1 - y0)))
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("start {ctrl}0"))
+        .y_desc("cost J")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    for (i, sides) in cl.sides.iter().enumerate() {
+        let col = PALETTE[i % PALETTE.len()];
+        let series: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|x| x.0 == i)
+            .map(|x| (x.1, x.2))
+            .collect();
+        if series.is_empty() {
+            continue;
+        }
+        let label = classes::class_label(p, d, &cl.classes, sides);
+        chart
+            .draw_series(series.iter().map(|q| Circle::new(*q, 3, col.filled())))
+            .map_err(draw_err)?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
+    }
+    for c in &cl.critical {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(*c, y0), (*c, y1)],
+                BLACK.mix(0.4).stroke_width(1),
+            )))
+            .map_err(draw_err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+fn draw_map<DB: DrawingBackend>(
+    p: &Problem,
+    a: &Analysis,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    class_data: Option<(&classes::Analysis, &Dynamics)>,
+) -> Result<(), RenderError> {
     let r = &a.report;
     let caption = format!("{}: {}", p.name, r.verdict.as_str());
     let mut chart = ChartBuilder::on(root)
@@ -336,6 +458,55 @@ fn draw<DB: DrawingBackend>(
             .legend(|(x, y)| Cross::new((x + 7, y), 5, WITNESS.stroke_width(2)));
     }
 
+    if let Some((cl, d)) = class_data {
+        // class-optimal trajectories from a few starts, coloured by class
+        let n = cl.samples.len();
+        let picks: Vec<usize> = (0..9).map(|k| k * (n.max(1) - 1) / 8).collect();
+        let mut labelled = vec![false; cl.sides.len()];
+        for &k in &picks {
+            let s = &cl.samples[k];
+            let Some(i) = s.optimal() else { continue };
+            let Status::Feasible(t) = &s.status[i] else {
+                continue;
+            };
+            let (c, _) = classes::simulate(d, t.c0, &t.accel);
+            let line: Vec<(f64, f64)> = c
+                .iter()
+                .enumerate()
+                .map(|(k, ck)| {
+                    let pk = classes::progress_at(d, cl.classes.p0, k);
+                    if d.progress_axis == 0 {
+                        (pk, *ck)
+                    } else {
+                        (*ck, pk)
+                    }
+                })
+                .collect();
+            let col = PALETTE[i % PALETTE.len()];
+            let series = chart
+                .draw_series(std::iter::once(PathElement::new(line, col.stroke_width(2))))
+                .map_err(draw_err)?;
+            if !labelled[i] {
+                labelled[i] = true;
+                let label = format!(
+                    "optimal: {}",
+                    classes::class_label(p, d, &cl.classes, &cl.sides[i])
+                );
+                series.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(2))
+                });
+            }
+        }
+        for q in &a.report.critical_states {
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (q[0], q[1]),
+                    6,
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(draw_err)?;
+        }
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
