@@ -460,7 +460,16 @@ pub fn verify_with(p: &Problem, opts: &Options) -> Analysis {
                 } else if let Some(d) = &p.dynamics {
                     let t = Instant::now();
                     let outcome = class_stage(p, d, &g, opts);
-                    timings.insert("classes".into(), ms(t));
+                    let class_ms = ms(t);
+                    timings.insert("classes".into(), class_ms);
+                    if let ClassOutcome::Done(a) = &outcome {
+                        report.class_stats = Some(serde_json::json!({
+                            "starts": a.samples.len(),
+                            "classes": a.sides.len(),
+                            "solves": a.solves,
+                            "solves_per_s": a.solves as f64 / (class_ms / 1e3).max(1e-9),
+                        }));
+                    }
                     class_data = Some(apply_classes(
                         p,
                         d,

@@ -87,6 +87,9 @@ pub struct Report {
     /// With `continuous-suboptimal`: the cost a continuous policy gives up.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gap: Option<serde_json::Value>,
+    /// With [dynamics]: starts swept, classes, convex programs solved, solves per second.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub class_stats: Option<serde_json::Value>,
     pub tolerance: f64,
     pub timings_ms: BTreeMap<String, f64>,
 }
@@ -107,6 +110,7 @@ impl Report {
             required_modes: None,
             certificate: None,
             gap: None,
+            class_stats: None,
             tolerance: tol,
             timings_ms: BTreeMap::new(),
         }

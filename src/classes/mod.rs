@@ -21,6 +21,7 @@ use crate::spec::{Dynamics, Problem};
 use crate::topology::label::{Labels, Window, label};
 use lp::{Outcome, Rows};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A wall {p} x [lo, hi] at step `step`.
 #[derive(Debug, Clone, PartialEq)]
@@ -734,17 +735,27 @@ fn inner_prepared(
         r.le(vec![(ai(k), -1.0)], -lo);
         // c(tau) = c_k + v_k tau + a_k tau^2 / 2 within each piece, at both ends,
         // shrunk by the most a parabola can bulge over the piece
+        // one pair of rows per piece end; a time shared by two pieces gets
+        // the tighter of their bounds
+        let mut ends: Vec<(f64, f64, f64)> = Vec::with_capacity(pieces.len() + 1);
         for pc in pieces {
             let sigma = pc.tb - pc.ta;
             let bulge = amax * sigma * sigma / 8.0 * (1.0 + 1e-9) + 2.0 * p.tolerance();
+            let (lo_b, hi_b) = (pc.lo + bulge, pc.hi - bulge);
             for tau in [pc.ta, pc.tb] {
-                let row = vec![(ci(k), 1.0), (vi(k), tau), (ai(k), 0.5 * tau * tau)];
-                r.le(row.clone(), pc.hi - bulge);
-                r.le(
-                    row.into_iter().map(|(j, v)| (j, -v)).collect(),
-                    -(pc.lo + bulge),
-                );
+                match ends.iter_mut().find(|e| e.0 == tau) {
+                    Some(e) => {
+                        e.1 = e.1.max(lo_b);
+                        e.2 = e.2.min(hi_b);
+                    }
+                    None => ends.push((tau, lo_b, hi_b)),
+                }
             }
+        }
+        for (tau, lo_b, hi_b) in ends {
+            let row = vec![(ci(k), 1.0), (vi(k), tau), (ai(k), 0.5 * tau * tau)];
+            r.le(row.clone(), hi_b);
+            r.le(row.into_iter().map(|(j, v)| (j, -v)).collect(), -lo_b);
         }
     }
     for k in 1..=n {
@@ -841,6 +852,7 @@ pub struct Analysis {
     pub samples: Vec<Sample>,
     /// Starts (control value) where the feasible set or the optimal class changes.
     pub critical: Vec<f64>,
+    /// Convex programs solved (outer LPs and inner QPs).
     pub solves: usize,
 }
 
@@ -851,6 +863,7 @@ fn solve_start(
     sides: &[Sides],
     prep: &[Option<Prepared>],
     c0: f64,
+    count: &AtomicUsize,
 ) -> Sample {
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
@@ -858,10 +871,14 @@ fn solve_start(
         .zip(prep.par_iter())
         .map(|(s, pr)| {
             let (rows, bounds) = outer_rows(p, d, &cl.walls, &cl.chains, s, c0);
+            count.fetch_add(1, Ordering::Relaxed);
             if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
                 && exact::verify_ray(&rows, &y, &bounds).is_ok()
             {
                 return Status::Infeasible(y);
+            }
+            if pr.is_some() {
+                count.fetch_add(1, Ordering::Relaxed);
             }
             match pr.as_ref().and_then(|pr| inner_prepared(p, d, cl, pr, c0)) {
                 Some(t) => Status::Feasible(t),
@@ -896,6 +913,7 @@ pub fn sweep(
         false,
         |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked,
     );
+    let count = AtomicUsize::new(0);
     let prep: Vec<Option<Prepared>> = sides
         .iter()
         .map(|s| prepare(p, d, g, &cl, &blocked, s))
@@ -916,7 +934,7 @@ pub fn sweep(
     };
     let mut samples: Vec<Sample> = starts
         .par_iter()
-        .map(|&c| solve_start(p, d, &cl, &sides, &prep, c))
+        .map(|&c| solve_start(p, d, &cl, &sides, &prep, c, &count))
         .collect();
     // bisect every bracket whose ends differ, brackets in parallel
     let brackets: Vec<(Sample, Sample)> = samples
@@ -929,7 +947,7 @@ pub fn sweep(
         .map(|(mut a, mut b)| {
             let mut extra = Vec::new();
             while b.c0 - a.c0 > tol {
-                let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0));
+                let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0), &count);
                 if m.signature() == a.signature() {
                     a = m.clone();
                 } else {
@@ -946,7 +964,7 @@ pub fn sweep(
         samples.extend(extra);
     }
     samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
-    let solves = samples.len() * sides.len();
+    let solves = count.load(Ordering::Relaxed);
     Analysis {
         classes: cl,
         sides,
