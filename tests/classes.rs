@@ -199,3 +199,118 @@ fn an_unavoidable_wall_is_infeasible_from_every_class() {
         }
     );
 }
+
+fn gate_at(x0: f64, y_lo: f64, y_hi: f64, s_lo: f64, s_hi: f64, shift: f64, flip: bool) -> String {
+    let f = |y: f64| if flip { -y } else { y } + shift;
+    let (glo, ghi) = (f(y_lo).min(f(y_hi)), f(y_lo).max(f(y_hi)));
+    let (ilo, ihi) = (f(s_lo), f(s_hi));
+    format!(
+        r#"version = 1
+name = "gate"
+[space]
+axes = ["x", "y"]
+bounds = [[0.0, 6.5], [{}, {}]]
+cell = 0.05
+[[obstacles]]
+kind = "rect"
+center = [{}, {}]
+size = [1.0, {}]
+[init]
+kind = "segment"
+from = [0.0, {ilo}]
+to = [0.0, {ihi}]
+[goal]
+kind = "rect"
+center = [6.0, {}]
+size = [0.4, 19.0]
+[dynamics]
+model = "double-integrator"
+progress_axis = "x"
+progress_rate = 1.0
+control_axis = "y"
+initial_velocity = 0.0
+accel_bounds = [-1.0, 1.0]
+dt = 0.1
+horizon = 6.0
+reference = {}
+"#,
+        -10.0 + shift,
+        10.0 + shift,
+        x0 + 0.5,
+        0.5 * (glo + ghi),
+        ghi - glo,
+        shift,
+        shift
+    )
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 5, ..Default::default() })]
+
+    #[test]
+    fn translating_along_the_control_axis_or_mirroring_keeps_the_verdict(
+        x0 in 2.5..3.5f64, y_lo in -1.0..1.0f64, h in 2.0..5.0f64, k in -20i32..20,
+    ) {
+        let (s_lo, s_hi) = (y_lo - 1.0, y_lo + h + 1.0);
+        let base = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, false);
+        let moved = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, k as f64 * 0.05, false);
+        let mirrored = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, true);
+        let load = |t: &str| load_bytes(Path::new("g.toml"), t.as_bytes(), &LoadOptions::default()).expect("spec");
+        let (a, b, c) = (verify(&load(&base)), verify(&load(&moved)), verify(&load(&mirrored)));
+        proptest::prop_assert_eq!(a.report.verdict, b.report.verdict);
+        proptest::prop_assert_eq!(a.report.verdict, c.report.verdict);
+        proptest::prop_assert_eq!(a.report.required_modes, b.report.required_modes);
+        proptest::prop_assert_eq!(a.report.required_modes, c.report.required_modes);
+        // where each class is certified impossible moves with the spec (the
+        // optimal-class switch is a cost comparison and may move with noise)
+        let bounds = |an: &topocert::analysis::Analysis, shift: f64, flip: bool| -> Vec<(bool, Option<(f64, f64)>)> {
+            let Some(topocert::analysis::ClassOutcome::Done(cl)) = &an.classes else { return vec![] };
+            let mut v: Vec<(bool, Option<(f64, f64)>)> = (0..cl.sides.len())
+                .map(|i| {
+                    let xs: Vec<f64> = cl
+                        .samples
+                        .iter()
+                        .filter(|s| matches!(s.status[i], Status::Infeasible(_)))
+                        .map(|s| if flip { -(s.c0 - shift) } else { s.c0 - shift })
+                        .collect();
+                    let r = (!xs.is_empty()).then(|| {
+                        (xs.iter().cloned().fold(f64::MAX, f64::min), xs.iter().cloned().fold(f64::MIN, f64::max))
+                    });
+                    (cl.sides[i][0] != flip, r)
+                })
+                .collect();
+            v.sort_by_key(|x| x.0);
+            v
+        };
+        let ba = bounds(&a, 0.0, false);
+        for other in [bounds(&b, k as f64 * 0.05, false), bounds(&c, 0.0, true)] {
+            proptest::prop_assert_eq!(ba.len(), other.len());
+            for (x, y) in ba.iter().zip(&other) {
+                proptest::prop_assert_eq!(x.0, y.0);
+                match (x.1, y.1) {
+                    (Some(p), Some(q)) => proptest::prop_assert!(
+                        (p.0 - q.0).abs() <= 0.011 && (p.1 - q.1).abs() <= 0.011,
+                        "{:?} vs {:?}", ba, other
+                    ),
+                    (None, None) => {}
+                    _ => proptest::prop_assert!(false, "{:?} vs {:?}", ba, other),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn refining_the_cell_never_flips_a_certified_class_verdict(x0 in 2.5..3.5f64, y_lo in -1.0..1.0f64, h in 2.0..5.0f64) {
+        let text = gate_at(x0, y_lo, y_lo + h, y_lo - 1.0, y_lo + h + 1.0, 0.0, false);
+        let coarse = load_bytes(Path::new("g.toml"), text.as_bytes(), &LoadOptions { cell: Some(0.1), ..Default::default() }).expect("spec");
+        let fine = load_bytes(Path::new("g.toml"), text.as_bytes(), &LoadOptions { cell: Some(0.05), ..Default::default() }).expect("spec");
+        let (a, b) = (verify(&coarse), verify(&fine));
+        let certified = |v: Verdict| matches!(v, Verdict::ContinuousInfeasible | Verdict::Infeasible);
+        if certified(a.report.verdict) {
+            proptest::prop_assert!(!matches!(b.report.verdict, Verdict::NoObstruction | Verdict::ContinuousSuboptimal), "{:?} then {:?}", a.report.verdict, b.report.verdict);
+        }
+        if certified(b.report.verdict) {
+            proptest::prop_assert!(!matches!(a.report.verdict, Verdict::NoObstruction | Verdict::ContinuousSuboptimal));
+        }
+    }
+}

@@ -451,6 +451,31 @@ fn tampered_class_certificates_are_rejected() {
             }),
         ),
         (
+            "class-",
+            Box::new(|v| {
+                let k = v["claims"]
+                    .as_array()
+                    .expect("claims")
+                    .iter()
+                    .position(|c| c["kind"] == "class-feasible")
+                    .expect("feasible claim");
+                v["claims"][k]["accel"][40] = serde_json::json!(0.123456);
+            }),
+        ),
+        (
+            "class-",
+            Box::new(|v| {
+                let k = v["claims"]
+                    .as_array()
+                    .expect("claims")
+                    .iter()
+                    .position(|c| c["kind"] == "class-feasible")
+                    .expect("feasible claim");
+                let s = v["claims"][k]["sides"][0].as_bool().expect("side");
+                v["claims"][k]["sides"][0] = serde_json::json!(!s);
+            }),
+        ),
+        (
             "walls",
             Box::new(|v| {
                 v["claims"][walls]["walls"][0][1] = serde_json::json!(1.0);

@@ -505,7 +505,21 @@ pub fn verify_with(p: &Problem, opts: &Options) -> Analysis {
     report.reasons = reasons;
     timings.insert("total".into(), ms(t_all));
     report.timings_ms = timings;
-    let certificate = make_cert(p, &report, claims);
+    let mut certificate = make_cert(p, &report, claims);
+    // the whole certificate goes through the independent checker once more:
+    // a verdict whose proof it would reject is not reported
+    if let certificate::CheckOutcome::Invalid { claim, why } = certificate::check(p, &certificate) {
+        report.verdict = Verdict::Inconclusive;
+        report.required_modes = None;
+        report.reasons.insert(
+            0,
+            Reason {
+                kind: "self-check-failed".into(),
+                detail: format!("claim `{claim}` did not re-check ({why})"),
+            },
+        );
+        certificate = make_cert(p, &report, vec![]);
+    }
     Analysis {
         report,
         certificate,
@@ -662,6 +676,27 @@ fn apply_classes(
         }
     };
     let solves = format!("{} starts x {m} classes", a.samples.len());
+    // for every class, one trajectory that shows it feasible (its cheapest)
+    let feasible_claims: Vec<Claim> = (0..m)
+        .filter_map(|i| {
+            let best = a
+                .samples
+                .iter()
+                .filter_map(|s| match &s.status[i] {
+                    Status::Feasible(t) => Some((s, t)),
+                    _ => None,
+                })
+                .min_by(|x, y| x.1.cost.total_cmp(&y.1.cost))?;
+            Some(Claim::ClassFeasible {
+                id: format!("class-{i}-feasible"),
+                label: labels[i].clone(),
+                sides: a.sides[i].clone(),
+                start: point(best.0.c0),
+                accel: best.1.accel.clone(),
+                cost: best.1.cost,
+            })
+        })
+        .collect();
     // a start from which every class is certified infeasible
     if let Some(s) = a
         .samples
@@ -676,6 +711,7 @@ fn apply_classes(
         });
         claims.push(walls_claim);
         claims.extend((0..m).filter_map(|i| class_claim(i, s)));
+        claims.extend(feasible_claims);
         return outcome;
     }
     let witness: Vec<Option<&classes::Sample>> = (0..m)
@@ -691,7 +727,10 @@ fn apply_classes(
             let cs: Vec<f64> = a
                 .samples
                 .iter()
-                .filter(|s| s.feasible() == vec![i])
+                .filter(|s| {
+                    s.feasible() == vec![i]
+                        && (0..m).all(|j| j == i || matches!(s.status[j], Status::Infeasible(_)))
+                })
                 .map(|s| s.c0)
                 .collect();
             if cs.is_empty() {
@@ -731,6 +770,7 @@ fn apply_classes(
                 claims.extend(class_claim(i, s));
             }
         }
+        claims.extend(feasible_claims);
         return outcome;
     }
     let everywhere: Vec<usize> = (0..m)
@@ -752,6 +792,8 @@ fn apply_classes(
         return outcome;
     }
     report.required_modes = Some(1);
+    claims.push(walls_claim);
+    claims.extend(feasible_claims);
     let opt: Vec<Option<usize>> = a.samples.iter().map(|s| s.optimal()).collect();
     let switches = opt.windows(2).any(|w| w[0] != w[1]);
     if switches {

@@ -81,6 +81,17 @@ pub enum Claim {
         walls: Vec<[f64; 4]>,
         chains: Vec<Vec<usize>>,
     },
+    /// From `start`, the exact zero-order-hold trajectory with accelerations
+    /// `accel` passes as class `sides` and reaches X_goal safely (re-simulated,
+    /// every step's box checked to lie in X_cstr).
+    ClassFeasible {
+        id: String,
+        label: String,
+        sides: Vec<bool>,
+        start: Pt,
+        accel: Vec<f64>,
+        cost: f64,
+    },
     /// From `start`, no trajectory of class `sides` exists: `ray` proves the
     /// outer LP (rebuilt from the spec and the walls) infeasible.
     ClassInfeasible {
@@ -100,7 +111,8 @@ impl Claim {
             | Claim::Contractible { id, .. }
             | Claim::Unreachable { id, .. }
             | Claim::Walls { id, .. }
-            | Claim::ClassInfeasible { id, .. } => id,
+            | Claim::ClassInfeasible { id, .. }
+            | Claim::ClassFeasible { id, .. } => id,
         }
     }
 }
@@ -227,7 +239,7 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     });
     for c in &cert.claims {
         let r = match c {
-            Claim::ClassInfeasible { .. } => match &walls {
+            Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => match &walls {
                 Some(w) => check_class_claim(p, c, w),
                 None => Err("no walls claim to build the class's program from".into()),
             },
@@ -459,7 +471,9 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
         Claim::Walls {
             p0, walls, chains, ..
         } => check_walls(p, *p0, walls, chains),
-        Claim::ClassInfeasible { .. } => Err("a class claim is checked with its walls".into()),
+        Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => {
+            Err("a class claim is checked with its walls".into())
+        }
     }
 }
 
@@ -572,6 +586,42 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
 type WallsData = (f64, Vec<[f64; 4]>, Vec<Vec<usize>>);
 
 fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), String> {
+    if let Claim::ClassFeasible {
+        sides,
+        start,
+        accel,
+        cost,
+        ..
+    } = c
+    {
+        let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
+        let (p0, wl, chains) = walls;
+        if sides.len() != chains.len() {
+            return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
+        }
+        start_on_init(p, *p0, *start)?;
+        let c0 = start[1 - d.progress_axis];
+        classes::check_trajectory(p, d, *p0, c0, accel)?;
+        // the trajectory passes every wall of each chain on the claimed side
+        let ws = to_walls(p, *p0, wl)?;
+        let (c, v) = classes::simulate(d, c0, accel);
+        for (chain, above) in chains.iter().zip(sides) {
+            for &wi in chain {
+                let w = ws.get(wi).ok_or("a chain names a missing wall")?;
+                let ck = c[w.step];
+                if (*above && ck <= w.hi) || (!*above && ck >= w.lo) {
+                    return Err(format!(
+                        "the trajectory is not on the claimed side of wall {wi}"
+                    ));
+                }
+            }
+        }
+        let j = classes::cost_of(d, &c, &v, accel);
+        if (j - cost).abs() > 1e-6 * j.abs().max(1.0) {
+            return Err(format!("the trajectory costs {j}, not {cost}"));
+        }
+        return Ok(());
+    }
     let Claim::ClassInfeasible {
         sides, start, ray, ..
     } = c

@@ -316,11 +316,14 @@ pub fn outer_rows(
     r.eq(vec![(ci(0), 1.0)], c0);
     r.eq(vec![(vi(0), 1.0)], d.initial_velocity);
     // |e| <= w dt^2/4 with e = c1 - c0 - v0 dt/2 - v1 dt/2
-    let w = 0.5 * (hi - lo) * dt * dt / 4.0;
+    // every right-hand side is rounded outward (relative 1e-12), so the LP
+    // with f64 data still contains every real trajectory
+    let up = |x: f64| x + x.abs() * 1e-12;
+    let w = up(0.5 * (hi - lo) * dt * dt / 4.0);
     let half = 0.5 * dt;
     for k in 0..n {
-        r.le(vec![(vi(k + 1), 1.0), (vi(k), -1.0)], hi * dt);
-        r.le(vec![(vi(k + 1), -1.0), (vi(k), 1.0)], -(lo * dt));
+        r.le(vec![(vi(k + 1), 1.0), (vi(k), -1.0)], up(hi * dt));
+        r.le(vec![(vi(k + 1), -1.0), (vi(k), 1.0)], up(-(lo * dt)));
         r.le(
             vec![
                 (ci(k + 1), 1.0),
@@ -352,13 +355,16 @@ pub fn outer_rows(
             r.le(vec![(vi(k), -1.0)], -d.velocity_bounds[0]);
         }
     }
-    for (chain, up) in chains.iter().zip(sides) {
+    // the wall sits at the f64 progress of step k; the real trajectory passes
+    // it within rounding of t_k, so the side constraint keeps a margin
+    let margin = p.tolerance();
+    for (chain, above) in chains.iter().zip(sides) {
         for &wi in chain {
             let wl = &walls[wi];
-            if *up {
-                r.le(vec![(ci(wl.step), -1.0)], -wl.hi);
+            if *above {
+                r.le(vec![(ci(wl.step), -1.0)], -(wl.hi - margin));
             } else {
-                r.le(vec![(ci(wl.step), 1.0)], wl.lo);
+                r.le(vec![(ci(wl.step), 1.0)], wl.lo + margin);
             }
         }
     }
