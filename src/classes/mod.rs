@@ -942,32 +942,44 @@ pub fn sweep(
         .par_iter()
         .map(|&c| solve_start(p, d, &cl, &sides, &prep, c, &count))
         .collect();
-    // bisect every bracket whose ends differ, brackets in parallel
-    let brackets: Vec<(Sample, Sample)> = samples
-        .windows(2)
-        .filter(|w| w[0].signature() != w[1].signature())
-        .map(|w| (w[0].clone(), w[1].clone()))
-        .collect();
-    let refined: Vec<(f64, Vec<Sample>)> = brackets
-        .into_par_iter()
-        .map(|(mut a, mut b)| {
-            let mut extra = Vec::new();
-            while b.c0 - a.c0 > tol {
-                let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0), &count);
-                if m.signature() == a.signature() {
-                    a = m.clone();
-                } else {
-                    b = m.clone();
-                }
-                extra.push(m);
-            }
-            (0.5 * (a.c0 + b.c0), extra)
-        })
-        .collect();
+    // bisect every bracket whose ends differ (brackets in parallel); a bracket
+    // can hide several changes, so repeat until every change is within `tol`
     let mut critical = Vec::new();
-    for (c, extra) in refined {
-        critical.push(c);
-        samples.extend(extra);
+    for _round in 0..8 {
+        samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
+        let brackets: Vec<(Sample, Sample)> = samples
+            .windows(2)
+            .filter(|w| w[1].c0 - w[0].c0 > tol && w[0].signature() != w[1].signature())
+            .map(|w| (w[0].clone(), w[1].clone()))
+            .collect();
+        if brackets.is_empty() {
+            break;
+        }
+        let refined: Vec<Vec<Sample>> = brackets
+            .into_par_iter()
+            .map(|(mut a, mut b)| {
+                let mut extra = Vec::new();
+                while b.c0 - a.c0 > tol {
+                    let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0), &count);
+                    if m.signature() == a.signature() {
+                        a = m.clone();
+                    } else {
+                        b = m.clone();
+                    }
+                    extra.push(m);
+                }
+                extra
+            })
+            .collect();
+        for extra in refined {
+            samples.extend(extra);
+        }
+    }
+    samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
+    for w in samples.windows(2) {
+        if w[0].signature() != w[1].signature() {
+            critical.push(0.5 * (w[0].c0 + w[1].c0));
+        }
     }
     samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
     let solves = count.load(Ordering::Relaxed);
