@@ -18,7 +18,7 @@ pub mod lp;
 use crate::geometry::{Aabb, Pt};
 use crate::grid::{Cstr, Grid, Member};
 use crate::spec::{Dynamics, Problem};
-use crate::topology::label::{Labels, Window, label};
+use crate::topology::label::Labels;
 use lp::{Outcome, Rows};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -196,16 +196,7 @@ pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
         pa: d.progress_axis,
     };
     let n = steps(d);
-    let blocked: Labels = label(
-        Window {
-            x0: 0,
-            y0: 0,
-            w: g.nx,
-            h: g.ny,
-        },
-        false,
-        |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked,
-    );
+    let blocked: Labels = crate::topology::blocked_labels(g);
     let mut walls: Vec<Wall> = Vec::new();
     for k in 1..=n {
         let pk = progress_at(d, p0, k);
@@ -909,16 +900,7 @@ pub fn sweep(
     tol: f64,
 ) -> Analysis {
     let sides = all_classes(&cl);
-    let blocked = label(
-        Window {
-            x0: 0,
-            y0: 0,
-            w: g.nx,
-            h: g.ny,
-        },
-        false,
-        |i, j| g.cstr(i as usize, j as usize) == Cstr::Blocked,
-    );
+    let blocked = crate::topology::blocked_labels(g);
     let count = AtomicUsize::new(0);
     let prep: Vec<Option<Prepared>> = sides
         .iter()

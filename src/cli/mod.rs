@@ -73,29 +73,8 @@ pub fn report_diag(d: impl miette::Diagnostic + Send + Sync + 'static) {
     eprintln!("{:?}", miette::Report::new(d));
 }
 
-/// Writes a file atomically: a temp file beside it, then a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
-}
-
-/// Renders to a temp path beside `path`, then renames it into place.
-pub fn render_atomic(
-    p: &topocert::spec::Problem,
-    a: &topocert::analysis::Analysis,
-    path: &Path,
-) -> Result<(), String> {
+/// A temporary path beside `path` with the same extension.
+fn temp_beside(path: &Path) -> std::path::PathBuf {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -108,7 +87,25 @@ pub fn render_atomic(
         .extension()
         .map(|e| e.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}.{ext}", std::process::id()));
+    dir.join(format!(".{name}.tmp{}.{ext}", std::process::id()))
+}
+
+/// Writes a file atomically: a temp file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temp_beside(path);
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
+}
+
+/// Renders to a temp path beside `path`, then renames it into place.
+pub fn render_atomic(
+    p: &topocert::spec::Problem,
+    a: &topocert::analysis::Analysis,
+    path: &Path,
+) -> Result<(), String> {
+    let tmp = temp_beside(path);
     topocert::render::render(p, a, &tmp).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         e.to_string()

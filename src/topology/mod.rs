@@ -34,22 +34,27 @@ pub fn free_labels(g: &Grid) -> Labels {
     })
 }
 
-/// b0, b1 of the closed non-Blocked cells: components, and bounded
-/// 4-components of the Blocked cells (those not touching the grid border,
-/// beyond which lies the unbounded outside).
-pub fn betti(g: &Grid, free: &Labels) -> Betti {
+/// Labels of the Blocked cells (4-adjacency) over the whole grid: the
+/// bounded components are the holes of the free set.
+pub fn blocked_labels(g: &Grid) -> Labels {
     let w = Window {
         x0: 0,
         y0: 0,
         w: g.nx,
         h: g.ny,
     };
-    let blocked = label(w, false, |i, j| {
+    label(w, false, |i, j| {
         g.cstr(i as usize, j as usize) == Cstr::Blocked
-    });
+    })
+}
+
+/// b0, b1 of the closed non-Blocked cells: components, and bounded
+/// 4-components of the Blocked cells (those not touching the grid border,
+/// beyond which lies the unbounded outside).
+pub fn betti(g: &Grid, free: &Labels) -> Betti {
     Betti {
         components: free.count,
-        holes: blocked.bounded_count(),
+        holes: blocked_labels(g).bounded_count(),
     }
 }
 
