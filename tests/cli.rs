@@ -268,6 +268,16 @@ fn pictures_are_written_in_both_formats() {
             assert_eq!(&bytes[1..4], b"PNG");
         }
     }
+    let out = dir.path().join("bypass.svg");
+    assert_eq!(
+        topocert(&["render", "specs/bypass.toml", "-o", &out.to_string_lossy()]).code,
+        0
+    );
+    let svg = std::fs::read_to_string(&out).expect("svg");
+    assert!(
+        svg.contains("optimal cost") && svg.contains("parked-car: left"),
+        "class picture"
+    );
     let out = dir.path().join("office.png");
     assert_eq!(
         topocert(&["render", "specs/office.toml", "-o", &out.to_string_lossy()]).code,

@@ -179,12 +179,43 @@ impl Report {
         if let Some(c) = &self.certificate {
             s.push_str(&format!("certificate: {c}\n"));
         }
+        for c in &self.classes {
+            s.push_str(&format!(
+                "class {}: `{}`: feasible from {}, impossible from {}, undecided at {}, optimal at {} of the sampled starts\n",
+                c["id"],
+                c["label"].as_str().unwrap_or(""),
+                c["feasible"],
+                c["infeasible"],
+                c["undecided"],
+                c["optimal"]
+            ));
+        }
+        if !self.critical_states.is_empty() {
+            let cs: Vec<String> = self
+                .critical_states
+                .iter()
+                .map(|q| format!("({:.3}, {:.3})", q[0], q[1]))
+                .collect();
+            s.push_str(&format!(
+                "critical states (the outcome changes between samples here): {}\n",
+                cs.join(", ")
+            ));
+        }
+        if let Some(st) = &self.class_stats {
+            s.push_str(&format!(
+                "class analysis: {} starts, {} convex programs, {:.0} solves/s\n",
+                st["starts"],
+                st["solves"],
+                st["solves_per_s"].as_f64().unwrap_or(0.0)
+            ));
+        }
         let order = [
             "membership",
             "rasterize",
             "topology",
             "reachability",
             "contractibility",
+            "classes",
         ];
         let parts: Vec<String> = order
             .iter()
