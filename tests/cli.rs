@@ -148,8 +148,7 @@ fn certificates_round_trip_and_tampering_is_caught() {
             .position(|c| c["id"] == id)
             .expect("claim")
     };
-    type Tamper<'a> = Box<dyn Fn(&mut serde_json::Value) + 'a>;
-    let cases: Vec<(&str, Tamper)> = vec![
+    let cases: Vec<Tamper> = vec![
         (
             "init-noncontractible",
             Box::new(|v| {
@@ -199,23 +198,7 @@ fn certificates_round_trip_and_tampering_is_caught() {
             }),
         ),
     ];
-    for (n, (expect, tamper)) in cases.iter().enumerate() {
-        let mut v = original.clone();
-        tamper(&mut v);
-        let name = format!("t{n}.cert.json");
-        std::fs::write(
-            dir.path().join(&name),
-            serde_json::to_string(&v).expect("ser"),
-        )
-        .expect("write");
-        let r = topocert_in(dir.path(), &["check", &name]);
-        assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
-        assert!(
-            r.stdout.contains(&format!("`{expect}`")),
-            "case {n} names {expect}: {}",
-            r.stdout
-        );
-    }
+    assert_tampering_caught(dir.path(), &original, &cases);
     // editing the spec invalidates the hash
     std::fs::write(
         &spec,
@@ -427,8 +410,7 @@ fn tampered_class_certificates_are_rejected() {
         .iter()
         .position(|c| c["kind"] == "walls")
         .expect("walls");
-    type Tamper<'a> = Box<dyn Fn(&mut serde_json::Value) + 'a>;
-    let cases: Vec<(&str, Tamper)> = vec![
+    let cases: Vec<Tamper> = vec![
         (
             "class-",
             Box::new(|v| {
@@ -501,23 +483,7 @@ fn tampered_class_certificates_are_rejected() {
             }),
         ),
     ];
-    for (n, (expect, tamper)) in cases.iter().enumerate() {
-        let mut v = original.clone();
-        tamper(&mut v);
-        let name = format!("t{n}.cert.json");
-        std::fs::write(
-            dir.path().join(&name),
-            serde_json::to_string(&v).expect("ser"),
-        )
-        .expect("write");
-        let r = topocert_in(dir.path(), &["check", &name]);
-        assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
-        assert!(
-            r.stdout.contains(&format!("`{expect}")),
-            "case {n} names {expect}: {}",
-            r.stdout
-        );
-    }
+    assert_tampering_caught(dir.path(), &original, &cases);
 }
 
 #[test]

@@ -354,7 +354,7 @@ mod tests {
             text.as_bytes(),
             &LoadOptions::default(),
         )
-        .unwrap()
+        .expect("test spec")
     }
 
     #[test]

@@ -231,7 +231,7 @@ mod tests {
         let p2 = b"P2\n# comment\n3 2\n255\n255 0 255\n0 0 255\n";
         let mut p5 = b"P5\n3 2\n255\n".to_vec();
         p5.extend_from_slice(&[255, 0, 255, 0, 0, 255]);
-        assert_eq!(decode_pgm(p2).unwrap(), decode_pgm(&p5).unwrap());
+        assert_eq!(decode_pgm(p2).expect("P2"), decode_pgm(&p5).expect("P5"));
     }
 
     #[test]

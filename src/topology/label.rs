@@ -212,7 +212,7 @@ mod tests {
         assert_eq!(comp.bounded_count(), 1);
         let hole = (0..comp.count as u32)
             .find(|c| !comp.touches_border[*c as usize])
-            .unwrap();
+            .expect("a hole");
         assert_eq!(comp.cells_of(hole).collect::<Vec<_>>(), vec![(2, 2)]);
         assert_eq!(comp.component_at(2, 2), Some(hole));
         assert_eq!(comp.component_at(1, 1), None);

@@ -93,3 +93,24 @@ pub fn report(spec: &str, extra: &[&str]) -> (Run, Report) {
         serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {}", r.stdout));
     (r, rep)
 }
+
+/// A change to a certificate's JSON and the claim id (prefix) `check` must name.
+pub type Tamper<'a> = (&'a str, Box<dyn Fn(&mut serde_json::Value) + 'a>);
+
+/// Writes each tampered copy of `original` into `dir` and asserts that
+/// `topocert check` rejects it (exit 1) naming the expected claim.
+pub fn assert_tampering_caught(dir: &Path, original: &serde_json::Value, cases: &[Tamper]) {
+    for (n, (expect, tamper)) in cases.iter().enumerate() {
+        let mut v = original.clone();
+        tamper(&mut v);
+        let name = format!("t{n}.cert.json");
+        std::fs::write(dir.join(&name), serde_json::to_string(&v).expect("ser")).expect("write");
+        let r = topocert_in(dir, &["check", &name]);
+        assert_eq!(r.code, 1, "case {n}: {}", r.stdout);
+        assert!(
+            r.stdout.contains(&format!("`{expect}")),
+            "case {n} names {expect}: {}",
+            r.stdout
+        );
+    }
+}
