@@ -623,7 +623,7 @@ fn apply_classes(
         ClassOutcome::Done(a) => a,
     };
     let m = a.sides.len();
-    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let pa = d.progress_axis;
     let point = |c: f64| {
         if pa == 0 {
             [a.classes.p0, c]
@@ -631,7 +631,6 @@ fn apply_classes(
             [c, a.classes.p0]
         }
     };
-    let _ = ca;
     let labels: Vec<String> = a
         .sides
         .iter()

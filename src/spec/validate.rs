@@ -364,11 +364,6 @@ fn key_from_toml_message(msg: &str) -> String {
     "toml".to_string()
 }
 
-const SHAPE_KEYS: [&str; 12] = [
-    "at", "from", "to", "points", "center", "size", "angle", "radius", "holes", "inner", "outer",
-    "parts",
-];
-
 fn allowed_keys(kind: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
     // (required, optional)
     Some(match kind {
@@ -526,7 +521,6 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             ok = false;
         }
     }
-    debug_assert!(SHAPE_KEYS.len() == 12);
     if !ok {
         return None;
     }

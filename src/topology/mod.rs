@@ -211,7 +211,7 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
                 }
             }
             if let Some((c, q, name)) = found
-                && let Some(w) = witness_loop(p, g, &comp, c, q, &is_in, tol, shape)
+                && let Some(w) = witness_loop(g, &comp, c, q, &is_in, tol, shape)
             {
                 return Contractibility::Noncontractible(Witness {
                     obstacle: name,
@@ -313,9 +313,7 @@ pub fn merge_runs(g: &Grid, runs: &[(i64, i64, i64)]) -> Vec<Aabb> {
 }
 
 /// A loop through centres of `In` cells around hole `c`, winding around `q`.
-#[allow(clippy::too_many_arguments)]
 fn witness_loop(
-    p: &Problem,
     g: &Grid,
     comp: &Labels,
     c: u32,
@@ -324,7 +322,6 @@ fn witness_loop(
     tol: f64,
     shape: &crate::geometry::Shape,
 ) -> Option<Witness> {
-    let _ = p;
     // window: the hole's bounding box, grown by one cell (its border ring lies there)
     let (mut i0, mut j0, mut i1, mut j1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
     for (j, a, b) in comp.runs_of(c) {
