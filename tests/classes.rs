@@ -5,51 +5,21 @@ use topocert::analysis::{Verdict, verify};
 use topocert::classes::{Status, check_trajectory, simulate};
 use topocert::spec::{LoadOptions, load_bytes};
 
-/// A gate: an obstacle over x in [3, 4], y in [0, 5]; progress x = t
-/// (rate 1); starts at x = 0 with y0 in [lo, hi], at rest, |a| <= 1.
-/// Passing below needs y(3) = y0 - 4.5 < 0 at best: feasible iff y0 < 4.5.
-fn gate(lo: f64, hi: f64, cell: f64) -> String {
-    format!(
-        r#"version = 1
-name = "gate"
-[space]
-axes = ["x", "y"]
-bounds = [[0.0, 6.5], [-10.0, 10.0]]
-cell = {cell}
-[[obstacles]]
-name = "gate"
-kind = "rect"
-center = [3.5, 2.5]
-size = [1.0, 5.0]
-[init]
-kind = "segment"
-from = [0.0, {lo}]
-to = [0.0, {hi}]
-[goal]
-kind = "rect"
-center = [6.0, 0.0]
-size = [0.4, 19.0]
-[dynamics]
-model = "double-integrator"
-progress_axis = "x"
-progress_rate = 1.0
-control_axis = "y"
-initial_velocity = 0.0
-accel_bounds = [-1.0, 1.0]
-dt = 0.1
-horizon = 6.0
-"#
-    )
+/// Loads spec text as if from `name`.
+fn load(name: &str, text: &str) -> topocert::spec::Problem {
+    load_bytes(Path::new(name), text.as_bytes(), &LoadOptions::default()).expect("spec")
+}
+
+/// The standard gate of these tests: an obstacle over x in [3, 4], y in [0, 5];
+/// progress x = t (rate 1); starts at x = 0 with y0 in [lo, hi], at rest,
+/// |a| <= 1. Passing below needs y(3) = y0 - 4.5 < 0 at best: feasible iff y0 < 4.5.
+fn standard_gate(lo: f64, hi: f64) -> String {
+    gate(3.0, 0.0, 5.0, lo, hi, 0.0, false)
 }
 
 #[test]
 fn certified_boundaries_bracket_the_closed_form_threshold() {
-    let p = load_bytes(
-        Path::new("gate.toml"),
-        gate(3.0, 6.0, 0.05).as_bytes(),
-        &LoadOptions::default(),
-    )
-    .expect("spec");
+    let p = load("gate.toml", &standard_gate(3.0, 6.0));
     let a = verify(&p);
     let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
         panic!("class analysis ran")
@@ -104,12 +74,7 @@ fn certified_boundaries_bracket_the_closed_form_threshold() {
 
 #[test]
 fn inner_solutions_resimulated_densely_never_touch_the_obstacle() {
-    let p = load_bytes(
-        Path::new("gate.toml"),
-        gate(3.0, 6.0, 0.05).as_bytes(),
-        &LoadOptions::default(),
-    )
-    .expect("spec");
+    let p = load("gate.toml", &standard_gate(3.0, 6.0));
     let d = p.dynamics.clone().expect("dynamics");
     let a = verify(&p);
     let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
@@ -143,23 +108,8 @@ fn inner_solutions_resimulated_densely_never_touch_the_obstacle() {
 
 #[test]
 fn mirroring_the_spec_mirrors_the_classes() {
-    let text = gate(3.0, 6.0, 0.05);
-    let mirrored = text
-        .replace("center = [3.5, 2.5]", "center = [3.5, -2.5]")
-        .replace("from = [0.0, 3]", "from = [0.0, -3]")
-        .replace("to = [0.0, 6]", "to = [0.0, -6]");
-    let p = load_bytes(
-        Path::new("g.toml"),
-        text.as_bytes(),
-        &LoadOptions::default(),
-    )
-    .expect("spec");
-    let q = load_bytes(
-        Path::new("m.toml"),
-        mirrored.as_bytes(),
-        &LoadOptions::default(),
-    )
-    .expect("spec");
+    let p = load("g.toml", &standard_gate(3.0, 6.0));
+    let q = load("m.toml", &gate(3.0, 0.0, 5.0, 3.0, 6.0, 0.0, true));
     let (a, b) = (verify(&p), verify(&q));
     assert_eq!(a.report.verdict, b.report.verdict);
     let count = |r: &topocert::analysis::Report, side: bool| {
@@ -175,15 +125,7 @@ fn mirroring_the_spec_mirrors_the_classes() {
 #[test]
 fn an_unavoidable_wall_is_infeasible_from_every_class() {
     // the gate spans the whole reachable band: y0 in [0.5, 1] cannot go around
-    let text = gate(0.5, 1.0, 0.05)
-        .replace("size = [1.0, 5.0]", "size = [1.0, 17.0]")
-        .replace("center = [3.5, 2.5]", "center = [3.5, 0.0]");
-    let p = load_bytes(
-        Path::new("w.toml"),
-        text.as_bytes(),
-        &LoadOptions::default(),
-    )
-    .expect("spec");
+    let p = load("w.toml", &gate(3.0, -8.5, 8.5, 0.5, 1.0, 0.0, false));
     let a = verify(&p);
     assert_eq!(
         a.report.verdict,
@@ -200,7 +142,9 @@ fn an_unavoidable_wall_is_infeasible_from_every_class() {
     );
 }
 
-fn gate_at(x0: f64, y_lo: f64, y_hi: f64, s_lo: f64, s_hi: f64, shift: f64, flip: bool) -> String {
+/// A gate over x in [x0, x0 + 1], y in [y_lo, y_hi], starts y0 in [s_lo, s_hi];
+/// the whole spec shifted by `shift` along y, or mirrored (y -> -y) when `flip`.
+fn gate(x0: f64, y_lo: f64, y_hi: f64, s_lo: f64, s_hi: f64, shift: f64, flip: bool) -> String {
     let f = |y: f64| if flip { -y } else { y } + shift;
     let (glo, ghi) = (f(y_lo).min(f(y_hi)), f(y_lo).max(f(y_hi)));
     let (ilo, ihi) = (f(s_lo), f(s_hi));
@@ -252,11 +196,10 @@ proptest::proptest! {
         x0 in 2.5..3.5f64, y_lo in -1.0..1.0f64, h in 2.0..5.0f64, k in -20i32..20,
     ) {
         let (s_lo, s_hi) = (y_lo - 1.0, y_lo + h + 1.0);
-        let base = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, false);
-        let moved = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, k as f64 * 0.05, false);
-        let mirrored = gate_at(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, true);
-        let load = |t: &str| load_bytes(Path::new("g.toml"), t.as_bytes(), &LoadOptions::default()).expect("spec");
-        let (a, b, c) = (verify(&load(&base)), verify(&load(&moved)), verify(&load(&mirrored)));
+        let base = gate(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, false);
+        let moved = gate(x0, y_lo, y_lo + h, s_lo, s_hi, k as f64 * 0.05, false);
+        let mirrored = gate(x0, y_lo, y_lo + h, s_lo, s_hi, 0.0, true);
+        let (a, b, c) = (verify(&load("g.toml", &base)), verify(&load("g.toml", &moved)), verify(&load("g.toml", &mirrored)));
         proptest::prop_assert_eq!(a.report.verdict, b.report.verdict);
         proptest::prop_assert_eq!(a.report.verdict, c.report.verdict);
         proptest::prop_assert_eq!(a.report.required_modes, b.report.required_modes);
@@ -301,7 +244,7 @@ proptest::proptest! {
 
     #[test]
     fn refining_the_cell_never_flips_a_certified_class_verdict(x0 in 2.5..3.5f64, y_lo in -1.0..1.0f64, h in 2.0..5.0f64) {
-        let text = gate_at(x0, y_lo, y_lo + h, y_lo - 1.0, y_lo + h + 1.0, 0.0, false);
+        let text = gate(x0, y_lo, y_lo + h, y_lo - 1.0, y_lo + h + 1.0, 0.0, false);
         let coarse = load_bytes(Path::new("g.toml"), text.as_bytes(), &LoadOptions { cell: Some(0.1), ..Default::default() }).expect("spec");
         let fine = load_bytes(Path::new("g.toml"), text.as_bytes(), &LoadOptions { cell: Some(0.05), ..Default::default() }).expect("spec");
         let (a, b) = (verify(&coarse), verify(&fine));
