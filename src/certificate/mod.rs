@@ -508,15 +508,9 @@ fn check_walls(
 ) -> Result<(), String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let ws = to_walls(p, p0, walls)?;
-    let at = |pp: f64, c: f64| {
-        if d.progress_axis == 0 {
-            [pp, c]
-        } else {
-            [c, pp]
-        }
-    };
     for (i, w) in ws.iter().enumerate() {
-        if p.segment_violation(at(w.p, w.lo), at(w.p, w.hi)).is_none() {
+        let (lo, hi) = w.ends(d);
+        if p.segment_violation(lo, hi).is_none() {
             return Err(format!("wall {i} is not inside X_viol"));
         }
     }
@@ -541,9 +535,7 @@ fn check_walls(
                         chain[k - 1]
                     ));
                 }
-                let ma = at(a.p, 0.5 * (a.lo + a.hi));
-                let mb = at(w.p, 0.5 * (w.lo + w.hi));
-                if p.segment_violation(ma, mb).is_none() {
+                if p.segment_violation(a.mid(d), w.mid(d)).is_none() {
                     return Err(format!(
                         "chain {ci}: the spine from wall {} to wall {wi} is not inside X_viol",
                         chain[k - 1]

@@ -35,6 +35,14 @@ pub struct Wall {
 }
 
 impl Wall {
+    /// The wall's ends, in the plane.
+    pub fn ends(&self, d: &Dynamics) -> (Pt, Pt) {
+        (pt(d, self.p, self.lo), pt(d, self.p, self.hi))
+    }
+    /// Its midpoint, where spines start and end.
+    pub fn mid(&self, d: &Dynamics) -> Pt {
+        pt(d, self.p, 0.5 * (self.lo + self.hi))
+    }
     /// A wall read back from a certificate (obstacle and hole unknown).
     pub fn new(step: usize, p: f64, lo: f64, hi: f64) -> Wall {
         Wall {
@@ -185,7 +193,8 @@ impl Cols<'_> {
     }
 }
 
-fn pt(d: &Dynamics, p: f64, c: f64) -> Pt {
+/// The plane point at progress `p` and control value `c`.
+pub fn pt(d: &Dynamics, p: f64, c: f64) -> Pt {
     if d.progress_axis == 0 { [p, c] } else { [c, p] }
 }
 
@@ -200,11 +209,11 @@ pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
     let mut walls: Vec<Wall> = Vec::new();
     for k in 1..=n {
         let pk = progress_at(d, p0, k);
-        let Some((c0, c1)) = cols.cols_spanning(pk, pk) else {
+        // a column whose closed extent holds p_k (the lower one on an edge);
+        // the wall is re-checked at p_k itself, so either column would do
+        let Some((col, _)) = cols.cols_spanning(pk, pk) else {
             continue;
         };
-        // a column whose closed extent holds p_k; prefer the one strictly containing it
-        let col = c0.max(c1.min(c0));
         for (r0, r1) in cols.runs(col, |c| c == Cstr::Blocked) {
             let (i, j) = cols.ij(col, r0);
             let Some(hole) = blocked.component_at(i, j) else {
@@ -242,8 +251,7 @@ pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
         if same_now == 1 && prev.len() == 1 {
             let a = &walls[prev[0]];
             let b = &walls[w];
-            let ma = pt(d, a.p, 0.5 * (a.lo + a.hi));
-            let mb = pt(d, b.p, 0.5 * (b.lo + b.hi));
+            let (ma, mb) = (a.mid(d), b.mid(d));
             if p.segment_violation(ma, mb).is_some() {
                 let c = chain_of[prev[0]];
                 chains[c].push(w);
