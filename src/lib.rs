@@ -13,5 +13,7 @@ pub mod classes;
 pub mod geometry;
 pub mod grid;
 pub mod render;
+pub mod rl;
+pub mod sim;
 pub mod spec;
 pub mod topology;

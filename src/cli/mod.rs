@@ -1,8 +1,10 @@
 //! Subcommands, one file each. The CLI owns stdout (results) and stderr
 //! (diagnostics); exit codes follow DESIGN.md.
 
+mod act;
 mod check;
 mod render;
+mod train;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -18,7 +20,7 @@ use std::process::ExitCode;
     long_about = "topocert reads a constrained optimal-control spec (TOML), rasterizes its obstacle-free set \
 soundly, decides whether the start set X_init and the goal set X_goal are contractible, and when Theorem 2 \
 of the policy-bifurcation paper applies, certifies that every continuous policy must fail from some start.",
-    after_help = "Examples:\n  topocert verify specs/ring.toml\n  topocert verify specs/ring.toml --json - --policy continuous\n  topocert verify specs/ring.toml --cert ring.cert.json && topocert check ring.cert.json\n  topocert render specs/ring.toml -o ring.svg"
+    after_help = "Examples:\n  topocert verify specs/ring.toml\n  topocert verify specs/ring.toml --json - --policy continuous\n  topocert verify specs/ring.toml --cert ring.cert.json && topocert check ring.cert.json\n  topocert render specs/ring.toml -o ring.svg\n  topocert train specs/bypass.toml --algo mupo\n  topocert act runs/bypass-mupo-s0 --spec specs/bypass.toml --start 0,0.02"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -30,6 +32,8 @@ enum Cmd {
     Verify(verify::Args),
     Check(check::Args),
     Render(render::Args),
+    Train(train::Args),
+    Act(act::Args),
 }
 
 /// Exit codes of DESIGN.md.
@@ -55,6 +59,8 @@ pub fn run() -> ExitCode {
         Cmd::Verify(a) => verify::run(a),
         Cmd::Check(a) => check::run(a),
         Cmd::Render(a) => render::run(a),
+        Cmd::Train(a) => train::run(a),
+        Cmd::Act(a) => act::run(a),
     };
     ExitCode::from(code)
 }

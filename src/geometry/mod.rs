@@ -464,6 +464,35 @@ impl Shape {
         best
     }
 
+    /// Signed distance from a point to the shape: positive outside, negative
+    /// inside a region (minus the depth to the nearest atom's boundary), and
+    /// the plain distance for curves. For a union the inside depth is that of
+    /// the deepest part; the sign is exact, the magnitude is what simulators
+    /// use to shape a constraint value.
+    pub fn signed_dist_point(&self, p: Pt) -> f64 {
+        let mut atoms = Vec::new();
+        self.atoms(&mut atoms);
+        atoms
+            .iter()
+            .map(|a| match a {
+                Atom::Seg(s, e, rr) => dist_point_segment(p, *s, *e) - rr,
+                Atom::Poly(reg) => match reg.side(p) {
+                    Side::Outside => reg.boundary_dist_point(p),
+                    _ => -reg.boundary_dist_point(p),
+                },
+                Atom::Ann(c, ri, ro) => {
+                    let d = dist(p, *c);
+                    (ri - d).max(d - ro)
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Distance from the closed segment `ab` to the shape (0 when they meet).
+    pub fn dist_segment(&self, a: Pt, b: Pt) -> f64 {
+        self.dist_shape(&Shape::Segment(a, b))
+    }
+
     /// Distance from a point to the shape (0 inside).
     pub fn dist_point(&self, p: Pt) -> f64 {
         self.dist_box(&Aabb::new(p, p))

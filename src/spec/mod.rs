@@ -90,10 +90,24 @@ pub enum TrainEnv {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Train {
     pub env: Option<TrainEnv>,
+    /// `task` for `vehicle-3dof`: `bypass` (default) or `encounter`.
+    pub task: Option<String>,
     pub ints: Vec<(String, i64)>,
     pub floats: Vec<(String, f64)>,
     /// Keys this version does not know (kept for the trainer; reported as warnings).
     pub unknown: Vec<String>,
+}
+
+impl Train {
+    /// An integer override from `[train]`.
+    pub fn int(&self, key: &str) -> Option<i64> {
+        self.ints.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
+    }
+
+    /// A number override from `[train]`.
+    pub fn float(&self, key: &str) -> Option<f64> {
+        self.floats.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
+    }
 }
 
 /// Default limit on the number of grid cells (about 2^28).

@@ -834,7 +834,7 @@ fn dynamics(
 }
 
 /// Trainer keys this version knows, with their kind (integer or number).
-pub const TRAIN_INT_KEYS: [&str; 11] = [
+pub const TRAIN_INT_KEYS: [&str; 13] = [
     "seed",
     "iterations",
     "components",
@@ -845,9 +845,24 @@ pub const TRAIN_INT_KEYS: [&str; 11] = [
     "hidden",
     "layers",
     "eval_every",
+    "eval_starts",
+    "checkpoint_every",
     "episode_steps",
 ];
-pub const TRAIN_FLOAT_KEYS: [&str; 6] = ["gamma", "tau", "lr", "lr_final", "lipschitz", "penalty"];
+pub const TRAIN_FLOAT_KEYS: [&str; 12] = [
+    "gamma",
+    "tau",
+    "lr",
+    "lr_final",
+    "alpha_lr",
+    "init_alpha",
+    "lipschitz",
+    "penalty",
+    "fwd_kl",
+    "max_accel",
+    "max_speed",
+    "dt",
+];
 
 fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
     let span = t.span();
@@ -868,6 +883,18 @@ fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
     }
     for (k, v) in table {
         if k == "env" {
+            continue;
+        }
+        if k == "task" {
+            match v.as_str() {
+                Some(t @ ("bypass" | "encounter")) => out.task = Some(t.to_string()),
+                _ => probs.push(
+                    span.clone(),
+                    "train.task",
+                    format!("unknown task {v}"),
+                    Some("expected \"bypass\" or \"encounter\" (vehicle-3dof layouts)".into()),
+                ),
+            }
             continue;
         }
         if TRAIN_INT_KEYS.contains(&k.as_str()) {

@@ -1,0 +1,475 @@
+//! `topocert train`: the verifier as a gate, then MUPO / SAC / DSAC.
+
+use super::verify::{Policy, ruled_out};
+use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, report_diag};
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use topocert::analysis::{self, Verdict};
+use topocert::rl::train::{GateRecord, TrainError};
+use topocert::rl::{Algo, FwdKl, Hyper, Preset, Trainer};
+use topocert::spec::{self, LoadOptions, Problem};
+
+/// Exit code when training diverged (non-finite loss).
+pub const EXIT_DIVERGED: u8 = 3;
+
+#[derive(Parser)]
+#[command(
+    about = "Train a policy on the spec's simulator (MUPO, or the SAC / DSAC baselines)",
+    after_help = "Examples:\n  topocert train specs/bypass.toml --algo mupo\n  topocert train specs/ring.toml --algo mupo --preset quick --out runs/ring\n  topocert train specs/bypass.toml --algo sac --force          # a baseline the verifier rules out\n  topocert train specs/bypass.toml --resume runs/bypass-mupo-s0  # go on after an interruption\n\nBefore training, the verifier runs as a gate: a continuous policy (sac, dsac) on a spec\ncertified continuous-infeasible, or a mixture with fewer components than required_modes,\nis refused unless --force (recorded in the run).\n\nWrites DIR/train.csv, DIR/eval.csv and DIR/checkpoint/ (run.json, policy.safetensors,\nstate.safetensors; the networks open in PyTorch with safetensors.torch.load_file).\n\nExit codes: 0 trained, 1 refused by the gate, 2 bad input, 3 training diverged."
+)]
+pub struct Args {
+    /// The spec (TOML) with a [train] section.
+    pub spec: PathBuf,
+    /// Algorithm: mupo (Gaussian mixture, bifurcated), sac or dsac (continuous baselines).
+    #[arg(long, value_parser = parse_algo, required_unless_present = "resume")]
+    pub algo: Option<Algo>,
+    /// Iterations (each steps every environment once, then one update). With
+    /// --resume, the new total.
+    #[arg(long)]
+    pub iterations: Option<u64>,
+    /// Seed of every random number of the run.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run directory [default: runs/<spec>-<algo>-s<seed>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run saved in this directory.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Hyper-parameter preset: paper (the paper's table) or quick (small nets, short run).
+    #[arg(long, default_value = "paper", value_parser = parse_preset)]
+    pub preset: Preset,
+    /// Mixture components for mupo [default: 2].
+    #[arg(long)]
+    pub components: Option<usize>,
+    /// How MUPO's forward-KL term finds its target action.
+    #[arg(long, value_parser = parse_fwd_kl)]
+    pub fwd_kl: Option<FwdKl>,
+    /// Train even when the verifier rules this policy class out.
+    #[arg(long)]
+    pub force: bool,
+    /// Threads for the tensor kernels (1 is fastest when other work shares the cores).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// No progress bar (one line per evaluation instead).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_algo(s: &str) -> Result<Algo, String> {
+    Algo::parse(s).ok_or_else(|| format!("expected mupo, sac or dsac, got {s:?}"))
+}
+
+fn parse_preset(s: &str) -> Result<Preset, String> {
+    match s {
+        "paper" => Ok(Preset::Paper),
+        "quick" => Ok(Preset::Quick),
+        _ => Err(format!("expected paper or quick, got {s:?}")),
+    }
+}
+
+fn parse_fwd_kl(s: &str) -> Result<FwdKl, String> {
+    match s {
+        "grid" => Ok(FwdKl::Grid),
+        "langevin" => Ok(FwdKl::Langevin),
+        _ => Err(format!("expected grid or langevin, got {s:?}")),
+    }
+}
+
+/// Sets the thread count of rayon and of candle's kernels (both read
+/// RAYON_NUM_THREADS); must run before any thread pool starts.
+pub fn set_threads(n: usize) {
+    let n = n.max(1);
+    // SAFETY: called first thing in the subcommand, before any thread exists.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global();
+}
+
+pub fn load_spec(path: &Path) -> Option<Problem> {
+    match spec::load(path, &LoadOptions::default()) {
+        Ok(p) => {
+            if p.train.is_none() {
+                eprintln!(
+                    "error: {}: no [train] section; add one with env = \"point-mass\" or \"vehicle-3dof\" (SPEC-FORMAT.md)",
+                    path.display()
+                );
+                return None;
+            }
+            Some(p)
+        }
+        Err(e) => {
+            report_diag(e);
+            None
+        }
+    }
+}
+
+/// Runs the verifier and decides whether this policy may be trained.
+fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateRecord, u8> {
+    let a = analysis::verify(problem);
+    let r = &a.report;
+    let policy = match algo {
+        Algo::Mupo if k > 1 => Policy::Mixture(k as u32),
+        _ => Policy::Continuous,
+    };
+    let what = match policy {
+        Policy::Continuous => "a continuous policy".to_string(),
+        Policy::Mixture(k) => format!("a {k}-component mixture"),
+    };
+    let mut record = GateRecord {
+        verdict: r.verdict.as_str().into(),
+        reasons: r.reasons.iter().map(|x| x.detail.clone()).collect(),
+        required_modes: r.required_modes,
+        forced: false,
+    };
+    match r.verdict {
+        Verdict::InvalidSpec => {
+            for x in &r.reasons {
+                eprintln!("error: {}", x.detail);
+            }
+            return Err(EXIT_BAD_INPUT);
+        }
+        Verdict::Inconclusive => eprintln!(
+            "warning: the verifier is inconclusive on this spec; training without a certified verdict"
+        ),
+        _ => {}
+    }
+    if ruled_out(policy, r.verdict, r.required_modes) {
+        let modes = r
+            .required_modes
+            .map(|m| format!(" (required_modes {m})"))
+            .unwrap_or_default();
+        let reasons = record.reasons.join("; ");
+        if !force {
+            eprintln!(
+                "refused: the verifier certifies `{}`{modes}: {reasons}\n\
+                 {what} ({}) is ruled out on this spec: it must violate a constraint or miss the goal from some start.\n\
+                 Train `--algo mupo` (with at least {} components), or pass --force to train it anyway as a baseline.",
+                r.verdict.as_str(),
+                algo.name(),
+                r.required_modes.unwrap_or(2).max(2)
+            );
+            return Err(EXIT_RULED_OUT);
+        }
+        eprintln!(
+            "warning: --force: training {what} ({}) although the verifier certifies `{}`{modes}; recorded in the run",
+            algo.name(),
+            r.verdict.as_str()
+        );
+        record.forced = true;
+    }
+    Ok(record)
+}
+
+pub fn run(a: Args) -> u8 {
+    set_threads(a.threads);
+    let Some(problem) = load_spec(&a.spec) else {
+        return EXIT_BAD_INPUT;
+    };
+    let (mut trainer, dir) = match &a.resume {
+        Some(dir) => match Trainer::resume(dir, &problem) {
+            Ok(mut t) => {
+                if let Some(n) = a.iterations {
+                    t.config.hyper.iterations = n;
+                    t.agent.hyper.iterations = n;
+                }
+                eprintln!(
+                    "resuming {} at iteration {} of {}",
+                    dir.display(),
+                    t.iteration,
+                    t.config.hyper.iterations
+                );
+                (t, dir.clone())
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_BAD_INPUT;
+            }
+        },
+        None => {
+            let algo = a.algo.expect("clap requires --algo without --resume");
+            let train = problem.train.as_ref().expect("checked in load_spec");
+            let mut hyper = Hyper::preset(a.preset);
+            hyper.apply_train(train);
+            if let Some(n) = a.iterations {
+                hyper.iterations = n;
+            }
+            if let Some(k) = a.components {
+                hyper.components = k;
+            }
+            if let Some(f) = a.fwd_kl {
+                hyper.fwd_kl_method = f;
+            }
+            if let Err(e) = hyper.check() {
+                eprintln!("error: bad hyper-parameters: {e}");
+                return EXIT_BAD_INPUT;
+            }
+            let seed = a.seed.or(train.int("seed").map(|s| s as u64)).unwrap_or(0);
+            let k = if algo == Algo::Mupo {
+                hyper.components
+            } else {
+                1
+            };
+            let record = match gate(&problem, algo, k, a.force) {
+                Ok(r) => r,
+                Err(code) => return code,
+            };
+            let preset = match a.preset {
+                Preset::Paper => "paper",
+                Preset::Quick => "quick",
+            };
+            let dir = a.out.clone().unwrap_or_else(|| {
+                PathBuf::from(format!("runs/{}-{}-s{seed}", problem.name, algo.name()))
+            });
+            if dir.join("checkpoint").exists() {
+                eprintln!(
+                    "error: {} already holds a run; pass --resume {} to continue it, or another --out",
+                    dir.display(),
+                    dir.display()
+                );
+                return EXIT_BAD_INPUT;
+            }
+            match Trainer::new(&problem, algo, hyper, seed, a.threads, preset, Some(record)) {
+                Ok(t) => (t, dir),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            }
+        }
+    };
+    match train_loop(&mut trainer, &dir, a.quiet) {
+        Ok(()) => EXIT_OK,
+        Err(TrainError::NotFinite {
+            iteration,
+            what,
+            kept,
+        }) => {
+            eprintln!(
+                "error: training diverged at iteration {iteration}: {what} is not finite; \
+                 the last good checkpoint (iteration {kept}) is kept in {}",
+                dir.display()
+            );
+            EXIT_DIVERGED
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}
+
+/// Appends `line` to a CSV, writing `header` first when the file is new.
+fn append(path: &Path, header: &str, line: &str) -> Result<(), TrainError> {
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|source| TrainError::Io {
+            path: path.into(),
+            source,
+        })?;
+    let text = if new {
+        format!("{header}\n{line}\n")
+    } else {
+        format!("{line}\n")
+    };
+    f.write_all(text.as_bytes())
+        .map_err(|source| TrainError::Io {
+            path: path.into(),
+            source,
+        })
+}
+
+/// Drops CSV rows past `iteration` (left by a run interrupted after its
+/// last checkpoint), so a resumed log has each iteration once.
+fn truncate_csv(path: &Path, iteration: u64) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| {
+            *i == 0
+                || l.split(',')
+                    .next()
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .is_some_and(|it| it <= iteration)
+        })
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(path, kept.join("\n") + "\n").map_err(|source| TrainError::Io {
+        path: path.into(),
+        source,
+    })
+}
+
+const TRAIN_HEADER: &str = "iteration,env_steps,episodes,episode_return,episode_worst_h,critic_loss,actor_loss,alpha,ms_per_update";
+const EVAL_HEADER: &str = "iteration,mean_return,worst_h,goal_rate,safe_rate";
+
+fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError> {
+    std::fs::create_dir_all(dir).map_err(|source| TrainError::Io {
+        path: dir.into(),
+        source,
+    })?;
+    let train_csv = dir.join("train.csv");
+    let eval_csv = dir.join("eval.csv");
+    truncate_csv(&train_csv, t.iteration)?;
+    truncate_csv(&eval_csv, t.iteration)?;
+    let h = t.config.hyper.clone();
+    let total = h.iterations;
+    let bar = if quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} it · {msg} · ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position(t.iteration);
+    eprintln!(
+        "training {} ({}) on {} [{}]: {} iterations, {} envs, batch {}, {}x{} GELU, seed {}, {} thread(s); run dir {}",
+        t.config.algo.name(),
+        if t.config.algo == Algo::Mupo {
+            format!("{} components", h.components)
+        } else {
+            "1 Gaussian".into()
+        },
+        t.config.spec,
+        t.config.env,
+        total,
+        h.envs,
+        h.batch,
+        h.layers,
+        h.hidden,
+        t.config.seed,
+        t.config.threads,
+        dir.display()
+    );
+    let start = Instant::now();
+    let mut last_saved = t.iteration;
+    let (mut ms_sum, mut ms_n) = (0.0, 0u64);
+    let mut last = None;
+    let mut update_ms = Vec::new();
+    while t.iteration < total {
+        let stats = t.iterate().map_err(|e| match e {
+            TrainError::NotFinite {
+                iteration, what, ..
+            } => TrainError::NotFinite {
+                iteration,
+                what,
+                kept: last_saved,
+            },
+            e => e,
+        })?;
+        if let Some(l) = stats.losses {
+            ms_sum += stats.update_ms;
+            ms_n += 1;
+            update_ms.push(stats.update_ms);
+            last = Some(l);
+        }
+        let it = t.iteration;
+        if it.is_multiple_of(100) || it == total {
+            let (ret, worst) = recent(t);
+            let l = last.unwrap_or_default();
+            let line = format!(
+                "{it},{},{},{ret:.4},{worst:.4},{:.6},{},{:.6},{:.3}",
+                t.env_steps,
+                t.episodes,
+                l.critic,
+                l.actor.map(|x| format!("{x:.6}")).unwrap_or_default(),
+                l.alpha,
+                if ms_n > 0 { ms_sum / ms_n as f64 } else { 0.0 }
+            );
+            append(&train_csv, TRAIN_HEADER, &line)?;
+            let eval = t
+                .last_eval
+                .as_ref()
+                .map(|e| {
+                    format!(
+                        "eval return {:.1}, worst h {:+.3}",
+                        e.mean_return, e.worst_h
+                    )
+                })
+                .unwrap_or_else(|| "no eval yet".into());
+            bar.set_message(format!(
+                "return {ret:.1}, worst h {worst:+.3} · {eval} · {:.1} ms/update",
+                if ms_n > 0 { ms_sum / ms_n as f64 } else { 0.0 }
+            ));
+            bar.set_position(it);
+            ms_sum = 0.0;
+            ms_n = 0;
+        }
+        if it.is_multiple_of(h.eval_every) || it == total {
+            let e = t.evaluate()?;
+            append(
+                &eval_csv,
+                EVAL_HEADER,
+                &format!(
+                    "{it},{:.4},{:.4},{:.3},{:.3}",
+                    e.mean_return, e.worst_h, e.goal_rate, e.safe_rate
+                ),
+            )?;
+            let msg = format!(
+                "iteration {it}/{total}: eval return {:.2}, worst h {:+.3}, goal {:.0}%, safe {:.0}% ({:.0} s)",
+                e.mean_return,
+                e.worst_h,
+                100.0 * e.goal_rate,
+                100.0 * e.safe_rate,
+                start.elapsed().as_secs_f64()
+            );
+            if bar.is_hidden() {
+                eprintln!("{msg}");
+            } else {
+                bar.println(msg);
+            }
+        }
+        if it.is_multiple_of(h.checkpoint_every) || it == total {
+            t.save(dir)?;
+            last_saved = it;
+        }
+    }
+    bar.finish_and_clear();
+    update_ms.sort_by(f64::total_cmp);
+    let median = update_ms.get(update_ms.len() / 2).copied().unwrap_or(0.0);
+    let e = t.last_eval.clone();
+    let summary = serde_json::json!({
+        "run": dir.display().to_string(),
+        "algo": t.config.algo.name(),
+        "iterations": t.iteration,
+        "env_steps": t.env_steps,
+        "wall_s": start.elapsed().as_secs_f64(),
+        "median_ms_per_update": median,
+        "eval": e,
+        "gate": t.config.gate,
+    });
+    out(&format!(
+        "{}\n",
+        serde_json::to_string_pretty(&summary).unwrap_or_default()
+    ));
+    Ok(())
+}
+
+fn recent(t: &Trainer) -> (f64, f64) {
+    if t.recent.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = t.recent.len() as f64;
+    (
+        t.recent.iter().map(|r| r.0).sum::<f64>() / n,
+        t.recent
+            .iter()
+            .map(|r| r.1)
+            .fold(f64::NEG_INFINITY, f64::max),
+    )
+}

@@ -1,0 +1,580 @@
+//! MUPO, SAC and DSAC: the policy (a mixture of tanh-squashed Gaussians,
+//! one component for the baselines), twin critics (distributional DSAC-T
+//! critics for MUPO and DSAC, plain ones for SAC), and one update.
+
+use super::config::{Algo, FwdKl, Hyper};
+use super::nn::{Adam, Mlp};
+use candle_core::{D, Device, Result, Tensor, Var};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+const LOG_STD_MIN: f64 = -20.0;
+const LOG_STD_MAX: f64 = 2.0;
+const GATE_CLAMP: f64 = 10.0;
+const Q_LOG_STD_MIN: f64 = -0.1;
+const Q_LOG_STD_MAX: f64 = 4.0;
+const DSAC_BIAS: f64 = 0.1;
+const HALF_LOG_2PI: f64 = 0.918_938_533_204_672_7;
+
+/// A mixture of `k` tanh-squashed Gaussians over `d` action dimensions.
+pub struct Policy {
+    /// `k` logits (absent when k = 1).
+    pub gate: Option<Mlp>,
+    /// `k * 2d` outputs: per component the means then the log stds.
+    pub sub: Mlp,
+    pub k: usize,
+    pub d: usize,
+}
+
+/// The policy's outputs for a batch.
+pub struct Heads {
+    /// Raw gate logits `[B, k]` (None for one component).
+    pub logits: Option<Tensor>,
+    /// `[B, k, d]`.
+    pub mean: Tensor,
+    /// `[B, k, d]`, clamped.
+    pub log_std: Tensor,
+}
+
+impl Policy {
+    pub fn heads(&self, obs: &Tensor, frozen: bool) -> Result<Heads> {
+        let b = obs.dim(0)?;
+        let out = self
+            .sub
+            .forward(obs, frozen)?
+            .reshape((b, self.k, 2 * self.d))?;
+        let mean = out.narrow(2, 0, self.d)?;
+        let log_std = out
+            .narrow(2, self.d, self.d)?
+            .clamp(LOG_STD_MIN, LOG_STD_MAX)?;
+        let logits = match &self.gate {
+            Some(g) => Some(g.forward(obs, frozen)?),
+            None => None,
+        };
+        Ok(Heads {
+            logits,
+            mean,
+            log_std,
+        })
+    }
+
+    /// Gate probabilities `[B, k]` (ones for one component).
+    pub fn gate_probs(&self, h: &Heads) -> Result<Tensor> {
+        match &h.logits {
+            None => Tensor::ones((h.mean.dim(0)?, 1), h.mean.dtype(), h.mean.device()),
+            Some(l) => softmax(&l.clamp(-GATE_CLAMP, GATE_CLAMP)?),
+        }
+    }
+
+    /// Plain numbers of a batch's heads: (gate probs, means, log stds), each
+    /// flattened row-major.
+    pub fn numbers(&self, obs: &Tensor) -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+        let h = self.heads(obs, true)?;
+        let g = self.gate_probs(&h)?.flatten_all()?.to_vec1()?;
+        let m = h.mean.flatten_all()?.to_vec1()?;
+        let s = h.log_std.flatten_all()?.to_vec1()?;
+        Ok((g, m, s))
+    }
+
+    /// Deterministic actions: tanh of the mean of the component with the
+    /// largest gate probability (the first on ties), and that component.
+    pub fn act(&self, obs: &Tensor) -> Result<(Vec<Vec<f64>>, Vec<usize>)> {
+        let (g, m, _) = self.numbers(obs)?;
+        let (k, d) = (self.k, self.d);
+        let b = g.len() / k;
+        let mut acts = Vec::with_capacity(b);
+        let mut modes = Vec::with_capacity(b);
+        for i in 0..b {
+            let gi = &g[i * k..(i + 1) * k];
+            let mut c = 0;
+            for j in 1..k {
+                if gi[j] > gi[c] {
+                    c = j;
+                }
+            }
+            let mu = &m[(i * k + c) * d..(i * k + c + 1) * d];
+            acts.push(mu.iter().map(|&x| (x as f64).tanh()).collect());
+            modes.push(c);
+        }
+        Ok((acts, modes))
+    }
+
+    /// Samples one action per state from the mixture (component by the gate,
+    /// then a reparameterized Gaussian, squashed), with the mixture's log
+    /// density at it (tanh Jacobian included). No gradient.
+    pub fn sample(&self, obs: &Tensor, rng: &mut ChaCha8Rng) -> Result<(Vec<f32>, Vec<f64>)> {
+        let (g, m, s) = self.numbers(obs)?;
+        let (k, d) = (self.k, self.d);
+        let b = g.len() / k;
+        let mut acts = Vec::with_capacity(b * d);
+        let mut logp = Vec::with_capacity(b);
+        let mut z = vec![0.0f64; d];
+        for i in 0..b {
+            let gi = &g[i * k..(i + 1) * k];
+            let u: f32 = rng.random();
+            let mut c = k - 1;
+            let mut acc = 0.0;
+            for (j, p) in gi.iter().enumerate() {
+                acc += p;
+                if u < acc {
+                    c = j;
+                    break;
+                }
+            }
+            for (j, zj) in z.iter_mut().enumerate() {
+                let e: f64 = StandardNormal.sample(rng);
+                let idx = (i * k + c) * d + j;
+                *zj = m[idx] as f64 + (s[idx] as f64).exp() * e;
+            }
+            let mut terms = Vec::with_capacity(k);
+            for (c2, &p) in gi.iter().enumerate() {
+                let mut lp = (p as f64).max(1e-30).ln();
+                for (j, zj) in z.iter().enumerate() {
+                    let idx = (i * k + c2) * d + j;
+                    let ls = s[idx] as f64;
+                    let e = (zj - m[idx] as f64) / ls.exp();
+                    lp += -0.5 * e * e - ls - HALF_LOG_2PI;
+                }
+                terms.push(lp);
+            }
+            let mx = terms.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let mut lp = mx + terms.iter().map(|t| (t - mx).exp()).sum::<f64>().ln();
+            for zj in &z {
+                lp -= tanh_log_jacobian(*zj);
+                acts.push(zj.tanh() as f32);
+            }
+            logp.push(lp);
+        }
+        Ok((acts, logp))
+    }
+
+    pub fn vars(&self) -> Vec<Var> {
+        let mut v = self.sub.vars();
+        if let Some(g) = &self.gate {
+            v.extend(g.vars());
+        }
+        v
+    }
+}
+
+/// log(1 - tanh(z)^2), stably: 2 (log 2 - z - softplus(-2 z)).
+pub fn tanh_log_jacobian(z: f64) -> f64 {
+    let x = -2.0 * z;
+    let softplus = x.max(0.0) + (-x.abs()).exp().ln_1p();
+    2.0 * (std::f64::consts::LN_2 - z - softplus)
+}
+
+fn softmax(x: &Tensor) -> Result<Tensor> {
+    let mx = x.max_keepdim(D::Minus1)?.detach();
+    let e = x.broadcast_sub(&mx)?.exp()?;
+    e.broadcast_div(&e.sum_keepdim(D::Minus1)?)
+}
+
+fn softplus(x: &Tensor) -> Result<Tensor> {
+    x.relu()? + (x.abs()?.neg()?.exp()? + 1.0)?.log()?
+}
+
+/// Twin critics and their targets.
+pub struct Critics {
+    pub q: [Mlp; 2],
+    pub target: [Mlp; 2],
+    pub distributional: bool,
+}
+
+impl Critics {
+    /// (means, stds) of critic `j` on a batch `[B, in]`; stds are None for
+    /// plain critics.
+    fn eval(net: &Mlp, x: &Tensor, dist: bool, frozen: bool) -> Result<(Tensor, Option<Tensor>)> {
+        let out = net.forward(x, frozen)?;
+        let mean = out.narrow(1, 0, 1)?.squeeze(1)?;
+        let std = if dist {
+            Some(
+                out.narrow(1, 1, 1)?
+                    .squeeze(1)?
+                    .clamp(Q_LOG_STD_MIN, Q_LOG_STD_MAX)?
+                    .exp()?,
+            )
+        } else {
+            None
+        };
+        Ok((mean, std))
+    }
+}
+
+/// One training batch.
+pub struct Batch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub rew: Vec<f32>,
+    pub next: Tensor,
+    /// 1 where the transition ended the episode by failure (no bootstrap).
+    pub terminal: Vec<f32>,
+}
+
+/// Loss values of one update (for logs).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Losses {
+    pub critic: f64,
+    pub actor: Option<f64>,
+    pub alpha: f64,
+    pub fwd_kl: Option<f64>,
+}
+
+/// The learning state of one run.
+pub struct Agent {
+    pub algo: Algo,
+    pub hyper: Hyper,
+    pub policy: Policy,
+    pub critics: Critics,
+    pub log_alpha: f64,
+    pub alpha_m: f64,
+    pub alpha_v: f64,
+    pub policy_opt: Adam,
+    pub critic_opt: Adam,
+    /// DSAC-T running means of the two critics' stds.
+    pub mean_std: [Option<f64>; 2],
+    pub updates: u64,
+    pub obs_dim: usize,
+    dev: Device,
+}
+
+impl Agent {
+    pub fn new(
+        algo: Algo,
+        hyper: &Hyper,
+        obs_dim: usize,
+        act_dim: usize,
+        rng: &mut ChaCha8Rng,
+        dev: &Device,
+    ) -> Result<Agent> {
+        let k = if algo == Algo::Mupo {
+            hyper.components
+        } else {
+            1
+        };
+        let (h, l) = (hyper.hidden, hyper.layers);
+        let mut sub = Mlp::new(obs_dim, h, l, k * 2 * act_dim, rng, dev)?;
+        if algo == Algo::Mupo {
+            sub.spectral_normalize(hyper.lipschitz, rng)?;
+        }
+        let gate = if k > 1 {
+            Some(Mlp::new(obs_dim, h, l, k, rng, dev)?)
+        } else {
+            None
+        };
+        let dist = algo.distributional();
+        let q_out = if dist { 2 } else { 1 };
+        let q1 = Mlp::new(obs_dim + act_dim, h, l, q_out, rng, dev)?;
+        let q2 = Mlp::new(obs_dim + act_dim, h, l, q_out, rng, dev)?;
+        let target = [q1.duplicate()?, q2.duplicate()?];
+        let policy = Policy {
+            gate,
+            sub,
+            k,
+            d: act_dim,
+        };
+        let policy_opt = Adam::new(policy.vars(), hyper.beta1, hyper.beta2)?;
+        let mut cv = q1.vars();
+        cv.extend(q2.vars());
+        let critic_opt = Adam::new(cv, hyper.beta1, hyper.beta2)?;
+        Ok(Agent {
+            algo,
+            hyper: hyper.clone(),
+            policy,
+            critics: Critics {
+                q: [q1, q2],
+                target,
+                distributional: dist,
+            },
+            log_alpha: hyper.init_alpha.ln(),
+            alpha_m: 0.0,
+            alpha_v: 0.0,
+            policy_opt,
+            critic_opt,
+            mean_std: [None, None],
+            updates: 0,
+            obs_dim,
+            dev: dev.clone(),
+        })
+    }
+
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha.exp()
+    }
+
+    pub fn device(&self) -> &Device {
+        &self.dev
+    }
+
+    /// One update at iteration `it` (0-based): critics always; policy,
+    /// gate, temperature and target networks every `delay` iterations. The
+    /// policy loss is computed only on the iterations that apply it.
+    pub fn update(&mut self, batch: &Batch, it: u64, rng: &mut ChaCha8Rng) -> Result<Losses> {
+        let lr_f = self.hyper.lr_factor(it);
+        if self.policy.sub.is_normalized() {
+            self.policy.sub.power_iteration(1)?;
+        }
+        let critic = self.critic_step(batch, lr_f, rng)?;
+        let mut losses = Losses {
+            critic,
+            alpha: self.alpha(),
+            ..Losses::default()
+        };
+        if it.is_multiple_of(self.hyper.delay) {
+            let (actor, fwd, logp) = self.actor_step(batch, it, lr_f, rng)?;
+            self.alpha_step(logp, lr_f);
+            for j in 0..2 {
+                self.critics.target[j].polyak(&self.critics.q[j], self.hyper.tau)?;
+            }
+            losses.actor = Some(actor);
+            losses.fwd_kl = fwd;
+            losses.alpha = self.alpha();
+        }
+        self.updates += 1;
+        Ok(losses)
+    }
+
+    fn pairs(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
+        Tensor::cat(&[obs, act], 1)
+    }
+
+    fn critic_step(&mut self, b: &Batch, lr_f: f64, rng: &mut ChaCha8Rng) -> Result<f64> {
+        let n = b.rew.len();
+        let d = self.policy.d;
+        let gamma = self.hyper.gamma;
+        let alpha = self.alpha();
+        // target, without gradient
+        let (next_act, next_logp) = self.policy.sample(&b.next, rng)?;
+        let next_act = Tensor::from_vec(next_act, (n, d), &self.dev)?;
+        let x_next = self.pairs(&b.next, &next_act)?;
+        let dist = self.critics.distributional;
+        let (m1, s1) = Critics::eval(&self.critics.target[0], &x_next, dist, true)?;
+        let (m2, s2) = Critics::eval(&self.critics.target[1], &x_next, dist, true)?;
+        let m1: Vec<f32> = m1.to_vec1()?;
+        let m2: Vec<f32> = m2.to_vec1()?;
+        let x = self.pairs(&b.obs, &b.act)?;
+        let mut total = Tensor::zeros((), candle_core::DType::F32, &self.dev)?;
+        let mut loss_value = 0.0;
+        if dist {
+            let s1: Vec<f32> = s1.expect("distributional").to_vec1()?;
+            let s2: Vec<f32> = s2.expect("distributional").to_vec1()?;
+            let mut y = Vec::with_capacity(n);
+            let mut y_sample = Vec::with_capacity(n);
+            for i in 0..n {
+                let z1: f64 = StandardNormal.sample(rng);
+                let z2: f64 = StandardNormal.sample(rng);
+                let (z1, z2) = (z1.clamp(-3.0, 3.0), z2.clamp(-3.0, 3.0));
+                let (q, qs) = if m1[i] < m2[i] {
+                    (m1[i] as f64, m1[i] as f64 + z1 * s1[i] as f64)
+                } else {
+                    (m2[i] as f64, m2[i] as f64 + z2 * s2[i] as f64)
+                };
+                let boot = gamma * (1.0 - b.terminal[i] as f64);
+                let r = b.rew[i] as f64;
+                y.push(r + boot * (q - alpha * next_logp[i]));
+                y_sample.push(r + boot * (qs - alpha * next_logp[i]));
+            }
+            for j in 0..2 {
+                let (q, s) = Critics::eval(&self.critics.q[j], &x, true, false)?;
+                let s = s.expect("distributional");
+                let qv: Vec<f32> = q.to_vec1()?;
+                let sv: Vec<f32> = s.to_vec1()?;
+                let batch_std = sv.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
+                let ms = match self.mean_std[j] {
+                    None => batch_std,
+                    Some(m) => (1.0 - self.hyper.tau) * m + self.hyper.tau * batch_std,
+                };
+                self.mean_std[j] = Some(ms);
+                let bound = 3.0 * ms;
+                let mut c_mean = Vec::with_capacity(n);
+                let mut c_std = Vec::with_capacity(n);
+                for i in 0..n {
+                    let (qd, sd) = (qv[i] as f64, (sv[i] as f64).max(0.0));
+                    let yb = qd + (y_sample[i] - qd).clamp(-bound, bound);
+                    c_mean.push((-(y[i] - qd) / (sd * sd + DSAC_BIAS)) as f32);
+                    c_std.push((-((qd - yb).powi(2) - sd * sd) / (sd.powi(3) + DSAC_BIAS)) as f32);
+                    loss_value += 0.5 * (y[i] - qd).powi(2) / n as f64;
+                }
+                let cm = Tensor::from_vec(c_mean, n, &self.dev)?;
+                let cs = Tensor::from_vec(c_std, n, &self.dev)?;
+                let l = ((q * cm)? + (s * cs)?)?.mean_all()?;
+                total = (total + (l * (ms * ms + DSAC_BIAS))?)?;
+            }
+        } else {
+            let y: Vec<f32> = (0..n)
+                .map(|i| {
+                    let boot = gamma * (1.0 - b.terminal[i] as f64);
+                    let q = (m1[i] as f64).min(m2[i] as f64);
+                    (b.rew[i] as f64 + boot * (q - alpha * next_logp[i])) as f32
+                })
+                .collect();
+            let y = Tensor::from_vec(y, n, &self.dev)?;
+            for j in 0..2 {
+                let (q, _) = Critics::eval(&self.critics.q[j], &x, false, false)?;
+                let l = (q - &y)?.sqr()?.mean_all()?;
+                loss_value += 0.5 * l.to_scalar::<f32>()? as f64;
+                total = (total + (l * 0.5)?)?;
+            }
+        }
+        let grads = total.backward()?;
+        self.critic_opt.step(&grads, self.hyper.lr * lr_f)?;
+        Ok(loss_value)
+    }
+
+    /// Returns (actor loss, forward-KL penalty, mean log density of the
+    /// samples) after applying the step.
+    fn actor_step(
+        &mut self,
+        b: &Batch,
+        it: u64,
+        lr_f: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(f64, Option<f64>, f64)> {
+        let n = b.rew.len();
+        let (k, d) = (self.policy.k, self.policy.d);
+        let alpha = self.alpha();
+        let h = self.policy.heads(&b.obs, false)?;
+        let g = self.policy.gate_probs(&h)?; // [n, k]
+        let eps: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
+        let eps = Tensor::from_vec(eps, (n, k, d), &self.dev)?;
+        let z = (&h.mean + h.log_std.exp()?.mul(&eps)?)?;
+        let a = z.tanh()?;
+        // per-component log density with the tanh Jacobian: [n, k]
+        let gauss = ((eps.sqr()? * -0.5)? - &h.log_std)?.affine(1.0, -HALF_LOG_2PI)?;
+        let jac = ((z.neg()? + std::f64::consts::LN_2)? - softplus(&(z.clone() * -2.0)?)?)?;
+        let jac = (jac * 2.0)?;
+        let lp = (gauss - jac)?.sum(2)?;
+        // Q at each component's sample, critics frozen
+        let obs_rep = b
+            .obs
+            .unsqueeze(1)?
+            .broadcast_as((n, k, self.obs_dim))?
+            .reshape((n * k, self.obs_dim))?;
+        let x = Tensor::cat(&[&obs_rep, &a.reshape((n * k, d))?], 1)?;
+        let dist = self.critics.distributional;
+        let (q1, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
+        let (q2, _) = Critics::eval(&self.critics.q[1], &x, dist, true)?;
+        let q = q1.minimum(&q2)?.reshape((n, k))?;
+        let per = ((&lp * alpha)? - q)?;
+        let mut loss = (&g * per)?.sum(1)?.mean_all()?;
+        // gate regularization on the raw logits
+        if let Some(logits) = &h.logits {
+            let mean = logits.mean_all()?;
+            loss = (loss + (mean.abs()? * 0.5)?)?;
+            let sq = logits.sqr()?.mean_all()?;
+            if sq.to_scalar::<f32>()? > 25.0 {
+                loss = (loss + sq)?;
+            }
+        }
+        // forward-KL term
+        let w = self.hyper.fwd_kl_weight(it);
+        let mut fwd_value = None;
+        if self.algo == Algo::Mupo && w > 0.0 {
+            let best = match self.hyper.fwd_kl_method {
+                FwdKl::Grid => self.grid_best(&b.obs)?,
+                FwdKl::Langevin => self.langevin_best(&b.obs, &h, rng)?,
+            };
+            let mean_act = h.mean.tanh()?; // [n, k, d]
+            let dist2 = mean_act.broadcast_sub(&best.unsqueeze(1)?)?.sqr()?.sum(2)?; // [n, k]
+            let closest = dist2.min(1)?; // [n]
+            let pen = (closest - d as f64 / 64.0)?.relu()?.mean_all()?;
+            fwd_value = Some(pen.to_scalar::<f32>()? as f64);
+            loss = (loss + (pen * w)?)?;
+        }
+        let actor = loss.to_scalar::<f32>()? as f64;
+        let grads = loss.backward()?;
+        self.policy_opt.step(&grads, self.hyper.lr * lr_f)?;
+        let logp = (&g.detach() * lp.detach())?.sum(1)?.mean_all()?;
+        Ok((actor, fwd_value, logp.to_scalar::<f32>()? as f64))
+    }
+
+    /// The best action of a (8 + 1)^d grid over [-1, 1]^d under Q1, per
+    /// state: `[n, d]`.
+    pub fn grid_best(&self, obs: &Tensor) -> Result<Tensor> {
+        let d = self.policy.d;
+        let grid = action_grid(d, 9);
+        let na = grid.len() / d;
+        let n = obs.dim(0)?;
+        let ga = Tensor::from_vec(grid.clone(), (na, d), &self.dev)?;
+        let q = self.critics.q[0]
+            .forward_pairs(obs, &ga)?
+            .narrow(1, 0, 1)?
+            .reshape((n, na))?;
+        let idx: Vec<u32> = q.argmax(1)?.to_vec1()?;
+        let best: Vec<f32> = idx
+            .iter()
+            .flat_map(|&i| grid[i as usize * d..(i as usize + 1) * d].to_vec())
+            .collect();
+        Tensor::from_vec(best, (n, d), &self.dev)
+    }
+
+    /// Langevin ascent on Q1 / alpha, 10 steps from each component mean;
+    /// the chain ending highest under Q1, per state: `[n, d]`.
+    fn langevin_best(&self, obs: &Tensor, h: &Heads, rng: &mut ChaCha8Rng) -> Result<Tensor> {
+        let (n, k, d) = (obs.dim(0)?, self.policy.k, self.policy.d);
+        let obs_rep = obs
+            .unsqueeze(1)?
+            .broadcast_as((n, k, self.obs_dim))?
+            .reshape((n * k, self.obs_dim))?;
+        let mut a = h.mean.tanh()?.detach().reshape((n * k, d))?;
+        let eta = 0.01;
+        let alpha = self.alpha();
+        let dist = self.critics.distributional;
+        for _ in 0..10 {
+            let av = Var::from_tensor(&a)?;
+            let x = Tensor::cat(&[&obs_rep, av.as_tensor()], 1)?;
+            let (q, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
+            let grads = q.sum_all()?.backward()?;
+            let g = grads.get(&av).cloned().unwrap_or(a.zeros_like()?);
+            let noise: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
+            let noise = Tensor::from_vec(noise, (n * k, d), &self.dev)?;
+            a = ((a + (g * (eta / alpha))?)? + (noise * (2.0f64 * eta).sqrt())?)?
+                .clamp(-0.999, 0.999)?;
+        }
+        let x = Tensor::cat(&[&obs_rep, &a], 1)?;
+        let (q, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
+        let q: Vec<f32> = q.to_vec1()?;
+        let av: Vec<f32> = a.flatten_all()?.to_vec1()?;
+        let mut best = Vec::with_capacity(n * d);
+        for i in 0..n {
+            let mut c = 0;
+            for j in 1..k {
+                if q[i * k + j] > q[i * k + c] {
+                    c = j;
+                }
+            }
+            best.extend_from_slice(&av[(i * k + c) * d..(i * k + c + 1) * d]);
+        }
+        Tensor::from_vec(best, (n, d), &self.dev)
+    }
+
+    /// Temperature toward the target entropy -dim(U), with Adam on log alpha.
+    fn alpha_step(&mut self, logp: f64, lr_f: f64) {
+        let target = -(self.policy.d as f64);
+        let grad = -(logp + target);
+        let (b1, b2) = (self.hyper.beta1, self.hyper.beta2);
+        self.alpha_m = b1 * self.alpha_m + (1.0 - b1) * grad;
+        self.alpha_v = b2 * self.alpha_v + (1.0 - b2) * grad * grad;
+        let t = (self.policy_opt.step.max(1)) as i32;
+        let mh = self.alpha_m / (1.0 - b1.powi(t));
+        let vh = self.alpha_v / (1.0 - b2.powi(t));
+        self.log_alpha -= self.hyper.alpha_lr * lr_f * mh / (vh.sqrt() + 1e-8);
+    }
+}
+
+/// `points^d` actions evenly over [-1, 1]^d, row-major.
+pub fn action_grid(d: usize, points: usize) -> Vec<f32> {
+    let total = points.pow(d as u32);
+    let mut out = Vec::with_capacity(total * d);
+    for i in 0..total {
+        let mut r = i;
+        let mut row = vec![0f32; d];
+        for j in (0..d).rev() {
+            row[j] = -1.0 + 2.0 * (r % points) as f32 / (points - 1) as f32;
+            r /= points;
+        }
+        out.extend(row);
+    }
+    out
+}

@@ -1,0 +1,286 @@
+//! Algorithms and hyper-parameters: the paper's defaults (REFERENCE.md),
+//! the `quick` preset, and overrides from `[train]` and the command line.
+
+use crate::spec::Train;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Gaussian-mixture policy (the paper's bifurcated policy).
+    Mupo,
+    /// Soft actor-critic with one tanh-Gaussian (continuous baseline).
+    Sac,
+    /// DSAC-T: distributional critics, one tanh-Gaussian (continuous baseline).
+    Dsac,
+}
+
+impl Algo {
+    pub fn parse(s: &str) -> Option<Algo> {
+        match s {
+            "mupo" => Some(Algo::Mupo),
+            "sac" => Some(Algo::Sac),
+            "dsac" => Some(Algo::Dsac),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Mupo => "mupo",
+            Algo::Sac => "sac",
+            Algo::Dsac => "dsac",
+        }
+    }
+
+    /// Distributional (DSAC-T) critics?
+    pub fn distributional(self) -> bool {
+        self != Algo::Sac
+    }
+}
+
+/// How MUPO finds the action the forward-KL term pulls a component toward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FwdKl {
+    /// Best of a (8 + 1)^dim grid of actions under Q1 (default, dim <= 3).
+    Grid,
+    /// Langevin ascent on Q1 / alpha from each component mean (any dim).
+    Langevin,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    Paper,
+    Quick,
+}
+
+/// Every hyper-parameter of a run. Defaults are the paper's; where the
+/// paper's table and the published implementation differ, the
+/// implementation's value is used (Lipschitz bound 2.0, initial log alpha 1,
+/// alpha learning rate 2e-4) and the paper's Adam betas (0.99, 0.999).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hyper {
+    pub iterations: u64,
+    /// Parallel environments; each iteration steps each once.
+    pub envs: usize,
+    pub batch: usize,
+    pub buffer: usize,
+    /// Transitions collected with uniform random actions before updates start.
+    pub warmup: usize,
+    pub hidden: usize,
+    pub layers: usize,
+    /// Mixture components (MUPO; 1 for SAC and DSAC).
+    pub components: usize,
+    pub gamma: f64,
+    pub tau: f64,
+    pub lr: f64,
+    pub lr_final: f64,
+    pub alpha_lr: f64,
+    pub init_alpha: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    /// Policy, gate, alpha and targets update every `delay` iterations.
+    pub delay: u64,
+    pub lipschitz: f64,
+    /// Initial forward-KL weight (decays linearly to 0).
+    pub fwd_kl: f64,
+    pub fwd_kl_method: FwdKl,
+    pub eval_every: u64,
+    pub eval_starts: usize,
+    pub checkpoint_every: u64,
+}
+
+impl Hyper {
+    pub fn preset(p: Preset) -> Hyper {
+        let paper = Hyper {
+            iterations: 60_000,
+            envs: 32,
+            batch: 256,
+            buffer: 100_000,
+            warmup: 1_000,
+            hidden: 256,
+            layers: 3,
+            components: 2,
+            gamma: 0.99,
+            tau: 0.05,
+            lr: 1e-3,
+            lr_final: 5e-5,
+            alpha_lr: 2e-4,
+            init_alpha: std::f64::consts::E,
+            beta1: 0.99,
+            beta2: 0.999,
+            delay: 2,
+            lipschitz: 2.0,
+            fwd_kl: 1.0,
+            fwd_kl_method: FwdKl::Grid,
+            eval_every: 2_000,
+            eval_starts: 10,
+            checkpoint_every: 5_000,
+        };
+        match p {
+            Preset::Paper => paper,
+            // Small networks and a short schedule: minutes on 2 cores.
+            Preset::Quick => Hyper {
+                iterations: 3_000,
+                envs: 16,
+                batch: 128,
+                buffer: 50_000,
+                warmup: 2_000,
+                hidden: 64,
+                layers: 2,
+                lr: 3e-3,
+                lr_final: 3e-4,
+                alpha_lr: 3e-3,
+                init_alpha: 0.2,
+                beta1: 0.9,
+                eval_every: 500,
+                checkpoint_every: 1_000,
+                ..paper
+            },
+        }
+    }
+
+    /// Applies `[train]` overrides (keys as in SPEC-FORMAT's `[train]`).
+    pub fn apply_train(&mut self, t: &Train) {
+        let u = |k: &str| t.int(k).map(|v| v as u64);
+        if let Some(v) = u("iterations") {
+            self.iterations = v;
+        }
+        if let Some(v) = u("envs") {
+            self.envs = v as usize;
+        }
+        if let Some(v) = u("batch") {
+            self.batch = v as usize;
+        }
+        if let Some(v) = u("buffer") {
+            self.buffer = v as usize;
+        }
+        if let Some(v) = u("warmup") {
+            self.warmup = v as usize;
+        }
+        if let Some(v) = u("hidden") {
+            self.hidden = v as usize;
+        }
+        if let Some(v) = u("layers") {
+            self.layers = v as usize;
+        }
+        if let Some(v) = u("components") {
+            self.components = v as usize;
+        }
+        if let Some(v) = u("eval_every") {
+            self.eval_every = v;
+        }
+        if let Some(v) = u("eval_starts") {
+            self.eval_starts = v as usize;
+        }
+        if let Some(v) = u("checkpoint_every") {
+            self.checkpoint_every = v;
+        }
+        let f = |k: &str| t.float(k);
+        for (k, slot) in [
+            ("gamma", &mut self.gamma),
+            ("tau", &mut self.tau),
+            ("lr", &mut self.lr),
+            ("lr_final", &mut self.lr_final),
+            ("alpha_lr", &mut self.alpha_lr),
+            ("init_alpha", &mut self.init_alpha),
+            ("lipschitz", &mut self.lipschitz),
+            ("fwd_kl", &mut self.fwd_kl),
+        ] {
+            if let Some(v) = f(k) {
+                *slot = v;
+            }
+        }
+    }
+
+    /// Problems with the values, all at once.
+    pub fn check(&self) -> Result<(), String> {
+        let mut p = Vec::new();
+        if self.iterations == 0 {
+            p.push("iterations must be positive".to_string());
+        }
+        for (k, v) in [
+            ("envs", self.envs),
+            ("batch", self.batch),
+            ("buffer", self.buffer),
+            ("hidden", self.hidden),
+            ("layers", self.layers),
+            ("components", self.components),
+            ("eval_starts", self.eval_starts),
+        ] {
+            if v == 0 {
+                p.push(format!("{k} must be positive"));
+            }
+        }
+        if self.batch > self.buffer {
+            p.push(format!(
+                "batch ({}) must not exceed buffer ({})",
+                self.batch, self.buffer
+            ));
+        }
+        for (k, v) in [
+            ("lr", self.lr),
+            ("lr_final", self.lr_final),
+            ("alpha_lr", self.alpha_lr),
+            ("init_alpha", self.init_alpha),
+            ("lipschitz", self.lipschitz),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                p.push(format!("{k} must be a positive number, got {v}"));
+            }
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            p.push(format!("gamma must be in [0, 1), got {}", self.gamma));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            p.push(format!("tau must be in (0, 1], got {}", self.tau));
+        }
+        if self.delay == 0 || self.eval_every == 0 || self.checkpoint_every == 0 {
+            p.push("delay, eval_every and checkpoint_every must be positive".into());
+        }
+        if p.is_empty() {
+            Ok(())
+        } else {
+            Err(p.join("; "))
+        }
+    }
+
+    /// Learning-rate factor at iteration `it`: geometric from 1 to
+    /// `lr_final / lr` over the run.
+    pub fn lr_factor(&self, it: u64) -> f64 {
+        let f = (it as f64 / self.iterations as f64).min(1.0);
+        (self.lr_final / self.lr).powf(f)
+    }
+
+    /// Forward-KL weight at iteration `it`: linear from `fwd_kl` to 0.
+    pub fn fwd_kl_weight(&self, it: u64) -> f64 {
+        self.fwd_kl * (1.0 - (it as f64 / self.iterations as f64).min(1.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_defaults_and_schedules() {
+        let h = Hyper::preset(Preset::Paper);
+        assert_eq!(
+            (h.iterations, h.batch, h.hidden, h.layers),
+            (60_000, 256, 256, 3)
+        );
+        assert!((h.lr_factor(0) - 1.0).abs() < 1e-12);
+        assert!((h.lr * h.lr_factor(60_000) - 5e-5).abs() < 1e-12);
+        assert!((h.fwd_kl_weight(30_000) - 0.5).abs() < 1e-12);
+        assert!(h.check().is_ok());
+        let bad = Hyper {
+            batch: 0,
+            gamma: 1.5,
+            ..h
+        };
+        let e = bad.check().expect_err("bad values");
+        assert!(e.contains("batch") && e.contains("gamma"), "{e}");
+    }
+}

@@ -1,0 +1,542 @@
+//! Networks: multilayer perceptrons with exact (erf) GELU, optional spectral
+//! normalization, PyTorch-style initialization from our own seeded RNG, and
+//! Adam with state that can be saved.
+
+use candle_core::{CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor, Var};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Exact GELU, x Phi(x), with a vectorizable erf (Abramowitz and Stegun
+/// 7.1.26, |error| < 1.5e-7, below f32 resolution of the result). candle's
+/// own `gelu_erf` evaluates a scalar erf per element, which made the 81-action
+/// grid pass several times slower than its matrix products.
+struct FastGelu;
+/// d/dx of GELU: Phi(x) + x phi(x).
+struct FastGeluGrad;
+
+const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
+
+#[inline(always)]
+fn erf(x: f32) -> f32 {
+    let s = x.signum();
+    let a = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * a);
+    let y = 1.0
+        - (((((1.061_405_4 * t - 1.453_152_1) * t) + 1.421_413_8) * t - 0.284_496_74) * t
+            + 0.254_829_6)
+            * t
+            * (-a * a).exp();
+    s * y
+}
+
+#[inline(always)]
+fn gelu_scalar(x: f32) -> f32 {
+    0.5 * x * (1.0 + erf(x * FRAC_1_SQRT_2))
+}
+
+#[inline(always)]
+fn gelu_grad_scalar(x: f32) -> f32 {
+    let cdf = 0.5 * (1.0 + erf(x * FRAC_1_SQRT_2));
+    let pdf = (-0.5 * x * x).exp() * 0.398_942_3;
+    cdf + x * pdf
+}
+
+fn map_f32(
+    storage: &CpuStorage,
+    layout: &Layout,
+    f: impl Fn(f32) -> f32,
+) -> Result<(CpuStorage, Shape)> {
+    let CpuStorage::F32(data) = storage else {
+        candle_core::bail!("fast gelu: f32 only")
+    };
+    let Some((a, b)) = layout.contiguous_offsets() else {
+        candle_core::bail!("fast gelu: contiguous input only")
+    };
+    let out: Vec<f32> = data[a..b].iter().map(|&x| f(x)).collect();
+    Ok((CpuStorage::F32(out), layout.shape().clone()))
+}
+
+impl CustomOp1 for FastGelu {
+    fn name(&self) -> &'static str {
+        "fast-gelu"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        map_f32(s, l, gelu_scalar)
+    }
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        let d = arg.contiguous()?.apply_op1_no_bwd(&FastGeluGrad)?;
+        Ok(Some(grad.mul(&d)?))
+    }
+}
+
+impl CustomOp1 for FastGeluGrad {
+    fn name(&self) -> &'static str {
+        "fast-gelu-grad"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        map_f32(s, l, gelu_grad_scalar)
+    }
+}
+
+/// Exact GELU; the vectorized kernel on the CPU, candle's elsewhere.
+pub fn gelu(x: &Tensor) -> Result<Tensor> {
+    if x.device().is_cpu() && x.dtype() == DType::F32 {
+        x.contiguous()?.apply_op1(FastGelu)
+    } else {
+        x.gelu_erf()
+    }
+}
+
+/// One fully connected layer, PyTorch layout (`weight` is `[out, in]`).
+pub struct Linear {
+    pub weight: Var,
+    pub bias: Var,
+    /// Spectral normalization: the power-iteration vectors and the bound.
+    sn: Option<SpectralNorm>,
+}
+
+struct SpectralNorm {
+    u: Tensor,
+    v: Tensor,
+    bound: f64,
+}
+
+impl Linear {
+    /// PyTorch's default initialization: U(-1/sqrt(in), 1/sqrt(in)) for
+    /// weight and bias.
+    pub fn new(inp: usize, out: usize, rng: &mut ChaCha8Rng, dev: &Device) -> Result<Linear> {
+        let k = 1.0 / (inp as f32).sqrt();
+        let w: Vec<f32> = (0..inp * out).map(|_| rng.random_range(-k..k)).collect();
+        let b: Vec<f32> = (0..out).map(|_| rng.random_range(-k..k)).collect();
+        Ok(Linear {
+            weight: Var::from_tensor(&Tensor::from_vec(w, (out, inp), dev)?)?,
+            bias: Var::from_tensor(&Tensor::from_vec(b, out, dev)?)?,
+            sn: None,
+        })
+    }
+
+    /// Turns on spectral normalization to `bound` (the layer's largest
+    /// singular value), starting the power iteration from a seeded vector.
+    fn normalize(&mut self, bound: f64, rng: &mut ChaCha8Rng) -> Result<()> {
+        let (out, inp) = self.weight.dims2()?;
+        let dev = self.weight.device().clone();
+        let u: Vec<f32> = (0..out).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let u = unit(&Tensor::from_vec(u, (out, 1), &dev)?)?;
+        let v = Tensor::zeros((inp, 1), DType::F32, &dev)?;
+        self.sn = Some(SpectralNorm { u, v, bound });
+        self.power_iteration(1)
+    }
+
+    /// `n` steps of the power iteration on the current weight (no gradient).
+    fn power_iteration(&mut self, n: usize) -> Result<()> {
+        let w = self.weight.as_tensor().detach();
+        if let Some(sn) = &mut self.sn {
+            for _ in 0..n {
+                sn.v = unit(&w.t()?.matmul(&sn.u)?)?;
+                sn.u = unit(&w.matmul(&sn.v)?)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The weight the layer applies: `W * bound / sigma(W)` with
+    /// `sigma = u^T W v` (gradient flows through W, not through u and v).
+    pub fn effective_weight(&self, frozen: bool) -> Result<Tensor> {
+        let w = if frozen {
+            self.weight.as_tensor().detach()
+        } else {
+            self.weight.as_tensor().clone()
+        };
+        match &self.sn {
+            None => Ok(w),
+            Some(sn) => {
+                let sigma = sn.u.t()?.matmul(&w)?.matmul(&sn.v)?; // [1, 1]
+                let scale = (sigma.recip()? * sn.bound)?;
+                w.broadcast_mul(&scale)
+            }
+        }
+    }
+
+    fn forward(&self, x: &Tensor, frozen: bool) -> Result<Tensor> {
+        let w = self.effective_weight(frozen)?;
+        let b = if frozen {
+            self.bias.as_tensor().detach()
+        } else {
+            self.bias.as_tensor().clone()
+        };
+        x.matmul(&w.t()?)?.broadcast_add(&b)
+    }
+}
+
+fn unit(x: &Tensor) -> Result<Tensor> {
+    let n = x.sqr()?.sum_all()?.sqrt()?;
+    x.broadcast_div(&(n + 1e-12)?)
+}
+
+/// A multilayer perceptron: `layers` hidden layers of `hidden` units with
+/// GELU, and a linear output.
+pub struct Mlp {
+    pub layers: Vec<Linear>,
+}
+
+impl Mlp {
+    pub fn new(
+        inp: usize,
+        hidden: usize,
+        layers: usize,
+        out: usize,
+        rng: &mut ChaCha8Rng,
+        dev: &Device,
+    ) -> Result<Mlp> {
+        let mut sizes = vec![inp];
+        sizes.extend(std::iter::repeat_n(hidden, layers));
+        sizes.push(out);
+        let layers = sizes
+            .windows(2)
+            .map(|w| Linear::new(w[0], w[1], rng, dev))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Mlp { layers })
+    }
+
+    /// Spectral normalization on every layer, each to `bound^(1/n)` so the
+    /// product of the layers' norms (the network's Lipschitz bound up to
+    /// GELU's constant 1.13 per hidden layer) is `bound`.
+    pub fn spectral_normalize(&mut self, bound: f64, rng: &mut ChaCha8Rng) -> Result<()> {
+        let per = bound.powf(1.0 / self.layers.len() as f64);
+        for l in &mut self.layers {
+            l.normalize(per, rng)?;
+        }
+        Ok(())
+    }
+
+    pub fn is_normalized(&self) -> bool {
+        self.layers.iter().any(|l| l.sn.is_some())
+    }
+
+    /// One power-iteration step per normalized layer (once per update, as
+    /// PyTorch's `spectral_norm` does per training forward).
+    pub fn power_iteration(&mut self, n: usize) -> Result<()> {
+        for l in &mut self.layers {
+            l.power_iteration(n)?;
+        }
+        Ok(())
+    }
+
+    /// Forward pass; `frozen` cuts the graph at the weights (gradients still
+    /// flow to the input), so a loss through this network does not compute
+    /// gradients for its parameters.
+    pub fn forward(&self, x: &Tensor, frozen: bool) -> Result<Tensor> {
+        let mut h = x.clone();
+        let n = self.layers.len();
+        for (i, l) in self.layers.iter().enumerate() {
+            h = l.forward(&h, frozen)?;
+            if i + 1 < n {
+                h = gelu(&h)?;
+            }
+        }
+        Ok(h)
+    }
+
+    /// Forward pass over every pair (state i, action j) without building
+    /// the `[n_states * n_actions, in]` input: the first layer is split into
+    /// its state and action columns, each multiplied once, and summed by
+    /// broadcasting. Returns `[n_states * n_actions, out]`, state-major.
+    pub fn forward_pairs(&self, states: &Tensor, actions: &Tensor) -> Result<Tensor> {
+        let (ns, ds) = states.dims2()?;
+        let (na, _) = actions.dims2()?;
+        let first = &self.layers[0];
+        let w = first.effective_weight(true)?;
+        let ws = w.narrow(1, 0, ds)?;
+        let wa = w.narrow(1, ds, w.dim(1)? - ds)?;
+        let hs = states.matmul(&ws.t()?)?; // [ns, h]
+        let ha = actions
+            .matmul(&wa.t()?)?
+            .broadcast_add(&first.bias.as_tensor().detach())?; // [na, h]
+        let hidden = hs.dim(1)?;
+        let h = hs
+            .unsqueeze(1)?
+            .broadcast_add(&ha.unsqueeze(0)?)?
+            .reshape((ns * na, hidden))?;
+        let mut h = gelu(&h)?;
+        let n = self.layers.len();
+        for (i, l) in self.layers.iter().enumerate().skip(1) {
+            h = l.forward(&h, true)?;
+            if i + 1 < n {
+                h = gelu(&h)?;
+            }
+        }
+        Ok(h)
+    }
+
+    pub fn vars(&self) -> Vec<Var> {
+        self.layers
+            .iter()
+            .flat_map(|l| [l.weight.clone(), l.bias.clone()])
+            .collect()
+    }
+
+    /// Named tensors for a checkpoint (`prefix.layers.i.weight` and
+    /// `.bias`, plus the spectral-norm vectors `.u` and `.v`).
+    pub fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+        let mut out = Vec::new();
+        for (i, l) in self.layers.iter().enumerate() {
+            out.push((
+                format!("{prefix}.layers.{i}.weight"),
+                l.weight.as_tensor().clone(),
+            ));
+            out.push((
+                format!("{prefix}.layers.{i}.bias"),
+                l.bias.as_tensor().clone(),
+            ));
+            if let Some(sn) = &l.sn {
+                out.push((format!("{prefix}.layers.{i}.u"), sn.u.clone()));
+                out.push((format!("{prefix}.layers.{i}.v"), sn.v.clone()));
+            }
+        }
+        out
+    }
+
+    /// Restores what [`Mlp::named`] wrote.
+    pub fn load(
+        &mut self,
+        prefix: &str,
+        t: &std::collections::HashMap<String, Tensor>,
+    ) -> Result<()> {
+        let get = |k: String| {
+            t.get(&k)
+                .cloned()
+                .ok_or_else(|| candle_core::Error::Msg(format!("checkpoint lacks tensor {k}")))
+        };
+        for (i, l) in self.layers.iter_mut().enumerate() {
+            let w = get(format!("{prefix}.layers.{i}.weight"))?;
+            if w.dims() != l.weight.dims() {
+                candle_core::bail!(
+                    "checkpoint tensor {prefix}.layers.{i}.weight has shape {:?}, the network {:?}",
+                    w.dims(),
+                    l.weight.dims()
+                );
+            }
+            l.weight.set(&w)?;
+            l.bias.set(&get(format!("{prefix}.layers.{i}.bias"))?)?;
+            if let Some(sn) = &mut l.sn {
+                sn.u = get(format!("{prefix}.layers.{i}.u"))?;
+                sn.v = get(format!("{prefix}.layers.{i}.v"))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets this network's parameters to `(1 - tau) * self + tau * src`
+    /// (Polyak averaging of a target network).
+    pub fn polyak(&self, src: &Mlp, tau: f64) -> Result<()> {
+        for (t, s) in self.vars().iter().zip(src.vars()) {
+            let next = ((t.as_tensor() * (1.0 - tau))? + (s.as_tensor() * tau)?)?;
+            t.set(&next)?;
+        }
+        Ok(())
+    }
+
+    /// A copy with its own parameters (for target networks).
+    pub fn duplicate(&self) -> Result<Mlp> {
+        let layers = self
+            .layers
+            .iter()
+            .map(|l| {
+                Ok(Linear {
+                    weight: Var::from_tensor(&l.weight.as_tensor().copy()?)?,
+                    bias: Var::from_tensor(&l.bias.as_tensor().copy()?)?,
+                    sn: l.sn.as_ref().map(|sn| SpectralNorm {
+                        u: sn.u.clone(),
+                        v: sn.v.clone(),
+                        bound: sn.bound,
+                    }),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Mlp { layers })
+    }
+
+    /// The largest singular value of each layer's effective weight, by
+    /// many power-iteration steps in f64 (for tests and reports).
+    pub fn layer_norms(&self) -> Result<Vec<f64>> {
+        self.layers
+            .iter()
+            .map(|l| {
+                let w = l.effective_weight(true)?.to_dtype(DType::F64)?;
+                let mut v = Tensor::ones((w.dim(1)?, 1), DType::F64, w.device())?;
+                for _ in 0..500 {
+                    v = unit(&w.t()?.matmul(&w.matmul(&v)?)?)?;
+                }
+                w.matmul(&v)?.sqr()?.sum_all()?.sqrt()?.to_scalar::<f64>()
+            })
+            .collect()
+    }
+}
+
+/// Adam (no weight decay) whose moments are plain tensors, so a checkpoint
+/// can save and restore them (candle-nn's AdamW keeps them private).
+pub struct Adam {
+    vars: Vec<Var>,
+    m: Vec<Tensor>,
+    v: Vec<Tensor>,
+    pub step: u64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+}
+
+impl Adam {
+    pub fn new(vars: Vec<Var>, beta1: f64, beta2: f64) -> Result<Adam> {
+        let m = vars
+            .iter()
+            .map(|v| v.as_tensor().zeros_like())
+            .collect::<Result<Vec<_>>>()?;
+        let v = m.clone();
+        Ok(Adam {
+            vars,
+            m,
+            v,
+            step: 0,
+            beta1,
+            beta2,
+            eps: 1e-8,
+        })
+    }
+
+    /// One step with learning rate `lr`; parameters without a gradient in
+    /// `grads` are left alone.
+    pub fn step(&mut self, grads: &candle_core::backprop::GradStore, lr: f64) -> Result<()> {
+        self.step += 1;
+        let c1 = 1.0 / (1.0 - self.beta1.powi(self.step as i32));
+        let c2 = 1.0 / (1.0 - self.beta2.powi(self.step as i32));
+        for ((var, m), v) in self.vars.iter().zip(&mut self.m).zip(&mut self.v) {
+            let Some(g) = grads.get(var) else { continue };
+            *m = ((&*m * self.beta1)? + (g * (1.0 - self.beta1))?)?;
+            *v = ((&*v * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
+            let upd = ((&*m * c1)? / ((&*v * c2)?.sqrt()? + self.eps)?)?;
+            var.set(&(var.as_tensor() - (upd * lr)?)?)?;
+        }
+        Ok(())
+    }
+
+    pub fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+        let mut out = Vec::new();
+        for (i, (m, v)) in self.m.iter().zip(&self.v).enumerate() {
+            out.push((format!("{prefix}.m.{i}"), m.clone()));
+            out.push((format!("{prefix}.v.{i}"), v.clone()));
+        }
+        out
+    }
+
+    pub fn load(
+        &mut self,
+        prefix: &str,
+        t: &std::collections::HashMap<String, Tensor>,
+        step: u64,
+    ) -> Result<()> {
+        for i in 0..self.m.len() {
+            let get = |k: String| {
+                t.get(&k)
+                    .cloned()
+                    .ok_or_else(|| candle_core::Error::Msg(format!("checkpoint lacks tensor {k}")))
+            };
+            self.m[i] = get(format!("{prefix}.m.{i}"))?;
+            self.v[i] = get(format!("{prefix}.v.{i}"))?;
+        }
+        self.step = step;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn fast_gelu_matches_candle_exact_gelu() {
+        let xs: Vec<f32> = (-800..=800).map(|i| i as f32 * 0.01).collect();
+        let t = Tensor::new(xs.as_slice(), &Device::Cpu).expect("tensor");
+        let ours: Vec<f32> = gelu(&t).expect("gelu").to_vec1().expect("vec");
+        let theirs: Vec<f32> = t.gelu_erf().expect("gelu").to_vec1().expect("vec");
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!((a - b).abs() < 2e-6, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn fast_gelu_gradient_matches_finite_differences() {
+        for &x in &[-3.0f64, -1.0, -0.2, 0.0, 0.3, 1.5, 4.0] {
+            let v = Var::new(&[x as f32], &Device::Cpu).expect("var");
+            let y = gelu(v.as_tensor()).expect("gelu").sum_all().expect("sum");
+            let g = y.backward().expect("backward");
+            let got = g.get(&v).expect("grad").to_vec1::<f32>().expect("vec")[0] as f64;
+            let f = |x: f64| 0.5 * x * (1.0 + libm_erf(x / std::f64::consts::SQRT_2));
+            let fd = (f(x + 1e-5) - f(x - 1e-5)) / 2e-5;
+            assert!((got - fd).abs() < 1e-5, "x={x}: {got} vs {fd}");
+        }
+    }
+
+    /// erf in f64 by its Taylor series (|x| <= 3 needs ~40 terms).
+    fn libm_erf(x: f64) -> f64 {
+        if x.abs() > 5.0 {
+            return x.signum();
+        }
+        let mut sum = 0.0;
+        let mut term = x;
+        for n in 0..200 {
+            sum += term / (2 * n + 1) as f64;
+            term *= -x * x / (n + 1) as f64;
+        }
+        sum * 2.0 / std::f64::consts::PI.sqrt()
+    }
+
+    #[test]
+    fn spectral_norm_bounds_every_layer() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut net = Mlp::new(5, 32, 3, 4, &mut rng, &Device::Cpu).expect("mlp");
+        net.spectral_normalize(2.0, &mut rng).expect("sn");
+        // after the power iteration has converged, sigma(W_eff) = 2^(1/4)
+        net.power_iteration(200).expect("pi");
+        let per = 2f64.powf(0.25);
+        for n in net.layer_norms().expect("norms") {
+            assert!(n <= per * (1.0 + 1e-4), "{n} > {per}");
+            assert!(n >= per * 0.999, "{n} should be close to {per}");
+        }
+    }
+
+    #[test]
+    fn pairs_forward_equals_the_plain_forward_on_the_concatenation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let dev = Device::Cpu;
+        let net = Mlp::new(5, 16, 2, 2, &mut rng, &dev).expect("mlp");
+        let s: Vec<f32> = (0..3 * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f32> = (0..4 * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let st = Tensor::from_vec(s.clone(), (3, 3), &dev).expect("t");
+        let at = Tensor::from_vec(a.clone(), (4, 2), &dev).expect("t");
+        let pairs: Vec<f32> = net
+            .forward_pairs(&st, &at)
+            .expect("pairs")
+            .flatten_all()
+            .expect("flat")
+            .to_vec1()
+            .expect("vec");
+        let mut cat = Vec::new();
+        for i in 0..3 {
+            for j in 0..4 {
+                cat.extend_from_slice(&s[i * 3..i * 3 + 3]);
+                cat.extend_from_slice(&a[j * 2..j * 2 + 2]);
+            }
+        }
+        let plain: Vec<f32> = net
+            .forward(&Tensor::from_vec(cat, (12, 5), &dev).expect("t"), true)
+            .expect("fwd")
+            .flatten_all()
+            .expect("flat")
+            .to_vec1()
+            .expect("vec");
+        for (x, y) in pairs.iter().zip(&plain) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+    }
+}

@@ -1,0 +1,637 @@
+//! The training loop: vector environments, warm-up, updates, evaluation on
+//! fixed starts, CSV logs, checkpoints and resume.
+
+use super::agent::{Agent, Losses};
+use super::buffer::Replay;
+use super::config::{Algo, Hyper};
+use crate::geometry::Pt;
+use crate::sim::{self, Mode, Sim, State};
+use crate::spec::Problem;
+use candle_core::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+    #[error("tensor error: {0}")]
+    Tensor(#[from] candle_core::Error),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Checkpoint(String),
+    #[error("bad hyper-parameters: {0}")]
+    Hyper(String),
+    #[error(
+        "training diverged at iteration {iteration}: {what} is not finite; the last good checkpoint (iteration {kept}) is kept"
+    )]
+    NotFinite {
+        iteration: u64,
+        what: String,
+        kept: u64,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// What the gate (the verifier run before training) said.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GateRecord {
+    pub verdict: String,
+    pub reasons: Vec<String>,
+    pub required_modes: Option<u32>,
+    /// Training went ahead although the verdict rules this policy out.
+    pub forced: bool,
+}
+
+/// Everything that defines a run (written once, checked on resume).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub tool_version: String,
+    pub spec: String,
+    pub spec_sha256: String,
+    pub env: String,
+    pub algo: Algo,
+    pub seed: u64,
+    pub threads: usize,
+    pub preset: String,
+    pub hyper: Hyper,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub gate: Option<GateRecord>,
+}
+
+/// The seeded generator's position.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RngState {
+    pub seed: u64,
+    pub stream: u64,
+    /// Word position, as a decimal string (u128 does not fit JSON numbers).
+    pub word_pos: String,
+}
+
+fn rng_state(r: &ChaCha8Rng, seed: u64) -> RngState {
+    RngState {
+        seed,
+        stream: r.get_stream(),
+        word_pos: r.get_word_pos().to_string(),
+    }
+}
+
+fn rng_restore(s: &RngState) -> Result<ChaCha8Rng, TrainError> {
+    let mut r = ChaCha8Rng::seed_from_u64(s.seed);
+    r.set_stream(s.stream);
+    let pos: u128 = s
+        .word_pos
+        .parse()
+        .map_err(|_| TrainError::Checkpoint(format!("bad rng word position {}", s.word_pos)))?;
+    r.set_word_pos(pos);
+    Ok(r)
+}
+
+/// The progress part of a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub iteration: u64,
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub updates: u64,
+    pub rng: RngState,
+    pub envs: Vec<State>,
+    pub env_return: Vec<f64>,
+    pub env_worst_h: Vec<f64>,
+    pub replay_len: usize,
+    pub replay_pos: usize,
+    pub log_alpha: f64,
+    pub alpha_m: f64,
+    pub alpha_v: f64,
+    pub policy_adam_step: u64,
+    pub critic_adam_step: u64,
+    pub mean_std: [Option<f64>; 2],
+    pub last_eval: Option<EvalSummary>,
+}
+
+/// `checkpoint/run.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunFile {
+    pub config: RunConfig,
+    pub progress: Progress,
+}
+
+/// One closed-loop rollout of the deterministic policy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rollout {
+    pub start: Pt,
+    pub ret: f64,
+    pub worst_h: f64,
+    pub reached_goal: bool,
+    pub safe: bool,
+    pub terminal: bool,
+    pub steps: u32,
+    /// Fraction of steps outside the `[dynamics]` acceleration envelope.
+    pub envelope_exceeded: f64,
+    /// The component the gate picked at the start.
+    pub first_mode: usize,
+    pub trace: Option<Vec<TraceStep>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceStep {
+    pub t: f64,
+    pub position: Pt,
+    pub action: [f64; 2],
+    pub mode: usize,
+    pub h: f64,
+    pub reward: f64,
+}
+
+/// Evaluation on the fixed starts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalSummary {
+    pub iteration: u64,
+    pub mean_return: f64,
+    pub worst_h: f64,
+    pub goal_rate: f64,
+    pub safe_rate: f64,
+}
+
+/// Rolls the deterministic policy out from every start, in lockstep.
+pub fn rollouts(
+    sim: &Sim,
+    agent: &Agent,
+    starts: &[Pt],
+    trace: bool,
+) -> Result<Vec<Rollout>, TrainError> {
+    let n = starts.len();
+    let od = sim.obs_dim();
+    let mut states: Vec<State> = starts.iter().map(|&s| sim.reset(s)).collect();
+    let mut out: Vec<Rollout> = starts
+        .iter()
+        .map(|&s| Rollout {
+            start: s,
+            ret: 0.0,
+            worst_h: f64::NEG_INFINITY,
+            reached_goal: false,
+            safe: true,
+            terminal: false,
+            steps: 0,
+            envelope_exceeded: 0.0,
+            first_mode: 0,
+            trace: trace.then(Vec::new),
+        })
+        .collect();
+    let mut active: Vec<usize> = (0..n).collect();
+    let mut outside = vec![0u32; n];
+    let mut obs = Vec::new();
+    while !active.is_empty() {
+        obs.clear();
+        obs.resize(active.len() * od, 0.0);
+        for (j, &i) in active.iter().enumerate() {
+            sim.observe(&states[i], &mut obs[j * od..(j + 1) * od]);
+        }
+        let t = Tensor::from_slice(&obs, (active.len(), od), agent.device())?;
+        let (acts, modes) = agent.policy.act(&t)?;
+        let mut still = Vec::with_capacity(active.len());
+        for (j, &i) in active.iter().enumerate() {
+            let a = [acts[j][0], acts[j][1]];
+            if states[i].t == 0 {
+                out[i].first_mode = modes[j];
+            }
+            let st = sim.step(&mut states[i], a, Mode::Eval);
+            let r = &mut out[i];
+            r.ret += st.reward;
+            r.worst_h = r.worst_h.max(st.h);
+            r.reached_goal |= st.in_goal;
+            r.steps += 1;
+            outside[i] += st.outside_envelope as u32;
+            if let Some(tr) = &mut r.trace {
+                tr.push(TraceStep {
+                    t: states[i].t as f64 * sim.dt(),
+                    position: sim.position(&states[i]),
+                    action: a,
+                    mode: modes[j],
+                    h: st.h,
+                    reward: st.reward,
+                });
+            }
+            if st.done {
+                r.terminal = st.terminal;
+            } else {
+                still.push(i);
+            }
+        }
+        active = still;
+    }
+    for (r, o) in out.iter_mut().zip(outside) {
+        r.safe = r.worst_h <= 0.0;
+        r.envelope_exceeded = o as f64 / r.steps.max(1) as f64;
+    }
+    Ok(out)
+}
+
+/// One training run.
+pub struct Trainer {
+    pub config: RunConfig,
+    pub sim: Sim,
+    pub agent: Agent,
+    pub replay: Replay,
+    rng: ChaCha8Rng,
+    envs: Vec<State>,
+    env_return: Vec<f64>,
+    env_worst_h: Vec<f64>,
+    pub iteration: u64,
+    pub env_steps: u64,
+    pub episodes: u64,
+    /// (return, worst h) of recently finished training episodes.
+    pub recent: VecDeque<(f64, f64)>,
+    pub eval_starts: Vec<Pt>,
+    pub last_eval: Option<EvalSummary>,
+}
+
+/// What one iteration did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IterStats {
+    pub losses: Option<Losses>,
+    pub update_ms: f64,
+}
+
+impl Trainer {
+    pub fn new(
+        problem: &Problem,
+        algo: Algo,
+        hyper: Hyper,
+        seed: u64,
+        threads: usize,
+        preset: &str,
+        gate: Option<GateRecord>,
+    ) -> Result<Trainer, TrainError> {
+        hyper.check().map_err(TrainError::Hyper)?;
+        let sim = Sim::from_problem(problem)?;
+        let dev = Device::Cpu;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
+        let replay = Replay::new(hyper.buffer, sim.obs_dim(), sim.act_dim());
+        let envs: Vec<State> = (0..hyper.envs)
+            .map(|_| {
+                let s = sim.sample_start(&mut rng);
+                sim.reset(s)
+            })
+            .collect();
+        let config = RunConfig {
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+            spec: problem.source.path.display().to_string(),
+            spec_sha256: problem.source.sha256.clone(),
+            env: sim.name().into(),
+            algo,
+            seed,
+            threads,
+            preset: preset.into(),
+            obs_dim: sim.obs_dim(),
+            act_dim: sim.act_dim(),
+            hyper: hyper.clone(),
+            gate,
+        };
+        let eval_starts = sim::even_starts(sim.init(), hyper.eval_starts);
+        Ok(Trainer {
+            config,
+            env_return: vec![0.0; envs.len()],
+            env_worst_h: vec![f64::NEG_INFINITY; envs.len()],
+            envs,
+            sim,
+            agent,
+            replay,
+            rng,
+            iteration: 0,
+            env_steps: 0,
+            episodes: 0,
+            recent: VecDeque::new(),
+            eval_starts,
+            last_eval: None,
+        })
+    }
+
+    /// One iteration: each environment steps once (uniform random actions
+    /// during warm-up, then samples of the policy), then one update once the
+    /// buffer holds `warmup` transitions.
+    pub fn iterate(&mut self) -> Result<IterStats, TrainError> {
+        let od = self.sim.obs_dim();
+        let ad = self.sim.act_dim();
+        let n = self.envs.len();
+        let mut obs = vec![0f32; n * od];
+        for (i, s) in self.envs.iter().enumerate() {
+            self.sim.observe(s, &mut obs[i * od..(i + 1) * od]);
+        }
+        let acts: Vec<f32> = if self.replay.len < self.config.hyper.warmup {
+            (0..n * ad)
+                .map(|_| self.rng.random_range(-1.0f32..1.0))
+                .collect()
+        } else {
+            let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
+            self.agent.policy.sample(&t, &mut self.rng)?.0
+        };
+        let mut next = vec![0f32; od];
+        for i in 0..n {
+            let a = [acts[i * ad] as f64, acts[i * ad + 1] as f64];
+            let st = self.sim.step(&mut self.envs[i], a, Mode::Train);
+            self.sim.observe(&self.envs[i], &mut next);
+            self.replay.push(
+                &obs[i * od..(i + 1) * od],
+                &acts[i * ad..(i + 1) * ad],
+                st.reward as f32,
+                &next,
+                st.terminal,
+            );
+            self.env_return[i] += st.reward;
+            self.env_worst_h[i] = self.env_worst_h[i].max(st.h);
+            self.env_steps += 1;
+            if st.done {
+                self.recent
+                    .push_back((self.env_return[i], self.env_worst_h[i]));
+                if self.recent.len() > 50 {
+                    self.recent.pop_front();
+                }
+                self.episodes += 1;
+                let s = self.sim.sample_start(&mut self.rng);
+                self.envs[i] = self.sim.reset(s);
+                self.env_return[i] = 0.0;
+                self.env_worst_h[i] = f64::NEG_INFINITY;
+            }
+        }
+        let mut stats = IterStats::default();
+        if self.replay.len >= self.config.hyper.warmup.max(self.config.hyper.batch) {
+            let t0 = std::time::Instant::now();
+            let batch =
+                self.replay
+                    .sample(self.config.hyper.batch, &mut self.rng, self.agent.device())?;
+            let l = self.agent.update(&batch, self.iteration, &mut self.rng)?;
+            stats.update_ms = t0.elapsed().as_secs_f64() * 1e3;
+            for (what, v) in [
+                ("critic loss", Some(l.critic)),
+                ("actor loss", l.actor),
+                ("temperature", Some(l.alpha)),
+            ] {
+                if let Some(v) = v
+                    && !v.is_finite()
+                {
+                    return Err(TrainError::NotFinite {
+                        iteration: self.iteration,
+                        what: what.into(),
+                        kept: 0,
+                    });
+                }
+            }
+            stats.losses = Some(l);
+        }
+        self.iteration += 1;
+        Ok(stats)
+    }
+
+    /// The deterministic policy from the fixed evaluation starts.
+    pub fn evaluate(&mut self) -> Result<EvalSummary, TrainError> {
+        let rs = rollouts(&self.sim, &self.agent, &self.eval_starts, false)?;
+        let n = rs.len() as f64;
+        let e = EvalSummary {
+            iteration: self.iteration,
+            mean_return: rs.iter().map(|r| r.ret).sum::<f64>() / n,
+            worst_h: rs
+                .iter()
+                .map(|r| r.worst_h)
+                .fold(f64::NEG_INFINITY, f64::max),
+            goal_rate: rs.iter().filter(|r| r.reached_goal).count() as f64 / n,
+            safe_rate: rs.iter().filter(|r| r.safe).count() as f64 / n,
+        };
+        self.last_eval = Some(e.clone());
+        Ok(e)
+    }
+
+    fn progress(&self) -> Progress {
+        Progress {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            updates: self.agent.updates,
+            rng: rng_state(&self.rng, self.config.seed),
+            envs: self.envs.clone(),
+            env_return: self.env_return.clone(),
+            env_worst_h: self
+                .env_worst_h
+                .iter()
+                .map(|h| if h.is_finite() { *h } else { -1e300 })
+                .collect(),
+            replay_len: self.replay.len,
+            replay_pos: self.replay.pos,
+            log_alpha: self.agent.log_alpha,
+            alpha_m: self.agent.alpha_m,
+            alpha_v: self.agent.alpha_v,
+            policy_adam_step: self.agent.policy_opt.step,
+            critic_adam_step: self.agent.critic_opt.step,
+            mean_std: self.agent.mean_std,
+            last_eval: self.last_eval.clone(),
+        }
+    }
+
+    /// The networks a policy needs (and the critics), PyTorch-compatible names.
+    pub fn network_tensors(agent: &Agent) -> Vec<(String, Tensor)> {
+        let mut t = agent.policy.sub.named("policy.sub");
+        if let Some(g) = &agent.policy.gate {
+            t.extend(g.named("policy.gate"));
+        }
+        for j in 0..2 {
+            t.extend(agent.critics.q[j].named(&format!("critic{}", j + 1)));
+            t.extend(agent.critics.target[j].named(&format!("critic{}_target", j + 1)));
+        }
+        t
+    }
+
+    /// Writes `dir/checkpoint/` atomically: the new checkpoint is complete in
+    /// `checkpoint.new/` before it replaces the old one.
+    pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let new = dir.join("checkpoint.new");
+        let cur = dir.join("checkpoint");
+        let old = dir.join("checkpoint.old");
+        if new.exists() {
+            std::fs::remove_dir_all(&new).map_err(io(&new))?;
+        }
+        std::fs::create_dir_all(&new).map_err(io(&new))?;
+        let nets = Self::network_tensors(&self.agent);
+        candle_core::safetensors::save(
+            &nets
+                .into_iter()
+                .collect::<std::collections::HashMap<_, _>>(),
+            new.join("policy.safetensors"),
+        )?;
+        let mut state = self.agent.policy_opt.named("adam.policy");
+        state.extend(self.agent.critic_opt.named("adam.critic"));
+        state.extend(self.replay.named(self.agent.device())?);
+        candle_core::safetensors::save(
+            &state
+                .into_iter()
+                .collect::<std::collections::HashMap<_, _>>(),
+            new.join("state.safetensors"),
+        )?;
+        let run = RunFile {
+            config: self.config.clone(),
+            progress: self.progress(),
+        };
+        let json = serde_json::to_string_pretty(&run).expect("run file serializes");
+        let p = new.join("run.json");
+        std::fs::write(&p, json).map_err(io(&p))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        if cur.exists() {
+            std::fs::rename(&cur, &old).map_err(io(&cur))?;
+        }
+        std::fs::rename(&new, &cur).map_err(io(&new))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        Ok(())
+    }
+
+    /// Restores a run from `dir` (a run directory or its `checkpoint/`).
+    pub fn resume(dir: &Path, problem: &Problem) -> Result<Trainer, TrainError> {
+        let ck = checkpoint_dir(dir)?;
+        let run = read_run(&ck)?;
+        if run.config.spec_sha256 != problem.source.sha256 {
+            return Err(TrainError::Checkpoint(format!(
+                "{} was trained on a different spec (sha256 {}…, this spec {}…)",
+                ck.display(),
+                &run.config.spec_sha256[..12.min(run.config.spec_sha256.len())],
+                &problem.source.sha256[..12]
+            )));
+        }
+        let mut t = Trainer::new(
+            problem,
+            run.config.algo,
+            run.config.hyper.clone(),
+            run.config.seed,
+            run.config.threads,
+            &run.config.preset,
+            run.config.gate.clone(),
+        )?;
+        load_networks(&mut t.agent, &ck)?;
+        let p = &run.progress;
+        let sp = ck.join("state.safetensors");
+        let state = candle_core::safetensors::load(&sp, t.agent.device())
+            .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
+        t.agent
+            .policy_opt
+            .load("adam.policy", &state, p.policy_adam_step)?;
+        t.agent
+            .critic_opt
+            .load("adam.critic", &state, p.critic_adam_step)?;
+        t.replay.load(&state, p.replay_len, p.replay_pos)?;
+        if p.envs.len() != t.envs.len() {
+            return Err(TrainError::Checkpoint("environment count differs".into()));
+        }
+        t.rng = rng_restore(&p.rng)?;
+        t.envs = p.envs.clone();
+        t.env_return = p.env_return.clone();
+        t.env_worst_h = p.env_worst_h.clone();
+        t.iteration = p.iteration;
+        t.env_steps = p.env_steps;
+        t.episodes = p.episodes;
+        t.agent.updates = p.updates;
+        t.agent.log_alpha = p.log_alpha;
+        t.agent.alpha_m = p.alpha_m;
+        t.agent.alpha_v = p.alpha_v;
+        t.agent.mean_std = p.mean_std;
+        t.last_eval = p.last_eval.clone();
+        Ok(t)
+    }
+}
+
+/// The checkpoint folder of a run directory (or the folder itself).
+pub fn checkpoint_dir(dir: &Path) -> Result<PathBuf, TrainError> {
+    for c in [
+        dir.to_path_buf(),
+        dir.join("checkpoint"),
+        dir.join("checkpoint.old"),
+    ] {
+        if c.join("run.json").is_file() {
+            return Ok(c);
+        }
+    }
+    Err(TrainError::Checkpoint(format!(
+        "{}: no checkpoint here (expected run.json in it or in its checkpoint/ folder)",
+        dir.display()
+    )))
+}
+
+pub fn read_run(ck: &Path) -> Result<RunFile, TrainError> {
+    let p = ck.join("run.json");
+    let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+    serde_json::from_str(&text).map_err(|e| {
+        TrainError::Checkpoint(format!("{}: not a topocert run file: {e}", p.display()))
+    })
+}
+
+fn load_networks(agent: &mut Agent, ck: &Path) -> Result<(), TrainError> {
+    let pp = ck.join("policy.safetensors");
+    let nets = candle_core::safetensors::load(&pp, agent.device())
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", pp.display())))?;
+    let wrap = |e: candle_core::Error| TrainError::Checkpoint(format!("{}: {e}", pp.display()));
+    agent.policy.sub.load("policy.sub", &nets).map_err(wrap)?;
+    if let Some(g) = &mut agent.policy.gate {
+        g.load("policy.gate", &nets).map_err(wrap)?;
+    }
+    for j in 0..2 {
+        agent.critics.q[j]
+            .load(&format!("critic{}", j + 1), &nets)
+            .map_err(wrap)?;
+        agent.critics.target[j]
+            .load(&format!("critic{}_target", j + 1), &nets)
+            .map_err(wrap)?;
+    }
+    Ok(())
+}
+
+/// A trained policy, loaded for rollouts.
+pub struct Loaded {
+    pub run: RunFile,
+    pub sim: Sim,
+    pub agent: Agent,
+}
+
+/// Loads a checkpoint's networks to roll the policy out on `problem`.
+pub fn load_policy(dir: &Path, problem: &Problem) -> Result<Loaded, TrainError> {
+    let ck = checkpoint_dir(dir)?;
+    let run = read_run(&ck)?;
+    let sim = Sim::from_problem(problem)?;
+    if sim.obs_dim() != run.config.obs_dim || sim.name() != run.config.env {
+        return Err(TrainError::Checkpoint(format!(
+            "{} was trained on {} ({} observations); this spec gives {} ({})",
+            ck.display(),
+            run.config.env,
+            run.config.obs_dim,
+            sim.name(),
+            sim.obs_dim()
+        )));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(run.config.seed);
+    let mut agent = Agent::new(
+        run.config.algo,
+        &run.config.hyper,
+        run.config.obs_dim,
+        run.config.act_dim,
+        &mut rng,
+        &Device::Cpu,
+    )?;
+    load_networks(&mut agent, &ck)?;
+    Ok(Loaded { run, sim, agent })
+}

@@ -1,0 +1,304 @@
+//! Simulators built from a spec's `[train]` section.
+//!
+//! Two environments share one interface ([`Sim`]): `vehicle-3dof`, the
+//! paper's three-degree-of-freedom vehicle on its Bypass and Encounter tasks
+//! (every constant from REFERENCE.md), and `point-mass`, a planar double
+//! integrator for any spec. Actions are in `[-1, 1]^dim`; each simulator
+//! scales them to its physical bounds. A start is a point of the spec's plane
+//! (a point of X_init); [`Sim::reset`] turns it into a full state.
+
+mod point_mass;
+mod vehicle;
+
+pub use point_mass::PointMass;
+pub use vehicle::{Task, Vehicle};
+
+use crate::geometry::{Pt, Shape};
+use crate::spec::{Problem, TrainEnv};
+use rand::Rng;
+use thiserror::Error;
+
+/// Everything a simulator keeps of one running episode.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct State {
+    /// Model state (vehicle: x, y, phi, u, v, w; point mass: px, py, vx, vy).
+    pub x: [f64; 6],
+    /// Steps taken in this episode.
+    pub t: u32,
+    /// Where the reference (vehicle) starts along its road.
+    pub anchor: f64,
+}
+
+/// What one step returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Reward including the constraint penalty.
+    pub reward: f64,
+    /// Constraint value after the step: > 0 is a violation.
+    pub h: f64,
+    /// The episode ended by failure (out of the road, out of bounds).
+    pub terminal: bool,
+    /// The episode is over (terminal, goal reached, or out of steps).
+    pub done: bool,
+    /// The position after the step lies in X_goal.
+    pub in_goal: bool,
+    /// The step's acceleration along the spec's control axis left the
+    /// envelope `[dynamics]` declares (always false without `[dynamics]`).
+    pub outside_envelope: bool,
+}
+
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error(
+        "spec has no [train] section: add `[train]` with `env = \"point-mass\"` or `env = \"vehicle-3dof\"`"
+    )]
+    NoTrain,
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// A simulator (static dispatch over the two environments).
+#[derive(Debug, Clone)]
+pub enum Sim {
+    PointMass(PointMass),
+    Vehicle(Vehicle),
+}
+
+/// How the reward penalizes the constraint: during training from
+/// `h > -0.1` (the reference implementation's margin), in evaluation from
+/// `h > 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Train,
+    Eval,
+}
+
+impl Mode {
+    pub fn margin(self) -> f64 {
+        match self {
+            Mode::Train => -0.1,
+            Mode::Eval => 0.0,
+        }
+    }
+}
+
+impl Sim {
+    /// Builds the simulator the spec's `[train] env` names.
+    pub fn from_problem(p: &Problem) -> Result<Sim, SimError> {
+        let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
+        match train.env {
+            Some(TrainEnv::PointMass) => Ok(Sim::PointMass(PointMass::new(p)?)),
+            Some(TrainEnv::Vehicle3Dof) => Ok(Sim::Vehicle(Vehicle::new(p)?)),
+            None => Err(SimError::NoTrain),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Sim::PointMass(_) => "point-mass",
+            Sim::Vehicle(_) => "vehicle-3dof",
+        }
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        match self {
+            Sim::PointMass(_) => point_mass::OBS_DIM,
+            Sim::Vehicle(_) => vehicle::OBS_DIM,
+        }
+    }
+
+    pub fn act_dim(&self) -> usize {
+        2
+    }
+
+    /// Steps per episode.
+    pub fn max_steps(&self) -> u32 {
+        match self {
+            Sim::PointMass(s) => s.steps,
+            Sim::Vehicle(s) => s.steps(),
+        }
+    }
+
+    /// Seconds per step.
+    pub fn dt(&self) -> f64 {
+        match self {
+            Sim::PointMass(s) => s.dt,
+            Sim::Vehicle(_) => vehicle::DT,
+        }
+    }
+
+    /// The start set the simulator draws from.
+    pub fn init(&self) -> &Shape {
+        match self {
+            Sim::PointMass(s) => &s.init,
+            Sim::Vehicle(s) => &s.init,
+        }
+    }
+
+    /// A state at the given start point (a point of the spec's plane).
+    pub fn reset(&self, start: Pt) -> State {
+        match self {
+            Sim::PointMass(s) => s.reset(start),
+            Sim::Vehicle(s) => s.reset(start),
+        }
+    }
+
+    /// Writes the observation of `s` into `out` (`obs_dim` numbers).
+    pub fn observe(&self, s: &State, out: &mut [f32]) {
+        match self {
+            Sim::PointMass(m) => m.observe(s, out),
+            Sim::Vehicle(m) => m.observe(s, out),
+        }
+    }
+
+    /// Advances `s` by one step under the action `a` in `[-1, 1]^2`.
+    pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
+        match self {
+            Sim::PointMass(m) => m.step(s, a, mode),
+            Sim::Vehicle(m) => m.step(s, a, mode),
+        }
+    }
+
+    /// The position of the state in the spec's plane.
+    pub fn position(&self, s: &State) -> Pt {
+        match self {
+            Sim::PointMass(_) => [s.x[0], s.x[1]],
+            Sim::Vehicle(m) => m.plane_position(s),
+        }
+    }
+
+    /// Draws a start uniformly from X_init (by length on curves, by area on
+    /// regions).
+    pub fn sample_start<R: Rng>(&self, rng: &mut R) -> Pt {
+        sample_shape(self.init(), rng)
+    }
+}
+
+/// A point drawn uniformly from a shape: by arc length on curves, by area
+/// (rejection in the bounding box) on regions.
+pub fn sample_shape<R: Rng>(shape: &Shape, rng: &mut R) -> Pt {
+    let chain: Option<Vec<Pt>> = match shape {
+        Shape::Point(p) => return *p,
+        Shape::Segment(a, b) => Some(vec![*a, *b]),
+        Shape::Polyline(pts) => Some(pts.clone()),
+        Shape::Loop(pts) => {
+            let mut v = pts.clone();
+            v.push(pts[0]);
+            Some(v)
+        }
+        _ => None,
+    };
+    if let Some(pts) = chain {
+        return point_along(&pts, rng.random::<f64>());
+    }
+    if let Shape::Union(parts) = shape
+        && parts.iter().all(Shape::is_curve)
+    {
+        let i = rng.random_range(0..parts.len());
+        return sample_shape(&parts[i], rng);
+    }
+    let bb = shape.bbox();
+    for _ in 0..100_000 {
+        let p = [
+            bb.lo[0] + rng.random::<f64>() * (bb.hi[0] - bb.lo[0]),
+            bb.lo[1] + rng.random::<f64>() * (bb.hi[1] - bb.lo[1]),
+        ];
+        if shape.signed_dist_point(p) <= 0.0 {
+            return p;
+        }
+    }
+    bb.center()
+}
+
+/// The point at fraction `f` of the chain's length.
+pub fn point_along(pts: &[Pt], f: f64) -> Pt {
+    let lens: Vec<f64> = pts
+        .windows(2)
+        .map(|w| crate::geometry::dist(w[0], w[1]))
+        .collect();
+    let total: f64 = lens.iter().sum();
+    let mut left = f.clamp(0.0, 1.0) * total;
+    for (w, l) in pts.windows(2).zip(&lens) {
+        if left <= *l && *l > 0.0 {
+            let s = left / l;
+            return [
+                w[0][0] + s * (w[1][0] - w[0][0]),
+                w[0][1] + s * (w[1][1] - w[0][1]),
+            ];
+        }
+        left -= l;
+    }
+    *pts.last().expect("a chain has points")
+}
+
+/// `n` evaluation starts spread evenly over X_init: along curves by arc
+/// length; on regions a deterministic low-discrepancy set.
+pub fn even_starts(shape: &Shape, n: usize) -> Vec<Pt> {
+    let chain: Option<Vec<Pt>> = match shape {
+        Shape::Point(p) => return vec![*p; n.max(1)],
+        Shape::Segment(a, b) => Some(vec![*a, *b]),
+        Shape::Polyline(pts) => Some(pts.clone()),
+        Shape::Loop(pts) => {
+            let mut v = pts.clone();
+            v.push(pts[0]);
+            Some(v)
+        }
+        _ => None,
+    };
+    if let Some(pts) = chain {
+        let closed = matches!(shape, Shape::Loop(_));
+        return (0..n)
+            .map(|i| {
+                let f = if closed {
+                    i as f64 / n as f64
+                } else if n == 1 {
+                    0.5
+                } else {
+                    i as f64 / (n - 1) as f64
+                };
+                point_along(&pts, f)
+            })
+            .collect();
+    }
+    // regions: a seeded stream, the same every time
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x5eed);
+    (0..n).map(|_| sample_shape(shape, &mut rng)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn point_along_hits_ends_and_middle() {
+        let pts = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]];
+        assert_eq!(point_along(&pts, 0.0), [0.0, 0.0]);
+        assert_eq!(point_along(&pts, 1.0), [1.0, 1.0]);
+        assert_eq!(point_along(&pts, 0.5), [1.0, 0.0]);
+        assert_eq!(point_along(&pts, 0.75), [1.0, 0.5]);
+    }
+
+    #[test]
+    fn region_samples_lie_in_the_region() {
+        let ring = Shape::Annulus {
+            center: [0.0, 0.0],
+            inner: 1.5,
+            outer: 2.0,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut angles = Vec::new();
+        for _ in 0..500 {
+            let p = sample_shape(&ring, &mut rng);
+            let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            assert!((1.5..=2.0).contains(&r), "{p:?}");
+            angles.push(p[1].atan2(p[0]));
+        }
+        // every quadrant is visited
+        for q in 0..4 {
+            let lo = -std::f64::consts::PI + q as f64 * std::f64::consts::FRAC_PI_2;
+            let hi = lo + std::f64::consts::FRAC_PI_2;
+            assert!(angles.iter().any(|a| (lo..hi).contains(a)));
+        }
+    }
+}

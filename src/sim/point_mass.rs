@@ -1,0 +1,253 @@
+//! A planar double integrator with bounded acceleration, for any spec: the
+//! obstacles, X_init and X_goal are the spec's own.
+
+use super::{Mode, SimError, State, Step};
+use crate::geometry::{Aabb, Pt, Shape};
+use crate::spec::Problem;
+
+pub const OBS_DIM: usize = 6;
+const FAIL_REWARD: f64 = -100.0;
+const GOAL_REWARD: f64 = 10.0;
+
+#[derive(Debug, Clone)]
+pub struct PointMass {
+    pub init: Shape,
+    pub goal: Shape,
+    obstacles: Vec<Shape>,
+    footprint: f64,
+    bounds: Aabb,
+    map: Option<crate::spec::OccupancyMap>,
+    cell: f64,
+    pub dt: f64,
+    pub max_accel: f64,
+    pub max_speed: f64,
+    pub steps: u32,
+    penalty: f64,
+    v0: Pt,
+    goal_center: Pt,
+    /// How close to a curve goal counts as reaching it.
+    goal_tol: f64,
+}
+
+impl PointMass {
+    pub fn new(p: &Problem) -> Result<PointMass, SimError> {
+        let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
+        let dynamics = p.dynamics.as_ref();
+        let max_abs = |b: [f64; 2]| b[0].abs().max(b[1].abs());
+        let dt = train.float("dt").or(dynamics.map(|d| d.dt)).unwrap_or(0.1);
+        let max_accel = train
+            .float("max_accel")
+            .or(dynamics.map(|d| max_abs(d.accel_bounds)))
+            .unwrap_or(1.0);
+        let v0 = match dynamics {
+            Some(d) => {
+                let mut v = [0.0; 2];
+                v[d.progress_axis] = d.progress_rate;
+                v[1 - d.progress_axis] = d.initial_velocity;
+                v
+            }
+            None => [0.0, 0.0],
+        };
+        let max_speed = train
+            .float("max_speed")
+            .unwrap_or_else(|| 2.0f64.max(1.5 * (v0[0].hypot(v0[1]))));
+        let steps = match train.int("episode_steps") {
+            Some(s) => s as u32,
+            None => dynamics
+                .map(|d| (d.horizon / d.dt).round() as u32)
+                .unwrap_or(200),
+        };
+        for (name, v) in [
+            ("dt", dt),
+            ("max_accel", max_accel),
+            ("max_speed", max_speed),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(SimError::Setup(format!(
+                    "[train] {name} must be positive for point-mass, got {v}"
+                )));
+            }
+        }
+        if steps == 0 {
+            return Err(SimError::Setup(
+                "[train] episode_steps must be positive".into(),
+            ));
+        }
+        Ok(PointMass {
+            init: p.init.clone(),
+            goal: p.goal.clone(),
+            obstacles: p.obstacles.iter().map(|o| o.shape.clone()).collect(),
+            footprint: p.footprint_radius,
+            bounds: p.bounds,
+            map: p.map.clone(),
+            cell: p.cell,
+            dt,
+            max_accel,
+            max_speed,
+            steps,
+            penalty: train.float("penalty").unwrap_or(10.0),
+            v0,
+            goal_center: p.goal.bbox().center(),
+            goal_tol: 0.5 * max_speed * dt,
+        })
+    }
+
+    pub fn reset(&self, start: Pt) -> State {
+        State {
+            x: [start[0], start[1], self.v0[0], self.v0[1], 0.0, 0.0],
+            t: 0,
+            anchor: 0.0,
+        }
+    }
+
+    fn half_extent(&self) -> Pt {
+        [
+            0.5 * (self.bounds.hi[0] - self.bounds.lo[0]),
+            0.5 * (self.bounds.hi[1] - self.bounds.lo[1]),
+        ]
+    }
+
+    pub fn observe(&self, s: &State, out: &mut [f32]) {
+        let c = self.bounds.center();
+        let e = self.half_extent();
+        let p = [s.x[0], s.x[1]];
+        out[0] = ((p[0] - c[0]) / e[0]) as f32;
+        out[1] = ((p[1] - c[1]) / e[1]) as f32;
+        out[2] = (s.x[2] / self.max_speed) as f32;
+        out[3] = (s.x[3] / self.max_speed) as f32;
+        out[4] = ((self.goal_center[0] - p[0]) / e[0]) as f32;
+        out[5] = ((self.goal_center[1] - p[1]) / e[1]) as f32;
+    }
+
+    fn goal_distance(&self, p: Pt) -> f64 {
+        self.goal.signed_dist_point(p).max(0.0)
+    }
+
+    fn in_goal(&self, p: Pt) -> bool {
+        if self.goal.is_curve() {
+            self.goal.dist_point(p) <= self.goal_tol
+        } else {
+            self.goal.signed_dist_point(p) <= 0.0
+        }
+    }
+
+    /// Constraint value of the motion from `a` to `b` (one step): the
+    /// footprint radius minus the clearance of the swept segment from the
+    /// nearest obstacle, positive when the segment meets an inflated obstacle
+    /// or ends outside the space.
+    pub fn constraint(&self, a: Pt, b: Pt) -> f64 {
+        let mut h = f64::NEG_INFINITY;
+        for o in &self.obstacles {
+            let d = o.dist_segment(a, b);
+            let hi = if d > 0.0 {
+                self.footprint - d
+            } else {
+                self.footprint + (-o.signed_dist_point(b)).max(1e-9)
+            };
+            h = h.max(hi);
+        }
+        let lo = self.bounds.lo;
+        let hi = self.bounds.hi;
+        h = h.max(
+            (lo[0] - b[0])
+                .max(b[0] - hi[0])
+                .max((lo[1] - b[1]).max(b[1] - hi[1])),
+        );
+        if let Some(m) = &self.map
+            && let Some((c, r)) = m.pixel_at(b, 0.0)
+            && m.is_obstacle(c, r)
+        {
+            h = h.max(self.cell);
+        }
+        h
+    }
+
+    pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
+        let acc = [
+            self.max_accel * a[0].clamp(-1.0, 1.0),
+            self.max_accel * a[1].clamp(-1.0, 1.0),
+        ];
+        let p0 = [s.x[0], s.x[1]];
+        let dt = self.dt;
+        let mut v = [s.x[2] + acc[0] * dt, s.x[3] + acc[1] * dt];
+        let p1 = [
+            p0[0] + s.x[2] * dt + 0.5 * acc[0] * dt * dt,
+            p0[1] + s.x[3] * dt + 0.5 * acc[1] * dt * dt,
+        ];
+        let speed = v[0].hypot(v[1]);
+        if speed > self.max_speed {
+            v = [v[0] * self.max_speed / speed, v[1] * self.max_speed / speed];
+        }
+        s.x = [p1[0], p1[1], v[0], v[1], 0.0, 0.0];
+        s.t += 1;
+        let h = self.constraint(p0, p1);
+        let progress = self.goal_distance(p0) - self.goal_distance(p1);
+        let mut reward =
+            0.5 * progress / (self.max_speed * dt) - 0.01 * (a[0] * a[0] + a[1] * a[1]);
+        if h > mode.margin() {
+            reward -= self.penalty;
+        }
+        let terminal = !self.bounds.contains(p1);
+        if terminal {
+            reward += FAIL_REWARD;
+        }
+        let in_goal = self.in_goal(p1);
+        if in_goal && !terminal {
+            reward += GOAL_REWARD;
+        }
+        Step {
+            reward,
+            h,
+            terminal,
+            done: terminal || in_goal || s.t >= self.steps,
+            in_goal,
+            outside_envelope: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{self, LoadOptions};
+    use std::path::Path;
+
+    fn ring() -> PointMass {
+        let p = spec::load(Path::new("specs/ring.toml"), &LoadOptions::default()).expect("ring");
+        PointMass::new(&p).expect("point mass")
+    }
+
+    #[test]
+    fn one_step_is_the_exact_double_integrator() {
+        let m = ring();
+        let mut s = m.reset([2.0, 0.0]);
+        let st = m.step(&mut s, [1.0, -0.5], Mode::Eval);
+        // a = (1, -0.5) m/s^2, dt = 0.1: p = p0 + a dt^2 / 2, v = a dt
+        assert!((s.x[0] - 2.005).abs() < 1e-12 && (s.x[1] + 0.0025).abs() < 1e-12);
+        assert!((s.x[2] - 0.1).abs() < 1e-12 && (s.x[3] + 0.05).abs() < 1e-12);
+        // progress toward the goal box at x = 3.7.. : 0.005 m of 0.2 m possible
+        let expect = 0.5 * 0.005 / 0.2 - 0.01 * 1.25;
+        assert!((st.reward - expect).abs() < 1e-9, "{}", st.reward);
+        assert!(st.h < 0.0 && !st.done);
+    }
+
+    #[test]
+    fn constraint_is_signed_clearance_and_catches_a_jump_through() {
+        let m = ring();
+        // pillar of radius 0.5 at the origin
+        assert!((m.constraint([1.0, 0.0], [1.0, 0.0]) + 0.5).abs() < 1e-12);
+        assert!(m.constraint([0.2, 0.0], [0.2, 0.0]) > 0.0);
+        // both ends outside, the step passes through the pillar
+        assert!(m.constraint([-0.6, 0.0], [0.6, 0.0]) > 0.0);
+        // outside the space
+        assert!(m.constraint([4.9, 0.0], [5.1, 0.0]) > 0.0);
+    }
+
+    #[test]
+    fn reaching_the_goal_ends_with_a_bonus() {
+        let m = ring();
+        let mut s = m.reset([4.0, 0.0]);
+        let st = m.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!(st.in_goal && st.done && !st.terminal && st.reward > 9.0);
+    }
+}

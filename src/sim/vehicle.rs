@@ -1,0 +1,400 @@
+//! The paper's three-degree-of-freedom vehicle (REFERENCE.md, "Vehicle
+//! model" and "Tasks"), with the semi-implicit discretization of Ge et al.
+//! (2021) and the two-disc collision model.
+
+use super::{Mode, SimError, State, Step};
+use crate::geometry::{Pt, Shape};
+use crate::spec::{Dynamics, Problem};
+
+pub const OBS_DIM: usize = 14;
+pub const DT: f64 = 0.1;
+pub const K_F: f64 = -128915.5;
+pub const K_R: f64 = -85943.6;
+pub const L_F: f64 = 1.06;
+pub const L_R: f64 = 1.85;
+pub const MASS: f64 = 1412.0;
+pub const I_Z: f64 = 1536.7;
+pub const MAX_STEER: f64 = 0.5;
+pub const MAX_ACCEL: f64 = 1.5;
+pub const REF_SPEED: f64 = 3.0;
+/// Disc centres sit this far ahead of and behind the vehicle's centre.
+pub const DISC_OFFSET: f64 = 1.4;
+/// sqrt(2)/2 * width (2.0 m).
+pub const DISC_RADIUS: f64 = std::f64::consts::SQRT_2;
+pub const PENALTY: f64 = 10.0;
+pub const FAIL_REWARD: f64 = -100.0;
+
+/// Which of the paper's two layouts the spec describes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Task {
+    /// A car parked on the reference at `car_x` (the ego starts at x = 0,
+    /// lateral offset from the spec's X_init).
+    Bypass { car_x: f64, car_y: f64 },
+    /// A car crossing from the left (13 m ahead, 15 m to the left, heading
+    /// -pi/2 at 3 m/s); the ego starts on y = 0 at an offset along the road.
+    Encounter,
+}
+
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub task: Task,
+    pub init: Shape,
+    pub goal: Shape,
+    /// The spec's `[dynamics]` envelope (for the abstraction monitor) and
+    /// which of the vehicle's world axes is its control axis.
+    envelope: Option<(Dynamics, usize)>,
+    steps: u32,
+}
+
+impl Vehicle {
+    pub fn new(p: &Problem) -> Result<Vehicle, SimError> {
+        let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
+        let task = match train.task.as_deref() {
+            None | Some("bypass") => {
+                let first = p.obstacles.first().ok_or_else(|| {
+                    SimError::Setup(
+                        "vehicle-3dof bypass needs an obstacle: the parked car is placed at the \
+                         centre of the first obstacle"
+                            .into(),
+                    )
+                })?;
+                let c = first.shape.bbox().center();
+                Task::Bypass {
+                    car_x: c[0],
+                    car_y: c[1],
+                }
+            }
+            Some("encounter") => Task::Encounter,
+            Some(other) => {
+                return Err(SimError::Setup(format!(
+                    "unknown vehicle-3dof task {other:?}: expected \"bypass\" or \"encounter\""
+                )));
+            }
+        };
+        let steps = train
+            .int("episode_steps")
+            .map(|s| s as u32)
+            .unwrap_or(match task {
+                Task::Bypass { .. } => 300,
+                Task::Encounter => 150,
+            });
+        // The vehicle's world axes: bypass uses the spec's (x, y) plane
+        // directly; encounter's spec plane is (t, s) and s is the world x.
+        let envelope = p.dynamics.clone().map(|d| {
+            let control = 1 - d.progress_axis;
+            let world_axis = match task {
+                Task::Bypass { .. } => control,
+                Task::Encounter => 0,
+            };
+            (d, world_axis)
+        });
+        Ok(Vehicle {
+            task,
+            init: p.init.clone(),
+            goal: p.goal.clone(),
+            envelope,
+            steps,
+        })
+    }
+
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// The ego starts at heading 0 and 3 m/s; bypass: at the start point
+    /// (x, y); encounter: at x = the start's control coordinate, y = 0. The
+    /// reference starts level with the ego and runs at 3 m/s along y = 0.
+    pub fn reset(&self, start: Pt) -> State {
+        let (x, y) = match self.task {
+            Task::Bypass { .. } => (start[0], start[1]),
+            Task::Encounter => (start[1], 0.0),
+        };
+        State {
+            x: [x, y, 0.0, REF_SPEED, 0.0, 0.0],
+            t: 0,
+            anchor: x,
+        }
+    }
+
+    /// Position in the spec's plane: (x, y) for bypass, (t, x) for encounter.
+    pub fn plane_position(&self, s: &State) -> Pt {
+        match self.task {
+            Task::Bypass { .. } => [s.x[0], s.x[1]],
+            Task::Encounter => [s.t as f64 * DT, s.x[0]],
+        }
+    }
+
+    fn reference(&self, s: &State, ahead: u32) -> [f64; 4] {
+        let t = (s.t + ahead) as f64 * DT;
+        [s.anchor + REF_SPEED * t, 0.0, 0.0, REF_SPEED]
+    }
+
+    /// The other car's pose and speed at step `t`: (x, y, heading, speed).
+    pub fn other(&self, t: u32) -> [f64; 4] {
+        match self.task {
+            Task::Bypass { car_x, car_y } => [car_x, car_y, 0.0, 0.0],
+            Task::Encounter => [
+                13.0,
+                15.0 - REF_SPEED * t as f64 * DT,
+                -std::f64::consts::FRAC_PI_2,
+                REF_SPEED,
+            ],
+        }
+    }
+
+    /// Two-disc constraint: 2 r - (least distance between disc centres).
+    pub fn constraint(&self, s: &State) -> f64 {
+        let o = self.other(s.t);
+        let discs = |x: f64, y: f64, phi: f64| {
+            let (sn, cs) = phi.sin_cos();
+            [
+                [x + DISC_OFFSET * cs, y + DISC_OFFSET * sn],
+                [x - DISC_OFFSET * cs, y - DISC_OFFSET * sn],
+            ]
+        };
+        let e = discs(s.x[0], s.x[1], s.x[2]);
+        let c = discs(o[0], o[1], o[2]);
+        let mut d = f64::INFINITY;
+        for p in &e {
+            for q in &c {
+                d = d.min(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt());
+            }
+        }
+        2.0 * DISC_RADIUS - d
+    }
+
+    pub fn observe(&self, s: &State, out: &mut [f32]) {
+        let [x, y, phi, u, v, w] = s.x;
+        let (sn, cs) = phi.sin_cos();
+        let ego = |px: f64, py: f64| {
+            let (dx, dy) = (px - x, py - y);
+            (cs * dx + sn * dy, -sn * dx + cs * dy)
+        };
+        let mut k = 0;
+        let mut put = |val: f64| {
+            out[k] = val as f32;
+            k += 1;
+        };
+        for ahead in [0, 1] {
+            let r = self.reference(s, ahead);
+            let (dx, dy) = ego(r[0], r[1]);
+            put(dx);
+            put(dy);
+            put(wrap(r[2] - phi));
+            put(r[3] - u);
+            if ahead == 0 {
+                put(v);
+                put(w);
+            }
+        }
+        let o = self.other(s.t);
+        let (ox, oy) = ego(o[0], o[1]);
+        put(ox);
+        put(oy);
+        put(wrap(o[2] - phi));
+        put(o[3]);
+    }
+
+    pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
+        let delta = MAX_STEER * a[0].clamp(-1.0, 1.0);
+        let ax = MAX_ACCEL * a[1].clamp(-1.0, 1.0);
+        let before = world_velocity(&s.x);
+        let r = self.reference(s, 0);
+        // reward of the state the action is applied in (REFERENCE.md)
+        let (dx, dy) = (s.x[0] - r[0], s.x[1] - r[1]);
+        let dphi = wrap(s.x[2] - r[2]);
+        let du = s.x[3] - r[3];
+        let w0 = s.x[5];
+        let mut reward = 0.5
+            - 0.01
+                * (2.0 * dx * dx
+                    + 2.0 * dy * dy
+                    + 500.0 * dphi * dphi
+                    + 50.0 * du * du
+                    + 1000.0 * w0 * w0
+                    + 1000.0 * delta * delta
+                    + 50.0 * ax * ax);
+        s.x = dynamics(&s.x, delta, ax);
+        s.t += 1;
+        let h = self.constraint(s);
+        if h > mode.margin() {
+            reward -= PENALTY;
+        }
+        let r = self.reference(s, 0);
+        let (dx, dy) = (s.x[0] - r[0], s.x[1] - r[1]);
+        let terminal = match self.task {
+            Task::Bypass { .. } => dx.abs() > 20.0 || dy.abs() > 10.0,
+            Task::Encounter => dy.abs() > 2.0,
+        };
+        if terminal {
+            reward += FAIL_REWARD;
+        }
+        let after = world_velocity(&s.x);
+        let outside_envelope = self.envelope.as_ref().is_some_and(|(d, axis)| {
+            let acc = (after[*axis] - before[*axis]) / DT;
+            let slack = 1e-9 * d.accel_bounds[1].abs().max(d.accel_bounds[0].abs());
+            acc < d.accel_bounds[0] - slack || acc > d.accel_bounds[1] + slack
+        });
+        Step {
+            reward,
+            h,
+            terminal,
+            done: terminal || s.t >= self.steps,
+            in_goal: self.goal.signed_dist_point(self.plane_position(s)) <= 0.0,
+            outside_envelope,
+        }
+    }
+}
+
+/// One step of the semi-implicit model (REFERENCE.md; every right-hand side
+/// uses the state before the step). The speed is kept >= 0: the model has
+/// no reverse gear.
+pub fn dynamics(x: &[f64; 6], delta: f64, ax: f64) -> [f64; 6] {
+    let [px, py, phi, u, v, w] = *x;
+    let (sn, cs) = phi.sin_cos();
+    let lk = L_F * K_F - L_R * K_R;
+    let v_next = (MASS * v * u + DT * lk * w - DT * K_F * delta * u - DT * MASS * u * u * w)
+        / (MASS * u - DT * (K_F + K_R));
+    let w_next = (I_Z * w * u + DT * lk * v - DT * L_F * K_F * delta * u)
+        / (I_Z * u - DT * (L_F * L_F * K_F + L_R * L_R * K_R));
+    [
+        px + DT * (u * cs - v * sn),
+        py + DT * (u * sn + v * cs),
+        phi + DT * w,
+        (u + DT * ax).max(0.0),
+        v_next,
+        w_next,
+    ]
+}
+
+fn world_velocity(x: &[f64; 6]) -> [f64; 2] {
+    let (sn, cs) = x[2].sin_cos();
+    [x[3] * cs - x[4] * sn, x[3] * sn + x[4] * cs]
+}
+
+fn wrap(a: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let r = (a + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
+    if r.is_finite() { r } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{self, LoadOptions};
+    use std::path::Path;
+
+    fn bypass() -> Vehicle {
+        let p = spec::load(Path::new("specs/bypass.toml"), &LoadOptions::default())
+            .expect("bypass spec");
+        Vehicle::new(&p).expect("vehicle")
+    }
+
+    #[test]
+    fn straight_ahead_step_matches_the_equations_by_hand() {
+        // heading 0, u = 3, v = w = 0, delta = 0, a_x = 1.5:
+        // x+ = 0 + 0.1 * 3 = 0.3, u+ = 3.15, v+ = w+ = 0.
+        let x = dynamics(&[0.0, 0.0, 0.0, 3.0, 0.0, 0.0], 0.0, 1.5);
+        let want = [0.3, 0.0, 0.0, 3.15, 0.0, 0.0];
+        for (a, b) in x.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{x:?}");
+        }
+    }
+
+    #[test]
+    fn steering_step_matches_the_equations_by_hand() {
+        // delta = 0.1, u = 3, v = w = 0:
+        // v+ = (-dt k_f delta u) / (m u - dt (k_f + k_r))
+        //    = (0.1 * 128915.5 * 0.1 * 3) / (1412 * 3 + 0.1 * 214859.1)
+        // w+ = (-dt l_f k_f delta u) / (I_z u - dt (l_f^2 k_f + l_r^2 k_r))
+        let x = dynamics(&[0.0, 0.0, 0.0, 3.0, 0.0, 0.0], 0.1, 0.0);
+        let v = 0.1 * 128915.5 * 0.1 * 3.0 / (1412.0 * 3.0 + 0.1 * 214859.1);
+        let w = 0.1 * 1.06 * 128915.5 * 0.1 * 3.0
+            / (1536.7 * 3.0 + 0.1 * (1.06f64.powi(2) * 128915.5 + 1.85f64.powi(2) * 85943.6));
+        assert!((x[4] - v).abs() < 1e-12, "{} vs {v}", x[4]);
+        assert!((x[5] - w).abs() < 1e-12, "{} vs {w}", x[5]);
+        // left steer turns left (positive yaw rate and lateral speed)
+        assert!(x[4] > 0.0 && x[5] > 0.0);
+        // position and heading use the state before the step
+        assert!((x[0] - 0.3).abs() < 1e-12 && x[1] == 0.0 && x[2] == 0.0);
+    }
+
+    #[test]
+    fn two_disc_constraint_is_the_capsule_of_reference_md() {
+        let v = bypass();
+        assert_eq!(
+            v.task,
+            Task::Bypass {
+                car_x: 10.0,
+                car_y: 0.0
+            }
+        );
+        let at = |x: f64, y: f64| State {
+            x: [x, y, 0.0, 3.0, 0.0, 0.0],
+            t: 0,
+            anchor: 0.0,
+        };
+        // beside the car centre: violated inside 2 * 1.414, safe outside
+        assert!(v.constraint(&at(10.0, 2.8)) > 0.0);
+        assert!(v.constraint(&at(10.0, 2.9)) < 0.0);
+        // far behind: ego front disc at x + 1.4 vs car rear disc at 8.6
+        let h = v.constraint(&at(0.0, 0.0));
+        assert!((h - (2.0 * DISC_RADIUS - 7.2)).abs() < 1e-12, "{h}");
+    }
+
+    #[test]
+    fn reward_of_the_reference_state_and_penalty() {
+        let v = bypass();
+        let mut s = v.reset([0.0, 0.0]);
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!((st.reward - 0.5).abs() < 1e-12);
+        assert!(!st.done && !st.terminal && st.h < 0.0);
+        // 1 m off the reference with full steering: 0.5 - 0.01 (2 + 1000 * 0.25)
+        let mut s = v.reset([0.0, 1.0]);
+        let st = v.step(&mut s, [1.0, 0.0], Mode::Eval);
+        assert!((st.reward - (0.5 - 0.01 * (2.0 + 250.0))).abs() < 1e-12);
+        // inside the car: penalty 10
+        let mut s = v.reset([10.0, 0.0]);
+        s.anchor = 10.0;
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!(st.h > 0.0 && (st.reward - (0.5 - PENALTY)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn leaving_the_road_ends_the_episode() {
+        let v = bypass();
+        let mut s = v.reset([0.0, 10.5]);
+        let st = v.step(&mut s, [1.0, 0.0], Mode::Eval);
+        assert!(st.terminal && st.done && st.reward < -99.0);
+    }
+
+    #[test]
+    fn observation_in_the_ego_frame() {
+        let v = bypass();
+        let s = v.reset([0.0, 1.0]);
+        let mut o = [0f32; OBS_DIM];
+        v.observe(&s, &mut o);
+        // reference at (0, 0): 1 m to the right of the ego
+        assert_eq!(&o[..6], &[0.0, -1.0, 0.0, 0.0, 0.0, 0.0]);
+        // next reference point 0.3 m ahead
+        assert!((o[6] - 0.3).abs() < 1e-6 && (o[7] + 1.0).abs() < 1e-6);
+        // parked car 10 m ahead, 1 m to the right, speed 0
+        assert_eq!(&o[10..], &[10.0, -1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn monitor_counts_lateral_accelerations_beyond_the_envelope() {
+        let v = bypass();
+        // full steering at 3 m/s gives far more than 1.69 m/s^2 in one step
+        let mut s = v.reset([0.0, 0.0]);
+        let mut outside = 0;
+        for _ in 0..10 {
+            outside += v.step(&mut s, [1.0, 0.0], Mode::Eval).outside_envelope as u32;
+        }
+        assert!(outside > 0);
+        let mut s = v.reset([0.0, 0.0]);
+        for _ in 0..10 {
+            assert!(!v.step(&mut s, [0.0, 0.0], Mode::Eval).outside_envelope);
+        }
+    }
+}
