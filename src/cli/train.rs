@@ -357,6 +357,18 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
         dir.display()
     );
     let start = Instant::now();
+    if t.iteration == 0 {
+        // the untrained policy, so the log shows what training gained
+        let e = t.evaluate()?;
+        append(
+            &eval_csv,
+            EVAL_HEADER,
+            &format!(
+                "0,{:.4},{:.4},{:.3},{:.3}",
+                e.mean_return, e.worst_h, e.goal_rate, e.safe_rate
+            ),
+        )?;
+    }
     let mut last_saved = t.iteration;
     let (mut ms_sum, mut ms_n) = (0.0, 0u64);
     let mut last = None;
@@ -376,7 +388,18 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
             ms_sum += stats.update_ms;
             ms_n += 1;
             update_ms.push(stats.update_ms);
-            last = Some(l);
+            if l.actor.is_none()
+                && let Some(prev) = last
+            {
+                let prev: topocert::rl::agent::Losses = prev;
+                last = Some(topocert::rl::agent::Losses {
+                    actor: prev.actor,
+                    fwd_kl: prev.fwd_kl,
+                    ..l
+                });
+            } else {
+                last = Some(l);
+            }
         }
         let it = t.iteration;
         if it.is_multiple_of(100) || it == total {

@@ -127,21 +127,13 @@ impl Policy {
                 let idx = (i * k + c) * d + j;
                 *zj = m[idx] as f64 + (s[idx] as f64).exp() * e;
             }
-            let mut terms = Vec::with_capacity(k);
-            for (c2, &p) in gi.iter().enumerate() {
-                let mut lp = (p as f64).max(1e-30).ln();
-                for (j, zj) in z.iter().enumerate() {
-                    let idx = (i * k + c2) * d + j;
-                    let ls = s[idx] as f64;
-                    let e = (zj - m[idx] as f64) / ls.exp();
-                    lp += -0.5 * e * e - ls - HALF_LOG_2PI;
-                }
-                terms.push(lp);
-            }
-            let mx = terms.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            let mut lp = mx + terms.iter().map(|t| (t - mx).exp()).sum::<f64>().ln();
+            let lp = mixture_log_density(
+                gi,
+                &m[i * k * d..(i + 1) * k * d],
+                &s[i * k * d..(i + 1) * k * d],
+                &z,
+            );
             for zj in &z {
-                lp -= tanh_log_jacobian(*zj);
                 acts.push(zj.tanh() as f32);
             }
             logp.push(lp);
@@ -156,6 +148,32 @@ impl Policy {
         }
         v
     }
+}
+
+/// Log density of the squashed mixture at the action `tanh(z)`: gate
+/// probabilities `g` (k), means and log stds (k x d, row-major), with the
+/// tanh Jacobian.
+pub fn mixture_log_density(g: &[f32], mean: &[f32], log_std: &[f32], z: &[f64]) -> f64 {
+    let d = z.len();
+    let terms: Vec<f64> = g
+        .iter()
+        .enumerate()
+        .map(|(c, &p)| {
+            let mut lp = (p as f64).max(1e-30).ln();
+            for (j, zj) in z.iter().enumerate() {
+                let ls = log_std[c * d + j] as f64;
+                let e = (zj - mean[c * d + j] as f64) / ls.exp();
+                lp += -0.5 * e * e - ls - HALF_LOG_2PI;
+            }
+            lp
+        })
+        .collect();
+    let mx = terms.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mut lp = mx + terms.iter().map(|t| (t - mx).exp()).sum::<f64>().ln();
+    for zj in z {
+        lp -= tanh_log_jacobian(*zj);
+    }
+    lp
 }
 
 /// log(1 - tanh(z)^2), stably: 2 (log 2 - z - softplus(-2 z)).
@@ -210,6 +228,21 @@ pub struct Batch {
     pub next: Tensor,
     /// 1 where the transition ended the episode by failure (no bootstrap).
     pub terminal: Vec<f32>,
+}
+
+/// Critic targets of one batch.
+pub struct Targets {
+    pub y: Vec<f64>,
+    /// DSAC-T's sampled target (equal to `y` for SAC).
+    pub y_sample: Vec<f64>,
+}
+
+/// The policy loss and what it reports.
+pub struct ActorLoss {
+    pub loss: Tensor,
+    pub fwd_kl: Option<f64>,
+    /// Mean over the batch of sum_i g_i log pi_i(a_i) (for the temperature).
+    pub mean_logp: f64,
 }
 
 /// Loss values of one update (for logs).
@@ -340,11 +373,23 @@ impl Agent {
     }
 
     fn critic_step(&mut self, b: &Batch, lr_f: f64, rng: &mut ChaCha8Rng) -> Result<f64> {
+        let t = self.critic_targets(b, rng)?;
+        let mut ms = self.mean_std;
+        let (loss, value) = self.critic_loss(b, &t, &mut ms)?;
+        self.mean_std = ms;
+        let grads = loss.backward()?;
+        self.critic_opt.step(&grads, self.hyper.lr * lr_f)?;
+        Ok(value)
+    }
+
+    /// Critic targets, without gradient: the next action is sampled from the
+    /// current policy; DSAC-T also draws a target sample of the smaller
+    /// target critic's return distribution (noise clamped to 3 stds).
+    pub fn critic_targets(&self, b: &Batch, rng: &mut ChaCha8Rng) -> Result<Targets> {
         let n = b.rew.len();
         let d = self.policy.d;
         let gamma = self.hyper.gamma;
         let alpha = self.alpha();
-        // target, without gradient
         let (next_act, next_logp) = self.policy.sample(&b.next, rng)?;
         let next_act = Tensor::from_vec(next_act, (n, d), &self.dev)?;
         let x_next = self.pairs(&b.next, &next_act)?;
@@ -353,73 +398,86 @@ impl Agent {
         let (m2, s2) = Critics::eval(&self.critics.target[1], &x_next, dist, true)?;
         let m1: Vec<f32> = m1.to_vec1()?;
         let m2: Vec<f32> = m2.to_vec1()?;
-        let x = self.pairs(&b.obs, &b.act)?;
-        let mut total = Tensor::zeros((), candle_core::DType::F32, &self.dev)?;
-        let mut loss_value = 0.0;
-        if dist {
-            let s1: Vec<f32> = s1.expect("distributional").to_vec1()?;
-            let s2: Vec<f32> = s2.expect("distributional").to_vec1()?;
-            let mut y = Vec::with_capacity(n);
-            let mut y_sample = Vec::with_capacity(n);
-            for i in 0..n {
+        let (s1, s2): (Vec<f32>, Vec<f32>) = match (s1, s2) {
+            (Some(a), Some(b)) => (a.to_vec1()?, b.to_vec1()?),
+            _ => (vec![0.0; n], vec![0.0; n]),
+        };
+        let mut y = Vec::with_capacity(n);
+        let mut y_sample = Vec::with_capacity(n);
+        for i in 0..n {
+            let boot = gamma * (1.0 - b.terminal[i] as f64);
+            let r = b.rew[i] as f64;
+            let (q, qs) = if dist {
                 let z1: f64 = StandardNormal.sample(rng);
                 let z2: f64 = StandardNormal.sample(rng);
                 let (z1, z2) = (z1.clamp(-3.0, 3.0), z2.clamp(-3.0, 3.0));
-                let (q, qs) = if m1[i] < m2[i] {
+                if m1[i] < m2[i] {
                     (m1[i] as f64, m1[i] as f64 + z1 * s1[i] as f64)
                 } else {
                     (m2[i] as f64, m2[i] as f64 + z2 * s2[i] as f64)
-                };
-                let boot = gamma * (1.0 - b.terminal[i] as f64);
-                let r = b.rew[i] as f64;
-                y.push(r + boot * (q - alpha * next_logp[i]));
-                y_sample.push(r + boot * (qs - alpha * next_logp[i]));
-            }
-            for j in 0..2 {
-                let (q, s) = Critics::eval(&self.critics.q[j], &x, true, false)?;
+                }
+            } else {
+                let q = (m1[i] as f64).min(m2[i] as f64);
+                (q, q)
+            };
+            y.push(r + boot * (q - alpha * next_logp[i]));
+            y_sample.push(r + boot * (qs - alpha * next_logp[i]));
+        }
+        Ok(Targets { y, y_sample })
+    }
+
+    /// The critics' loss for given targets (its gradient is the update) and
+    /// a readable value (mean squared TD error over both critics). DSAC-T:
+    /// per critic, with running std `ms` (updated here at rate tau) and bias
+    /// 0.1, `(ms^2 + b) * mean(-(y - q)/(s^2 + b) * q - ((q - y_b)^2 - s^2)/(s^3 + b) * s)`
+    /// with every coefficient detached and `y_b` the sampled target clipped
+    /// to within 3 ms of q. SAC: mean squared error against the min target.
+    pub fn critic_loss(
+        &self,
+        b: &Batch,
+        t: &Targets,
+        mean_std: &mut [Option<f64>; 2],
+    ) -> Result<(Tensor, f64)> {
+        let n = b.rew.len();
+        let x = self.pairs(&b.obs, &b.act)?;
+        let mut total = Tensor::zeros((), candle_core::DType::F32, &self.dev)?;
+        let mut value = 0.0;
+        for (net, running) in self.critics.q.iter().zip(mean_std.iter_mut()) {
+            if self.critics.distributional {
+                let (q, s) = Critics::eval(net, &x, true, false)?;
                 let s = s.expect("distributional");
                 let qv: Vec<f32> = q.to_vec1()?;
                 let sv: Vec<f32> = s.to_vec1()?;
                 let batch_std = sv.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
-                let ms = match self.mean_std[j] {
+                let ms = match *running {
                     None => batch_std,
                     Some(m) => (1.0 - self.hyper.tau) * m + self.hyper.tau * batch_std,
                 };
-                self.mean_std[j] = Some(ms);
+                *running = Some(ms);
                 let bound = 3.0 * ms;
                 let mut c_mean = Vec::with_capacity(n);
                 let mut c_std = Vec::with_capacity(n);
                 for i in 0..n {
                     let (qd, sd) = (qv[i] as f64, (sv[i] as f64).max(0.0));
-                    let yb = qd + (y_sample[i] - qd).clamp(-bound, bound);
-                    c_mean.push((-(y[i] - qd) / (sd * sd + DSAC_BIAS)) as f32);
+                    let yb = qd + (t.y_sample[i] - qd).clamp(-bound, bound);
+                    c_mean.push((-(t.y[i] - qd) / (sd * sd + DSAC_BIAS)) as f32);
                     c_std.push((-((qd - yb).powi(2) - sd * sd) / (sd.powi(3) + DSAC_BIAS)) as f32);
-                    loss_value += 0.5 * (y[i] - qd).powi(2) / n as f64;
+                    value += 0.5 * (t.y[i] - qd).powi(2) / n as f64;
                 }
                 let cm = Tensor::from_vec(c_mean, n, &self.dev)?;
                 let cs = Tensor::from_vec(c_std, n, &self.dev)?;
                 let l = ((q * cm)? + (s * cs)?)?.mean_all()?;
                 total = (total + (l * (ms * ms + DSAC_BIAS))?)?;
-            }
-        } else {
-            let y: Vec<f32> = (0..n)
-                .map(|i| {
-                    let boot = gamma * (1.0 - b.terminal[i] as f64);
-                    let q = (m1[i] as f64).min(m2[i] as f64);
-                    (b.rew[i] as f64 + boot * (q - alpha * next_logp[i])) as f32
-                })
-                .collect();
-            let y = Tensor::from_vec(y, n, &self.dev)?;
-            for j in 0..2 {
-                let (q, _) = Critics::eval(&self.critics.q[j], &x, false, false)?;
+            } else {
+                let y: Vec<f32> = t.y.iter().map(|&v| v as f32).collect();
+                let y = Tensor::from_vec(y, n, &self.dev)?;
+                let (q, _) = Critics::eval(net, &x, false, false)?;
                 let l = (q - &y)?.sqr()?.mean_all()?;
-                loss_value += 0.5 * l.to_scalar::<f32>()? as f64;
+                value += 0.5 * l.to_scalar::<f32>()? as f64;
                 total = (total + (l * 0.5)?)?;
             }
         }
-        let grads = total.backward()?;
-        self.critic_opt.step(&grads, self.hyper.lr * lr_f)?;
-        Ok(loss_value)
+        Ok((total, value))
     }
 
     /// Returns (actor loss, forward-KL penalty, mean log density of the
@@ -431,14 +489,34 @@ impl Agent {
         lr_f: f64,
         rng: &mut ChaCha8Rng,
     ) -> Result<(f64, Option<f64>, f64)> {
+        let (n, k, d) = (b.rew.len(), self.policy.k, self.policy.d);
+        let eps: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
+        let eps = Tensor::from_vec(eps, (n, k, d), &self.dev)?;
+        let a = self.actor_loss(b, &eps, it, rng)?;
+        let actor = a.loss.to_scalar::<f32>()? as f64;
+        let grads = a.loss.backward()?;
+        self.policy_opt.step(&grads, self.hyper.lr * lr_f)?;
+        Ok((actor, a.fwd_kl, a.mean_logp))
+    }
+
+    /// The policy loss for reparameterization noise `eps` `[n, k, d]`:
+    /// `mean_b sum_i g_i (alpha log pi_i(a_i) - min(Q1, Q2)(x, a_i))`, the
+    /// gate regularization, and for MUPO the forward-KL term
+    /// `w(it) * mean_b relu(min_i |tanh(mu_i) - a*|^2 - d / 64)` toward the
+    /// best action a* under Q1. Critics and temperature are constants.
+    pub fn actor_loss(
+        &self,
+        b: &Batch,
+        eps: &Tensor,
+        it: u64,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<ActorLoss> {
         let n = b.rew.len();
         let (k, d) = (self.policy.k, self.policy.d);
         let alpha = self.alpha();
         let h = self.policy.heads(&b.obs, false)?;
         let g = self.policy.gate_probs(&h)?; // [n, k]
-        let eps: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
-        let eps = Tensor::from_vec(eps, (n, k, d), &self.dev)?;
-        let z = (&h.mean + h.log_std.exp()?.mul(&eps)?)?;
+        let z = (&h.mean + h.log_std.exp()?.mul(eps)?)?;
         let a = z.tanh()?;
         // per-component log density with the tanh Jacobian: [n, k]
         let gauss = ((eps.sqr()? * -0.5)? - &h.log_std)?.affine(1.0, -HALF_LOG_2PI)?;
@@ -467,9 +545,8 @@ impl Agent {
                 loss = (loss + sq)?;
             }
         }
-        // forward-KL term
         let w = self.hyper.fwd_kl_weight(it);
-        let mut fwd_value = None;
+        let mut fwd_kl = None;
         if self.algo == Algo::Mupo && w > 0.0 {
             let best = match self.hyper.fwd_kl_method {
                 FwdKl::Grid => self.grid_best(&b.obs)?,
@@ -479,14 +556,15 @@ impl Agent {
             let dist2 = mean_act.broadcast_sub(&best.unsqueeze(1)?)?.sqr()?.sum(2)?; // [n, k]
             let closest = dist2.min(1)?; // [n]
             let pen = (closest - d as f64 / 64.0)?.relu()?.mean_all()?;
-            fwd_value = Some(pen.to_scalar::<f32>()? as f64);
+            fwd_kl = Some(pen.to_scalar::<f32>()? as f64);
             loss = (loss + (pen * w)?)?;
         }
-        let actor = loss.to_scalar::<f32>()? as f64;
-        let grads = loss.backward()?;
-        self.policy_opt.step(&grads, self.hyper.lr * lr_f)?;
-        let logp = (&g.detach() * lp.detach())?.sum(1)?.mean_all()?;
-        Ok((actor, fwd_value, logp.to_scalar::<f32>()? as f64))
+        let mean_logp = (&g.detach() * lp.detach())?.sum(1)?.mean_all()?;
+        Ok(ActorLoss {
+            loss,
+            fwd_kl,
+            mean_logp: mean_logp.to_scalar::<f32>()? as f64,
+        })
     }
 
     /// The best action of a (8 + 1)^d grid over [-1, 1]^d under Q1, per
@@ -498,8 +576,7 @@ impl Agent {
         let n = obs.dim(0)?;
         let ga = Tensor::from_vec(grid.clone(), (na, d), &self.dev)?;
         let q = self.critics.q[0]
-            .forward_pairs(obs, &ga)?
-            .narrow(1, 0, 1)?
+            .forward_pairs(obs, &ga, Some(0))?
             .reshape((n, na))?;
         let idx: Vec<u32> = q.argmax(1)?.to_vec1()?;
         let best: Vec<f32> = idx

@@ -16,17 +16,34 @@ struct FastGeluGrad;
 
 const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
+/// e^x for x <= 0 without branches, so loops over it vectorize:
+/// 2^n by the exponent bits, e^r on [-ln2/2, ln2/2] by its degree-6 Taylor
+/// polynomial (relative error < 2e-7).
+#[inline(always)]
+fn exp_neg(x: f32) -> f32 {
+    let x = x.max(-87.0);
+    // round to nearest by the 1.5 * 2^23 trick (vectorizes; `round` does not)
+    const MAGIC: f32 = 12_582_912.0;
+    let n = (x * std::f32::consts::LOG2_E + MAGIC) - MAGIC;
+    let r = x - n * std::f32::consts::LN_2;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
 #[inline(always)]
 fn erf(x: f32) -> f32 {
-    let s = x.signum();
     let a = x.abs();
     let t = 1.0 / (1.0 + 0.327_591_1 * a);
     let y = 1.0
         - (((((1.061_405_4 * t - 1.453_152_1) * t) + 1.421_413_8) * t - 0.284_496_74) * t
             + 0.254_829_6)
             * t
-            * (-a * a).exp();
-    s * y
+            * exp_neg(-a * a);
+    y.copysign(x)
 }
 
 #[inline(always)]
@@ -37,23 +54,69 @@ fn gelu_scalar(x: f32) -> f32 {
 #[inline(always)]
 fn gelu_grad_scalar(x: f32) -> f32 {
     let cdf = 0.5 * (1.0 + erf(x * FRAC_1_SQRT_2));
-    let pdf = (-0.5 * x * x).exp() * 0.398_942_3;
+    let pdf = exp_neg(-0.5 * x * x) * 0.398_942_3;
     cdf + x * pdf
 }
 
-fn map_f32(
-    storage: &CpuStorage,
-    layout: &Layout,
-    f: impl Fn(f32) -> f32,
-) -> Result<(CpuStorage, Shape)> {
+#[inline(always)]
+fn map_into(src: &[f32], dst: &mut [f32], f: impl Fn(f32) -> f32) {
+    for (d, &x) in dst.iter_mut().zip(src) {
+        *d = f(x);
+    }
+}
+
+/// The element loop compiled for AVX-512 or AVX2 when the CPU has them
+/// (checked at run time), plain otherwise.
+fn map_fast(src: &[f32], grad: bool) -> Vec<f32> {
+    let mut out = vec![0f32; src.len()];
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f")]
+        fn avx512(src: &[f32], dst: &mut [f32], grad: bool) {
+            if grad {
+                map_into(src, dst, gelu_grad_scalar)
+            } else {
+                map_into(src, dst, gelu_scalar)
+            }
+        }
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2(src: &[f32], dst: &mut [f32], grad: bool) {
+            if grad {
+                map_into(src, dst, gelu_grad_scalar)
+            } else {
+                map_into(src, dst, gelu_scalar)
+            }
+        }
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            unsafe { avx512(src, &mut out, grad) };
+            return out;
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            unsafe { avx2(src, &mut out, grad) };
+            return out;
+        }
+    }
+    if grad {
+        map_into(src, &mut out, gelu_grad_scalar)
+    } else {
+        map_into(src, &mut out, gelu_scalar)
+    }
+    out
+}
+
+fn map_f32(storage: &CpuStorage, layout: &Layout, grad: bool) -> Result<(CpuStorage, Shape)> {
     let CpuStorage::F32(data) = storage else {
         candle_core::bail!("fast gelu: f32 only")
     };
     let Some((a, b)) = layout.contiguous_offsets() else {
         candle_core::bail!("fast gelu: contiguous input only")
     };
-    let out: Vec<f32> = data[a..b].iter().map(|&x| f(x)).collect();
-    Ok((CpuStorage::F32(out), layout.shape().clone()))
+    Ok((
+        CpuStorage::F32(map_fast(&data[a..b], grad)),
+        layout.shape().clone(),
+    ))
 }
 
 impl CustomOp1 for FastGelu {
@@ -61,7 +124,7 @@ impl CustomOp1 for FastGelu {
         "fast-gelu"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_f32(s, l, gelu_scalar)
+        map_f32(s, l, false)
     }
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
         let d = arg.contiguous()?.apply_op1_no_bwd(&FastGeluGrad)?;
@@ -74,7 +137,7 @@ impl CustomOp1 for FastGeluGrad {
         "fast-gelu-grad"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_f32(s, l, gelu_grad_scalar)
+        map_f32(s, l, true)
     }
 }
 
@@ -241,7 +304,12 @@ impl Mlp {
     /// the `[n_states * n_actions, in]` input: the first layer is split into
     /// its state and action columns, each multiplied once, and summed by
     /// broadcasting. Returns `[n_states * n_actions, out]`, state-major.
-    pub fn forward_pairs(&self, states: &Tensor, actions: &Tensor) -> Result<Tensor> {
+    pub fn forward_pairs(
+        &self,
+        states: &Tensor,
+        actions: &Tensor,
+        out_col: Option<usize>,
+    ) -> Result<Tensor> {
         let (ns, ds) = states.dims2()?;
         let (na, _) = actions.dims2()?;
         let first = &self.layers[0];
@@ -260,9 +328,15 @@ impl Mlp {
         let mut h = gelu(&h)?;
         let n = self.layers.len();
         for (i, l) in self.layers.iter().enumerate().skip(1) {
-            h = l.forward(&h, true)?;
             if i + 1 < n {
-                h = gelu(&h)?;
+                h = gelu(&l.forward(&h, true)?)?;
+            } else if let Some(c) = out_col {
+                // only the output column asked for
+                let w = l.effective_weight(true)?.narrow(0, c, 1)?;
+                let b = l.bias.as_tensor().detach().narrow(0, c, 1)?;
+                h = h.matmul(&w.t()?)?.broadcast_add(&b)?;
+            } else {
+                h = l.forward(&h, true)?;
             }
         }
         Ok(h)
@@ -515,7 +589,7 @@ mod tests {
         let st = Tensor::from_vec(s.clone(), (3, 3), &dev).expect("t");
         let at = Tensor::from_vec(a.clone(), (4, 2), &dev).expect("t");
         let pairs: Vec<f32> = net
-            .forward_pairs(&st, &at)
+            .forward_pairs(&st, &at, None)
             .expect("pairs")
             .flatten_all()
             .expect("flat")
@@ -537,6 +611,16 @@ mod tests {
             .expect("vec");
         for (x, y) in pairs.iter().zip(&plain) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+        let col1: Vec<f32> = net
+            .forward_pairs(&st, &at, Some(1))
+            .expect("pairs")
+            .flatten_all()
+            .expect("flat")
+            .to_vec1()
+            .expect("vec");
+        for (i, x) in col1.iter().enumerate() {
+            assert!((x - plain[2 * i + 1]).abs() < 1e-5);
         }
     }
 }

@@ -1,0 +1,261 @@
+//! The learning code against independent computations: loss gradients
+//! against finite differences, the mixture density against numerical
+//! integration, and checkpoint resume against an uninterrupted run.
+
+use candle_core::{Device, Tensor, Var};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use topocert::rl::agent::{Batch, Targets, mixture_log_density};
+use topocert::rl::{Agent, Algo, Hyper, Preset, Trainer};
+
+const OBS: usize = 3;
+
+fn tiny(algo: Algo) -> (Agent, Batch, ChaCha8Rng) {
+    let hyper = Hyper {
+        hidden: 8,
+        layers: 2,
+        components: 2,
+        ..Hyper::preset(Preset::Paper)
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let agent = Agent::new(algo, &hyper, OBS, 2, &mut rng, &Device::Cpu).expect("agent");
+    let n = 6;
+    let mut r = |k: usize| -> Vec<f32> { (0..k).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let dev = Device::Cpu;
+    let batch = Batch {
+        obs: Tensor::from_vec(r(n * OBS), (n, OBS), &dev).expect("t"),
+        act: Tensor::from_vec(r(n * 2), (n, 2), &dev).expect("t"),
+        rew: r(n),
+        next: Tensor::from_vec(r(n * OBS), (n, OBS), &dev).expect("t"),
+        terminal: vec![0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    };
+    (agent, batch, ChaCha8Rng::seed_from_u64(5))
+}
+
+/// Central difference of `f` in entry `idx` of `var`.
+fn fd(var: &Var, idx: usize, h: f32, f: &dyn Fn() -> f64) -> f64 {
+    let base: Vec<f32> = var
+        .as_tensor()
+        .flatten_all()
+        .expect("f")
+        .to_vec1()
+        .expect("v");
+    let shape = var.as_tensor().shape().clone();
+    let set = |delta: f32| {
+        let mut v = base.clone();
+        v[idx] += delta;
+        var.set(&Tensor::from_vec(v, shape.clone(), &Device::Cpu).expect("t"))
+            .expect("set");
+    };
+    set(h);
+    let up = f();
+    set(-h);
+    let down = f();
+    set(0.0);
+    (up - down) / (2.0 * h as f64)
+}
+
+fn grad_at(grads: &candle_core::backprop::GradStore, var: &Var, idx: usize) -> f64 {
+    let g: Vec<f32> = grads
+        .get(var)
+        .expect("gradient")
+        .flatten_all()
+        .expect("f")
+        .to_vec1()
+        .expect("v");
+    g[idx] as f64
+}
+
+fn close(analytic: f64, numeric: f64, what: &str) {
+    let tol = 2e-3 + 3e-2 * numeric.abs().max(analytic.abs());
+    assert!(
+        (analytic - numeric).abs() <= tol,
+        "{what}: backprop {analytic} vs finite difference {numeric}"
+    );
+}
+
+#[test]
+fn actor_loss_gradient_matches_finite_differences() {
+    for algo in [Algo::Mupo, Algo::Sac, Algo::Dsac] {
+        let (agent, batch, _) = tiny(algo);
+        let (k, n) = (agent.policy.k, batch.rew.len());
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let eps: Vec<f32> = (0..n * k * 2)
+            .map(|_| rng.random_range(-1.5..1.5))
+            .collect();
+        let eps = Tensor::from_vec(eps, (n, k, 2), &Device::Cpu).expect("t");
+        // iteration 0: the forward-KL term is at full weight for MUPO
+        let loss = |r: &mut ChaCha8Rng| {
+            agent
+                .actor_loss(&batch, &eps, 0, r)
+                .expect("loss")
+                .loss
+                .to_scalar::<f32>()
+                .expect("s") as f64
+        };
+        let a = agent.actor_loss(&batch, &eps, 0, &mut rng).expect("loss");
+        let grads = a.loss.backward().expect("backward");
+        let mut vars = vec![("sub", agent.policy.sub.layers[0].weight.clone())];
+        vars.push(("sub out", agent.policy.sub.layers[2].weight.clone()));
+        if let Some(g) = &agent.policy.gate {
+            vars.push(("gate", g.layers[1].weight.clone()));
+        }
+        for (name, var) in &vars {
+            for idx in [0, 3, 7] {
+                let num = fd(var, idx, 1e-2, &|| loss(&mut ChaCha8Rng::seed_from_u64(1)));
+                close(
+                    grad_at(&grads, var, idx),
+                    num,
+                    &format!("{} actor loss, {name}[{idx}]", algo.name()),
+                );
+            }
+        }
+        // the critics are constants of the actor loss
+        assert!(grads.get(&agent.critics.q[0].layers[0].weight).is_none());
+    }
+}
+
+#[test]
+fn critic_loss_gradient_matches_finite_differences() {
+    for algo in [Algo::Dsac, Algo::Sac] {
+        let (agent, batch, mut rng) = tiny(algo);
+        let n = batch.rew.len();
+        let t = agent.critic_targets(&batch, &mut rng).expect("targets");
+        let mut ms = [None, None];
+        let (loss, _) = agent.critic_loss(&batch, &t, &mut ms).expect("loss");
+        let grads = loss.backward().expect("backward");
+        let x = Tensor::cat(&[&batch.obs, &batch.act], 1).expect("cat");
+        let outputs = |j: usize| -> (Vec<f64>, Vec<f64>) {
+            let o: Vec<Vec<f32>> = agent.critics.q[j]
+                .forward(&x, true)
+                .expect("fwd")
+                .to_vec2()
+                .expect("v");
+            let q = o.iter().map(|r| r[0] as f64).collect();
+            let s = o
+                .iter()
+                .map(|r| r.get(1).map_or(0.0, |&l| (l as f64).clamp(-0.1, 4.0).exp()))
+                .collect();
+            (q, s)
+        };
+        // the objective whose gradient DSAC-T's surrogate is, with the
+        // detached quantities frozen at the current parameters
+        let frozen: Vec<(Vec<f64>, Vec<f64>)> = (0..2).map(outputs).collect();
+        let objective = |t: &Targets| -> f64 {
+            let mut total = 0.0;
+            for (j, (q0, s0)) in frozen.iter().enumerate() {
+                let (q, s) = outputs(j);
+                if algo == Algo::Sac {
+                    total += 0.5 * (0..n).map(|i| (q[i] - t.y[i]).powi(2)).sum::<f64>() / n as f64;
+                    continue;
+                }
+                let m = ms[j].expect("running std");
+                let b = 0.1;
+                let mut sum = 0.0;
+                for i in 0..n {
+                    let yb = q0[i] + (t.y_sample[i] - q0[i]).clamp(-3.0 * m, 3.0 * m);
+                    sum += (t.y[i] - q[i]).powi(2) / (2.0 * (s0[i] * s0[i] + b))
+                        - ((q0[i] - yb).powi(2) * s[i] - s[i].powi(3) / 3.0) / (s0[i].powi(3) + b);
+                }
+                total += (m * m + b) * sum / n as f64;
+            }
+            total
+        };
+        for j in 0..2 {
+            for (li, idx) in [(0usize, 1usize), (1, 5), (2, 2)] {
+                let var = agent.critics.q[j].layers[li].weight.clone();
+                let num = fd(&var, idx, 1e-2, &|| objective(&t));
+                close(
+                    grad_at(&grads, &var, idx),
+                    num,
+                    &format!("{} critic {j} layer {li}[{idx}]", algo.name()),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn mixture_density_integrates_to_one() {
+    let g = [0.3f32, 0.7];
+    let mean = [0.2f32, -0.3, -0.5, 0.4];
+    let log_std = [-1.0f32, -0.7, -0.5, -1.2];
+    // midpoint rule over the action square (-1, 1)^2
+    let m = 600;
+    let h = 2.0 / m as f64;
+    let mut total = 0.0;
+    for i in 0..m {
+        for j in 0..m {
+            let a = [-1.0 + (i as f64 + 0.5) * h, -1.0 + (j as f64 + 0.5) * h];
+            let z = [a[0].atanh(), a[1].atanh()];
+            total += mixture_log_density(&g, &mean, &log_std, &z).exp() * h * h;
+        }
+    }
+    assert!((total - 1.0).abs() < 2e-3, "integral {total}");
+    // one component with gate 1 is the squashed Gaussian
+    let one = mixture_log_density(&[1.0], &[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0]);
+    assert!((one - (-(2.0 * std::f64::consts::PI).ln())).abs() < 1e-12);
+}
+
+fn ring_trainer() -> Trainer {
+    let p = topocert::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+    let hyper = Hyper {
+        iterations: 40,
+        envs: 4,
+        batch: 16,
+        buffer: 500,
+        warmup: 48,
+        hidden: 16,
+        layers: 1,
+        eval_every: 1000,
+        eval_starts: 3,
+        checkpoint_every: 1000,
+        ..Hyper::preset(Preset::Paper)
+    };
+    Trainer::new(&p, Algo::Mupo, hyper, 7, 1, "test", None).expect("trainer")
+}
+
+fn tensors(t: &Trainer) -> Vec<(String, Vec<f32>)> {
+    Trainer::network_tensors(&t.agent)
+        .into_iter()
+        .map(|(k, v)| (k, v.flatten_all().expect("f").to_vec1().expect("v")))
+        .collect()
+}
+
+#[test]
+fn resume_continues_exactly_where_the_run_stopped() {
+    let mut straight = ring_trainer();
+    for _ in 0..40 {
+        straight.iterate().expect("iterate");
+    }
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut first = ring_trainer();
+    for _ in 0..20 {
+        first.iterate().expect("iterate");
+    }
+    first.save(dir.path()).expect("save");
+    let before = tensors(&first);
+    drop(first);
+    let p = topocert::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+    let mut resumed = Trainer::resume(dir.path(), &p).expect("resume");
+    // the round trip restores every tensor bit for bit
+    assert_eq!(tensors(&resumed), before);
+    assert_eq!(resumed.iteration, 20);
+    for _ in 0..20 {
+        resumed.iterate().expect("iterate");
+    }
+    assert!(
+        straight.agent.updates > 0,
+        "the test must reach the updates"
+    );
+    assert_eq!(resumed.agent.updates, straight.agent.updates);
+    assert_eq!(resumed.agent.log_alpha, straight.agent.log_alpha);
+    assert_eq!(resumed.env_steps, straight.env_steps);
+    assert_eq!(tensors(&resumed), tensors(&straight));
+    // a different spec is refused
+    let other =
+        topocert::spec::load(Path::new("specs/bypass.toml"), &Default::default()).expect("spec");
+    let e = Trainer::resume(dir.path(), &other).err().expect("refused");
+    assert!(e.to_string().contains("different spec"), "{e}");
+}

@@ -1,0 +1,237 @@
+//! `topocert train` and `topocert act` end to end: the verifier gate, a
+//! seeded quick MUPO run that must learn, resume, and rollouts.
+
+mod common;
+
+use common::topocert;
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+struct Gate {
+    verdict: String,
+    forced: bool,
+    required_modes: Option<u32>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Config {
+    algo: String,
+    seed: u64,
+    gate: Option<Gate>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Progress {
+    iteration: u64,
+}
+
+#[derive(Debug, Deserialize)]
+struct RunFile {
+    config: Config,
+    progress: Progress,
+}
+
+fn run_file(dir: &std::path::Path) -> RunFile {
+    let text = std::fs::read_to_string(dir.join("checkpoint/run.json")).expect("run.json");
+    serde_json::from_str(&text).expect("run file")
+}
+
+/// (iteration, mean_return, worst_h, goal_rate, safe_rate) rows.
+fn eval_rows(dir: &std::path::Path) -> Vec<[f64; 5]> {
+    let text = std::fs::read_to_string(dir.join("eval.csv")).expect("eval.csv");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("iteration,mean_return,worst_h,goal_rate,safe_rate")
+    );
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
+            [v[0], v[1], v[2], v[3], v[4]]
+        })
+        .collect()
+}
+
+#[test]
+fn gate_refuses_policies_the_verifier_rules_out() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("run");
+    let out_s = out.to_str().expect("utf8");
+    // ring: Theorem 2, so a continuous policy is refused
+    for algo in ["sac", "dsac"] {
+        let r = topocert(&["train", "specs/ring.toml", "--algo", algo, "--out", out_s]);
+        assert_eq!(r.code, 1, "{}", r.stderr);
+        assert!(
+            r.stderr.contains("refused") && r.stderr.contains("continuous-infeasible"),
+            "{}",
+            r.stderr
+        );
+        assert!(!out.exists(), "a refused run writes nothing");
+    }
+    // a one-component mixture is a continuous policy
+    let r = topocert(&[
+        "train",
+        "specs/ring.toml",
+        "--algo",
+        "mupo",
+        "--components",
+        "1",
+        "--out",
+        out_s,
+    ]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    // bypass: class-disjoint, also refused
+    let r = topocert(&[
+        "train",
+        "specs/bypass.toml",
+        "--algo",
+        "sac",
+        "--out",
+        out_s,
+    ]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("class-disjoint") || r.stderr.contains("only"),
+        "{}",
+        r.stderr
+    );
+    // --force trains it anyway and records it
+    let r = topocert(&[
+        "train",
+        "specs/ring.toml",
+        "--algo",
+        "sac",
+        "--force",
+        "--preset",
+        "quick",
+        "--iterations",
+        "30",
+        "--out",
+        out_s,
+        "--quiet",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(r.stderr.contains("warning: --force"), "{}", r.stderr);
+    let run = run_file(&out);
+    let gate = run.config.gate.expect("gate recorded");
+    assert!(gate.forced);
+    assert_eq!(gate.verdict, "continuous-infeasible");
+    assert_eq!(gate.required_modes, Some(2));
+    assert_eq!(run.config.algo, "sac");
+    // the same directory is not overwritten
+    let r = topocert(&["train", "specs/ring.toml", "--algo", "mupo", "--out", out_s]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("--resume"), "{}", r.stderr);
+}
+
+#[test]
+fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("ring");
+    let out_s = out.to_str().expect("utf8");
+    let r = topocert(&[
+        "train",
+        "specs/ring.toml",
+        "--algo",
+        "mupo",
+        "--preset",
+        "quick",
+        "--iterations",
+        "1000",
+        "--seed",
+        "1",
+        "--out",
+        out_s,
+        "--quiet",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let run = run_file(&out);
+    assert_eq!(
+        (
+            run.config.seed,
+            run.progress.iteration,
+            run.config.algo.as_str()
+        ),
+        (1, 1000, "mupo")
+    );
+    // resume to 1500 iterations: the log goes on from the checkpoint
+    let r = topocert(&[
+        "train",
+        "specs/ring.toml",
+        "--resume",
+        out_s,
+        "--iterations",
+        "1500",
+        "--quiet",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(run_file(&out).progress.iteration, 1500);
+    let rows = eval_rows(&out);
+    let its: Vec<u64> = rows.iter().map(|r| r[0] as u64).collect();
+    assert_eq!(its, vec![0, 500, 1000, 1500]);
+    let (untrained, trained) = (rows[0], rows[rows.len() - 1]);
+    // the learned policy must be far better than the untrained one on the
+    // fixed evaluation starts, and safe from most of them
+    assert!(
+        trained[1] > untrained[1] + 50.0,
+        "return {} -> {}",
+        untrained[1],
+        trained[1]
+    );
+    assert!(trained[4] >= 0.5, "safe rate {}", trained[4]);
+    let train_csv = std::fs::read_to_string(out.join("train.csv")).expect("train.csv");
+    assert_eq!(train_csv.lines().count(), 1 + 15, "{train_csv}");
+
+    // act: one rollout, JSON and exit code agree
+    let r = topocert(&[
+        "act",
+        out_s,
+        "--spec",
+        "specs/ring.toml",
+        "--start",
+        "-1.75,0",
+        "--json",
+        "-",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).expect("json");
+    let ok = v["safe"].as_bool().expect("safe") && v["reached_goal"].as_bool().expect("goal");
+    assert_eq!(r.code, if ok { 0 } else { 1 }, "{}", r.stdout);
+    let traj = v["trajectory"].as_array().expect("trajectory");
+    assert_eq!(traj.len() as u64, v["steps"].as_u64().expect("steps"));
+    let worst = traj
+        .iter()
+        .map(|s| s["h"].as_f64().expect("h"))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(worst, v["worst_h"].as_f64().expect("worst"));
+    // bad input: a start that is not two numbers, a missing checkpoint
+    let r = topocert(&["act", out_s, "--spec", "specs/ring.toml", "--start", "1"]);
+    assert_eq!(r.code, 2);
+    let r = topocert(&[
+        "act",
+        "/nonexistent",
+        "--spec",
+        "specs/ring.toml",
+        "--start",
+        "1,0",
+    ]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("no checkpoint"), "{}", r.stderr);
+    // a spec for another simulator is refused
+    let r = topocert(&[
+        "act",
+        out_s,
+        "--spec",
+        "specs/bypass.toml",
+        "--start",
+        "0,0",
+    ]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("trained on point-mass"), "{}", r.stderr);
+}
+
+#[test]
+fn spec_without_train_section_is_a_clear_error() {
+    let r = topocert(&["train", "specs/two-rings.toml", "--algo", "mupo"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("no [train] section"), "{}", r.stderr);
+}
