@@ -148,6 +148,9 @@ fn micro(repeats: usize) {
     time("gelu (fast erf)", &|| {
         topocert::rl::nn::gelu(&x).expect("gelu");
     });
+    time("affine x * 2 + 1 (memory-bound baseline)", &|| {
+        x.affine(2.0, 1.0).expect("affine");
+    });
     time("gelu_erf (candle)", &|| {
         x.gelu_erf().expect("gelu");
     });
@@ -163,6 +166,19 @@ fn micro(repeats: usize) {
     let w1 = w2.narrow(0, 0, 1).expect("t");
     time("matmul x @ w1.t() (256 -> 1)", &|| {
         x.matmul(&w1.t().expect("t")).expect("mm");
+    });
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let net = topocert::rl::nn::Mlp::new(16, 256, 3, 2, &mut rng, &dev).expect("mlp");
+    let st = Tensor::randn(0f32, 1.0, (256, 14), &dev).expect("t");
+    let ac = Tensor::randn(0f32, 1.0, (81, 2), &dev).expect("t");
+    time("forward_pairs 256 x 81 (critic)", &|| {
+        net.forward_pairs(&st, &ac, Some(0)).expect("fwd");
+    });
+    let h = Tensor::randn(0f32, 1.0, (20_736, 256), &dev).expect("t");
+    time("one hidden layer forward (frozen)", &|| {
+        let l = &net.layers[1];
+        let w = l.effective_weight(true).expect("w");
+        h.matmul(&w.t().expect("t")).expect("mm").broadcast_add(&l.bias.as_tensor().detach()).expect("add");
     });
     let bias = Tensor::randn(0f32, 1.0, 256, &dev).expect("t");
     time("broadcast add bias", &|| {
