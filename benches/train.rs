@@ -44,6 +44,10 @@ fn main() {
     let threads: usize = arg("--threads", 1);
     // SAFETY: before any thread starts.
     unsafe { std::env::set_var("RAYON_NUM_THREADS", threads.to_string()) };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .expect("thread pool");
     let repeats: usize = arg("--repeats", 5);
     let iters: u64 = arg("--iters", 20);
     let only: String = arg("--algo", "all".to_string());
@@ -97,27 +101,35 @@ fn main() {
             let p = topocert::spec::load(Path::new(spec), &Default::default()).expect("spec");
             let sim = Sim::from_problem(&p).expect("sim");
             let mut rng = ChaCha8Rng::seed_from_u64(2);
+            let n_env = 4096;
+            let rounds = 250;
+            let mut states: Vec<_> = (0..n_env)
+                .map(|_| sim.reset(sim.sample_start(&mut rng)))
+                .collect();
+            let acts: Vec<f32> = (0..n_env * 2)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let mut next = vec![0f32; n_env * sim.obs_dim()];
             let mut times = Vec::new();
-            let n = 1_000_000u64;
             for _ in 0..repeats {
-                let mut s = sim.reset(sim.sample_start(&mut rng));
-                let mut obs = vec![0f32; sim.obs_dim()];
                 let t0 = Instant::now();
-                for _ in 0..n {
-                    let a = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
-                    let st = sim.step(&mut s, a, Mode::Train);
-                    sim.observe(&s, &mut obs);
-                    if st.done {
-                        s = sim.reset(sim.sample_start(&mut rng));
+                for _ in 0..rounds {
+                    let steps =
+                        topocert::sim::step_all(&sim, &mut states, &acts, Mode::Train, &mut next);
+                    for (s, st) in states.iter_mut().zip(steps) {
+                        if st.done {
+                            *s = sim.reset(sim.sample_start(&mut rng));
+                        }
                     }
                 }
-                times.push(n as f64 / t0.elapsed().as_secs_f64());
+                times.push((n_env * rounds) as f64 / t0.elapsed().as_secs_f64());
             }
             println!(
-                "{} ({}): {:.2} M env steps/s per thread (median)",
+                "{} ({}): {:.2} M env steps/s ({} envs, median)",
                 sim.name(),
                 spec,
-                median(times) / 1e6
+                median(times) / 1e6,
+                n_env
             );
         }
     }
@@ -178,7 +190,10 @@ fn micro(repeats: usize) {
     time("one hidden layer forward (frozen)", &|| {
         let l = &net.layers[1];
         let w = l.effective_weight(true).expect("w");
-        h.matmul(&w.t().expect("t")).expect("mm").broadcast_add(&l.bias.as_tensor().detach()).expect("add");
+        h.matmul(&w.t().expect("t"))
+            .expect("mm")
+            .broadcast_add(&l.bias.as_tensor().detach())
+            .expect("add");
     });
     let bias = Tensor::randn(0f32, 1.0, 256, &dev).expect("t");
     time("broadcast add bias", &|| {

@@ -7,15 +7,20 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 use topocert::rl::agent::{Batch, Targets, mixture_log_density};
-use topocert::rl::{Agent, Algo, Hyper, Preset, Trainer};
+use topocert::rl::{Agent, Algo, FwdKl, Hyper, Preset, Trainer};
 
 const OBS: usize = 3;
 
 fn tiny(algo: Algo) -> (Agent, Batch, ChaCha8Rng) {
+    tiny_with(algo, FwdKl::Grid)
+}
+
+fn tiny_with(algo: Algo, fwd: FwdKl) -> (Agent, Batch, ChaCha8Rng) {
     let hyper = Hyper {
         hidden: 8,
         layers: 2,
         components: 2,
+        fwd_kl_method: fwd,
         ..Hyper::preset(Preset::Paper)
     };
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -77,8 +82,13 @@ fn close(analytic: f64, numeric: f64, what: &str) {
 
 #[test]
 fn actor_loss_gradient_matches_finite_differences() {
-    for algo in [Algo::Mupo, Algo::Sac, Algo::Dsac] {
-        let (agent, batch, _) = tiny(algo);
+    for (algo, fwd) in [
+        (Algo::Mupo, FwdKl::Grid),
+        (Algo::Mupo, FwdKl::Langevin),
+        (Algo::Sac, FwdKl::Grid),
+        (Algo::Dsac, FwdKl::Grid),
+    ] {
+        let (agent, batch, _) = tiny_with(algo, fwd);
         let (k, n) = (agent.policy.k, batch.rew.len());
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let eps: Vec<f32> = (0..n * k * 2)
@@ -94,8 +104,28 @@ fn actor_loss_gradient_matches_finite_differences() {
                 .to_scalar::<f32>()
                 .expect("s") as f64
         };
-        let a = agent.actor_loss(&batch, &eps, 0, &mut rng).expect("loss");
+        let a = agent
+            .actor_loss(&batch, &eps, 0, &mut ChaCha8Rng::seed_from_u64(1))
+            .expect("loss");
+        // MUPO's forward-KL term is active (and positive for an untrained
+        // policy); the baselines have none
+        assert_eq!(a.fwd_kl.is_some(), algo == Algo::Mupo);
+        if let Some(f) = a.fwd_kl {
+            assert!(f.is_finite() && f > 0.0, "{f}");
+        }
         let grads = a.loss.backward().expect("backward");
+        if fwd == FwdKl::Langevin {
+            // Langevin chains start at the component means, so the target
+            // moves with the policy's parameters while the loss treats it as
+            // a constant (a stop-gradient target): finite differences of the
+            // whole loss do not apply; the gradient must exist and be finite
+            let g = grads
+                .get(&agent.policy.sub.layers[0].weight)
+                .expect("gradient");
+            let v: Vec<f32> = g.flatten_all().expect("f").to_vec1().expect("v");
+            assert!(v.iter().all(|x| x.is_finite()) && v.iter().any(|x| *x != 0.0));
+            continue;
+        }
         let mut vars = vec![("sub", agent.policy.sub.layers[0].weight.clone())];
         vars.push(("sub out", agent.policy.sub.layers[2].weight.clone()));
         if let Some(g) = &agent.policy.gate {
@@ -107,7 +137,7 @@ fn actor_loss_gradient_matches_finite_differences() {
                 close(
                     grad_at(&grads, var, idx),
                     num,
-                    &format!("{} actor loss, {name}[{idx}]", algo.name()),
+                    &format!("{} {fwd:?} actor loss, {name}[{idx}]", algo.name()),
                 );
             }
         }

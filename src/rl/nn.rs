@@ -30,7 +30,8 @@ fn exp_neg(x: f32) -> f32 {
     let r = x - n * std::f32::consts::LN_2;
     let p = 1.0
         + r * (1.0
-            + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
     let ni = shifted.to_bits().wrapping_sub(MAGIC.to_bits());
     let scale = f32::from_bits(ni.wrapping_add(127) << 23);
     p * scale
@@ -449,12 +450,13 @@ impl Mlp {
     }
 }
 
-/// Adam (no weight decay) whose moments are plain tensors, so a checkpoint
-/// can save and restore them (candle-nn's AdamW keeps them private).
+/// Adam (no weight decay) whose moments are plain vectors, so a checkpoint
+/// can save and restore them (candle-nn's AdamW keeps them private). One
+/// pass per parameter over its numbers, instead of a dozen tensor ops.
 pub struct Adam {
     vars: Vec<Var>,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
     pub step: u64,
     pub beta1: f64,
     pub beta2: f64,
@@ -463,10 +465,7 @@ pub struct Adam {
 
 impl Adam {
     pub fn new(vars: Vec<Var>, beta1: f64, beta2: f64) -> Result<Adam> {
-        let m = vars
-            .iter()
-            .map(|v| v.as_tensor().zeros_like())
-            .collect::<Result<Vec<_>>>()?;
+        let m: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
         let v = m.clone();
         Ok(Adam {
             vars,
@@ -483,25 +482,39 @@ impl Adam {
     /// `grads` are left alone.
     pub fn step(&mut self, grads: &candle_core::backprop::GradStore, lr: f64) -> Result<()> {
         self.step += 1;
-        let c1 = 1.0 / (1.0 - self.beta1.powi(self.step as i32));
-        let c2 = 1.0 / (1.0 - self.beta2.powi(self.step as i32));
+        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
+        let c1 = (1.0 / (1.0 - self.beta1.powi(self.step as i32))) as f32;
+        let c2 = (1.0 / (1.0 - self.beta2.powi(self.step as i32))) as f32;
+        let (lr, eps) = (lr as f32, self.eps as f32);
         for ((var, m), v) in self.vars.iter().zip(&mut self.m).zip(&mut self.v) {
             let Some(g) = grads.get(var) else { continue };
-            *m = ((&*m * self.beta1)? + (g * (1.0 - self.beta1))?)?;
-            *v = ((&*v * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
-            let upd = ((&*m * c1)? / ((&*v * c2)?.sqrt()? + self.eps)?)?;
-            var.set(&(var.as_tensor() - (upd * lr)?)?)?;
+            let g: Vec<f32> = g.flatten_all()?.to_vec1()?;
+            let mut theta: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
+            for i in 0..theta.len() {
+                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                theta[i] -= lr * (m[i] * c1) / ((v[i] * c2).sqrt() + eps);
+            }
+            let t = Tensor::from_vec(theta, var.shape(), var.device())?;
+            var.set(&t)?;
         }
         Ok(())
     }
 
-    pub fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+    pub fn named(&self, prefix: &str) -> Result<Vec<(String, Tensor)>> {
         let mut out = Vec::new();
-        for (i, (m, v)) in self.m.iter().zip(&self.v).enumerate() {
-            out.push((format!("{prefix}.m.{i}"), m.clone()));
-            out.push((format!("{prefix}.v.{i}"), v.clone()));
+        for (i, ((m, v), var)) in self.m.iter().zip(&self.v).zip(&self.vars).enumerate() {
+            let dev = var.device();
+            out.push((
+                format!("{prefix}.m.{i}"),
+                Tensor::from_slice(m, var.shape(), dev)?,
+            ));
+            out.push((
+                format!("{prefix}.v.{i}"),
+                Tensor::from_slice(v, var.shape(), dev)?,
+            ));
         }
-        out
+        Ok(out)
     }
 
     pub fn load(
@@ -511,13 +524,21 @@ impl Adam {
         step: u64,
     ) -> Result<()> {
         for i in 0..self.m.len() {
-            let get = |k: String| {
+            let get = |k: String| -> Result<Vec<f32>> {
                 t.get(&k)
-                    .cloned()
-                    .ok_or_else(|| candle_core::Error::Msg(format!("checkpoint lacks tensor {k}")))
+                    .ok_or_else(|| candle_core::Error::Msg(format!("checkpoint lacks tensor {k}")))?
+                    .flatten_all()?
+                    .to_vec1()
             };
-            self.m[i] = get(format!("{prefix}.m.{i}"))?;
-            self.v[i] = get(format!("{prefix}.v.{i}"))?;
+            let (m, v) = (
+                get(format!("{prefix}.m.{i}"))?,
+                get(format!("{prefix}.v.{i}"))?,
+            );
+            if m.len() != self.m[i].len() || v.len() != self.v[i].len() {
+                candle_core::bail!("checkpoint optimizer state {prefix}.{i} has the wrong size");
+            }
+            self.m[i] = m;
+            self.v[i] = v;
         }
         self.step = step;
         Ok(())

@@ -342,16 +342,14 @@ impl Trainer {
             let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
             self.agent.policy.sample(&t, &mut self.rng)?.0
         };
-        let mut next = vec![0f32; od];
-        for i in 0..n {
-            let a = [acts[i * ad] as f64, acts[i * ad + 1] as f64];
-            let st = self.sim.step(&mut self.envs[i], a, Mode::Train);
-            self.sim.observe(&self.envs[i], &mut next);
+        let mut next = vec![0f32; n * od];
+        let steps = sim::step_all(&self.sim, &mut self.envs, &acts, Mode::Train, &mut next);
+        for (i, st) in steps.iter().enumerate() {
             self.replay.push(
                 &obs[i * od..(i + 1) * od],
                 &acts[i * ad..(i + 1) * ad],
                 st.reward as f32,
-                &next,
+                &next[i * od..(i + 1) * od],
                 st.terminal,
             );
             self.env_return[i] += st.reward;
@@ -474,8 +472,8 @@ impl Trainer {
                 .collect::<std::collections::HashMap<_, _>>(),
             new.join("policy.safetensors"),
         )?;
-        let mut state = self.agent.policy_opt.named("adam.policy");
-        state.extend(self.agent.critic_opt.named("adam.critic"));
+        let mut state = self.agent.policy_opt.named("adam.policy")?;
+        state.extend(self.agent.critic_opt.named("adam.critic")?);
         state.extend(self.replay.named(self.agent.device())?);
         candle_core::safetensors::save(
             &state

@@ -174,6 +174,43 @@ impl Sim {
     }
 }
 
+/// Steps every environment once (`actions` row-major, `act_dim` per
+/// environment) and writes each one's next observation; in parallel over
+/// rayon's threads when there are many, with the same results in the same
+/// order either way.
+pub fn step_all(
+    sim: &Sim,
+    states: &mut [State],
+    actions: &[f32],
+    mode: Mode,
+    next_obs: &mut [f32],
+) -> Vec<Step> {
+    use rayon::prelude::*;
+    let (od, ad) = (sim.obs_dim(), sim.act_dim());
+    let one = |(i, (s, o)): (usize, (&mut State, &mut [f32]))| {
+        let a = [actions[i * ad] as f64, actions[i * ad + 1] as f64];
+        let st = sim.step(s, a, mode);
+        sim.observe(s, o);
+        st
+    };
+    if states.len() >= 256 {
+        states
+            .par_iter_mut()
+            .zip(next_obs.par_chunks_mut(od))
+            .enumerate()
+            .with_min_len(64)
+            .map(one)
+            .collect()
+    } else {
+        states
+            .iter_mut()
+            .zip(next_obs.chunks_mut(od))
+            .enumerate()
+            .map(one)
+            .collect()
+    }
+}
+
 /// A point drawn uniformly from a shape: by arc length on curves, by area
 /// (rejection in the bounding box) on regions.
 pub fn sample_shape<R: Rng>(shape: &Shape, rng: &mut R) -> Pt {
