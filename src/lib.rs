@@ -10,6 +10,7 @@
 pub mod analysis;
 pub mod certificate;
 pub mod classes;
+pub mod falsify;
 pub mod geometry;
 pub mod grid;
 pub mod render;

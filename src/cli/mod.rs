@@ -3,6 +3,7 @@
 
 mod act;
 mod check;
+mod confirm;
 mod render;
 mod train;
 mod verify;
@@ -34,6 +35,8 @@ enum Cmd {
     Render(render::Args),
     Train(train::Args),
     Act(act::Args),
+    Falsify(confirm::FalsifyArgs),
+    Confirm(confirm::ConfirmArgs),
 }
 
 /// Exit codes of DESIGN.md.
@@ -61,6 +64,8 @@ pub fn run() -> ExitCode {
         Cmd::Render(a) => render::run(a),
         Cmd::Train(a) => train::run(a),
         Cmd::Act(a) => act::run(a),
+        Cmd::Falsify(a) => confirm::run_falsify(a),
+        Cmd::Confirm(a) => confirm::run_confirm(a),
     };
     ExitCode::from(code)
 }

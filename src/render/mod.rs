@@ -24,19 +24,19 @@ pub enum RenderError {
     Draw(String),
 }
 
-fn draw_err<E: std::fmt::Debug>(e: E) -> RenderError {
+pub(crate) fn draw_err<E: std::fmt::Debug>(e: E) -> RenderError {
     RenderError::Draw(format!("{e:?}"))
 }
 
-const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
-const INIT: RGBColor = RGBColor(33, 102, 172);
-const GOAL: RGBColor = RGBColor(27, 158, 119);
+pub(crate) const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
+pub(crate) const INIT: RGBColor = RGBColor(33, 102, 172);
+pub(crate) const GOAL: RGBColor = RGBColor(27, 158, 119);
 const WITNESS: RGBColor = RGBColor(215, 48, 39);
 const MIXED: RGBColor = RGBColor(222, 222, 222);
 const BLOCKED: RGBColor = RGBColor(160, 160, 160);
 
 /// Outline of a shape as closed polygons (regions) or polylines (curves).
-fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
+pub(crate) fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
     let circle = |c: Pt, r: f64| -> Vec<Pt> {
         (0..72)
             .map(|k| {
@@ -89,11 +89,18 @@ fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
     }
 }
 
-/// Renders the analysis to `path` (.svg or .png).
-pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError> {
+pub mod sweep;
+
+/// Registers the embedded font once.
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
+}
+
+/// Renders the analysis to `path` (.svg or .png).
+pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError> {
+    register_font();
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -123,7 +130,9 @@ pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError>
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), RenderError> {
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+) -> Result<(), RenderError> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)

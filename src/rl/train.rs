@@ -168,10 +168,24 @@ pub struct EvalSummary {
     pub safe_rate: f64,
 }
 
-/// Rolls the deterministic policy out from every start, in lockstep.
+/// A deterministic state-feedback controller: a batch of observations
+/// (`n` rows of `obs_dim`) to actions in [-1, 1]^2 and the mode used.
+pub trait Controller {
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError>;
+}
+
+impl Controller for Agent {
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        let t = Tensor::from_slice(obs, (n, obs.len() / n.max(1)), self.device())?;
+        let (acts, modes) = self.policy.act(&t)?;
+        Ok((acts.iter().map(|a| [a[0], a[1]]).collect(), modes))
+    }
+}
+
+/// Rolls a deterministic controller out from every start, in lockstep.
 pub fn rollouts(
     sim: &Sim,
-    agent: &Agent,
+    agent: &dyn Controller,
     starts: &[Pt],
     trace: bool,
 ) -> Result<Vec<Rollout>, TrainError> {
@@ -202,8 +216,7 @@ pub fn rollouts(
         for (j, &i) in active.iter().enumerate() {
             sim.observe(&states[i], &mut obs[j * od..(j + 1) * od]);
         }
-        let t = Tensor::from_slice(&obs, (active.len(), od), agent.device())?;
-        let (acts, modes) = agent.policy.act(&t)?;
+        let (acts, modes) = agent.act(&obs, active.len())?;
         let mut still = Vec::with_capacity(active.len());
         for (j, &i) in active.iter().enumerate() {
             let a = [acts[j][0], acts[j][1]];

@@ -1,0 +1,417 @@
+//! Sweeps of X_init in closed loop, and the falsifier: where a continuous
+//! policy's trajectories change class between two neighbouring starts, it
+//! must violate a constraint (or miss the goal) from some start in between;
+//! bisection finds that start. For a bifurcated policy the same bisection
+//! locates its mode switch and checks both sides of it.
+//!
+//! The class of a trajectory is, per obstacle, the angle it sweeps around
+//! the obstacle's centre (from the start point, then every step). Two
+//! trajectories whose angles differ by more than pi around some obstacle
+//! pass it on different sides; along a continuous family of safe
+//! trajectories the angles vary continuously, so such a pair brackets a
+//! start whose trajectory is unsafe, misses the goal, or jumps.
+
+use crate::analysis::Report;
+use crate::classes::side_word;
+use crate::geometry::{Pt, Shape, dist};
+use crate::rl::train::{Controller, Rollout, TraceStep, TrainError, rollouts};
+use crate::sim::Sim;
+use crate::spec::Problem;
+use serde::{Deserialize, Serialize};
+
+/// A curve of X_init to sweep: a chain of points, closed or open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Piece {
+    pub points: Vec<Pt>,
+    pub closed: bool,
+    /// Where the piece comes from (`init` or `witness loop`).
+    pub source: String,
+}
+
+impl Piece {
+    pub fn length(&self) -> f64 {
+        let mut l: f64 = self.points.windows(2).map(|w| dist(w[0], w[1])).sum();
+        if self.closed && self.points.len() > 1 {
+            l += dist(self.points[self.points.len() - 1], self.points[0]);
+        }
+        l
+    }
+
+    /// The point at fraction `s` of the length (wrapping when closed).
+    pub fn at(&self, s: f64) -> Pt {
+        let mut pts = self.points.clone();
+        let s = if self.closed {
+            pts.push(self.points[0]);
+            s.rem_euclid(1.0)
+        } else {
+            s.clamp(0.0, 1.0)
+        };
+        crate::sim::point_along(&pts, s)
+    }
+}
+
+/// The curves of X_init to sweep: X_init itself when it is a curve (each
+/// part of a union of curves), else the verifier's witness loop inside it.
+pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
+    fn of(shape: &Shape) -> Option<Vec<Piece>> {
+        let piece = |points: Vec<Pt>, closed| Piece {
+            points,
+            closed,
+            source: "init".into(),
+        };
+        match shape {
+            Shape::Point(q) => Some(vec![piece(vec![*q], false)]),
+            Shape::Segment(a, b) => Some(vec![piece(vec![*a, *b], false)]),
+            Shape::Polyline(v) => Some(vec![piece(v.clone(), false)]),
+            Shape::Loop(v) => Some(vec![piece(v.clone(), true)]),
+            Shape::Union(parts) => {
+                let mut out = Vec::new();
+                for part in parts {
+                    out.extend(of(part)?);
+                }
+                Some(out)
+            }
+            _ => None,
+        }
+    }
+    if let Some(v) = of(&p.init) {
+        return Ok(v);
+    }
+    match &report.init.witness {
+        Some(w) => Ok(vec![Piece {
+            points: w.loop_pts.clone(),
+            closed: true,
+            source: "witness loop".into(),
+        }]),
+        None => Err(
+            "X_init is a region without a noncontractible witness loop; sweeps need a curve (give X_init as a segment, polyline or loop)"
+                .into(),
+        ),
+    }
+}
+
+/// One start of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// Fraction of the piece's length.
+    pub s: f64,
+    pub start: Pt,
+    pub safe: bool,
+    pub reached_goal: bool,
+    pub worst_h: f64,
+    pub ret: f64,
+    /// Readable class (the verifier's words with `[dynamics]`).
+    pub class: String,
+    /// Angle swept around each obstacle's centre (radians).
+    pub angles: Vec<f64>,
+    pub first_mode: usize,
+    pub action0: [f64; 2],
+}
+
+impl Outcome {
+    pub fn ok(&self) -> bool {
+        self.safe && self.reached_goal
+    }
+
+    /// Do the two trajectories pass some obstacle on different sides?
+    pub fn other_class(&self, o: &Outcome) -> bool {
+        self.angles
+            .iter()
+            .zip(&o.angles)
+            .any(|(a, b)| (a - b).abs() > std::f64::consts::PI)
+    }
+}
+
+fn centres(p: &Problem) -> Vec<(String, Pt)> {
+    p.obstacles
+        .iter()
+        .map(|o| (o.name.clone(), o.shape.bbox().center()))
+        .collect()
+}
+
+fn swept_angle(c: Pt, pts: &[Pt]) -> f64 {
+    let mut total = 0.0;
+    for w in pts.windows(2) {
+        let a0 = (w[0][1] - c[1]).atan2(w[0][0] - c[0]);
+        let a1 = (w[1][1] - c[1]).atan2(w[1][0] - c[0]);
+        let mut d = a1 - a0;
+        while d > std::f64::consts::PI {
+            d -= std::f64::consts::TAU;
+        }
+        while d < -std::f64::consts::PI {
+            d += std::f64::consts::TAU;
+        }
+        total += d;
+    }
+    total
+}
+
+/// Class words of a trajectory (positions in the spec's plane).
+fn class_words(p: &Problem, pts: &[Pt], angles: &[f64]) -> String {
+    let words: Vec<String> = centres(p)
+        .iter()
+        .zip(angles)
+        .filter_map(|((name, c), a)| match &p.dynamics {
+            Some(d) => {
+                let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+                let at = pts.iter().find(|q| q[pa] >= c[pa])?;
+                Some(format!("{name}: {}", side_word(p, d, at[ca] > c[ca])))
+            }
+            None if a.abs() >= std::f64::consts::FRAC_PI_2 => Some(format!(
+                "{name}: {}",
+                if *a > 0.0 {
+                    "counter-clockwise"
+                } else {
+                    "clockwise"
+                }
+            )),
+            None => None,
+        })
+        .collect();
+    if words.is_empty() {
+        "direct".into()
+    } else {
+        words.join(", ")
+    }
+}
+
+fn outcome(p: &Problem, s: f64, r: &Rollout) -> Outcome {
+    let mut pts = vec![r.start];
+    if let Some(tr) = &r.trace {
+        pts.extend(tr.iter().map(|t| t.position));
+    }
+    let angles: Vec<f64> = centres(p)
+        .iter()
+        .map(|(_, c)| swept_angle(*c, &pts))
+        .collect();
+    Outcome {
+        s,
+        start: r.start,
+        safe: r.safe,
+        reached_goal: r.reached_goal,
+        worst_h: r.worst_h,
+        ret: r.ret,
+        class: class_words(p, &pts, &angles),
+        angles,
+        first_mode: r.first_mode,
+        action0: r
+            .trace
+            .as_ref()
+            .and_then(|t| t.first())
+            .map(|t| t.action)
+            .unwrap_or([0.0, 0.0]),
+    }
+}
+
+/// The sim's start for a point of the piece: the same point.
+fn run(
+    p: &Problem,
+    sim: &Sim,
+    ctrl: &dyn Controller,
+    piece: &Piece,
+    ss: &[f64],
+) -> Result<(Vec<Outcome>, Vec<Rollout>), TrainError> {
+    let starts: Vec<Pt> = ss.iter().map(|&s| piece.at(s)).collect();
+    let rs = rollouts(sim, ctrl, &starts, true)?;
+    Ok((
+        ss.iter().zip(&rs).map(|(&s, r)| outcome(p, s, r)).collect(),
+        rs,
+    ))
+}
+
+/// `n` starts evenly along the piece (the closing point is not repeated).
+pub fn sweep(
+    p: &Problem,
+    sim: &Sim,
+    ctrl: &dyn Controller,
+    piece: &Piece,
+    n: usize,
+) -> Result<Vec<Outcome>, TrainError> {
+    let n = n.max(2);
+    let ss: Vec<f64> = (0..n)
+        .map(|i| {
+            if piece.closed {
+                i as f64 / n as f64
+            } else {
+                i as f64 / (n - 1) as f64
+            }
+        })
+        .collect();
+    // in chunks, so memory for traces stays small
+    let mut out = Vec::with_capacity(n);
+    for chunk in ss.chunks(256) {
+        out.extend(run(p, sim, ctrl, piece, chunk)?.0);
+    }
+    Ok(out)
+}
+
+/// A start from which the policy fails, with where and when.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    pub s: f64,
+    pub start: Pt,
+    pub safe: bool,
+    pub reached_goal: bool,
+    /// First violation: time, place, and the largest h of the episode.
+    pub violation_time: Option<f64>,
+    pub violation_place: Option<Pt>,
+    pub worst_h: f64,
+    /// How it was found: `sweep` or `bisection between <class> and <class>`.
+    pub found_by: String,
+    pub trajectory: Vec<TraceStep>,
+}
+
+fn failure(o: &Outcome, r: &Rollout, found_by: String) -> Failure {
+    let tr = r.trace.clone().unwrap_or_default();
+    let first = tr.iter().find(|t| t.h > 0.0);
+    Failure {
+        s: o.s,
+        start: o.start,
+        safe: o.safe,
+        reached_goal: o.reached_goal,
+        violation_time: first.map(|t| t.t),
+        violation_place: first.map(|t| t.position),
+        worst_h: o.worst_h,
+        found_by,
+        trajectory: tr,
+    }
+}
+
+/// Two neighbouring starts that the bisection could not separate by a
+/// failing start: the trajectory jumps there (a discontinuous policy, or a
+/// continuous one steeper than the tolerance resolves).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Jump {
+    pub left: Outcome,
+    pub right: Outcome,
+}
+
+/// What the falsifier found on one piece.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Falsified {
+    pub failures: Vec<Failure>,
+    pub jumps: Vec<Jump>,
+    pub rollouts: usize,
+}
+
+/// What a rollout needs: the spec, the simulator, the controller, the piece.
+type Ctx<'a> = (&'a Problem, &'a Sim, &'a dyn Controller, &'a Piece);
+
+/// Bisects between `a` and `b` (fractions, b > a; may exceed 1 on a closed
+/// piece), keeping the two ends in different classes, until a failing start
+/// is found or they are `tol` apart.
+fn bisect(
+    (p, sim, ctrl, piece): Ctx,
+    mut a: Outcome,
+    mut b: Outcome,
+    tol: f64,
+    count: &mut usize,
+) -> Result<Result<Jump, (Outcome, Rollout)>, TrainError> {
+    while b.s - a.s > tol {
+        let m = 0.5 * (a.s + b.s);
+        let (mut o, mut r) = run(p, sim, ctrl, piece, &[m])?;
+        *count += 1;
+        let (o, r) = (o.remove(0), r.remove(0));
+        if !o.ok() {
+            return Ok(Err((o, r)));
+        }
+        if o.other_class(&a) {
+            b = o;
+        } else {
+            a = o;
+        }
+    }
+    Ok(Ok(Jump { left: a, right: b }))
+}
+
+fn neighbours(piece: &Piece, sweep: &[Outcome]) -> Vec<(Outcome, Outcome)> {
+    let mut v: Vec<(Outcome, Outcome)> = sweep
+        .windows(2)
+        .map(|w| (w[0].clone(), w[1].clone()))
+        .collect();
+    if piece.closed && sweep.len() > 1 {
+        let mut last = sweep[0].clone();
+        last.s += 1.0;
+        v.push((sweep[sweep.len() - 1].clone(), last));
+    }
+    v
+}
+
+/// Failing starts: those of the sweep, and one found by bisection between
+/// every pair of neighbouring successful starts in different classes.
+/// `tol` is a fraction of the piece's length.
+pub fn falsify(
+    p: &Problem,
+    sim: &Sim,
+    ctrl: &dyn Controller,
+    piece: &Piece,
+    sweep: &[Outcome],
+    tol: f64,
+) -> Result<Falsified, TrainError> {
+    let mut out = Falsified {
+        failures: Vec::new(),
+        jumps: Vec::new(),
+        rollouts: 0,
+    };
+    // failing sweep starts: report the worst few in full
+    let mut failing: Vec<&Outcome> = sweep.iter().filter(|o| !o.ok()).collect();
+    failing.sort_by(|x, y| y.worst_h.total_cmp(&x.worst_h));
+    for o in failing.iter().take(3) {
+        let (mut os, mut rs) = run(p, sim, ctrl, piece, &[o.s])?;
+        out.rollouts += 1;
+        out.failures
+            .push(failure(&os.remove(0), &rs.remove(0), "sweep".into()));
+    }
+    for (a, b) in neighbours(piece, sweep) {
+        if !(a.ok() && b.ok() && a.other_class(&b)) {
+            continue;
+        }
+        let how = format!("bisection between `{}` and `{}`", a.class, b.class);
+        match bisect((p, sim, ctrl, piece), a, b, tol, &mut out.rollouts)? {
+            Err((o, r)) => out.failures.push(failure(&o, &r, how)),
+            Ok(j) => out.jumps.push(j),
+        }
+    }
+    Ok(out)
+}
+
+/// A mode switch of a mixture policy (the argmax gate at the start state
+/// changes), located to `tol`, with both sides rolled out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Switch {
+    pub left: Outcome,
+    pub right: Outcome,
+    pub both_safe: bool,
+}
+
+pub fn mode_switches(
+    p: &Problem,
+    sim: &Sim,
+    ctrl: &dyn Controller,
+    piece: &Piece,
+    sweep: &[Outcome],
+    tol: f64,
+) -> Result<Vec<Switch>, TrainError> {
+    let mut out = Vec::new();
+    for (mut a, mut b) in neighbours(piece, sweep) {
+        if a.first_mode == b.first_mode {
+            continue;
+        }
+        while b.s - a.s > tol {
+            let m = 0.5 * (a.s + b.s);
+            let (mut o, _) = run(p, sim, ctrl, piece, &[m])?;
+            let o = o.remove(0);
+            if o.first_mode == a.first_mode {
+                a = o;
+            } else {
+                b = o;
+            }
+        }
+        out.push(Switch {
+            both_safe: a.ok() && b.ok(),
+            left: a,
+            right: b,
+        });
+    }
+    Ok(out)
+}

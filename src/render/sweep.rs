@@ -1,0 +1,257 @@
+//! Pictures of policy sweeps: closed-loop trajectories around the critical
+//! start in the plane (the paper's Fig. 4g/h), the action at t = 0 against
+//! the start coordinate with each start coloured by its outcome (Fig. 4c/d),
+//! and training curves (Fig. 4e/f).
+
+use super::{GOAL, INIT, OBSTACLE, RenderError, draw_err, outlines};
+use crate::falsify::Outcome;
+use crate::geometry::Pt;
+use crate::spec::Problem;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One policy's part of a sweep picture.
+pub struct PolicyView<'a> {
+    pub name: &'a str,
+    pub sweep: &'a [Outcome],
+    /// (label, positions, safe and reached) of a few closed-loop rollouts.
+    pub trajectories: Vec<(String, Vec<Pt>, bool)>,
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(33, 102, 172),
+    RGBColor(230, 120, 20),
+    RGBColor(120, 60, 160),
+    RGBColor(27, 158, 119),
+];
+const FAIL: RGBColor = RGBColor(215, 48, 39);
+
+/// Draws with the backend the file extension names.
+macro_rules! with_backend {
+    ($path:expr, $size:expr, $body:ident ( $($arg:expr),* )) => {{
+        super::register_font();
+        let path: &Path = $path;
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("svg") => {
+                let root = SVGBackend::new(path, $size).into_drawing_area();
+                $body($($arg,)* &root)?;
+                root.present().map_err(draw_err)
+            }
+            Some("png") => {
+                let root = BitMapBackend::new(path, $size).into_drawing_area();
+                $body($($arg,)* &root)?;
+                root.present().map_err(draw_err)
+            }
+            other => Err(RenderError::Format(other.unwrap_or("").to_string())),
+        }
+    }};
+}
+
+/// Trajectories in the plane (top) and action at t = 0 against the start's
+/// position along the swept piece (bottom).
+pub fn sweep_picture(p: &Problem, views: &[PolicyView], path: &Path) -> Result<(), RenderError> {
+    with_backend!(path, (1100, 900), sweep_body(p, views))
+}
+
+fn sweep_body<DB: DrawingBackend>(
+    p: &Problem,
+    views: &[PolicyView],
+    root: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (top, bottom) = root.split_vertically(520);
+    plane(p, views, &top)?;
+    actions(views, &bottom)
+}
+
+fn plane<DB: DrawingBackend>(
+    p: &Problem,
+    views: &[PolicyView],
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    let b = p.bounds;
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "closed-loop trajectories around the critical start",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(p.axes[0].as_str())
+        .y_desc(p.axes[1].as_str())
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    for o in &p.obstacles {
+        for (pts, filled) in outlines(&o.shape) {
+            let poly: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
+            if filled {
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        poly,
+                        OBSTACLE.mix(0.5).filled(),
+                    )))
+                    .map_err(draw_err)?;
+            } else {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        poly,
+                        OBSTACLE.stroke_width(2),
+                    )))
+                    .map_err(draw_err)?;
+            }
+        }
+    }
+    for (shape, color) in [(&p.init, INIT), (&p.goal, GOAL)] {
+        for (pts, _) in outlines(shape) {
+            let poly: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    poly,
+                    color.stroke_width(3),
+                )))
+                .map_err(draw_err)?;
+        }
+    }
+    for (i, v) in views.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        for (j, (label, pts, ok)) in v.trajectories.iter().enumerate() {
+            let style = if *ok {
+                c.stroke_width(2)
+            } else {
+                FAIL.stroke_width(3)
+            };
+            let s = chart
+                .draw_series(LineSeries::new(pts.iter().map(|q| (q[0], q[1])), style))
+                .map_err(draw_err)?;
+            if j == 0 || !ok {
+                let name = format!("{}: {label}{}", v.name, if *ok { "" } else { " (fails)" });
+                let col = if *ok { c } else { FAIL };
+                s.label(name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(3))
+                });
+            }
+        }
+    }
+    super::legend(&mut chart)
+}
+
+fn actions<DB: DrawingBackend>(
+    views: &[PolicyView],
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "action at t = 0 (first component) against the start; red: violates or misses the goal",
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(0.0..1.0, -1.05..1.05)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("start: fraction of the swept piece of X_init")
+        .y_desc("action[0] in [-1, 1]")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    for (i, v) in views.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                v.sweep.iter().map(|o| (o.s, o.action0[0])),
+                c.stroke_width(2),
+            ))
+            .map_err(draw_err)?
+            .label(v.name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+        chart
+            .draw_series(
+                v.sweep
+                    .iter()
+                    .filter(|o| !o.ok())
+                    .map(|o| Circle::new((o.s, o.action0[0]), 3, FAIL.filled())),
+            )
+            .map_err(draw_err)?;
+    }
+    super::legend(&mut chart)
+}
+
+/// Evaluation return and worst constraint value against the iteration, one
+/// line per run: (name, rows of (iteration, mean return, worst h)).
+pub fn training_picture(runs: &[(String, Vec<[f64; 3]>)], path: &Path) -> Result<(), RenderError> {
+    with_backend!(path, (900, 660), training_body(runs))
+}
+
+fn training_body<DB: DrawingBackend>(
+    runs: &[(String, Vec<[f64; 3]>)],
+    root: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (top, bottom) = root.split_vertically(330);
+    curve(runs, &top, 1, "evaluation return")?;
+    curve(runs, &bottom, 2, "worst constraint value h (> 0 violates)")
+}
+
+fn curve<DB: DrawingBackend>(
+    runs: &[(String, Vec<[f64; 3]>)],
+    area: &DrawingArea<DB, Shift>,
+    col: usize,
+    title: &str,
+) -> Result<(), RenderError> {
+    let xs = runs.iter().flat_map(|r| r.1.iter().map(|x| x[0]));
+    let xmax = xs.fold(1.0f64, f64::max);
+    let ys: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.1.iter().map(|x| x[col]))
+        .collect();
+    let (ymin, ymax) = ys
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
+            (a.min(y), b.max(y))
+        });
+    let (ymin, ymax) = if ymin.is_finite() && ymax > ymin {
+        (ymin, ymax)
+    } else {
+        (-1.0, 1.0)
+    };
+    let pad = 0.05 * (ymax - ymin);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..xmax, (ymin - pad)..(ymax + pad))
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(draw_err)?;
+    for (i, (name, rows)) in runs.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r[0], r[col])),
+                c.stroke_width(2),
+            ))
+            .map_err(draw_err)?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+    }
+    super::legend(&mut chart)
+}

@@ -1,0 +1,100 @@
+//! The falsifier on hand-written controllers whose failing starts and mode
+//! switches are known: a steep but continuous controller must be caught
+//! failing between its two classes; a discontinuous one switches safely.
+
+use std::path::Path;
+use topocert::falsify::{self, Piece};
+use topocert::rl::train::{Controller, TrainError};
+use topocert::sim::Sim;
+
+/// Steers toward the lane y* = 2 side(y) and holds 1 m/s along x; `side` is
+/// `clamp(y / eps, -1, 1)` (continuous) or the sign of y (bifurcated).
+struct Lane {
+    eps: Option<f64>,
+}
+
+impl Controller for Lane {
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        let mut acts = Vec::with_capacity(n);
+        let mut modes = Vec::with_capacity(n);
+        for o in obs.chunks(6).take(n) {
+            // observation: position and velocity normalized by the space
+            // (centre (6, 0), half extents (8, 4)) and the speed limit 2
+            let (x, y) = (6.0 + 8.0 * o[0] as f64, 4.0 * o[1] as f64);
+            let (vx, vy) = (2.0 * o[2] as f64, 2.0 * o[3] as f64);
+            let side = match self.eps {
+                Some(e) => (y / e).clamp(-1.0, 1.0),
+                None if y >= 0.0 => 1.0,
+                None => -1.0,
+            };
+            let target = if x < 6.5 { 2.0 * side } else { 0.0 };
+            let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
+            let ax = (1.0 - vx) * 2.0 / 2.0;
+            acts.push([ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]);
+            modes.push(usize::from(side < 0.0));
+        }
+        Ok((acts, modes))
+    }
+}
+
+fn setup() -> (topocert::spec::Problem, Sim, Piece) {
+    let p = topocert::spec::load(
+        Path::new("tests/data/pass-pillar.toml"),
+        &Default::default(),
+    )
+    .expect("spec");
+    let sim = Sim::from_problem(&p).expect("sim");
+    let piece = Piece {
+        points: vec![[0.0, -2.0], [0.0, 2.0]],
+        closed: false,
+        source: "init".into(),
+    };
+    (p, sim, piece)
+}
+
+#[test]
+fn bisection_finds_the_failing_start_of_a_steep_continuous_controller() {
+    let (p, sim, piece) = setup();
+    let ctrl = Lane { eps: Some(0.02) };
+    // 100 starts: none at y = 0, none inside the narrow failing interval
+    let sweep = falsify::sweep(&p, &sim, &ctrl, &piece, 100).expect("sweep");
+    assert!(sweep.iter().all(|o| o.ok()), "every swept start succeeds");
+    let classes: std::collections::BTreeSet<&str> =
+        sweep.iter().map(|o| o.class.as_str()).collect();
+    assert_eq!(classes.len(), 2, "{classes:?}");
+    let f = falsify::falsify(&p, &sim, &ctrl, &piece, &sweep, 1e-9).expect("falsify");
+    assert_eq!(f.failures.len(), 1, "{:?}", f.jumps);
+    let fail = &f.failures[0];
+    assert!(fail.found_by.starts_with("bisection"), "{}", fail.found_by);
+    assert!(!fail.safe && fail.worst_h > 0.0);
+    // the failing start lies where the lane target cannot clear the pillar
+    assert!(fail.start[1].abs() < 0.02, "{:?}", fail.start);
+    let (t, q) = (
+        fail.violation_time.expect("time"),
+        fail.violation_place.expect("place"),
+    );
+    assert!(t > 0.0 && ((q[0] - 5.0).powi(2) + q[1].powi(2)).sqrt() <= 1.0 + 1e-9);
+    assert!(f.jumps.is_empty());
+}
+
+#[test]
+fn a_bifurcated_controller_switches_modes_safely_at_the_known_start() {
+    let (p, sim, piece) = setup();
+    let ctrl = Lane { eps: None };
+    let sweep = falsify::sweep(&p, &sim, &ctrl, &piece, 100).expect("sweep");
+    assert!(sweep.iter().all(|o| o.ok()));
+    let f = falsify::falsify(&p, &sim, &ctrl, &piece, &sweep, 1e-9).expect("falsify");
+    // no failing start exists: the class changes by a jump at y = 0
+    assert!(f.failures.is_empty());
+    assert_eq!(f.jumps.len(), 1);
+    let j = &f.jumps[0];
+    assert!(j.right.s - j.left.s <= 1e-9);
+    let sw = falsify::mode_switches(&p, &sim, &ctrl, &piece, &sweep, 1e-9).expect("switches");
+    assert_eq!(sw.len(), 1);
+    let w = &sw[0];
+    assert!(w.both_safe);
+    // the switch is at y = 0, i.e. the middle of the segment
+    assert!((w.left.s - 0.5).abs() < 1e-8 && (w.right.s - 0.5).abs() < 1e-8);
+    assert_ne!(w.left.first_mode, w.right.first_mode);
+    assert_ne!(w.left.class, w.right.class);
+}
