@@ -1,5 +1,11 @@
 //! A planar double integrator with bounded acceleration, for any spec: the
-//! obstacles, X_init and X_goal are the spec's own.
+//! obstacles, X_init and X_goal are the spec's own. Without `[dynamics]` both
+//! axes are actuated (|a_i| <= max_accel, speed <= max_speed). With
+//! `[dynamics]` it is exactly the verifier's model: the progress axis moves at
+//! the fixed rate, the control axis is a double integrator with the spec's
+//! acceleration and velocity bounds (the action's second number is unused),
+//! and the episode lasts the horizon, so the verifier's certificates speak
+//! about this simulator directly.
 
 use super::{Mode, SimError, State, Step};
 use crate::geometry::{Aabb, Pt, Shape};
@@ -22,6 +28,8 @@ pub struct PointMass {
     pub max_accel: f64,
     pub max_speed: f64,
     pub steps: u32,
+    /// The spec's `[dynamics]`, when the simulator follows it.
+    follow: Option<crate::spec::Dynamics>,
     penalty: f64,
     v0: Pt,
     goal_center: Pt,
@@ -85,6 +93,7 @@ impl PointMass {
             max_accel,
             max_speed,
             steps,
+            follow: dynamics.cloned(),
             penalty: train.float("penalty").unwrap_or(10.0),
             v0,
             goal_center: p.goal.bbox().center(),
@@ -162,28 +171,76 @@ impl PointMass {
         h
     }
 
-    pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
-        let acc = [
-            self.max_accel * a[0].clamp(-1.0, 1.0),
-            self.max_accel * a[1].clamp(-1.0, 1.0),
-        ];
-        let p0 = [s.x[0], s.x[1]];
+    /// The acceleration an action asks for, and the step without speed limits.
+    fn accelerate(&self, s: &State, a: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
         let dt = self.dt;
-        let mut v = [s.x[2] + acc[0] * dt, s.x[3] + acc[1] * dt];
+        let p0 = [s.x[0], s.x[1]];
+        let acc = match &self.follow {
+            Some(d) => {
+                let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+                let mut acc = [0.0; 2];
+                acc[1 - d.progress_axis] = lo + 0.5 * (a[0].clamp(-1.0, 1.0) + 1.0) * (hi - lo);
+                acc
+            }
+            None => [
+                self.max_accel * a[0].clamp(-1.0, 1.0),
+                self.max_accel * a[1].clamp(-1.0, 1.0),
+            ],
+        };
+        let v = [s.x[2] + acc[0] * dt, s.x[3] + acc[1] * dt];
         let p1 = [
             p0[0] + s.x[2] * dt + 0.5 * acc[0] * dt * dt,
             p0[1] + s.x[3] * dt + 0.5 * acc[1] * dt * dt,
         ];
+        (acc, v, p1)
+    }
+
+    pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
+        let p0 = [s.x[0], s.x[1]];
+        let s_v_before = [s.x[2], s.x[3]];
+        let dt = self.dt;
+        let (_, mut v, mut p1) = self.accelerate(s, a);
+        if let Some(d) = &self.follow {
+            // velocity bounds on the control axis: the exact motion that
+            // brakes (or coasts) at the bound once it is reached
+            let c = 1 - d.progress_axis;
+            let (vlo, vhi) = (d.velocity_bounds[0], d.velocity_bounds[1]);
+            if v[c] > vhi || v[c] < vlo {
+                let bound = if v[c] > vhi { vhi } else { vlo };
+                let acc = (v[c] - s.x[2 + c]) / dt;
+                let t_hit = if acc != 0.0 {
+                    ((bound - s.x[2 + c]) / acc).clamp(0.0, dt)
+                } else {
+                    0.0
+                };
+                p1[c] = p0[c]
+                    + s.x[2 + c] * t_hit
+                    + 0.5 * acc * t_hit * t_hit
+                    + bound * (dt - t_hit);
+                v[c] = bound;
+            }
+        }
         let speed = v[0].hypot(v[1]);
-        if speed > self.max_speed {
+        if self.follow.is_none() && speed > self.max_speed {
             v = [v[0] * self.max_speed / speed, v[1] * self.max_speed / speed];
         }
         s.x = [p1[0], p1[1], v[0], v[1], 0.0, 0.0];
         s.t += 1;
         let h = self.constraint(p0, p1);
         let progress = self.goal_distance(p0) - self.goal_distance(p1);
-        let mut reward =
-            0.5 * progress / (self.max_speed * dt) - 0.01 * (a[0] * a[0] + a[1] * a[1]);
+        let mut reward = match &self.follow {
+            // the spec's own running cost (SPEC-FORMAT's [dynamics] cost)
+            Some(d) => {
+                let c = 1 - d.progress_axis;
+                let acc = (v[c] - s_v_before[c]) / dt;
+                0.5 * progress / (d.progress_rate.abs().max(1e-9) * dt)
+                    - dt
+                        * (d.cost.track * (p1[c] - d.reference).powi(2)
+                            + d.cost.speed * (v[c] - d.speed_reference).powi(2)
+                            + d.cost.effort * acc * acc)
+            }
+            None => 0.5 * progress / (self.max_speed * dt) - 0.01 * (a[0] * a[0] + a[1] * a[1]),
+        };
         if h > mode.margin() {
             reward -= self.penalty;
         }
