@@ -13,6 +13,7 @@ const SHIPPED: &[(&str, &str, i32, i32)] = &[
     ("specs/two-rings.toml", "no-obstruction", 0, 0),
     ("specs/hallway.toml", "no-obstruction", 0, 0),
     ("specs/bypass.toml", "continuous-infeasible", 0, 1),
+    ("specs/bypass-point.toml", "continuous-infeasible", 0, 1),
     ("specs/encounter.toml", "continuous-infeasible", 0, 1),
     ("specs/bypass-far.toml", "continuous-suboptimal", 0, 0),
     ("specs/slalom.toml", "no-obstruction", 0, 0),
