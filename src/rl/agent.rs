@@ -575,10 +575,36 @@ impl Agent {
         let na = grid.len() / d;
         let n = obs.dim(0)?;
         let ga = Tensor::from_vec(grid.clone(), (na, d), &self.dev)?;
-        let q = self.critics.q[0]
-            .forward_pairs(obs, &ga, Some(0))?
-            .reshape((n, na))?;
-        let idx: Vec<u32> = q.argmax(1)?.to_vec1()?;
+        let best_of = |rows: &Tensor| -> Result<Vec<u32>> {
+            let m = rows.dim(0)?;
+            self.critics.q[0]
+                .forward_pairs(rows, &ga, Some(0))?
+                .reshape((m, na))?
+                .argmax(1)?
+                .to_vec1()
+        };
+        // with several threads, blocks of states in parallel (the products of
+        // one block are too small for the matrix kernel's own threading)
+        let threads = rayon::current_num_threads();
+        let idx: Vec<u32> = if threads > 1 && n >= 32 && obs.device().is_cpu() {
+            use rayon::prelude::*;
+            let chunk = n.div_ceil(threads);
+            let blocks: Vec<(usize, usize)> = (0..n)
+                .step_by(chunk)
+                .map(|s| (s, chunk.min(n - s)))
+                .collect();
+            let parts: Vec<Result<Vec<u32>>> = blocks
+                .par_iter()
+                .map(|&(s, len)| best_of(&obs.narrow(0, s, len)?))
+                .collect();
+            let mut all = Vec::with_capacity(n);
+            for p in parts {
+                all.extend(p?);
+            }
+            all
+        } else {
+            best_of(obs)?
+        };
         let best: Vec<f32> = idx
             .iter()
             .flat_map(|&i| grid[i as usize * d..(i as usize + 1) * d].to_vec())
