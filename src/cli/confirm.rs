@@ -273,7 +273,12 @@ type Trajectory = (String, Vec<[f64; 2]>, bool);
 /// Rollouts from a few starts around `s` for the pictures.
 fn views_around(l: &Loaded, piece: &Piece, s: f64) -> Result<Vec<Trajectory>, String> {
     let d = 0.01 / piece.length().max(1e-9);
-    let ss = [s - d, s, s + d];
+    let ss = if piece.closed {
+        [s - d, s, s + d]
+    } else {
+        let c = s.clamp(d, 1.0 - d);
+        [c - d, c, c + d]
+    };
     let starts: Vec<[f64; 2]> = ss.iter().map(|&x| piece.at(x)).collect();
     let rs = rollouts(&l.sim, &l.agent, &starts, true).map_err(|e| e.to_string())?;
     Ok(rs
@@ -290,17 +295,23 @@ fn views_around(l: &Loaded, piece: &Piece, s: f64) -> Result<Vec<Trajectory>, St
         .collect())
 }
 
-/// Where to look in the pictures: the first failure, else the first mode
-/// switch, else the middle.
-fn focus(r: &PolicyResult) -> f64 {
-    let pc = &r.pieces[0];
-    pc.falsified
-        .failures
-        .iter()
-        .find(|f| f.found_by != "sweep")
-        .or(pc.falsified.failures.first())
-        .map(|f| f.s)
-        .or(pc.switches.first().map(|w| 0.5 * (w.left.s + w.right.s)))
+/// Where to look in the pictures: a mixture's mode switch, else a failing
+/// start found by bisection, else any failing start, else the middle.
+fn focus(pols: &[(&str, &Loaded, &PolicyResult)]) -> f64 {
+    let first = |f: &dyn Fn(&PieceResult) -> Option<f64>| {
+        pols.iter().find_map(|(_, _, r)| r.pieces.first().and_then(f))
+    };
+    first(&|pc| pc.switches.first().map(|w| 0.5 * (w.left.s + w.right.s)))
+        .or_else(|| {
+            first(&|pc| {
+                pc.falsified
+                    .failures
+                    .iter()
+                    .find(|f| f.found_by != "sweep")
+                    .map(|f| f.s)
+            })
+        })
+        .or_else(|| first(&|pc| pc.falsified.failures.first().map(|f| f.s)))
         .unwrap_or(0.5)
 }
 
@@ -311,12 +322,7 @@ fn pictures(
     dir: &Path,
 ) -> Result<Vec<String>, String> {
     let mut views = Vec::new();
-    let s = pols
-        .iter()
-        .rev()
-        .map(|(_, _, r)| focus(r))
-        .next()
-        .unwrap_or(0.5);
+    let s = focus(pols);
     for (name, l, r) in pols {
         views.push(PolicyView {
             name,
