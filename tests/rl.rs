@@ -289,3 +289,21 @@ fn resume_continues_exactly_where_the_run_stopped() {
     let e = Trainer::resume(dir.path(), &other).err().expect("refused");
     assert!(e.to_string().contains("different spec"), "{e}");
 }
+
+#[test]
+fn a_non_finite_loss_stops_training_with_a_clear_error() {
+    let mut t = ring_trainer();
+    // fill the buffer past warm-up, then poison one critic weight
+    while t.agent.updates == 0 {
+        t.iterate().expect("iterate");
+    }
+    let w = &t.agent.critics.q[0].layers[0].weight;
+    let poisoned = Tensor::full(f32::NAN, w.shape(), &Device::Cpu).expect("t");
+    w.set(&poisoned).expect("set");
+    let e = t.iterate().err().expect("must stop");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("not finite") && msg.contains("critic loss"),
+        "{msg}"
+    );
+}

@@ -299,7 +299,8 @@ fn views_around(l: &Loaded, piece: &Piece, s: f64) -> Result<Vec<Trajectory>, St
 /// start found by bisection, else any failing start, else the middle.
 fn focus(pols: &[(&str, &Loaded, &PolicyResult)]) -> f64 {
     let first = |f: &dyn Fn(&PieceResult) -> Option<f64>| {
-        pols.iter().find_map(|(_, _, r)| r.pieces.first().and_then(f))
+        pols.iter()
+            .find_map(|(_, _, r)| r.pieces.first().and_then(f))
     };
     first(&|pc| pc.switches.first().map(|w| 0.5 * (w.left.s + w.right.s)))
         .or_else(|| {

@@ -459,7 +459,9 @@ impl Agent {
                 let mut c_std = Vec::with_capacity(n);
                 for i in 0..n {
                     let (qd, sd) = (qv[i] as f64, (sv[i] as f64).max(0.0));
-                    let yb = qd + (t.y_sample[i] - qd).clamp(-bound, bound);
+                    // max/min, not clamp: a non-finite bound must surface as a non-finite
+                    // loss (the NaN guard), not a panic
+                    let yb = qd + (t.y_sample[i] - qd).max(-bound).min(bound);
                     c_mean.push((-(t.y[i] - qd) / (sd * sd + DSAC_BIAS)) as f32);
                     c_std.push((-((qd - yb).powi(2) - sd * sd) / (sd.powi(3) + DSAC_BIAS)) as f32);
                     value += 0.5 * (t.y[i] - qd).powi(2) / n as f64;

@@ -213,10 +213,8 @@ impl PointMass {
                 } else {
                     0.0
                 };
-                p1[c] = p0[c]
-                    + s.x[2 + c] * t_hit
-                    + 0.5 * acc * t_hit * t_hit
-                    + bound * (dt - t_hit);
+                p1[c] =
+                    p0[c] + s.x[2 + c] * t_hit + 0.5 * acc * t_hit * t_hit + bound * (dt - t_hit);
                 v[c] = bound;
             }
         }
@@ -234,10 +232,9 @@ impl PointMass {
                 let c = 1 - d.progress_axis;
                 let acc = (v[c] - s_v_before[c]) / dt;
                 0.5 * progress / (d.progress_rate.abs().max(1e-9) * dt)
-                    - dt
-                        * (d.cost.track * (p1[c] - d.reference).powi(2)
-                            + d.cost.speed * (v[c] - d.speed_reference).powi(2)
-                            + d.cost.effort * acc * acc)
+                    - dt * (d.cost.track * (p1[c] - d.reference).powi(2)
+                        + d.cost.speed * (v[c] - d.speed_reference).powi(2)
+                        + d.cost.effort * acc * acc)
             }
             None => 0.5 * progress / (self.max_speed * dt) - 0.01 * (a[0] * a[0] + a[1] * a[1]),
         };
