@@ -300,7 +300,7 @@ fn a_non_finite_loss_stops_training_with_a_clear_error() {
     let w = &t.agent.critics.q[0].layers[0].weight;
     let poisoned = Tensor::full(f32::NAN, w.shape(), &Device::Cpu).expect("t");
     w.set(&poisoned).expect("set");
-    let e = t.iterate().err().expect("must stop");
+    let e = t.iterate().expect_err("must stop");
     let msg = e.to_string();
     assert!(
         msg.contains("not finite") && msg.contains("critic loss"),

@@ -235,3 +235,71 @@ fn spec_without_train_section_is_a_clear_error() {
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("no [train] section"), "{}", r.stderr);
 }
+
+#[test]
+fn confirm_and_falsify_run_end_to_end_and_agree_with_their_exit_codes() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("confirm");
+    let out_s = out.to_str().expect("utf8");
+    let r = topocert(&[
+        "confirm",
+        "specs/bypass-point.toml",
+        "--preset",
+        "quick",
+        "--iterations",
+        "600",
+        "--starts",
+        "101",
+        "--seed",
+        "2",
+        "--out",
+        out_s,
+    ]);
+    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(rep["confirmed"].as_bool(), Some(r.code == 0));
+    assert_eq!(rep["verdict"], "continuous-infeasible");
+    let base = &rep["baseline"]["pieces"][0];
+    // 101 swept starts plus the verifier's 5 critical states
+    assert_eq!(base["starts"].as_u64(), Some(106));
+    // the certificate says every continuous policy fails from some start of
+    // this segment; the falsifier must find one for the SAC baseline
+    let failures = base["falsified"]["failures"].as_array().expect("failures");
+    assert!(!failures.is_empty(), "{}", r.stdout);
+    let f = &failures[0];
+    assert!(f["safe"] == false || f["reached_goal"] == false);
+    for name in ["report.md", "sweep.svg", "sweep.png", "training.svg"] {
+        assert!(out.join(name).is_file(), "{name}");
+    }
+    // falsify alone on the same baseline: a failing start, exit 0
+    let sac = out.join("sac");
+    let r = topocert(&[
+        "falsify",
+        "specs/bypass-point.toml",
+        "--policy",
+        sac.to_str().expect("utf8"),
+        "--starts",
+        "101",
+        "--json",
+        "-",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).expect("json");
+    assert!(
+        !v["policy"]["pieces"][0]["falsified"]["failures"]
+            .as_array()
+            .expect("failures")
+            .is_empty()
+    );
+    // a spec without [train] has no simulator to sweep in
+    let r = topocert(&[
+        "falsify",
+        "specs/hallway.toml",
+        "--policy",
+        sac.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("no [train] section"), "{}", r.stderr);
+}

@@ -67,7 +67,7 @@ fn sweep_body<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(draw_err)?;
     let (top, bottom) = root.split_vertically(520);
     plane(p, views, &top)?;
-    actions(views, &bottom)
+    actions(p, views, &bottom)
 }
 
 fn plane<DB: DrawingBackend>(
@@ -147,10 +147,42 @@ fn plane<DB: DrawingBackend>(
     super::legend(&mut chart)
 }
 
+/// The start coordinate to plot against: the one axis along which the
+/// swept starts vary when the other is constant (a straight X_init such as
+/// Bypass's y0 segment), else the fraction of the piece.
+fn start_axis(p: &Problem, views: &[PolicyView]) -> (String, Option<usize>, (f64, f64)) {
+    let starts: Vec<Pt> = views
+        .iter()
+        .flat_map(|v| v.sweep.iter().map(|o| o.start))
+        .collect();
+    for axis in 0..2 {
+        let other = 1 - axis;
+        let fixed = starts
+            .iter()
+            .all(|q| (q[other] - starts[0][other]).abs() <= 1e-9 * (1.0 + q[other].abs()));
+        let (lo, hi) = starts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                (a.min(q[axis]), b.max(q[axis]))
+            });
+        if !starts.is_empty() && fixed && hi > lo {
+            return (format!("start {}", p.axes[axis]), Some(axis), (lo, hi));
+        }
+    }
+    (
+        "start: fraction of the swept piece of X_init".into(),
+        None,
+        (0.0, 1.0),
+    )
+}
+
 fn actions<DB: DrawingBackend>(
+    p: &Problem,
     views: &[PolicyView],
     area: &DrawingArea<DB, Shift>,
 ) -> Result<(), RenderError> {
+    let (xdesc, axis, (xlo, xhi)) = start_axis(p, views);
+    let xof = move |o: &Outcome| axis.map_or(o.s, |a| o.start[a]);
     let mut chart = ChartBuilder::on(area)
         .caption(
             "action at t = 0 (first component) against the start; red: violates or misses the goal",
@@ -159,11 +191,11 @@ fn actions<DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(48)
-        .build_cartesian_2d(0.0..1.0, -1.05..1.05)
+        .build_cartesian_2d(xlo..xhi, -1.05..1.05)
         .map_err(draw_err)?;
     chart
         .configure_mesh()
-        .x_desc("start: fraction of the swept piece of X_init")
+        .x_desc(xdesc.as_str())
         .y_desc("action[0] in [-1, 1]")
         .label_style(("sans-serif", 13))
         .draw()
@@ -172,7 +204,7 @@ fn actions<DB: DrawingBackend>(
         let c = COLORS[i % COLORS.len()];
         chart
             .draw_series(LineSeries::new(
-                v.sweep.iter().map(|o| (o.s, o.action0[0])),
+                v.sweep.iter().map(|o| (xof(o), o.action0[0])),
                 c.stroke_width(2),
             ))
             .map_err(draw_err)?
@@ -183,7 +215,7 @@ fn actions<DB: DrawingBackend>(
                 v.sweep
                     .iter()
                     .filter(|o| !o.ok())
-                    .map(|o| Circle::new((o.s, o.action0[0]), 3, FAIL.filled())),
+                    .map(|o| Circle::new((xof(o), o.action0[0]), 3, FAIL.filled())),
             )
             .map_err(draw_err)?;
     }
