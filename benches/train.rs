@@ -163,6 +163,13 @@ fn micro(repeats: usize) {
     time("affine x * 2 + 1 (memory-bound baseline)", &|| {
         x.affine(2.0, 1.0).expect("affine");
     });
+    let bias = Tensor::randn(0f32, 1.0, 256, &dev).expect("t");
+    time("bias add, then gelu (two passes)", &|| {
+        topocert::rl::nn::gelu(&x.broadcast_add(&bias).expect("add")).expect("gelu");
+    });
+    time("bias + gelu fused", &|| {
+        topocert::rl::nn::bias_gelu(&x, &bias).expect("gelu");
+    });
     time("gelu_erf (candle)", &|| {
         x.gelu_erf().expect("gelu");
     });

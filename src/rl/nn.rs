@@ -2,7 +2,9 @@
 //! normalization, PyTorch-style initialization from our own seeded RNG, and
 //! Adam with state that can be saved.
 
-use candle_core::{CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor, Var};
+use candle_core::{
+    CpuStorage, CustomOp1, CustomOp2, DType, Device, Layout, Result, Shape, Tensor, Var,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -144,6 +146,90 @@ impl CustomOp1 for FastGeluGrad {
     }
 }
 
+/// GELU(x + b) for x `[n, h]` and a bias b `[h]` in one pass (one
+/// allocation instead of two, one read of x instead of two).
+struct BiasGelu;
+
+#[inline(always)]
+fn bias_gelu_into(x: &[f32], b: &[f32], out: &mut [f32]) {
+    for (orow, xrow) in out.chunks_mut(b.len()).zip(x.chunks(b.len())) {
+        for ((o, &xv), &bv) in orow.iter_mut().zip(xrow).zip(b) {
+            *o = gelu_scalar(xv + bv);
+        }
+    }
+}
+
+/// [`bias_gelu_into`] compiled for AVX-512 or AVX2 when the CPU has them.
+fn bias_gelu_rows(x: &[f32], b: &[f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f")]
+        fn avx512(x: &[f32], b: &[f32], out: &mut [f32]) {
+            bias_gelu_into(x, b, out)
+        }
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2(x: &[f32], b: &[f32], out: &mut [f32]) {
+            bias_gelu_into(x, b, out)
+        }
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            unsafe { avx512(x, b, out) };
+            return;
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            unsafe { avx2(x, b, out) };
+            return;
+        }
+    }
+    bias_gelu_into(x, b, out)
+}
+
+impl CustomOp2 for BiasGelu {
+    fn name(&self) -> &'static str {
+        "bias-gelu"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (CpuStorage::F32(x), CpuStorage::F32(b)) = (s1, s2) else {
+            candle_core::bail!("bias gelu: f32 only")
+        };
+        let (Some((x0, x1)), Some((b0, b1))) = (l1.contiguous_offsets(), l2.contiguous_offsets())
+        else {
+            candle_core::bail!("bias gelu: contiguous inputs only")
+        };
+        let mut out = vec![0f32; x1 - x0];
+        bias_gelu_rows(&x[x0..x1], &b[b0..b1], &mut out);
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+    fn bwd(
+        &self,
+        x: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let pre = x.broadcast_add(b)?.contiguous()?;
+        let gx = grad.mul(&pre.apply_op1_no_bwd(&FastGeluGrad)?)?;
+        let gb = gx.sum(0)?;
+        Ok((Some(gx), Some(gb)))
+    }
+}
+
+/// GELU(x + bias) with the bias broadcast over rows; fused on the CPU.
+pub fn bias_gelu(x: &Tensor, bias: &Tensor) -> Result<Tensor> {
+    if x.device().is_cpu() && x.dtype() == DType::F32 && x.rank() == 2 {
+        x.contiguous()?.apply_op2(&bias.contiguous()?, BiasGelu)
+    } else {
+        x.broadcast_add(bias)?.gelu_erf()
+    }
+}
+
 /// Exact GELU; the vectorized kernel on the CPU, candle's elsewhere.
 pub fn gelu(x: &Tensor) -> Result<Tensor> {
     if x.device().is_cpu() && x.dtype() == DType::F32 {
@@ -224,13 +310,24 @@ impl Linear {
     }
 
     fn forward(&self, x: &Tensor, frozen: bool) -> Result<Tensor> {
+        let (w, b) = self.params(frozen)?;
+        x.matmul(&w.t()?)?.broadcast_add(&b)
+    }
+
+    /// GELU of the layer's output, bias and activation fused.
+    fn forward_gelu(&self, x: &Tensor, frozen: bool) -> Result<Tensor> {
+        let (w, b) = self.params(frozen)?;
+        bias_gelu(&x.matmul(&w.t()?)?, &b)
+    }
+
+    fn params(&self, frozen: bool) -> Result<(Tensor, Tensor)> {
         let w = self.effective_weight(frozen)?;
         let b = if frozen {
             self.bias.as_tensor().detach()
         } else {
             self.bias.as_tensor().clone()
         };
-        x.matmul(&w.t()?)?.broadcast_add(&b)
+        Ok((w, b))
     }
 }
 
@@ -295,10 +392,11 @@ impl Mlp {
         let mut h = x.clone();
         let n = self.layers.len();
         for (i, l) in self.layers.iter().enumerate() {
-            h = l.forward(&h, frozen)?;
-            if i + 1 < n {
-                h = gelu(&h)?;
-            }
+            h = if i + 1 < n {
+                l.forward_gelu(&h, frozen)?
+            } else {
+                l.forward(&h, frozen)?
+            };
         }
         Ok(h)
     }
@@ -320,19 +418,17 @@ impl Mlp {
         let ws = w.narrow(1, 0, ds)?;
         let wa = w.narrow(1, ds, w.dim(1)? - ds)?;
         let hs = states.matmul(&ws.t()?)?; // [ns, h]
-        let ha = actions
-            .matmul(&wa.t()?)?
-            .broadcast_add(&first.bias.as_tensor().detach())?; // [na, h]
+        let ha = actions.matmul(&wa.t()?)?; // [na, h], bias added with the GELU
         let hidden = hs.dim(1)?;
         let h = hs
             .unsqueeze(1)?
             .broadcast_add(&ha.unsqueeze(0)?)?
             .reshape((ns * na, hidden))?;
-        let mut h = gelu(&h)?;
+        let mut h = bias_gelu(&h, &first.bias.as_tensor().detach())?;
         let n = self.layers.len();
         for (i, l) in self.layers.iter().enumerate().skip(1) {
             if i + 1 < n {
-                h = gelu(&l.forward(&h, true)?)?;
+                h = l.forward_gelu(&h, true)?;
             } else if let Some(c) = out_col {
                 // only the output column asked for
                 let w = l.effective_weight(true)?.narrow(0, c, 1)?;
@@ -586,6 +682,65 @@ mod tests {
             term *= -x * x / (n + 1) as f64;
         }
         sum * 2.0 / std::f64::consts::PI.sqrt()
+    }
+
+    #[test]
+    fn fused_bias_gelu_matches_the_unfused_ops_and_their_gradients() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let dev = Device::Cpu;
+        let xv: Vec<f32> = (0..5 * 7).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let bv: Vec<f32> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let x = Var::from_tensor(&Tensor::from_vec(xv, (5, 7), &dev).expect("t")).expect("v");
+        let b = Var::from_tensor(&Tensor::from_vec(bv, 7, &dev).expect("t")).expect("v");
+        let w =
+            Tensor::from_vec((0..35).map(|i| (i as f32).sin()).collect(), (5, 7), &dev).expect("t");
+        let fused = bias_gelu(x.as_tensor(), b.as_tensor()).expect("fused");
+        let plain = x
+            .as_tensor()
+            .broadcast_add(b.as_tensor())
+            .expect("add")
+            .gelu_erf()
+            .expect("gelu");
+        let diff: f32 = (&fused - &plain)
+            .expect("d")
+            .abs()
+            .expect("a")
+            .max_all()
+            .expect("m")
+            .to_scalar()
+            .expect("s");
+        assert!(diff < 2e-6, "{diff}");
+        let g1 = (fused * &w)
+            .expect("m")
+            .sum_all()
+            .expect("s")
+            .backward()
+            .expect("b");
+        let g2 = (plain * &w)
+            .expect("m")
+            .sum_all()
+            .expect("s")
+            .backward()
+            .expect("b");
+        for v in [&x, &b] {
+            let a: Vec<f32> = g1
+                .get(v)
+                .expect("g")
+                .flatten_all()
+                .expect("f")
+                .to_vec1()
+                .expect("v");
+            let c: Vec<f32> = g2
+                .get(v)
+                .expect("g")
+                .flatten_all()
+                .expect("f")
+                .to_vec1()
+                .expect("v");
+            for (p, q) in a.iter().zip(&c) {
+                assert!((p - q).abs() < 1e-5, "{p} vs {q}");
+            }
+        }
     }
 
     #[test]
