@@ -63,51 +63,64 @@ fn gelu_grad_scalar(x: f32) -> f32 {
     cdf + x * pdf
 }
 
+/// The three element kernels: GELU, its derivative, and GELU of x plus a
+/// bias broadcast over rows.
+#[derive(Clone, Copy)]
+enum Kernel<'a> {
+    Gelu,
+    GeluGrad,
+    BiasGelu(&'a [f32]),
+}
+
 #[inline(always)]
-fn map_into(src: &[f32], dst: &mut [f32], f: impl Fn(f32) -> f32) {
-    for (d, &x) in dst.iter_mut().zip(src) {
-        *d = f(x);
+fn kernel_into(k: Kernel, src: &[f32], dst: &mut [f32]) {
+    match k {
+        Kernel::Gelu => {
+            for (d, &x) in dst.iter_mut().zip(src) {
+                *d = gelu_scalar(x);
+            }
+        }
+        Kernel::GeluGrad => {
+            for (d, &x) in dst.iter_mut().zip(src) {
+                *d = gelu_grad_scalar(x);
+            }
+        }
+        Kernel::BiasGelu(b) => {
+            for (orow, xrow) in dst.chunks_mut(b.len()).zip(src.chunks(b.len())) {
+                for ((o, &x), &bv) in orow.iter_mut().zip(xrow).zip(b) {
+                    *o = gelu_scalar(x + bv);
+                }
+            }
+        }
     }
 }
 
-/// The element loop compiled for AVX-512 or AVX2 when the CPU has them
+/// A kernel over `src`, compiled for AVX-512 or AVX2 when the CPU has them
 /// (checked at run time), plain otherwise.
-fn map_fast(src: &[f32], grad: bool) -> Vec<f32> {
+fn run_kernel(k: Kernel, src: &[f32]) -> Vec<f32> {
     let mut out = vec![0f32; src.len()];
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx512f")]
-        fn avx512(src: &[f32], dst: &mut [f32], grad: bool) {
-            if grad {
-                map_into(src, dst, gelu_grad_scalar)
-            } else {
-                map_into(src, dst, gelu_scalar)
-            }
+        fn avx512(k: Kernel, src: &[f32], dst: &mut [f32]) {
+            kernel_into(k, src, dst)
         }
         #[target_feature(enable = "avx2,fma")]
-        fn avx2(src: &[f32], dst: &mut [f32], grad: bool) {
-            if grad {
-                map_into(src, dst, gelu_grad_scalar)
-            } else {
-                map_into(src, dst, gelu_scalar)
-            }
+        fn avx2(k: Kernel, src: &[f32], dst: &mut [f32]) {
+            kernel_into(k, src, dst)
         }
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { avx512(src, &mut out, grad) };
+            unsafe { avx512(k, src, &mut out) };
             return out;
         }
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { avx2(src, &mut out, grad) };
+            unsafe { avx2(k, src, &mut out) };
             return out;
         }
     }
-    if grad {
-        map_into(src, &mut out, gelu_grad_scalar)
-    } else {
-        map_into(src, &mut out, gelu_scalar)
-    }
+    kernel_into(k, src, &mut out);
     out
 }
 
@@ -119,7 +132,10 @@ fn map_f32(storage: &CpuStorage, layout: &Layout, grad: bool) -> Result<(CpuStor
         candle_core::bail!("fast gelu: contiguous input only")
     };
     Ok((
-        CpuStorage::F32(map_fast(&data[a..b], grad)),
+        CpuStorage::F32(run_kernel(
+            if grad { Kernel::GeluGrad } else { Kernel::Gelu },
+            &data[a..b],
+        )),
         layout.shape().clone(),
     ))
 }
@@ -150,41 +166,6 @@ impl CustomOp1 for FastGeluGrad {
 /// allocation instead of two, one read of x instead of two).
 struct BiasGelu;
 
-#[inline(always)]
-fn bias_gelu_into(x: &[f32], b: &[f32], out: &mut [f32]) {
-    for (orow, xrow) in out.chunks_mut(b.len()).zip(x.chunks(b.len())) {
-        for ((o, &xv), &bv) in orow.iter_mut().zip(xrow).zip(b) {
-            *o = gelu_scalar(xv + bv);
-        }
-    }
-}
-
-/// [`bias_gelu_into`] compiled for AVX-512 or AVX2 when the CPU has them.
-fn bias_gelu_rows(x: &[f32], b: &[f32], out: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx512f")]
-        fn avx512(x: &[f32], b: &[f32], out: &mut [f32]) {
-            bias_gelu_into(x, b, out)
-        }
-        #[target_feature(enable = "avx2,fma")]
-        fn avx2(x: &[f32], b: &[f32], out: &mut [f32]) {
-            bias_gelu_into(x, b, out)
-        }
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { avx512(x, b, out) };
-            return;
-        }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { avx2(x, b, out) };
-            return;
-        }
-    }
-    bias_gelu_into(x, b, out)
-}
-
 impl CustomOp2 for BiasGelu {
     fn name(&self) -> &'static str {
         "bias-gelu"
@@ -203,8 +184,7 @@ impl CustomOp2 for BiasGelu {
         else {
             candle_core::bail!("bias gelu: contiguous inputs only")
         };
-        let mut out = vec![0f32; x1 - x0];
-        bias_gelu_rows(&x[x0..x1], &b[b0..b1], &mut out);
+        let out = run_kernel(Kernel::BiasGelu(&b[b0..b1]), &x[x0..x1]);
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
     fn bwd(

@@ -214,18 +214,7 @@ pub fn step_all(
 /// A point drawn uniformly from a shape: by arc length on curves, by area
 /// (rejection in the bounding box) on regions.
 pub fn sample_shape<R: Rng>(shape: &Shape, rng: &mut R) -> Pt {
-    let chain: Option<Vec<Pt>> = match shape {
-        Shape::Point(p) => return *p,
-        Shape::Segment(a, b) => Some(vec![*a, *b]),
-        Shape::Polyline(pts) => Some(pts.clone()),
-        Shape::Loop(pts) => {
-            let mut v = pts.clone();
-            v.push(pts[0]);
-            Some(v)
-        }
-        _ => None,
-    };
-    if let Some(pts) = chain {
+    if let Some((pts, _)) = chain(shape) {
         return point_along(&pts, rng.random::<f64>());
     }
     if let Shape::Union(parts) = shape
@@ -245,6 +234,22 @@ pub fn sample_shape<R: Rng>(shape: &Shape, rng: &mut R) -> Pt {
         }
     }
     bb.center()
+}
+
+/// A single curve as a chain of points (a loop's first point repeated at
+/// its end) and whether it is closed; None for regions and unions.
+pub fn chain(shape: &Shape) -> Option<(Vec<Pt>, bool)> {
+    match shape {
+        Shape::Point(p) => Some((vec![*p, *p], false)),
+        Shape::Segment(a, b) => Some((vec![*a, *b], false)),
+        Shape::Polyline(pts) => Some((pts.clone(), false)),
+        Shape::Loop(pts) => {
+            let mut v = pts.clone();
+            v.push(pts[0]);
+            Some((v, true))
+        }
+        _ => None,
+    }
 }
 
 /// The point at fraction `f` of the chain's length.
@@ -271,19 +276,10 @@ pub fn point_along(pts: &[Pt], f: f64) -> Pt {
 /// `n` evaluation starts spread evenly over X_init: along curves by arc
 /// length; on regions a deterministic low-discrepancy set.
 pub fn even_starts(shape: &Shape, n: usize) -> Vec<Pt> {
-    let chain: Option<Vec<Pt>> = match shape {
-        Shape::Point(p) => return vec![*p; n.max(1)],
-        Shape::Segment(a, b) => Some(vec![*a, *b]),
-        Shape::Polyline(pts) => Some(pts.clone()),
-        Shape::Loop(pts) => {
-            let mut v = pts.clone();
-            v.push(pts[0]);
-            Some(v)
-        }
-        _ => None,
-    };
-    if let Some(pts) = chain {
-        let closed = matches!(shape, Shape::Loop(_));
+    if let Shape::Point(p) = shape {
+        return vec![*p; n.max(1)];
+    }
+    if let Some((pts, closed)) = chain(shape) {
         return (0..n)
             .map(|i| {
                 let f = if closed {
