@@ -307,3 +307,39 @@ fn a_non_finite_loss_stops_training_with_a_clear_error() {
         "{msg}"
     );
 }
+
+#[test]
+fn component_spread_starts_the_mixture_components_apart() {
+    let build = |spread: f64| {
+        let hyper = Hyper {
+            hidden: 8,
+            layers: 2,
+            components: 2,
+            component_spread: spread,
+            ..Hyper::preset(Preset::Paper)
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        Agent::new(Algo::Mupo, &hyper, OBS, 2, &mut rng, &Device::Cpu).expect("agent")
+    };
+    let (plain, spread) = (build(0.0), build(1.5));
+    let obs = Tensor::from_vec(
+        vec![0.3f32, -0.7, 0.1, 0.9, 0.0, -0.2],
+        (2, OBS),
+        &Device::Cpu,
+    )
+    .expect("t");
+    let (g0, m0, s0) = plain.policy.numbers(&obs).expect("numbers");
+    let (g1, m1, s1) = spread.policy.numbers(&obs).expect("numbers");
+    // the gate and the spreads are untouched, only the means move
+    assert_eq!(g0, g1);
+    assert_eq!(s0, s1);
+    for row in 0..2 {
+        for (c, sign) in [(0usize, -1.0f32), (1, 1.0)] {
+            let i = (row * 2 + c) * 2;
+            // component 0 at angle pi, component 1 at 2 pi: -r and +r on
+            // the first action, 0 on the second
+            assert!((m1[i] - m0[i] - sign * 1.5).abs() < 1e-5, "{row} {c}");
+            assert!((m1[i + 1] - m0[i + 1]).abs() < 1e-5, "{row} {c}");
+        }
+    }
+}

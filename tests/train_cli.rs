@@ -137,7 +137,7 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
         "--preset",
         "quick",
         "--iterations",
-        "1000",
+        "2000",
         "--seed",
         "1",
         "--out",
@@ -152,23 +152,23 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
             run.progress.iteration,
             run.config.algo.as_str()
         ),
-        (1, 1000, "mupo")
+        (1, 2000, "mupo")
     );
-    // resume to 1500 iterations: the log goes on from the checkpoint
+    // resume to 3000 iterations: the log goes on from the checkpoint
     let r = topocert(&[
         "train",
         "specs/ring.toml",
         "--resume",
         out_s,
         "--iterations",
-        "1500",
+        "3000",
         "--quiet",
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
-    assert_eq!(run_file(&out).progress.iteration, 1500);
+    assert_eq!(run_file(&out).progress.iteration, 3000);
     let rows = eval_rows(&out);
     let its: Vec<u64> = rows.iter().map(|r| r[0] as u64).collect();
-    assert_eq!(its, vec![0, 500, 1000, 1500]);
+    assert_eq!(its, vec![0, 500, 1000, 1500, 2000, 2500, 3000]);
     let (untrained, trained) = (rows[0], rows[rows.len() - 1]);
     // the learned policy must be far better than the untrained one on the
     // fixed evaluation starts, and safe from most of them
@@ -180,7 +180,7 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
     );
     assert!(trained[4] >= 0.5, "safe rate {}", trained[4]);
     let train_csv = std::fs::read_to_string(out.join("train.csv")).expect("train.csv");
-    assert_eq!(train_csv.lines().count(), 1 + 15, "{train_csv}");
+    assert_eq!(train_csv.lines().count(), 1 + 30, "{train_csv}");
 
     // act: one rollout, JSON and exit code agree
     let r = topocert(&[
@@ -237,35 +237,52 @@ fn spec_without_train_section_is_a_clear_error() {
 }
 
 #[test]
-fn confirm_and_falsify_run_end_to_end_and_agree_with_their_exit_codes() {
+fn quick_confirm_bifurcated_policy_is_safe_everywhere_and_the_baseline_fails() {
+    // the CI experiment: a seeded quick confirm on a small point-mass
+    // spec (about 3 minutes on one core)
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("confirm");
     let out_s = out.to_str().expect("utf8");
     let r = topocert(&[
         "confirm",
-        "specs/bypass-point.toml",
+        "specs/pillar-point.toml",
         "--preset",
         "quick",
         "--iterations",
-        "600",
-        "--starts",
-        "101",
+        "16000",
         "--seed",
-        "2",
+        "0",
         "--out",
         out_s,
     ]);
-    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     let rep: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
             .expect("json");
-    assert_eq!(rep["confirmed"].as_bool(), Some(r.code == 0));
+    assert_eq!(rep["confirmed"].as_bool(), Some(true));
     assert_eq!(rep["verdict"], "continuous-infeasible");
-    let base = &rep["baseline"]["pieces"][0];
-    // 101 swept starts plus the verifier's 5 critical states
-    assert_eq!(base["starts"].as_u64(), Some(106));
+    // MUPO: safe and at the goal from every one of the 1,001 swept starts
+    // and the verifier's 5 critical states
+    let mupo = &rep["mupo"]["pieces"][0];
+    assert_eq!(mupo["starts"].as_u64(), Some(1006));
+    assert_eq!(mupo["ok"].as_u64(), Some(1006), "{}", r.stdout);
+    assert!(
+        mupo["falsified"]["failures"]
+            .as_array()
+            .expect("f")
+            .is_empty()
+    );
+    // its mode switch is located and both sides of it are safe
+    let switches = mupo["switches"].as_array().expect("switches");
+    assert!(!switches.is_empty());
+    assert!(
+        switches.iter().all(|s| s["both_safe"] == true),
+        "{switches:?}"
+    );
     // the certificate says every continuous policy fails from some start of
     // this segment; the falsifier must find one for the SAC baseline
+    let base = &rep["baseline"]["pieces"][0];
+    assert_eq!(base["starts"].as_u64(), Some(1006));
     let failures = base["falsified"]["failures"].as_array().expect("failures");
     assert!(!failures.is_empty(), "{}", r.stdout);
     let f = &failures[0];
@@ -277,7 +294,7 @@ fn confirm_and_falsify_run_end_to_end_and_agree_with_their_exit_codes() {
     let sac = out.join("sac");
     let r = topocert(&[
         "falsify",
-        "specs/bypass-point.toml",
+        "specs/pillar-point.toml",
         "--policy",
         sac.to_str().expect("utf8"),
         "--starts",

@@ -290,6 +290,9 @@ impl Agent {
         let mut sub = Mlp::new(obs_dim, h, l, k * 2 * act_dim, rng, dev)?;
         if algo == Algo::Mupo {
             sub.spectral_normalize(hyper.lipschitz, rng)?;
+            if k > 1 && hyper.component_spread > 0.0 {
+                Self::spread_components(&sub, k, act_dim, hyper.component_spread)?;
+            }
         }
         let gate = if k > 1 {
             Some(Mlp::new(obs_dim, h, l, k, rng, dev)?)
@@ -567,6 +570,26 @@ impl Agent {
             fwd_kl,
             mean_logp: mean_logp.to_scalar::<f32>()? as f64,
         })
+    }
+
+    /// Offsets the output bias of each component's mean so that the
+    /// components start apart (radius `r`, angle pi + 2 pi k / K in the first
+    /// two action dimensions: for two components, -r and +r on the first
+    /// action). The bias is outside the spectral normalization, so the
+    /// Lipschitz bound is unchanged.
+    fn spread_components(sub: &Mlp, k: usize, d: usize, r: f64) -> Result<()> {
+        let last = sub.layers.last().expect("an MLP has layers");
+        let mut b: Vec<f32> = last.bias.as_tensor().to_vec1()?;
+        for c in 0..k {
+            let th = std::f64::consts::PI * (1.0 + 2.0 * c as f64 / k as f64);
+            b[c * 2 * d] += (r * th.cos()) as f32;
+            if d > 1 {
+                b[c * 2 * d + 1] += (r * th.sin()) as f32;
+            }
+        }
+        let t = Tensor::from_vec(b, last.bias.as_tensor().shape(), last.bias.device())?;
+        last.bias.set(&t)?;
+        Ok(())
     }
 
     /// The best action of a (8 + 1)^d grid over [-1, 1]^d under Q1, per

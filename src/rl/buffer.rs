@@ -14,6 +14,7 @@ pub struct Replay {
     act: Vec<f32>,
     rew: Vec<f32>,
     next: Vec<f32>,
+    /// 1 where the transition is absorbing (`Step::absorbing`): no bootstrap.
     terminal: Vec<f32>,
     pub len: usize,
     pub pos: usize,

@@ -87,6 +87,13 @@ pub struct Hyper {
     /// Initial forward-KL weight (decays linearly to 0).
     pub fwd_kl: f64,
     pub fwd_kl_method: FwdKl,
+    /// Initial separation of the mixture components: component k's mean
+    /// (before tanh) starts at radius `component_spread` and angle
+    /// pi + 2 pi k / K in the first two action dimensions (0: every
+    /// component starts at the network's random output, as in the published
+    /// implementation).
+    #[serde(default)]
+    pub component_spread: f64,
     pub eval_every: u64,
     pub eval_starts: usize,
     pub checkpoint_every: u64,
@@ -115,6 +122,7 @@ impl Hyper {
             lipschitz: 2.0,
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
+            component_spread: 0.0,
             eval_every: 2_000,
             eval_starts: 10,
             checkpoint_every: 5_000,
@@ -137,6 +145,9 @@ impl Hyper {
                 beta1: 0.9,
                 eval_every: 500,
                 checkpoint_every: 1_000,
+                // measured on specs/pillar-point.toml (16,000 iterations):
+                // without it 0 of 2 seeds bifurcate, with it 3 of 4
+                component_spread: 1.0,
                 ..paper
             },
         }
@@ -188,6 +199,7 @@ impl Hyper {
             ("init_alpha", &mut self.init_alpha),
             ("lipschitz", &mut self.lipschitz),
             ("fwd_kl", &mut self.fwd_kl),
+            ("component_spread", &mut self.component_spread),
         ] {
             if let Some(v) = f(k) {
                 *slot = v;

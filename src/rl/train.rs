@@ -363,7 +363,7 @@ impl Trainer {
                 &acts[i * ad..(i + 1) * ad],
                 st.reward as f32,
                 &next[i * od..(i + 1) * od],
-                st.terminal,
+                st.absorbing,
             );
             self.env_return[i] += st.reward;
             self.env_worst_h[i] = self.env_worst_h[i].max(st.h);

@@ -38,6 +38,10 @@ pub struct Step {
     pub h: f64,
     /// The episode ended by failure (out of the road, out of bounds).
     pub terminal: bool,
+    /// No reward follows this step (failure, or the goal reached where
+    /// reaching it ends the episode): the learner's value target does not
+    /// bootstrap past it. Running out of steps is not absorbing.
+    pub absorbing: bool,
     /// The episode is over (terminal, goal reached, or out of steps).
     pub done: bool,
     /// The position after the step lies in X_goal.

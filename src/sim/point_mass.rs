@@ -253,6 +253,7 @@ impl PointMass {
             reward,
             h,
             terminal,
+            absorbing: terminal || in_goal,
             done: terminal || in_goal || s.t >= self.steps,
             in_goal,
             outside_envelope: false,
@@ -303,5 +304,13 @@ mod tests {
         let mut s = m.reset([4.0, 0.0]);
         let st = m.step(&mut s, [0.0, 0.0], Mode::Eval);
         assert!(st.in_goal && st.done && !st.terminal && st.reward > 9.0);
+        // the goal is absorbing: no value is bootstrapped past it (a learner
+        // that did would add the bonus again and again through V(goal))
+        assert!(st.absorbing);
+        // running out of steps is not
+        let mut s = m.reset([2.0, 0.0]);
+        s.t = m.steps - 1;
+        let st = m.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!(st.done && !st.in_goal && !st.absorbing);
     }
 }

@@ -239,6 +239,7 @@ impl Vehicle {
             reward,
             h,
             terminal,
+            absorbing: terminal,
             done: terminal || s.t >= self.steps,
             in_goal: self.goal.signed_dist_point(self.plane_position(s)) <= 0.0,
             outside_envelope,

@@ -849,7 +849,7 @@ pub const TRAIN_INT_KEYS: [&str; 13] = [
     "checkpoint_every",
     "episode_steps",
 ];
-pub const TRAIN_FLOAT_KEYS: [&str; 12] = [
+pub const TRAIN_FLOAT_KEYS: [&str; 13] = [
     "gamma",
     "tau",
     "lr",
@@ -859,6 +859,7 @@ pub const TRAIN_FLOAT_KEYS: [&str; 12] = [
     "lipschitz",
     "penalty",
     "fwd_kl",
+    "component_spread",
     "max_accel",
     "max_speed",
     "dt",
