@@ -12,8 +12,9 @@ use crate::geometry::{Aabb, Pt, Shape};
 use crate::spec::Problem;
 
 pub const OBS_DIM: usize = 6;
-const FAIL_REWARD: f64 = -100.0;
-const GOAL_REWARD: f64 = 10.0;
+/// Without `[dynamics]`, every step costs this much: the goal is a
+/// minimum-time target, so waiting next to it is worse than entering it.
+const TIME_COST: f64 = 0.05;
 
 #[derive(Debug, Clone)]
 pub struct PointMass {
@@ -31,6 +32,8 @@ pub struct PointMass {
     /// The spec's `[dynamics]`, when the simulator follows it.
     follow: Option<crate::spec::Dynamics>,
     penalty: f64,
+    /// Bonus for reaching the goal (which ends the episode).
+    goal_reward: f64,
     v0: Pt,
     goal_center: Pt,
     /// How close to a curve goal counts as reaching it.
@@ -95,6 +98,7 @@ impl PointMass {
             steps,
             follow: dynamics.cloned(),
             penalty: train.float("penalty").unwrap_or(10.0),
+            goal_reward: train.float("goal_reward").unwrap_or(10.0),
             v0,
             goal_center: p.goal.bbox().center(),
             goal_tol: 0.5 * max_speed * dt,
@@ -132,11 +136,14 @@ impl PointMass {
         self.goal.signed_dist_point(p).max(0.0)
     }
 
-    fn in_goal(&self, p: Pt) -> bool {
+    /// The step from `a` to `b` meets X_goal (a curve goal: comes within
+    /// `goal_tol` of it), so a fast step cannot jump over a thin goal.
+    fn in_goal(&self, a: Pt, b: Pt) -> bool {
+        let d = self.goal.dist_segment(a, b);
         if self.goal.is_curve() {
-            self.goal.dist_point(p) <= self.goal_tol
+            d <= self.goal_tol
         } else {
-            self.goal.signed_dist_point(p) <= 0.0
+            d <= 0.0
         }
     }
 
@@ -222,9 +229,21 @@ impl PointMass {
         if self.follow.is_none() && speed > self.max_speed {
             v = [v[0] * self.max_speed / speed, v[1] * self.max_speed / speed];
         }
+        // the constraint of the motion as it was asked for; leaving the
+        // space violates it (h > 0), and the box's walls then stop the mass
+        // (the position is clamped and the outward velocity dropped) rather
+        // than ending the episode, so a near miss of a goal by a wall is a
+        // penalty per step, not a -100 cliff next to the goal
+        let h = self.constraint(p0, p1);
+        for i in 0..2 {
+            let (lo, hi) = (self.bounds.lo[i], self.bounds.hi[i]);
+            if p1[i] < lo || p1[i] > hi {
+                p1[i] = p1[i].clamp(lo, hi);
+                v[i] = 0.0;
+            }
+        }
         s.x = [p1[0], p1[1], v[0], v[1], 0.0, 0.0];
         s.t += 1;
-        let h = self.constraint(p0, p1);
         let progress = self.goal_distance(p0) - self.goal_distance(p1);
         let mut reward = match &self.follow {
             // the spec's own running cost (SPEC-FORMAT's [dynamics] cost)
@@ -236,25 +255,25 @@ impl PointMass {
                         + d.cost.speed * (v[c] - d.speed_reference).powi(2)
                         + d.cost.effort * acc * acc)
             }
-            None => 0.5 * progress / (self.max_speed * dt) - 0.01 * (a[0] * a[0] + a[1] * a[1]),
+            None => {
+                0.5 * progress / (self.max_speed * dt)
+                    - 0.01 * (a[0] * a[0] + a[1] * a[1])
+                    - TIME_COST
+            }
         };
         if h > mode.margin() {
             reward -= self.penalty;
         }
-        let terminal = !self.bounds.contains(p1);
-        if terminal {
-            reward += FAIL_REWARD;
-        }
-        let in_goal = self.in_goal(p1);
-        if in_goal && !terminal {
-            reward += GOAL_REWARD;
+        let in_goal = self.in_goal(p0, p1);
+        if in_goal {
+            reward += self.goal_reward;
         }
         Step {
             reward,
             h,
-            terminal,
-            absorbing: terminal || in_goal,
-            done: terminal || in_goal || s.t >= self.steps,
+            terminal: false,
+            absorbing: in_goal,
+            done: in_goal || s.t >= self.steps,
             in_goal,
             outside_envelope: false,
         }
@@ -281,7 +300,7 @@ mod tests {
         assert!((s.x[0] - 2.005).abs() < 1e-12 && (s.x[1] + 0.0025).abs() < 1e-12);
         assert!((s.x[2] - 0.1).abs() < 1e-12 && (s.x[3] + 0.05).abs() < 1e-12);
         // progress toward the goal box at x = 3.7.. : 0.005 m of 0.2 m possible
-        let expect = 0.5 * 0.005 / 0.2 - 0.01 * 1.25;
+        let expect = 0.5 * 0.005 / 0.2 - 0.01 * 1.25 - TIME_COST;
         assert!((st.reward - expect).abs() < 1e-9, "{}", st.reward);
         assert!(st.h < 0.0 && !st.done);
     }
@@ -307,6 +326,13 @@ mod tests {
         // the goal is absorbing: no value is bootstrapped past it (a learner
         // that did would add the bonus again and again through V(goal))
         assert!(st.absorbing);
+        // a step that leaves the space violates the constraint, and the
+        // wall stops the mass instead of ending the episode
+        let mut s = m.reset([4.95, 0.0]);
+        s.x[2] = 2.0;
+        let st = m.step(&mut s, [1.0, 0.0], Mode::Eval);
+        assert!(st.h > 0.0 && !st.done && !st.terminal && st.reward < -9.0);
+        assert!(s.x[0] == 5.0 && s.x[2] == 0.0);
         // running out of steps is not
         let mut s = m.reset([2.0, 0.0]);
         s.t = m.steps - 1;

@@ -199,6 +199,7 @@ impl Vehicle {
         let delta = MAX_STEER * a[0].clamp(-1.0, 1.0);
         let ax = MAX_ACCEL * a[1].clamp(-1.0, 1.0);
         let before = world_velocity(&s.x);
+        let p_before = self.plane_position(s);
         let r = self.reference(s, 0);
         // reward of the state the action is applied in (REFERENCE.md)
         let (dx, dy) = (s.x[0] - r[0], s.x[1] - r[1]);
@@ -241,7 +242,9 @@ impl Vehicle {
             terminal,
             absorbing: terminal,
             done: terminal || s.t >= self.steps,
-            in_goal: self.goal.signed_dist_point(self.plane_position(s)) <= 0.0,
+            // the step's segment meets X_goal: a car at 8 m/s moves 0.8 m a
+            // step and would jump over a thinner goal strip between samples
+            in_goal: self.goal.dist_segment(p_before, self.plane_position(s)) <= 0.0,
             outside_envelope,
         }
     }
@@ -341,6 +344,23 @@ mod tests {
         // far behind: ego front disc at x + 1.4 vs car rear disc at 8.6
         let h = v.constraint(&at(0.0, 0.0));
         assert!((h - (2.0 * DISC_RADIUS - 7.2)).abs() < 1e-12, "{h}");
+    }
+
+    #[test]
+    fn a_fast_step_across_the_thin_goal_strip_reaches_it() {
+        // X_goal: x in [29.7, 30.3], |y| <= 1.5; at 8 m/s a step is 0.8 m,
+        // so both ends of this step lie outside the strip
+        let v = bypass();
+        let at = |x: f64| State {
+            x: [x, 0.0, 0.0, 8.0, 0.0, 0.0],
+            t: 0,
+            anchor: 0.0,
+        };
+        let mut s = at(29.6);
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!(s.x[0] > 30.3 && st.in_goal, "{}", s.x[0]);
+        let mut s = at(28.0);
+        assert!(!v.step(&mut s, [0.0, 0.0], Mode::Eval).in_goal);
     }
 
     #[test]

@@ -849,7 +849,7 @@ pub const TRAIN_INT_KEYS: [&str; 13] = [
     "checkpoint_every",
     "episode_steps",
 ];
-pub const TRAIN_FLOAT_KEYS: [&str; 13] = [
+pub const TRAIN_FLOAT_KEYS: [&str; 14] = [
     "gamma",
     "tau",
     "lr",
@@ -858,6 +858,7 @@ pub const TRAIN_FLOAT_KEYS: [&str; 13] = [
     "init_alpha",
     "lipschitz",
     "penalty",
+    "goal_reward",
     "fwd_kl",
     "component_spread",
     "max_accel",
