@@ -561,7 +561,10 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         return EXIT_BAD_INPUT;
     }
     let wall = t0.elapsed().as_secs_f64();
-    let command: Vec<String> = std::env::args().collect();
+    // the command as a user types it, whatever path the binary ran from
+    let command: Vec<String> = std::iter::once("topocert".to_string())
+        .chain(std::env::args().skip(1))
+        .collect();
     let json = serde_json::json!({
         "version": 1,
         "tool_version": env!("CARGO_PKG_VERSION"),
