@@ -295,25 +295,33 @@ fn views_around(l: &Loaded, piece: &Piece, s: f64) -> Result<Vec<Trajectory>, St
         .collect())
 }
 
-/// Where to look in the pictures: a mixture's mode switch, else a failing
+/// Where to look in the pictures: a mixture's mode switch where the class
+/// changes (the paper's Fig. 4g/h), else any mode switch, else a failing
 /// start found by bisection, else any failing start, else the middle.
 fn focus(pols: &[(&str, &Loaded, &PolicyResult)]) -> f64 {
     let first = |f: &dyn Fn(&PieceResult) -> Option<f64>| {
         pols.iter()
             .find_map(|(_, _, r)| r.pieces.first().and_then(f))
     };
-    first(&|pc| pc.switches.first().map(|w| 0.5 * (w.left.s + w.right.s)))
-        .or_else(|| {
-            first(&|pc| {
-                pc.falsified
-                    .failures
-                    .iter()
-                    .find(|f| f.found_by != "sweep")
-                    .map(|f| f.s)
-            })
+    let mid = |w: &Switch| 0.5 * (w.left.s + w.right.s);
+    first(&|pc| {
+        pc.switches
+            .iter()
+            .find(|w| w.left.class != w.right.class)
+            .map(mid)
+    })
+    .or_else(|| first(&|pc| pc.switches.first().map(mid)))
+    .or_else(|| {
+        first(&|pc| {
+            pc.falsified
+                .failures
+                .iter()
+                .find(|f| f.found_by != "sweep")
+                .map(|f| f.s)
         })
-        .or_else(|| first(&|pc| pc.falsified.failures.first().map(|f| f.s)))
-        .unwrap_or(0.5)
+    })
+    .or_else(|| first(&|pc| pc.falsified.failures.first().map(|f| f.s)))
+    .unwrap_or(0.5)
 }
 
 fn pictures(
