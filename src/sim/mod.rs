@@ -13,7 +13,7 @@ mod vehicle;
 pub use point_mass::PointMass;
 pub use vehicle::{Task, Vehicle};
 
-use crate::geometry::{Pt, Shape};
+use crate::geometry::{Aabb, Pt, Shape};
 use crate::spec::{Problem, TrainEnv};
 use rand::Rng;
 use thiserror::Error;
@@ -59,6 +59,17 @@ pub enum SimError {
     NoTrain,
     #[error("{0}")]
     Setup(String),
+}
+
+/// The step from `a` to `b` comes within `tol` of X_goal (meets it for
+/// `tol = 0`), so a fast step cannot jump a thin goal between samples.
+/// `goal_box` is the goal's bounding box: steps far from it skip the exact
+/// distance, which runs on every step of every environment.
+pub(crate) fn step_meets_goal(goal: &Shape, goal_box: &Aabb, a: Pt, b: Pt, tol: f64) -> bool {
+    let mut step = Aabb::empty();
+    step.add(a);
+    step.add(b);
+    step.intersects(&goal_box.inflate(tol)) && goal.dist_segment(a, b) <= tol
 }
 
 /// A simulator (static dispatch over the two environments).

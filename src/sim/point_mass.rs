@@ -20,6 +20,7 @@ const TIME_COST: f64 = 0.05;
 pub struct PointMass {
     pub init: Shape,
     pub goal: Shape,
+    goal_box: Aabb,
     obstacles: Vec<Shape>,
     footprint: f64,
     bounds: Aabb,
@@ -87,6 +88,7 @@ impl PointMass {
         Ok(PointMass {
             init: p.init.clone(),
             goal: p.goal.clone(),
+            goal_box: p.goal.bbox(),
             obstacles: p.obstacles.iter().map(|o| o.shape.clone()).collect(),
             footprint: p.footprint_radius,
             bounds: p.bounds,
@@ -139,12 +141,12 @@ impl PointMass {
     /// The step from `a` to `b` meets X_goal (a curve goal: comes within
     /// `goal_tol` of it), so a fast step cannot jump over a thin goal.
     fn in_goal(&self, a: Pt, b: Pt) -> bool {
-        let d = self.goal.dist_segment(a, b);
-        if self.goal.is_curve() {
-            d <= self.goal_tol
+        let tol = if self.goal.is_curve() {
+            self.goal_tol
         } else {
-            d <= 0.0
-        }
+            0.0
+        };
+        super::step_meets_goal(&self.goal, &self.goal_box, a, b, tol)
     }
 
     /// Constraint value of the motion from `a` to `b` (one step): the

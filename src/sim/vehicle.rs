@@ -3,7 +3,7 @@
 //! (2021) and the two-disc collision model.
 
 use super::{Mode, SimError, State, Step};
-use crate::geometry::{Pt, Shape};
+use crate::geometry::{Aabb, Pt, Shape};
 use crate::spec::{Dynamics, Problem};
 
 pub const OBS_DIM: usize = 14;
@@ -40,6 +40,7 @@ pub struct Vehicle {
     pub task: Task,
     pub init: Shape,
     pub goal: Shape,
+    goal_box: Aabb,
     /// The spec's `[dynamics]` envelope (for the abstraction monitor) and
     /// which of the vehicle's world axes is its control axis.
     envelope: Option<(Dynamics, usize)>,
@@ -92,6 +93,7 @@ impl Vehicle {
             task,
             init: p.init.clone(),
             goal: p.goal.clone(),
+            goal_box: p.goal.bbox(),
             envelope,
             steps,
         })
@@ -244,7 +246,13 @@ impl Vehicle {
             done: terminal || s.t >= self.steps,
             // the step's segment meets X_goal: a car at 8 m/s moves 0.8 m a
             // step and would jump over a thinner goal strip between samples
-            in_goal: self.goal.dist_segment(p_before, self.plane_position(s)) <= 0.0,
+            in_goal: super::step_meets_goal(
+                &self.goal,
+                &self.goal_box,
+                p_before,
+                self.plane_position(s),
+                0.0,
+            ),
             outside_envelope,
         }
     }
