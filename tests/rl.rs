@@ -15,13 +15,20 @@ fn tiny(algo: Algo) -> (Agent, Batch, ChaCha8Rng) {
     tiny_with(algo, FwdKl::Grid)
 }
 
-fn tiny_with(algo: Algo, fwd: FwdKl) -> (Agent, Batch, ChaCha8Rng) {
-    let hyper = Hyper {
+/// Paper hyper-parameters at a tiny size (8 wide, 2 layers, 2 components).
+fn tiny_hyper() -> Hyper {
+    Hyper {
         hidden: 8,
         layers: 2,
         components: 2,
-        fwd_kl_method: fwd,
         ..Hyper::preset(Preset::Paper)
+    }
+}
+
+fn tiny_with(algo: Algo, fwd: FwdKl) -> (Agent, Batch, ChaCha8Rng) {
+    let hyper = Hyper {
+        fwd_kl_method: fwd,
+        ..tiny_hyper()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let agent = Agent::new(algo, &hyper, OBS, 2, &mut rng, &Device::Cpu).expect("agent");
@@ -312,11 +319,8 @@ fn a_non_finite_loss_stops_training_with_a_clear_error() {
 fn component_spread_starts_the_mixture_components_apart() {
     let build = |spread: f64| {
         let hyper = Hyper {
-            hidden: 8,
-            layers: 2,
-            components: 2,
             component_spread: spread,
-            ..Hyper::preset(Preset::Paper)
+            ..tiny_hyper()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         Agent::new(Algo::Mupo, &hyper, OBS, 2, &mut rng, &Device::Cpu).expect("agent")

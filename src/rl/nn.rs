@@ -702,21 +702,16 @@ mod tests {
             .expect("s")
             .backward()
             .expect("b");
+        let grad = |g: &candle_core::backprop::GradStore, v: &Var| -> Vec<f32> {
+            g.get(v)
+                .expect("g")
+                .flatten_all()
+                .expect("f")
+                .to_vec1()
+                .expect("v")
+        };
         for v in [&x, &b] {
-            let a: Vec<f32> = g1
-                .get(v)
-                .expect("g")
-                .flatten_all()
-                .expect("f")
-                .to_vec1()
-                .expect("v");
-            let c: Vec<f32> = g2
-                .get(v)
-                .expect("g")
-                .flatten_all()
-                .expect("f")
-                .to_vec1()
-                .expect("v");
+            let (a, c) = (grad(&g1, v), grad(&g2, v));
             for (p, q) in a.iter().zip(&c) {
                 assert!((p - q).abs() < 1e-5, "{p} vs {q}");
             }
