@@ -170,15 +170,21 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
     let its: Vec<u64> = rows.iter().map(|r| r[0] as u64).collect();
     assert_eq!(its, vec![0, 500, 1000, 1500, 2000, 2500, 3000]);
     let (untrained, trained) = (rows[0], rows[rows.len() - 1]);
-    // the learned policy must be far better than the untrained one on the
-    // fixed evaluation starts, and safe from most of them
+    // the learned policy must be clearly better than the untrained one on
+    // the fixed evaluation starts (a violation ends the episode, so returns
+    // lie in about [-30, 17]), and safe from most of them
     assert!(
-        trained[1] > untrained[1] + 50.0,
+        trained[1] > untrained[1] + 10.0,
         "return {} -> {}",
         untrained[1],
         trained[1]
     );
-    assert!(trained[4] >= 0.5, "safe rate {}", trained[4]);
+    assert!(
+        untrained[4] < 0.5 && trained[4] >= 0.8,
+        "safe rate {} -> {}",
+        untrained[4],
+        trained[4]
+    );
     let train_csv = std::fs::read_to_string(out.join("train.csv")).expect("train.csv");
     assert_eq!(train_csv.lines().count(), 1 + 30, "{train_csv}");
 

@@ -233,9 +233,9 @@ impl PointMass {
         }
         // the constraint of the motion as it was asked for; leaving the
         // space violates it (h > 0), and the box's walls then stop the mass
-        // (the position is clamped and the outward velocity dropped) rather
-        // than ending the episode, so a near miss of a goal by a wall is a
-        // penalty per step, not a -100 cliff next to the goal
+        // (the position is clamped and the outward velocity dropped); with
+        // `[dynamics]` the episode goes on, so a near miss of a goal by a
+        // wall is a penalty per step, not a cliff next to the goal
         let h = self.constraint(p0, p1);
         for i in 0..2 {
             let (lo, hi) = (self.bounds.lo[i], self.bounds.hi[i]);
@@ -270,12 +270,22 @@ impl PointMass {
         if in_goal {
             reward += self.goal_reward;
         }
+        // Free (no `[dynamics]`): a violation ends the episode, the penalty
+        // once. Per-step penalties there let a mass pinned to a wall pile up
+        // -10 a step for the rest of the episode; on specs/ring.toml those
+        // returns (to -1,200) swamped the critic and SAC and MUPO never
+        // learned to enter the goal (0/1001), with the end on violation both
+        // reach it from every swept start (30,000 quick iterations). With
+        // `[dynamics]` the episode is the verifier's fixed horizon and the
+        // penalty stays per step (ending there, pillar-point seed 0 went from
+        // safe everywhere to 723/1006).
+        let fail = self.follow.is_none() && h > 0.0 && !in_goal;
         Step {
             reward,
             h,
-            terminal: false,
-            absorbing: in_goal,
-            done: in_goal || s.t >= self.steps,
+            terminal: fail,
+            absorbing: in_goal || fail,
+            done: in_goal || fail || s.t >= self.steps,
             in_goal,
             outside_envelope: false,
         }
@@ -328,17 +338,44 @@ mod tests {
         // the goal is absorbing: no value is bootstrapped past it (a learner
         // that did would add the bonus again and again through V(goal))
         assert!(st.absorbing);
-        // a step that leaves the space violates the constraint, and the
-        // wall stops the mass instead of ending the episode
+        // without [dynamics], a step that leaves the space violates the
+        // constraint and ends the episode with the penalty, once
         let mut s = m.reset([4.95, 0.0]);
         s.x[2] = 2.0;
         let st = m.step(&mut s, [1.0, 0.0], Mode::Eval);
-        assert!(st.h > 0.0 && !st.done && !st.terminal && st.reward < -9.0);
-        assert!(s.x[0] == 5.0 && s.x[2] == 0.0);
+        assert!(st.h > 0.0 && st.done && st.terminal && st.absorbing);
+        assert!(st.reward < -9.0 && st.reward > -11.0, "{}", st.reward);
+        // so does a step into the pillar
+        let mut s = m.reset([0.65, 0.0]);
+        s.x[2] = -2.0;
+        let st = m.step(&mut s, [-1.0, 0.0], Mode::Eval);
+        assert!(st.h > 0.0 && st.terminal && st.done);
+        // a step that comes near without touching is only penalized in
+        // training (the reference's margin h > -0.1) and goes on
+        let mut s = m.reset([0.56, 0.0]);
+        let st = m.step(&mut s, [0.0, 0.0], Mode::Train);
+        assert!(st.h > -0.1 && st.h < 0.0 && !st.done && st.reward < -9.0);
         // running out of steps is not
         let mut s = m.reset([2.0, 0.0]);
         s.t = m.steps - 1;
         let st = m.step(&mut s, [0.0, 0.0], Mode::Eval);
         assert!(st.done && !st.in_goal && !st.absorbing);
+    }
+
+    #[test]
+    fn with_dynamics_a_wall_stops_the_mass_and_the_episode_goes_on() {
+        let p = spec::load(
+            Path::new("specs/pillar-point.toml"),
+            &LoadOptions::default(),
+        )
+        .expect("pillar-point");
+        let m = PointMass::new(&p).expect("point mass");
+        let y_hi = p.bounds.hi[1];
+        let mut s = m.reset([0.0, y_hi - 0.01]);
+        s.x[3] = 1.0;
+        let st = m.step(&mut s, [1.0, 0.0], Mode::Eval);
+        assert!(st.h > 0.0 && !st.done && !st.terminal && !st.absorbing);
+        assert!(st.reward < -9.0);
+        assert!(s.x[1] == y_hi && s.x[3] == 0.0);
     }
 }
