@@ -176,6 +176,27 @@ fn start_axis(p: &Problem, views: &[PolicyView]) -> (String, Option<usize>, (f64
     )
 }
 
+/// The action component to plot. With `[dynamics]` the first: the lateral
+/// control (the vehicle's steering; point-mass ignores the second there).
+/// Without, the one that changes most along the sweeps (the first on a
+/// tie): on the ring the first is full throttle toward the goal from every
+/// start and the second carries the choice of side.
+fn telling_component(p: &Problem, views: &[PolicyView]) -> usize {
+    if p.dynamics.is_some() {
+        return 0;
+    }
+    let range = |k: usize| {
+        let (lo, hi) = views
+            .iter()
+            .flat_map(|v| v.sweep.iter().map(move |o| o.action0[k]))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+        if hi >= lo { hi - lo } else { 0.0 }
+    };
+    if range(1) > range(0) { 1 } else { 0 }
+}
+
 fn actions<DB: DrawingBackend>(
     p: &Problem,
     views: &[PolicyView],
@@ -183,11 +204,14 @@ fn actions<DB: DrawingBackend>(
 ) -> Result<(), RenderError> {
     let (xdesc, axis, (xlo, xhi)) = start_axis(p, views);
     let xof = move |o: &Outcome| axis.map_or(o.s, |a| o.start[a]);
+    let k = telling_component(p, views);
+    let caption = format!(
+        "action at t = 0 ({} component) against the start; red: violates or misses the goal",
+        ["first", "second"][k]
+    );
+    let ydesc = format!("action[{k}] in [-1, 1]");
     let mut chart = ChartBuilder::on(area)
-        .caption(
-            "action at t = 0 (first component) against the start; red: violates or misses the goal",
-            ("sans-serif", 16),
-        )
+        .caption(caption, ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(48)
@@ -196,7 +220,7 @@ fn actions<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .x_desc(xdesc.as_str())
-        .y_desc("action[0] in [-1, 1]")
+        .y_desc(ydesc.as_str())
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(draw_err)?;
@@ -204,7 +228,7 @@ fn actions<DB: DrawingBackend>(
         let c = COLORS[i % COLORS.len()];
         chart
             .draw_series(LineSeries::new(
-                v.sweep.iter().map(|o| (xof(o), o.action0[0])),
+                v.sweep.iter().map(|o| (xof(o), o.action0[k])),
                 c.stroke_width(2),
             ))
             .map_err(draw_err)?
@@ -215,7 +239,7 @@ fn actions<DB: DrawingBackend>(
                 v.sweep
                     .iter()
                     .filter(|o| !o.ok())
-                    .map(|o| Circle::new((xof(o), o.action0[0]), 3, FAIL.filled())),
+                    .map(|o| Circle::new((xof(o), o.action0[k]), 3, FAIL.filled())),
             )
             .map_err(draw_err)?;
     }
@@ -286,4 +310,63 @@ fn curve<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
     }
     super::legend(&mut chart)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(s: f64, action0: [f64; 2]) -> Outcome {
+        Outcome {
+            s,
+            start: [0.0, s],
+            safe: true,
+            reached_goal: true,
+            worst_h: -1.0,
+            ret: 0.0,
+            class: String::new(),
+            angles: vec![],
+            first_mode: 0,
+            action0,
+        }
+    }
+
+    fn spec(name: &str) -> Problem {
+        crate::spec::load(
+            std::path::Path::new(&format!("specs/{name}.toml")),
+            &Default::default(),
+        )
+        .expect("spec")
+    }
+
+    #[test]
+    fn the_plotted_action_component_is_the_one_that_changes() {
+        let (ring_spec, pillar) = (spec("ring"), spec("pillar-point"));
+        // ring-like: full throttle on the first, the side on the second
+        let ring = [outcome(0.0, [0.99, -0.8]), outcome(1.0, [0.98, 0.7])];
+        let views = [PolicyView {
+            name: "mupo",
+            sweep: &ring,
+            trajectories: vec![],
+        }];
+        assert_eq!(telling_component(&ring_spec, &views), 1);
+        // with [dynamics] the first is the lateral control, whatever the
+        // (unused or throttle) second does
+        assert_eq!(telling_component(&pillar, &views), 0);
+        // bypass-like: the second is unused
+        let bypass = [outcome(0.0, [-0.9, 0.0]), outcome(1.0, [0.9, 0.0])];
+        let views = [PolicyView {
+            name: "mupo",
+            sweep: &bypass,
+            trajectories: vec![],
+        }];
+        assert_eq!(telling_component(&ring_spec, &views), 0);
+        // nothing swept: the first
+        let views = [PolicyView {
+            name: "mupo",
+            sweep: &[],
+            trajectories: vec![],
+        }];
+        assert_eq!(telling_component(&ring_spec, &views), 0);
+    }
 }
