@@ -257,3 +257,114 @@ proptest::proptest! {
         }
     }
 }
+
+/// The gate of `gate(3, 0, 5, ..)` with a rectangular X_init: x in [0.1, 0.4],
+/// y0 in [lo, hi].
+fn gate_region(lo: f64, hi: f64) -> String {
+    let seg = gate(3.0, 0.0, 5.0, lo, hi, 0.0, false);
+    let from = seg.find("[init]").expect("init");
+    let to = seg.find("[goal]").expect("goal");
+    format!(
+        "{}[init]\nkind = \"rect\"\ncenter = [0.25, {}]\nsize = [0.3, {}]\n{}",
+        &seg[..from],
+        0.5 * (lo + hi),
+        hi - lo,
+        &seg[to..]
+    )
+}
+
+#[test]
+fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
+    // the slice nearest the gate is x0 = 0.35 (one cell in from the
+    // region's end): 2.65 s to the gate, so passing below needs
+    // y0 < 2.65^2 / 2 = 3.51 and passing above y0 > 5 - 3.51 = 1.49
+    let p = load("gate-region.toml", &gate_region(-1.0, 6.0));
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::ContinuousInfeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    let r = &a.report.reasons[0];
+    assert_eq!(r.kind, "class-disjoint");
+    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
+    assert_eq!(a.report.required_modes, Some(2));
+    let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
+    let x0 = a.report.critical_states[0][0];
+    assert!((x0 - 0.35).abs() < 1e-9, "slice at {x0}");
+    assert!(a.report.critical_states.iter().all(|q| q[0] == x0));
+    for truth in [1.49, 3.51] {
+        assert!(
+            crit.iter().any(|c| (c - truth).abs() < 0.8),
+            "no critical state near {truth}: {crit:?}"
+        );
+    }
+    // the certificate re-checks, starts inside the region and joined in it
+    assert!(matches!(
+        topocert::certificate::check(&p, &a.certificate),
+        topocert::certificate::CheckOutcome::Valid { .. }
+    ));
+    // a start moved off the slice, or out of the region, is rejected
+    for (dx, dy) in [(0.01, 0.0), (0.0, 3.0)] {
+        let mut cert = a.certificate.clone();
+        let moved = cert.claims.iter_mut().find_map(|c| match c {
+            topocert::certificate::Claim::ClassInfeasible { start, .. } if start[1] > 4.0 => {
+                start[0] += dx;
+                start[1] += dy;
+                Some(())
+            }
+            _ => None,
+        });
+        assert!(moved.is_some());
+        assert!(
+            matches!(
+                topocert::certificate::check(&p, &cert),
+                topocert::certificate::CheckOutcome::Invalid { .. }
+            ),
+            "moved by ({dx}, {dy})"
+        );
+    }
+}
+
+#[test]
+fn a_region_without_obstruction_on_its_slices_is_inconclusive_not_cleared() {
+    // every start can only pass below, from every slice: with a segment this
+    // is no-obstruction, but a slice says nothing about the rest of a region
+    let seg = load("gate.toml", &gate(3.0, 0.0, 5.0, -3.0, -2.0, 0.0, false));
+    assert_eq!(verify(&seg).report.verdict, Verdict::NoObstruction);
+    let p = load("gate-region.toml", &gate_region(-3.0, -2.0));
+    let a = verify(&p);
+    assert_eq!(a.report.verdict, Verdict::Inconclusive);
+    assert_eq!(a.report.required_modes, None);
+    let r = a.report.reasons.last().expect("reason");
+    assert_eq!(r.kind, "region-slices");
+    assert!(
+        r.detail.contains("x0 = 0.350") && r.detail.contains("x0 = 0.150"),
+        "{}",
+        r.detail
+    );
+}
+
+#[test]
+fn the_checker_wants_the_starts_of_a_region_joined_inside_it() {
+    let p = load("gate-region.toml", &gate_region(-1.0, 6.0));
+    let a = verify(&p);
+    assert_eq!(a.report.verdict, Verdict::ContinuousInfeasible);
+    // the same starts in a region with a notch across the slice at
+    // y in [2.4, 2.6]: every claimed start still lies inside, but the
+    // segment joining them does not, so no path in X_init is shown
+    let notched = gate_region(-1.0, 6.0).replace(
+        "kind = \"rect\"\ncenter = [0.25, 2.5]\nsize = [0.3, 7]",
+        "kind = \"polygon\"\npoints = [[0.1, -1.0], [0.4, -1.0], [0.4, 2.4], [0.3, 2.4], [0.3, 2.6], [0.4, 2.6], [0.4, 6.0], [0.1, 6.0]]",
+    );
+    assert!(notched.contains("polygon"), "{notched}");
+    let q = load("gate-notched.toml", &notched);
+    match topocert::certificate::check(&q, &a.certificate) {
+        topocert::certificate::CheckOutcome::Invalid { claim, why } => {
+            assert_eq!(claim, "verdict");
+            assert!(why.contains("joining the starts leaves X_init"), "{why}");
+        }
+        other => panic!("accepted: {other:?}"),
+    }
+}

@@ -459,25 +459,24 @@ pub fn verify_with(p: &Problem, opts: &Options) -> Analysis {
                     });
                 } else if let Some(d) = &p.dynamics {
                     let t = Instant::now();
-                    let outcome = class_stage(p, d, &g, opts);
-                    let class_ms = ms(t);
-                    timings.insert("classes".into(), class_ms);
-                    if let ClassOutcome::Done(a) = &outcome {
-                        report.class_stats = Some(serde_json::json!({
-                            "starts": a.samples.len(),
-                            "classes": a.sides.len(),
-                            "solves": a.solves,
-                            "solves_per_s": a.solves as f64 / (class_ms / 1e3).max(1e-9),
-                        }));
-                    }
-                    class_data = Some(apply_classes(
-                        p,
-                        d,
-                        outcome,
-                        &mut report,
-                        &mut reasons,
-                        &mut claims,
-                    ));
+                    class_data = Some(match init_slices(p, d, g.h) {
+                        None => {
+                            let outcome = class_stage(p, d, &g, opts, None);
+                            record_class_stats(&mut report, &outcome, ms(t));
+                            apply_classes(p, d, outcome, &mut report, &mut reasons, &mut claims)
+                        }
+                        Some(slices) => region_classes(
+                            p,
+                            d,
+                            &g,
+                            opts,
+                            &slices,
+                            &mut report,
+                            &mut reasons,
+                            &mut claims,
+                        ),
+                    });
+                    timings.insert("classes".into(), ms(t));
                 } else {
                     report.verdict = Verdict::NoObstruction;
                     report.required_modes = Some(1);
@@ -549,15 +548,190 @@ fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
 }
 
 /// Runs the class analysis when X_init is a piece along the control axis.
-fn class_stage(p: &Problem, d: &Dynamics, g: &Grid, opts: &Options) -> ClassOutcome {
+fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64) {
+    if let ClassOutcome::Done(a) = outcome {
+        report.class_stats = Some(serde_json::json!({
+            "starts": a.samples.len(),
+            "classes": a.sides.len(),
+            "solves": a.solves,
+            "solves_per_s": a.solves as f64 / (class_ms / 1e3).max(1e-9),
+        }));
+    }
+}
+
+/// A segment of X_init across the control axis: (progress p0, lo, hi).
+pub type Slice = (f64, f64, f64);
+
+/// For a region X_init (rect, polygon, disc) with `[dynamics]`: the slices
+/// the class analysis looks at, nearest the obstacles first (the end of the
+/// region the progress runs toward), then the middle, then the far end; at
+/// each, the longest piece of the line `progress = p0` inside the region,
+/// pulled in from the region's boundary so that it lies inside with margin
+/// (the certificate checker tests exactly that). `None` when X_init is not a
+/// region; an empty list when no slice fits.
+pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    let pts: Vec<[f64; 2]> = match &p.init {
-        Shape::Point(q) => vec![*q],
-        Shape::Segment(a, b) => vec![*a, *b],
-        Shape::Polyline(v) => v.clone(),
-        other => {
+    let chords = |p0: f64| -> Vec<(f64, f64)> {
+        match &p.init {
+            Shape::Rect { region, .. } | Shape::Polygon(region) => {
+                let mut xs: Vec<f64> = region
+                    .edges()
+                    .filter(|(u, v)| (u[pa] <= p0) != (v[pa] <= p0))
+                    .map(|(u, v)| u[ca] + (p0 - u[pa]) / (v[pa] - u[pa]) * (v[ca] - u[ca]))
+                    .collect();
+                xs.sort_by(f64::total_cmp);
+                xs.chunks_exact(2).map(|c| (c[0], c[1])).collect()
+            }
+            Shape::Disc { center, radius } => {
+                let off = p0 - center[pa];
+                let h2 = radius * radius - off * off;
+                if h2 > 0.0 {
+                    vec![(center[ca] - h2.sqrt(), center[ca] + h2.sqrt())]
+                } else {
+                    vec![]
+                }
+            }
+            _ => vec![],
+        }
+    };
+    if !matches!(
+        p.init,
+        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
+    ) {
+        return None;
+    }
+    let b = p.init.bbox();
+    let (lo, hi) = (b.lo[pa], b.hi[pa]);
+    let inset = cell.min(0.25 * (hi - lo));
+    let (near, far) = if d.progress_rate >= 0.0 {
+        (hi - inset, lo + inset)
+    } else {
+        (lo + inset, hi - inset)
+    };
+    let tol = p.tolerance();
+    let margin = 4.0 * tol;
+    let mut out: Vec<Slice> = Vec::new();
+    for p0 in [near, 0.5 * (lo + hi), far] {
+        if out.iter().any(|s| s.0 == p0) {
+            continue;
+        }
+        let best = chords(p0)
+            .into_iter()
+            .map(|(a, b)| (a + margin, b - margin))
+            .filter(|(a, b)| b > a)
+            .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)));
+        if let Some((a, b)) = best {
+            let at = |c: f64| {
+                let mut q = [0.0; 2];
+                q[pa] = p0;
+                q[ca] = c;
+                q
+            };
+            if p.init.contains_segment(at(a), at(b), tol) {
+                out.push((p0, a, b));
+            }
+        }
+    }
+    Some(out)
+}
+
+/// The class analysis of a region X_init, slice by slice: a slice is a
+/// connected part of X_init, so an obstruction on it (no class feasible
+/// from one start, class-disjoint, a class switch) holds for X_init; the
+/// first slice that shows one decides. Without one the verdict is
+/// `inconclusive`: a slice without obstruction says nothing about the rest
+/// of the region.
+#[allow(clippy::too_many_arguments)]
+fn region_classes(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    opts: &Options,
+    slices: &[Slice],
+    report: &mut Report,
+    reasons: &mut Vec<Reason>,
+    claims: &mut Vec<Claim>,
+) -> ClassOutcome {
+    let axis = |i: usize| p.axes[i].as_str();
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let mut last = ClassOutcome::Skipped(format!(
+        "no slice across the control axis fits inside the X_init {}",
+        p.init.kind()
+    ));
+    let mut seen = Vec::new();
+    for &(p0, lo, hi) in slices {
+        let t = Instant::now();
+        let outcome = class_stage(p, d, g, opts, Some((p0, lo, hi)));
+        let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
+        record_class_stats(&mut r, &outcome, ms(t));
+        let outcome = apply_classes(p, d, outcome, &mut r, &mut why, &mut cl);
+        let obstruction = matches!(
+            r.verdict,
+            Verdict::Infeasible | Verdict::ContinuousInfeasible | Verdict::ContinuousSuboptimal
+        );
+        let slice = format!(
+            "{}0 = {p0:.3}, {} in [{lo:.3}, {hi:.3}]",
+            axis(pa),
+            axis(ca)
+        );
+        if obstruction {
+            for reason in why.iter_mut().skip(reasons.len()) {
+                reason.detail = format!(
+                    "on the slice {slice} of the X_init {} (a connected part of X_init, so what no continuous policy can do there it cannot do on X_init): {}",
+                    p.init.kind(),
+                    reason.detail
+                );
+            }
+            *report = r;
+            *reasons = why;
+            *claims = cl;
+            return outcome;
+        }
+        seen.push(slice);
+        last = outcome;
+    }
+    report.verdict = Verdict::Inconclusive;
+    report.required_modes = None;
+    reasons.push(Reason {
+        kind: "region-slices".into(),
+        detail: if seen.is_empty() {
+            format!(
+                "no slice across the control axis fits inside the X_init {} with margin",
+                p.init.kind()
+            )
+        } else {
+            format!(
+                "no obstruction on the slices of the X_init {} analyzed ({}); a region is decided here only by an obstruction on one of its slices",
+                p.init.kind(),
+                seen.join("; ")
+            )
+        },
+    });
+    last
+}
+
+fn class_stage(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    opts: &Options,
+    slice: Option<Slice>,
+) -> ClassOutcome {
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let at = |p0: f64, c: f64| {
+        let mut q = [0.0; 2];
+        q[pa] = p0;
+        q[ca] = c;
+        q
+    };
+    let pts: Vec<[f64; 2]> = match (&p.init, slice) {
+        (_, Some((p0, lo, hi))) => vec![at(p0, lo), at(p0, hi)],
+        (Shape::Point(q), None) => vec![*q],
+        (Shape::Segment(a, b), None) => vec![*a, *b],
+        (Shape::Polyline(v), None) => v.clone(),
+        (other, None) => {
             return ClassOutcome::Skipped(format!(
-                "the class analysis in this version needs X_init to be a point, segment or polyline across the control axis, not a {}",
+                "the class analysis in this version needs X_init to be a point, segment or polyline across the control axis, or a rect, polygon or disc, not a {}",
                 other.kind()
             ));
         }

@@ -325,6 +325,34 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             {
                 return fail("verdict", "class-disjoint implies at least 2 modes");
             }
+            // a region X_init: the starts must be joined inside it (they lie
+            // on one slice at p0, each checked inside; the segment through
+            // all of them must be too)
+            if matches!(
+                p.init,
+                Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
+            ) && let Some(d) = &p.dynamics
+            {
+                let ca = 1 - d.progress_axis;
+                let (lo, hi) = claims
+                    .iter()
+                    .fold((None::<Pt>, None::<Pt>), |(lo, hi), (_, st)| {
+                        (
+                            Some(lo.map_or(**st, |l| if st[ca] < l[ca] { **st } else { l })),
+                            Some(hi.map_or(**st, |h| if st[ca] > h[ca] { **st } else { h })),
+                        )
+                    });
+                if let (Some(lo), Some(hi)) = (lo, hi)
+                    && !p.init.contains_segment(lo, hi, p.tolerance())
+                {
+                    return fail(
+                        "verdict",
+                        format!(
+                            "the segment from {lo:?} to {hi:?} joining the starts leaves X_init"
+                        ),
+                    );
+                }
+            }
         }
         ("continuous-infeasible", _) | ("infeasible", _) => {
             return fail(
@@ -557,9 +585,19 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
         Shape::Point(q) => vec![*q],
         Shape::Segment(a, b) => vec![*a, *b],
         Shape::Polyline(v) => v.clone(),
+        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. } => {
+            // a region: the start lies on the slice at p0, inside with margin
+            if start[pa] != p0 || !finite_pts(&[start]) {
+                return Err("the start must lie at progress p0 exactly".into());
+            }
+            if !p.init.contains_point(start, 0.0, p.tolerance()) {
+                return Err(format!("start {start:?} is not inside X_init"));
+            }
+            return Ok(());
+        }
         other => {
             return Err(format!(
-                "class claims need a point, segment or polyline X_init, not a {}",
+                "class claims need a point, segment, polyline, rect, polygon or disc X_init, not a {}",
                 other.kind()
             ));
         }
