@@ -98,3 +98,42 @@ fn a_bifurcated_controller_switches_modes_safely_at_the_known_start() {
     assert_ne!(w.left.first_mode, w.right.first_mode);
     assert_ne!(w.left.class, w.right.class);
 }
+
+#[test]
+fn a_region_of_starts_is_swept_along_the_slice_the_verifier_decided_on() {
+    // bypass-point's geometry with X_init a rect x in [-0.5, 0], |y| <= 3
+    let text = std::fs::read_to_string("specs/bypass-point.toml").expect("spec");
+    let (from, to) = (
+        text.find("[init]").expect("init"),
+        text.find("[goal]").expect("goal"),
+    );
+    let text = format!(
+        "{}[init]\nkind = \"rect\"\ncenter = [-0.25, 0.0]\nsize = [0.5, 6.0]\n\n{}",
+        &text[..from],
+        &text[to..]
+    );
+    let p = topocert::spec::load_bytes(
+        Path::new("bypass-region.toml"),
+        text.as_bytes(),
+        &Default::default(),
+    )
+    .expect("spec");
+    let a = topocert::analysis::verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        topocert::analysis::Verdict::ContinuousInfeasible
+    );
+    let pieces = falsify::pieces(&p, &a.report).expect("pieces");
+    assert_eq!(pieces.len(), 1);
+    let piece = &pieces[0];
+    // the slice one cell in from the end nearest the car, the whole height
+    let x0 = a.report.critical_states[0][0];
+    assert!((x0 + 0.05).abs() < 1e-9, "{x0}");
+    assert!(piece.points.iter().all(|q| q[0] == x0));
+    assert!((piece.points[0][1] + 3.0).abs() < 1e-6 && (piece.points[1][1] - 3.0).abs() < 1e-6);
+    assert!(
+        piece.source.contains("slice x0 = -0.050"),
+        "{}",
+        piece.source
+    );
+}

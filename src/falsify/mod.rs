@@ -51,7 +51,8 @@ impl Piece {
 }
 
 /// The curves of X_init to sweep: X_init itself when it is a curve (each
-/// part of a union of curves), else the verifier's witness loop inside it.
+/// part of a union of curves), else the verifier's witness loop inside it,
+/// else (a region with `[dynamics]`) the slice its class analysis used.
 pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
     fn of(shape: &Shape) -> Option<Vec<Piece>> {
         let piece = |points: Vec<Pt>, closed| Piece {
@@ -77,17 +78,42 @@ pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
     if let Some(v) = of(&p.init) {
         return Ok(v);
     }
-    match &report.init.witness {
-        Some(w) => Ok(vec![Piece {
+    if let Some(w) = &report.init.witness {
+        return Ok(vec![Piece {
             points: w.loop_pts.clone(),
             closed: true,
             source: "witness loop".into(),
-        }]),
-        None => Err(
-            "X_init is a region without a noncontractible witness loop; sweeps need a curve (give X_init as a segment, polyline or loop)"
-                .into(),
-        ),
+        }]);
     }
+    // a region with [dynamics]: the slice the class analysis decided on
+    // (where its critical states lie), else its first slice
+    if let Some(d) = &p.dynamics
+        && let Some(slices) = crate::analysis::init_slices(p, d, p.cell)
+    {
+        let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+        let used = report
+            .critical_states
+            .first()
+            .and_then(|c| slices.iter().find(|s| s.0 == c[pa]))
+            .or(slices.first());
+        if let Some(&(p0, lo, hi)) = used {
+            let at = |c: f64| {
+                let mut q = [0.0; 2];
+                q[pa] = p0;
+                q[ca] = c;
+                q
+            };
+            return Ok(vec![Piece {
+                points: vec![at(lo), at(hi)],
+                closed: false,
+                source: format!("slice {}0 = {p0:.3} of X_init", p.axes[pa]),
+            }]);
+        }
+    }
+    Err(
+        "X_init is a region without a noncontractible witness loop or a slice across the control axis; sweeps need a curve (give X_init as a segment, polyline or loop)"
+            .into(),
+    )
 }
 
 /// One start of a sweep.
