@@ -17,6 +17,8 @@ const SHIPPED: &[(&str, &str, i32, i32)] = &[
     ("specs/encounter.toml", "continuous-infeasible", 0, 1),
     ("specs/bypass-far.toml", "continuous-suboptimal", 0, 0),
     ("specs/slalom.toml", "no-obstruction", 0, 0),
+    ("specs/pillar-point.toml", "continuous-infeasible", 0, 1),
+    ("specs/pillar-region.toml", "continuous-infeasible", 0, 1),
 ];
 
 #[test]
