@@ -261,13 +261,23 @@ proptest::proptest! {
 /// The gate of `gate(3, 0, 5, ..)` with a rectangular X_init: x in [0.1, 0.4],
 /// y0 in [lo, hi].
 fn gate_region(lo: f64, hi: f64) -> String {
-    let seg = gate(3.0, 0.0, 5.0, lo, hi, 0.0, false);
+    gate_region_of(lo, hi, false)
+}
+
+/// `gate_region`, or its mirror image (y -> -y) when `flip`.
+fn gate_region_of(lo: f64, hi: f64, flip: bool) -> String {
+    let seg = gate(3.0, 0.0, 5.0, lo, hi, 0.0, flip);
     let from = seg.find("[init]").expect("init");
     let to = seg.find("[goal]").expect("goal");
+    let centre = if flip {
+        -0.5 * (lo + hi)
+    } else {
+        0.5 * (lo + hi)
+    };
     format!(
         "{}[init]\nkind = \"rect\"\ncenter = [0.25, {}]\nsize = [0.3, {}]\n{}",
         &seg[..from],
-        0.5 * (lo + hi),
+        centre,
         hi - lo,
         &seg[to..]
     )
@@ -367,4 +377,28 @@ fn the_checker_wants_the_starts_of_a_region_joined_inside_it() {
         }
         other => panic!("accepted: {other:?}"),
     }
+}
+
+#[test]
+fn mirroring_a_region_spec_mirrors_its_verdict_and_critical_states() {
+    let a = verify(&load("gate-region.toml", &gate_region_of(-1.0, 6.0, false)));
+    let b = verify(&load("gate-mirror.toml", &gate_region_of(-1.0, 6.0, true)));
+    assert_eq!(a.report.verdict, Verdict::ContinuousInfeasible);
+    assert_eq!(a.report.verdict, b.report.verdict);
+    assert_eq!(a.report.required_modes, b.report.required_modes);
+    let mut ya: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
+    let mut yb: Vec<f64> = b.report.critical_states.iter().map(|q| -q[1]).collect();
+    ya.sort_by(f64::total_cmp);
+    yb.sort_by(f64::total_cmp);
+    assert_eq!(ya.len(), yb.len(), "{ya:?} vs {yb:?}");
+    for (u, v) in ya.iter().zip(&yb) {
+        assert!((u - v).abs() < 0.02, "{ya:?} vs mirrored {yb:?}");
+    }
+    assert!(matches!(
+        topocert::certificate::check(
+            &load("gate-mirror.toml", &gate_region_of(-1.0, 6.0, true)),
+            &b.certificate
+        ),
+        topocert::certificate::CheckOutcome::Valid { .. }
+    ));
 }
