@@ -259,7 +259,8 @@ proptest::proptest! {
 }
 
 /// The gate of `gate(3, 0, 5, ..)` with a rectangular X_init: x in [0.1, 0.4],
-/// y0 in [lo, hi].
+/// y0 in [lo, hi], and the goal widened to x in [5.5, 6.5] so that every
+/// start of the box is at the goal's progress at T = 6.
 fn gate_region(lo: f64, hi: f64) -> String {
     gate_region_of(lo, hi, false)
 }
@@ -274,13 +275,45 @@ fn gate_region_of(lo: f64, hi: f64, flip: bool) -> String {
     } else {
         0.5 * (lo + hi)
     };
+    let goal = seg[to..].replace("size = [0.4, 19.0]", "size = [1.0, 19.0]");
+    assert_ne!(goal, seg[to..], "the goal is widened");
     format!(
         "{}[init]\nkind = \"rect\"\ncenter = [0.25, {}]\nsize = [0.3, {}]\n{}",
         &seg[..from],
         centre,
         hi - lo,
-        &seg[to..]
+        goal
     )
+}
+
+#[test]
+fn a_region_whose_far_end_cannot_reach_the_goal_in_time_is_infeasible() {
+    // the gate's own goal, x in [5.8, 6.2] at T = 6: starts with x0 > 0.2
+    // are at x = x0 + 6 > 6.2 when the horizon ends, so from them no
+    // trajectory of any kind ends in X_goal, and the outer LP says so
+    let narrow = gate_region(-1.0, 6.0).replace("size = [1.0, 19.0]", "size = [0.4, 19.0]");
+    let p = load("gate-late.toml", &narrow);
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::Infeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    let r = &a.report.reasons[0];
+    assert_eq!(r.kind, "no-class-feasible");
+    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
+    assert!(matches!(
+        topocert::certificate::check(&p, &a.certificate),
+        topocert::certificate::CheckOutcome::Valid { .. }
+    ));
+    // the same certificate against the widened goal no longer checks: the
+    // rays relied on the goal being out of reach
+    let wide = load("gate-region.toml", &gate_region(-1.0, 6.0));
+    assert!(matches!(
+        topocert::certificate::check(&wide, &a.certificate),
+        topocert::certificate::CheckOutcome::Invalid { .. }
+    ));
 }
 
 #[test]

@@ -100,15 +100,16 @@ fn a_bifurcated_controller_switches_modes_safely_at_the_known_start() {
 }
 
 #[test]
-fn a_region_of_starts_is_swept_along_the_slice_the_verifier_decided_on() {
-    // bypass-point's geometry with X_init a rect x in [-0.5, 0], |y| <= 3
+fn a_region_of_starts_is_swept_along_its_slices_the_certified_one_first() {
+    // bypass-point's geometry with X_init a rect x in [-0.25, 0], |y| <= 3
+    // (every start at the goal's x, 30 +- 0.3, when the 10 s horizon ends)
     let text = std::fs::read_to_string("specs/bypass-point.toml").expect("spec");
     let (from, to) = (
         text.find("[init]").expect("init"),
         text.find("[goal]").expect("goal"),
     );
     let text = format!(
-        "{}[init]\nkind = \"rect\"\ncenter = [-0.25, 0.0]\nsize = [0.5, 6.0]\n\n{}",
+        "{}[init]\nkind = \"rect\"\ncenter = [-0.125, 0.0]\nsize = [0.25, 6.0]\n\n{}",
         &text[..from],
         &text[to..]
     );
@@ -124,7 +125,13 @@ fn a_region_of_starts_is_swept_along_the_slice_the_verifier_decided_on() {
         topocert::analysis::Verdict::ContinuousInfeasible
     );
     let pieces = falsify::pieces(&p, &a.report).expect("pieces");
-    assert_eq!(pieces.len(), 1);
+    // the certified slice, then the middle and the far end of the box
+    assert_eq!(pieces.len(), 3);
+    let x: Vec<f64> = pieces.iter().map(|pc| pc.points[0][0]).collect();
+    assert!(
+        (x[1] + 0.125).abs() < 1e-9 && (x[2] + 0.2).abs() < 1e-9,
+        "{x:?}"
+    );
     let piece = &pieces[0];
     // the slice one cell in from the end nearest the car, the whole height
     let x0 = a.report.critical_states[0][0];

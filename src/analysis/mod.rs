@@ -638,7 +638,7 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
 /// The class analysis of a region X_init, slice by slice: a slice is a
 /// connected part of X_init, so an obstruction on it (no class feasible
 /// from one start, class-disjoint, a class switch) holds for X_init; the
-/// first slice that shows one decides. Without one the verdict is
+/// strongest one over the slices decides. Without one the verdict is
 /// `inconclusive`: a slice without obstruction says nothing about the rest
 /// of the region.
 #[allow(clippy::too_many_arguments)]
@@ -659,22 +659,31 @@ fn region_classes(
         p.init.kind()
     ));
     let mut seen = Vec::new();
+    // the strongest obstruction over all slices: no policy at all, then no
+    // continuous one, then no optimal continuous one (the nearest slice on
+    // ties); a region whose far end cannot reach the goal in time is
+    // `infeasible` even when its near end is only class-disjoint
+    let strength = |v: Verdict| match v {
+        Verdict::Infeasible => 3,
+        Verdict::ContinuousInfeasible => 2,
+        Verdict::ContinuousSuboptimal => 1,
+        _ => 0,
+    };
+    type Best = (u8, Report, Vec<Reason>, Vec<Claim>, ClassOutcome);
+    let mut best: Option<Best> = None;
     for &(p0, lo, hi) in slices {
         let t = Instant::now();
         let outcome = class_stage(p, d, g, opts, Some((p0, lo, hi)));
         let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
         record_class_stats(&mut r, &outcome, ms(t));
         let outcome = apply_classes(p, d, outcome, &mut r, &mut why, &mut cl);
-        let obstruction = matches!(
-            r.verdict,
-            Verdict::Infeasible | Verdict::ContinuousInfeasible | Verdict::ContinuousSuboptimal
-        );
         let slice = format!(
             "{}0 = {p0:.3}, {} in [{lo:.3}, {hi:.3}]",
             axis(pa),
             axis(ca)
         );
-        if obstruction {
+        let k = strength(r.verdict);
+        if k > 0 && best.as_ref().is_none_or(|b| k > b.0) {
             for reason in why.iter_mut().skip(reasons.len()) {
                 reason.detail = format!(
                     "on the slice {slice} of the X_init {} (a connected part of X_init, so what no continuous policy can do there it cannot do on X_init): {}",
@@ -682,13 +691,17 @@ fn region_classes(
                     reason.detail
                 );
             }
-            *report = r;
-            *reasons = why;
-            *claims = cl;
-            return outcome;
+            best = Some((k, r, why, cl, outcome));
+            continue;
         }
         seen.push(slice);
         last = outcome;
+    }
+    if let Some((_, r, why, cl, outcome)) = best {
+        *report = r;
+        *reasons = why;
+        *claims = cl;
+        return outcome;
     }
     report.verdict = Verdict::Inconclusive;
     report.required_modes = None;

@@ -668,7 +668,8 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
     if chains.iter().flatten().any(|&i| i >= ws.len()) {
         return Err("a chain names a missing wall".into());
     }
-    let (rows, bounds) = classes::outer_rows(p, d, &ws, chains, sides, start[1 - d.progress_axis]);
+    let (rows, bounds) =
+        classes::outer_rows(p, d, *p0, &ws, chains, sides, start[1 - d.progress_axis]);
     classes::exact::verify_ray(&rows, ray, &bounds)
 }
 

@@ -301,6 +301,7 @@ fn vel_bound(d: &Dynamics, k: usize) -> f64 {
 pub fn outer_rows(
     p: &Problem,
     d: &Dynamics,
+    p0: f64,
     walls: &[Wall],
     chains: &[Vec<usize>],
     sides: &[bool],
@@ -370,6 +371,16 @@ pub fn outer_rows(
     let gb = p.goal.bbox();
     r.le(vec![(ci(n), 1.0)], gb.hi[ca]);
     r.le(vec![(ci(n), -1.0)], -gb.lo[ca]);
+    // the progress at T is fixed: outside X_goal's extent along the
+    // progress axis (with a margin for the rounding of p0 + rate T), no
+    // trajectory ends in X_goal, which the LP says with v_0 <= v0 - 1
+    // against the row v_0 = v0
+    let pa = d.progress_axis;
+    let pn = progress_at(d, p0, n);
+    let slack = 1e-9 * (1.0 + pn.abs());
+    if pn < gb.lo[pa] - slack || pn > gb.hi[pa] + slack {
+        r.le(vec![(vi(0), 1.0)], d.initial_velocity - 1.0);
+    }
     let cm = blo.abs().max(bhi.abs()).max(c0.abs());
     let mut bounds = vec![cm; n + 1];
     bounds.extend((0..=n).map(|k| vel_bound(d, k)));
@@ -875,7 +886,7 @@ fn solve_start(
         .par_iter()
         .zip(prep.par_iter())
         .map(|(s, pr)| {
-            let (rows, bounds) = outer_rows(p, d, &cl.walls, &cl.chains, s, c0);
+            let (rows, bounds) = outer_rows(p, d, cl.p0, &cl.walls, &cl.chains, s, c0);
             count.fetch_add(1, Ordering::Relaxed);
             if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
                 && exact::verify_ray(&rows, &y, &bounds).is_ok()

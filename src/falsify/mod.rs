@@ -52,7 +52,8 @@ impl Piece {
 
 /// The curves of X_init to sweep: X_init itself when it is a curve (each
 /// part of a union of curves), else the verifier's witness loop inside it,
-/// else (a region with `[dynamics]`) the slice its class analysis used.
+/// else (a region with `[dynamics]`) its slices across the control axis,
+/// the one its class analysis used first.
 pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
     fn of(shape: &Shape) -> Option<Vec<Piece>> {
         let piece = |points: Vec<Pt>, closed| Piece {
@@ -85,8 +86,8 @@ pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
             source: "witness loop".into(),
         }]);
     }
-    // a region with [dynamics]: the slice the class analysis decided on
-    // (where its critical states lie), else its first slice
+    // a region with [dynamics]: its slices across the control axis, first
+    // the one the class analysis decided on (where its critical states lie)
     if let Some(d) = &p.dynamics
         && let Some(slices) = crate::analysis::init_slices(p, d, p.cell)
     {
@@ -96,18 +97,31 @@ pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
             .first()
             .and_then(|c| slices.iter().find(|s| s.0 == c[pa]))
             .or(slices.first());
-        if let Some(&(p0, lo, hi)) = used {
-            let at = |c: f64| {
-                let mut q = [0.0; 2];
-                q[pa] = p0;
-                q[ca] = c;
-                q
-            };
-            return Ok(vec![Piece {
-                points: vec![at(lo), at(hi)],
-                closed: false,
-                source: format!("slice {}0 = {p0:.3} of X_init", p.axes[pa]),
-            }]);
+        if let Some(&first) = used {
+            // the certified slice first (the pictures show it), then the
+            // region's other slices, so the sweep covers its depth too
+            let order =
+                std::iter::once(first).chain(slices.iter().copied().filter(|s| *s != first));
+            return Ok(order
+                .map(|(p0, lo, hi)| {
+                    let at = |c: f64| {
+                        let mut q = [0.0; 2];
+                        q[pa] = p0;
+                        q[ca] = c;
+                        q
+                    };
+                    let certified = if (p0, lo, hi) == first && !report.critical_states.is_empty() {
+                        ", certified"
+                    } else {
+                        ""
+                    };
+                    Piece {
+                        points: vec![at(lo), at(hi)],
+                        closed: false,
+                        source: format!("slice {}0 = {p0:.3} of X_init{certified}", p.axes[pa]),
+                    }
+                })
+                .collect());
         }
     }
     Err(
