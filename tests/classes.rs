@@ -286,6 +286,27 @@ fn gate_region_of(lo: f64, hi: f64, flip: bool) -> String {
     )
 }
 
+/// Does `topocert check`'s library form accept the certificate for `p`?
+fn checks(p: &topocert::spec::Problem, cert: &topocert::certificate::Certificate) -> bool {
+    matches!(
+        topocert::certificate::check(p, cert),
+        topocert::certificate::CheckOutcome::Valid { .. }
+    )
+}
+
+/// The verdict of a region spec, decided with reason `kind` on the slice
+/// nearest the gate (x0 = 0.35).
+fn assert_decided_on_the_near_slice(
+    a: &topocert::analysis::Analysis,
+    verdict: Verdict,
+    kind: &str,
+) {
+    assert_eq!(a.report.verdict, verdict, "{:?}", a.report.reasons);
+    let r = &a.report.reasons[0];
+    assert_eq!(r.kind, kind);
+    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
+}
+
 #[test]
 fn a_region_whose_far_end_cannot_reach_the_goal_in_time_is_infeasible() {
     // the gate's own goal, x in [5.8, 6.2] at T = 6: starts with x0 > 0.2
@@ -294,26 +315,12 @@ fn a_region_whose_far_end_cannot_reach_the_goal_in_time_is_infeasible() {
     let narrow = gate_region(-1.0, 6.0).replace("size = [1.0, 19.0]", "size = [0.4, 19.0]");
     let p = load("gate-late.toml", &narrow);
     let a = verify(&p);
-    assert_eq!(
-        a.report.verdict,
-        Verdict::Infeasible,
-        "{:?}",
-        a.report.reasons
-    );
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, "no-class-feasible");
-    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
-    assert!(matches!(
-        topocert::certificate::check(&p, &a.certificate),
-        topocert::certificate::CheckOutcome::Valid { .. }
-    ));
+    assert_decided_on_the_near_slice(&a, Verdict::Infeasible, "no-class-feasible");
+    assert!(checks(&p, &a.certificate));
     // the same certificate against the widened goal no longer checks: the
     // rays relied on the goal being out of reach
     let wide = load("gate-region.toml", &gate_region(-1.0, 6.0));
-    assert!(matches!(
-        topocert::certificate::check(&wide, &a.certificate),
-        topocert::certificate::CheckOutcome::Invalid { .. }
-    ));
+    assert!(!checks(&wide, &a.certificate));
 }
 
 #[test]
@@ -323,15 +330,7 @@ fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
     // y0 < 2.65^2 / 2 = 3.51 and passing above y0 > 5 - 3.51 = 1.49
     let p = load("gate-region.toml", &gate_region(-1.0, 6.0));
     let a = verify(&p);
-    assert_eq!(
-        a.report.verdict,
-        Verdict::ContinuousInfeasible,
-        "{:?}",
-        a.report.reasons
-    );
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, "class-disjoint");
-    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
+    assert_decided_on_the_near_slice(&a, Verdict::ContinuousInfeasible, "class-disjoint");
     assert_eq!(a.report.required_modes, Some(2));
     let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
     let x0 = a.report.critical_states[0][0];
@@ -344,10 +343,7 @@ fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
         );
     }
     // the certificate re-checks, starts inside the region and joined in it
-    assert!(matches!(
-        topocert::certificate::check(&p, &a.certificate),
-        topocert::certificate::CheckOutcome::Valid { .. }
-    ));
+    assert!(checks(&p, &a.certificate));
     // a start moved off the slice, or out of the region, is rejected
     for (dx, dy) in [(0.01, 0.0), (0.0, 3.0)] {
         let mut cert = a.certificate.clone();
@@ -360,13 +356,7 @@ fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
             _ => None,
         });
         assert!(moved.is_some());
-        assert!(
-            matches!(
-                topocert::certificate::check(&p, &cert),
-                topocert::certificate::CheckOutcome::Invalid { .. }
-            ),
-            "moved by ({dx}, {dy})"
-        );
+        assert!(!checks(&p, &cert), "moved by ({dx}, {dy})");
     }
 }
 
@@ -427,11 +417,8 @@ fn mirroring_a_region_spec_mirrors_its_verdict_and_critical_states() {
     for (u, v) in ya.iter().zip(&yb) {
         assert!((u - v).abs() < 0.02, "{ya:?} vs mirrored {yb:?}");
     }
-    assert!(matches!(
-        topocert::certificate::check(
-            &load("gate-mirror.toml", &gate_region_of(-1.0, 6.0, true)),
-            &b.certificate
-        ),
-        topocert::certificate::CheckOutcome::Valid { .. }
+    assert!(checks(
+        &load("gate-mirror.toml", &gate_region_of(-1.0, 6.0, true)),
+        &b.certificate
     ));
 }

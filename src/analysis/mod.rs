@@ -547,7 +547,6 @@ fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
     }
 }
 
-/// Runs the class analysis when X_init is a piece along the control axis.
 fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64) {
     if let ClassOutcome::Done(a) = outcome {
         report.class_stats = Some(serde_json::json!({
@@ -561,6 +560,15 @@ fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64
 
 /// A segment of X_init across the control axis: (progress p0, lo, hi).
 pub type Slice = (f64, f64, f64);
+
+/// The start regions the class analysis takes by slices (rect, polygon,
+/// disc); the certificate checker asks the same.
+pub fn is_sliced_region(s: &Shape) -> bool {
+    matches!(
+        s,
+        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
+    )
+}
 
 /// For a region X_init (rect, polygon, disc) with `[dynamics]`: the slices
 /// the class analysis looks at, nearest the obstacles first (the end of the
@@ -594,10 +602,7 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
             _ => vec![],
         }
     };
-    if !matches!(
-        p.init,
-        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
-    ) {
+    if !is_sliced_region(&p.init) {
         return None;
     }
     let b = p.init.bbox();
@@ -620,16 +625,11 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
             .map(|(a, b)| (a + margin, b - margin))
             .filter(|(a, b)| b > a)
             .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)));
-        if let Some((a, b)) = best {
-            let at = |c: f64| {
-                let mut q = [0.0; 2];
-                q[pa] = p0;
-                q[ca] = c;
-                q
-            };
-            if p.init.contains_segment(at(a), at(b), tol) {
-                out.push((p0, a, b));
-            }
+        if let Some((a, b)) = best
+            && p.init
+                .contains_segment(classes::pt(d, p0, a), classes::pt(d, p0, b), tol)
+        {
+            out.push((p0, a, b));
         }
     }
     Some(out)
@@ -723,6 +723,8 @@ fn region_classes(
     last
 }
 
+/// Runs the class analysis when X_init is a piece along the control axis
+/// (or, given `slice`, on that slice of a region X_init).
 fn class_stage(
     p: &Problem,
     d: &Dynamics,
@@ -731,14 +733,8 @@ fn class_stage(
     slice: Option<Slice>,
 ) -> ClassOutcome {
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    let at = |p0: f64, c: f64| {
-        let mut q = [0.0; 2];
-        q[pa] = p0;
-        q[ca] = c;
-        q
-    };
     let pts: Vec<[f64; 2]> = match (&p.init, slice) {
-        (_, Some((p0, lo, hi))) => vec![at(p0, lo), at(p0, hi)],
+        (_, Some((p0, lo, hi))) => vec![classes::pt(d, p0, lo), classes::pt(d, p0, hi)],
         (Shape::Point(q), None) => vec![*q],
         (Shape::Segment(a, b), None) => vec![*a, *b],
         (Shape::Polyline(v), None) => v.clone(),
@@ -811,13 +807,7 @@ fn apply_classes(
     };
     let m = a.sides.len();
     let pa = d.progress_axis;
-    let point = |c: f64| {
-        if pa == 0 {
-            [a.classes.p0, c]
-        } else {
-            [c, a.classes.p0]
-        }
-    };
+    let point = |c: f64| classes::pt(d, a.classes.p0, c);
     let labels: Vec<String> = a
         .sides
         .iter()

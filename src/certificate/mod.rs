@@ -328,27 +328,21 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             // a region X_init: the starts must be joined inside it (they lie
             // on one slice at p0, each checked inside; the segment through
             // all of them must be too)
-            if matches!(
-                p.init,
-                Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
-            ) && let Some(d) = &p.dynamics
+            if crate::analysis::is_sliced_region(&p.init)
+                && let Some(d) = &p.dynamics
             {
                 let ca = 1 - d.progress_axis;
-                let (lo, hi) = claims
-                    .iter()
-                    .fold((None::<Pt>, None::<Pt>), |(lo, hi), (_, st)| {
-                        (
-                            Some(lo.map_or(**st, |l| if st[ca] < l[ca] { **st } else { l })),
-                            Some(hi.map_or(**st, |h| if st[ca] > h[ca] { **st } else { h })),
-                        )
-                    });
-                if let (Some(lo), Some(hi)) = (lo, hi)
-                    && !p.init.contains_segment(lo, hi, p.tolerance())
+                let by_c =
+                    |a: &&(&Vec<bool>, &Pt), b: &&(&Vec<bool>, &Pt)| a.1[ca].total_cmp(&b.1[ca]);
+                if let (Some(lo), Some(hi)) =
+                    (claims.iter().min_by(by_c), claims.iter().max_by(by_c))
+                    && !p.init.contains_segment(*lo.1, *hi.1, p.tolerance())
                 {
                     return fail(
                         "verdict",
                         format!(
-                            "the segment from {lo:?} to {hi:?} joining the starts leaves X_init"
+                            "the segment from {:?} to {:?} joining the starts leaves X_init",
+                            lo.1, hi.1
                         ),
                     );
                 }
@@ -585,7 +579,7 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
         Shape::Point(q) => vec![*q],
         Shape::Segment(a, b) => vec![*a, *b],
         Shape::Polyline(v) => v.clone(),
-        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. } => {
+        s if crate::analysis::is_sliced_region(s) => {
             // a region: the start lies on the slice at p0, inside with margin
             if start[pa] != p0 || !finite_pts(&[start]) {
                 return Err("the start must lie at progress p0 exactly".into());

@@ -91,7 +91,7 @@ pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
     if let Some(d) = &p.dynamics
         && let Some(slices) = crate::analysis::init_slices(p, d, p.cell)
     {
-        let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+        let pa = d.progress_axis;
         let used = report
             .critical_states
             .first()
@@ -104,19 +104,13 @@ pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
                 std::iter::once(first).chain(slices.iter().copied().filter(|s| *s != first));
             return Ok(order
                 .map(|(p0, lo, hi)| {
-                    let at = |c: f64| {
-                        let mut q = [0.0; 2];
-                        q[pa] = p0;
-                        q[ca] = c;
-                        q
-                    };
                     let certified = if (p0, lo, hi) == first && !report.critical_states.is_empty() {
                         ", certified"
                     } else {
                         ""
                     };
                     Piece {
-                        points: vec![at(lo), at(hi)],
+                        points: vec![crate::classes::pt(d, p0, lo), crate::classes::pt(d, p0, hi)],
                         closed: false,
                         source: format!("slice {}0 = {p0:.3} of X_init{certified}", p.axes[pa]),
                     }
