@@ -6,6 +6,10 @@
 //! Medians over repeats; each repeat times `iters` consecutive updates (an
 //! even number, so policy updates are half of them, as in training).
 
+/// The allocator the `topocert` binary uses (see `src/main.rs`).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
