@@ -422,3 +422,112 @@ fn mirroring_a_region_spec_mirrors_its_verdict_and_critical_states() {
         &b.certificate
     ));
 }
+
+/// The standard gate with a slanted segment of starts from (0.2, -1) to
+/// (0, 6), and the goal widened to x in [5.5, 6.5] so that every start is
+/// well inside the goal's progress at T = 6.
+fn slanted_gate() -> String {
+    standard_gate(-1.0, 6.0)
+        .replace("from = [0.0, -1]", "from = [0.2, -1]")
+        .replace("size = [0.4, 19.0]", "size = [1.0, 19.0]")
+}
+
+#[test]
+fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
+    let text = slanted_gate();
+    assert!(
+        text.contains("from = [0.2, -1]") && text.contains("[1.0, 19.0]"),
+        "{text}"
+    );
+    let p = load("gate-slanted.toml", &text);
+    let d = p.dynamics.clone().expect("dynamics");
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::ContinuousInfeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    assert_eq!(a.report.required_modes, Some(2));
+    let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
+        panic!("class analysis ran")
+    };
+    let below = cl
+        .sides
+        .iter()
+        .position(|s| s == &vec![false])
+        .expect("below");
+    let above = 1 - below;
+    // from (x0, y0) at rest with |a| <= 1 the gate's front x = 3 is 3 - x0
+    // seconds away: below needs y0 < (3 - x0)^2 / 2, above y0 > 5 - that
+    let reach = |x0: f64| 0.5 * (3.0 - x0) * (3.0 - x0);
+    let mut decided = [0usize; 4];
+    for s in &cl.samples {
+        // each start lies on the segment, its progress from its control value
+        let on = 0.2 - 0.2 * (s.c0 + 1.0) / 7.0;
+        assert!((s.p0 - on).abs() < 1e-12, "start ({}, {})", s.p0, s.c0);
+        let r = reach(s.p0);
+        match &s.status[below] {
+            Status::Feasible(t) => {
+                assert!(s.c0 < r, "below feasible from y0 = {} > {r}", s.c0);
+                assert!(check_trajectory(&p, &d, s.p0, s.c0, &t.accel).is_ok());
+                decided[0] += 1;
+            }
+            Status::Infeasible(_) => {
+                assert!(
+                    s.c0 > r,
+                    "below certified impossible from y0 = {} < {r}",
+                    s.c0
+                );
+                decided[1] += 1;
+            }
+            Status::Undecided => {}
+        }
+        match &s.status[above] {
+            Status::Feasible(_) => {
+                assert!(s.c0 > 5.0 - r, "above feasible from y0 = {}", s.c0);
+                decided[2] += 1;
+            }
+            Status::Infeasible(_) => {
+                assert!(
+                    s.c0 < 5.0 - r,
+                    "above certified impossible from y0 = {}",
+                    s.c0
+                );
+                decided[3] += 1;
+            }
+            Status::Undecided => {}
+        }
+    }
+    assert!(decided.iter().all(|&n| n >= 3), "{decided:?}");
+    // the thresholds solved on the segment: y0 = 4.361 (below) and 0.925
+    // (above); the critical states lie near them, each on the segment
+    let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
+    for truth in [0.925, 4.361] {
+        assert!(
+            crit.iter().any(|c| (c - truth).abs() < 0.8),
+            "no critical state near {truth}: {crit:?}"
+        );
+    }
+    for q in &a.report.critical_states {
+        assert!(
+            (q[0] - (0.2 - 0.2 * (q[1] + 1.0) / 7.0)).abs() < 1e-9,
+            "{q:?}"
+        );
+    }
+    // the certificate re-checks; a start moved off the segment by 1e-6 is
+    // rejected, and so is the certificate against the segment at x0 = 0
+    assert!(checks(&p, &a.certificate));
+    let mut moved = a.certificate.clone();
+    let hit = moved.claims.iter_mut().find_map(|c| match c {
+        topocert::certificate::Claim::ClassInfeasible { start, .. } => {
+            start[0] += 1e-6;
+            Some(())
+        }
+        _ => None,
+    });
+    assert!(hit.is_some());
+    assert!(!checks(&p, &moved));
+    let straight = load("gate.toml", &standard_gate(-1.0, 6.0));
+    assert!(!checks(&straight, &a.certificate));
+}

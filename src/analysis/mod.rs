@@ -745,21 +745,29 @@ fn class_stage(
             ));
         }
     };
-    let p0 = pts[0][pa];
-    if pts.iter().any(|q| q[pa] != p0) {
-        return ClassOutcome::Skipped(
-            "the class analysis in this version needs every start at the same progress value"
-                .into(),
-        );
-    }
     let n = classes::steps(d);
-    let pn = classes::progress_at(d, p0, n);
-    if pn > p.bounds.hi[pa] || pn < p.bounds.lo[pa] {
-        return ClassOutcome::Skipped(format!(
-            "progress at the horizon ({pn}) is outside space.bounds"
-        ));
+    for q in [pts[0], pts[pts.len() - 1]] {
+        let pn = classes::progress_at(d, q[pa], n);
+        if pn > p.bounds.hi[pa] || pn < p.bounds.lo[pa] {
+            return ClassOutcome::Skipped(format!(
+                "progress at the horizon ({pn}) is outside space.bounds"
+            ));
+        }
     }
-    let cl = classes::build(p, d, g, p0);
+    let p0 = pts[0][pa];
+    let (cl, piece) = if pts.iter().all(|q| q[pa] == p0) {
+        let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
+        (
+            classes::build(p, d, g, p0),
+            classes::StartPiece::across(p0, lo, hi),
+        )
+    } else {
+        match slanted_piece(p, d, &pts) {
+            Ok((piece, last)) => (classes::build_until(p, d, g, piece.a.0, Some(last)), piece),
+            Err(why) => return ClassOutcome::Skipped(why),
+        }
+    };
     let count = 1u64.checked_shl(cl.chains.len() as u32).unwrap_or(u64::MAX);
     if count > opts.max_classes as u64 {
         return ClassOutcome::Skipped(format!(
@@ -767,22 +775,66 @@ fn class_stage(
             opts.max_classes
         ));
     }
-    let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
-    let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
     ClassOutcome::Done(classes::sweep(
         p,
         d,
         g,
         cl,
-        lo,
-        hi,
+        piece,
         opts.coarse_starts,
         g.h * opts.bisect_cells,
     ))
 }
 
-fn fmt_c(p: &Problem, d: &Dynamics, c: f64) -> String {
-    format!("{}0 = {c:.3}", p.axes[1 - d.progress_axis])
+/// A segment X_init whose ends lie at different progress: the piece, its
+/// first end the one furthest along the progress direction (the walls are
+/// cut at that start's steps), and the progress of the other end (walls
+/// it does not pass within the horizon are not used).
+fn slanted_piece(
+    p: &Problem,
+    d: &Dynamics,
+    pts: &[[f64; 2]],
+) -> Result<(classes::StartPiece, f64), String> {
+    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    let [a, b] = pts else {
+        return Err(
+            "the class analysis in this version takes a polyline X_init only when all its vertices lie at one progress value; a slanted segment works"
+                .into(),
+        );
+    };
+    if a[ca] == b[ca] {
+        return Err("X_init runs along the progress axis: its starts differ only in progress, which the class analysis does not sweep".into());
+    }
+    let ahead = |q: &[f64; 2]| q[pa] * d.progress_rate.signum();
+    let (first, other) = if ahead(a) >= ahead(b) { (a, b) } else { (b, a) };
+    let horizon = classes::steps(d) as f64 * d.dt;
+    if (first[pa] - other[pa]).abs() >= (d.progress_rate * horizon).abs() {
+        return Err(format!(
+            "the slanted X_init spans more progress than the horizon covers ({} along {})",
+            (first[pa] - other[pa]).abs(),
+            p.axes[pa]
+        ));
+    }
+    Ok((
+        classes::StartPiece {
+            a: (first[pa], first[ca]),
+            b: (other[pa], other[ca]),
+        },
+        other[pa],
+    ))
+}
+
+fn fmt_c(p: &Problem, d: &Dynamics, piece: &classes::StartPiece, c: f64) -> String {
+    let ctrl = format!("{}0 = {c:.3}", p.axes[1 - d.progress_axis]);
+    if piece.is_slanted() {
+        format!(
+            "{ctrl} ({}0 = {:.3})",
+            p.axes[d.progress_axis],
+            piece.p0_at(c)
+        )
+    } else {
+        ctrl
+    }
 }
 
 /// Turns the class analysis into the verdict, reasons, report fields and claims.
@@ -807,7 +859,7 @@ fn apply_classes(
     };
     let m = a.sides.len();
     let pa = d.progress_axis;
-    let point = |c: f64| classes::pt(d, a.classes.p0, c);
+    let point = |c: f64| classes::pt(d, a.piece.p0_at(c), c);
     let labels: Vec<String> = a
         .sides
         .iter()
@@ -883,7 +935,7 @@ fn apply_classes(
         report.required_modes = None;
         reasons.push(Reason {
             kind: "no-class-feasible".into(),
-            detail: format!("from the start {} no trajectory of any class reaches the goal safely ({solves} analyzed)", fmt_c(p, d, s.c0)),
+            detail: format!("from the start {} no trajectory of any class reaches the goal safely ({solves} analyzed)", fmt_c(p, d, &a.piece, s.c0)),
         });
         claims.push(walls_claim);
         claims.extend((0..m).filter_map(|i| class_claim(i, s)));
@@ -1009,7 +1061,7 @@ fn apply_classes(
             detail: format!(
                 "every start can pass as `{}`, but the optimal class changes along X_init (near {}): no continuous policy is optimal (Theorem 1); the best single class costs {mean:.4} more on average and {worst:.4} more at worst than the per-start optimum (upper-bound costs from the inner programs)",
                 labels[bi],
-                a.critical.iter().map(|c| fmt_c(p, d, *c)).collect::<Vec<_>>().join(", ")
+                a.critical.iter().map(|c| fmt_c(p, d, &a.piece, *c)).collect::<Vec<_>>().join(", ")
             ),
         });
         report.gap = Some(serde_json::json!({"class": bi, "mean": mean, "worst": worst}));

@@ -535,6 +535,16 @@ fn check_walls(
         if p.segment_violation(lo, hi).is_none() {
             return Err(format!("wall {i} is not inside X_viol"));
         }
+        // on a slanted X_init every start must pass every wall within the
+        // horizon (its progress is linear along the segment: the ends decide)
+        if let Some((a, b)) = slanted_init(p)
+            && !(classes::reached_within(d, a[d.progress_axis], w.p)
+                && classes::reached_within(d, b[d.progress_axis], w.p))
+        {
+            return Err(format!(
+                "wall {i} is not passed within the horizon from every start of X_init"
+            ));
+        }
     }
     let mut used = vec![false; ws.len()];
     for (ci, chain) in chains.iter().enumerate() {
@@ -571,10 +581,22 @@ fn check_walls(
 
 /// Is `start` a point of X_init with progress exactly `p0`, on a piece of
 /// X_init parallel to the control axis (so all such starts lie on one
-/// connected piece)?
-pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
+/// connected piece)? On a slanted segment X_init: is it within half the
+/// slant slack of the segment? Returns the start slack its outer LP must
+/// carry (0 but on a slanted segment).
+pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
+    if let Some((a, b)) = slanted_init(p) {
+        let e = classes::slant_slack(p);
+        if !finite_pts(&[start]) || crate::geometry::dist_point_segment(start, a, b) > 0.5 * e {
+            return Err(format!(
+                "start {start:?} is not within {:e} of the slanted X_init",
+                0.5 * e
+            ));
+        }
+        return Ok(e);
+    }
     let pts: Vec<Pt> = match &p.init {
         Shape::Point(q) => vec![*q],
         Shape::Segment(a, b) => vec![*a, *b],
@@ -587,7 +609,7 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
             if !p.init.contains_point(start, 0.0, p.tolerance()) {
                 return Err(format!("start {start:?} is not inside X_init"));
             }
-            return Ok(());
+            return Ok(0.0);
         }
         other => {
             return Err(format!(
@@ -604,7 +626,16 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<(), String> {
     if !(start[ca] >= lo && start[ca] <= hi) {
         return Err(format!("start {start:?} is not on X_init"));
     }
-    Ok(())
+    Ok(0.0)
+}
+
+/// X_init as a segment whose ends lie at different progress, with `[dynamics]`.
+pub fn slanted_init(p: &Problem) -> Option<(Pt, Pt)> {
+    let d = p.dynamics.as_ref()?;
+    match &p.init {
+        Shape::Segment(a, b) if a[d.progress_axis] != b[d.progress_axis] => Some((*a, *b)),
+        _ => None,
+    }
 }
 
 type WallsData = (f64, Vec<[f64; 4]>, Vec<Vec<usize>>);
@@ -624,22 +655,12 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
             return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
         }
         start_on_init(p, *p0, *start)?;
-        let c0 = start[1 - d.progress_axis];
-        classes::check_trajectory(p, d, *p0, c0, accel)?;
+        let (s0, c0) = classes::pc(d, *start);
+        classes::check_trajectory(p, d, s0, c0, accel)?;
         // the trajectory passes every wall of each chain on the claimed side
         let ws = to_walls(p, *p0, wl)?;
+        classes::sides_hold(d, s0, c0, accel, &ws, chains, sides)?;
         let (c, v) = classes::simulate(d, c0, accel);
-        for (chain, above) in chains.iter().zip(sides) {
-            for &wi in chain {
-                let w = ws.get(wi).ok_or("a chain names a missing wall")?;
-                let ck = c[w.step];
-                if (*above && ck <= w.hi) || (!*above && ck >= w.lo) {
-                    return Err(format!(
-                        "the trajectory is not on the claimed side of wall {wi}"
-                    ));
-                }
-            }
-        }
         let j = classes::cost_of(d, &c, &v, accel);
         if (j - cost).abs() > 1e-6 * j.abs().max(1.0) {
             return Err(format!("the trajectory costs {j}, not {cost}"));
@@ -657,13 +678,13 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
     if sides.len() != chains.len() {
         return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
     }
-    start_on_init(p, *p0, *start)?;
+    let slack = start_on_init(p, *p0, *start)?;
     let ws = to_walls(p, *p0, wl)?;
     if chains.iter().flatten().any(|&i| i >= ws.len()) {
         return Err("a chain names a missing wall".into());
     }
-    let (rows, bounds) =
-        classes::outer_rows(p, d, *p0, &ws, chains, sides, start[1 - d.progress_axis]);
+    let (s0, c0) = classes::pc(d, *start);
+    let (rows, bounds) = classes::outer_rows(p, d, s0, &ws, chains, sides, c0, slack);
     classes::exact::verify_ray(&rows, ray, &bounds)
 }
 

@@ -200,6 +200,21 @@ pub fn pt(d: &Dynamics, p: f64, c: f64) -> Pt {
 
 /// Walls and chains from the grid, each piece re-checked with exact geometry.
 pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
+    build_until(p, d, g, p0, None)
+}
+
+/// Does a trajectory from progress `p0` pass progress `q` strictly inside
+/// its horizon (with a guard of 1e-9 of the horizon at both ends)?
+pub fn reached_within(d: &Dynamics, p0: f64, q: f64) -> bool {
+    let horizon = steps(d) as f64 * d.dt;
+    let t = (q - p0) / d.progress_rate;
+    t >= 1e-9 * horizon && t <= horizon * (1.0 - 1e-9)
+}
+
+/// [`build`], keeping only the steps that a start at progress `behind`
+/// also passes within its horizon: on a slanted piece of X_init (starts
+/// from p0 to `behind`), the walls every start reaches.
+pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<f64>) -> Classes {
     let cols = Cols {
         g,
         pa: d.progress_axis,
@@ -209,6 +224,9 @@ pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
     let mut walls: Vec<Wall> = Vec::new();
     for k in 1..=n {
         let pk = progress_at(d, p0, k);
+        if behind.is_some_and(|b| !reached_within(d, b, pk)) {
+            continue;
+        }
         // a column whose closed extent holds p_k (the lower one on an edge);
         // the wall is re-checked at p_k itself, so either column would do
         let Some((col, _)) = cols.cols_spanning(pk, pk) else {
@@ -295,9 +313,40 @@ fn vel_bound(d: &Dynamics, k: usize) -> f64 {
     }
 }
 
+/// When a trajectory from progress `p0` passes the wall: `(k, tau)` with
+/// the crossing at t = k dt + tau, k < N (k = the wall's step and tau = 0
+/// when the wall sits at that step from this p0). `None` when the wall is
+/// not strictly ahead of the start or lies beyond the horizon.
+pub fn crossing(d: &Dynamics, p0: f64, w: &Wall) -> Option<(usize, f64)> {
+    let n = steps(d);
+    if w.step >= 1 && w.step <= n && progress_at(d, p0, w.step) == w.p {
+        return Some((w.step, 0.0));
+    }
+    let t = (w.p - p0) / d.progress_rate;
+    let horizon = n as f64 * d.dt;
+    if !(t > 0.0 && t <= horizon) {
+        return None;
+    }
+    let k = ((t / d.dt).floor() as usize).min(n - 1);
+    Some((k, t - k as f64 * d.dt))
+}
+
+/// The start uncertainty a claim on a slanted piece of X_init carries: its
+/// start is a float within `slant_slack / 2` of the piece (no float point
+/// lies exactly on a slanted segment), and its outer LP holds for every
+/// start within `slant_slack` of it.
+pub fn slant_slack(p: &Problem) -> f64 {
+    1e-3 * p.tolerance()
+}
+
 /// The outer LP for one start and class, from exact data only (the spec's
 /// numbers and the walls). Variables c_0..c_N, v_0..v_N. Returns the rows and
 /// a bound |x_i| <= M_i every feasible point satisfies.
+///
+/// With `slack` e > 0 (starts on a slanted piece) the rows hold for every
+/// start within e of (p0, c0) in both coordinates: c_0 in [c0 - e, c0 + e],
+/// and each wall's crossing time known within e / |rate|.
+#[allow(clippy::too_many_arguments)]
 pub fn outer_rows(
     p: &Problem,
     d: &Dynamics,
@@ -306,6 +355,7 @@ pub fn outer_rows(
     chains: &[Vec<usize>],
     sides: &[bool],
     c0: f64,
+    slack: f64,
 ) -> (Rows, Vec<f64>) {
     let n = steps(d);
     let ci = |k: usize| k;
@@ -313,7 +363,12 @@ pub fn outer_rows(
     let mut r = Rows::new(2 * (n + 1));
     let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
     let dt = d.dt;
-    r.eq(vec![(ci(0), 1.0)], c0);
+    if slack > 0.0 {
+        r.le(vec![(ci(0), 1.0)], c0 + slack);
+        r.le(vec![(ci(0), -1.0)], -(c0 - slack));
+    } else {
+        r.eq(vec![(ci(0), 1.0)], c0);
+    }
     r.eq(vec![(vi(0), 1.0)], d.initial_velocity);
     // |e| <= w dt^2/4 with e = c1 - c0 - v0 dt/2 - v1 dt/2
     // every right-hand side is rounded outward (relative 1e-12), so the LP
@@ -356,15 +411,38 @@ pub fn outer_rows(
         }
     }
     // the wall sits at the f64 progress of step k; the real trajectory passes
-    // it within rounding of t_k, so the side constraint keeps a margin
+    // it within rounding of t_k, so the side constraint keeps a margin.
+    // Between steps (a wall at t = t_k + tau) bounded acceleration gives
+    // c_k + v_k tau + lo tau^2/2 <= c(t) <= c_k + v_k tau + hi tau^2/2, so
+    // above the wall needs c_k + tau v_k >= hi_w - hi tau^2/2 and below it
+    // c_k + tau v_k <= lo_w - lo tau^2/2; a crossing time known within
+    // delta = e / |rate| moves these by at most delta (V_k + |a| (tau + delta/2)).
+    // A wall the start does not reach within the horizon is left out (fewer
+    // rows: still every real trajectory).
     let margin = p.tolerance();
+    let delta = slack / d.progress_rate.abs();
     for (chain, above) in chains.iter().zip(sides) {
         for &wi in chain {
             let wl = &walls[wi];
-            if *above {
-                r.le(vec![(ci(wl.step), -1.0)], -(wl.hi - margin));
+            let Some((k, tau)) = crossing(d, p0, wl) else {
+                continue;
+            };
+            let acc = if *above { hi } else { lo };
+            let extra = if delta > 0.0 {
+                up(delta * (vel_bound(d, k) + acc.abs() * (tau + delta)))
             } else {
-                r.le(vec![(ci(wl.step), 1.0)], wl.lo + margin);
+                0.0
+            };
+            let bend = 0.5 * acc * tau * tau;
+            let mut row = vec![(ci(k), 1.0)];
+            if tau != 0.0 {
+                row.push((vi(k), tau));
+            }
+            if *above {
+                let row = row.into_iter().map(|(j, v)| (j, -v)).collect();
+                r.le(row, -(wl.hi - margin - bend - extra));
+            } else {
+                r.le(row, wl.lo + margin - bend + extra);
             }
         }
     }
@@ -377,11 +455,11 @@ pub fn outer_rows(
     // against the row v_0 = v0
     let pa = d.progress_axis;
     let pn = progress_at(d, p0, n);
-    let slack = 1e-9 * (1.0 + pn.abs());
-    if pn < gb.lo[pa] - slack || pn > gb.hi[pa] + slack {
+    let end_slack = 1e-9 * (1.0 + pn.abs()) + slack;
+    if pn < gb.lo[pa] - end_slack || pn > gb.hi[pa] + end_slack {
         r.le(vec![(vi(0), 1.0)], d.initial_velocity - 1.0);
     }
-    let cm = blo.abs().max(bhi.abs()).max(c0.abs());
+    let cm = blo.abs().max(bhi.abs()).max(c0.abs() + slack);
     let mut bounds = vec![cm; n + 1];
     bounds.extend((0..=n).map(|k| vel_bound(d, k)));
     (r, bounds)
@@ -693,7 +771,7 @@ pub fn inner(
     c0: f64,
 ) -> Option<Trajectory> {
     let prep = prepare(p, d, g, cl, blocked, sides)?;
-    inner_prepared(p, d, cl, &prep, c0)
+    inner_prepared(p, d, cl, &prep, cl.p0, c0)
 }
 
 /// What the inner QP of a class needs that does not depend on the start.
@@ -712,9 +790,57 @@ pub fn prepare(
     blocked: &Labels,
     sides: &[bool],
 ) -> Option<Prepared> {
-    let corridor = corridor(d, g, cl, sides, blocked, cl.p0)?;
-    let goal = goal_interval(p, d, g, progress_at(d, cl.p0, cl.steps))?;
+    prepare_at(p, d, g, cl, blocked, sides, cl.p0)
+}
+
+/// [`prepare`] for starts at progress `p0` (a slanted piece of X_init).
+fn prepare_at(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: &Classes,
+    blocked: &Labels,
+    sides: &[bool],
+    p0: f64,
+) -> Option<Prepared> {
+    let corridor = corridor(d, g, cl, sides, blocked, p0)?;
+    let goal = goal_interval(p, d, g, progress_at(d, p0, cl.steps))?;
     Some(Prepared { corridor, goal })
+}
+
+/// Does the trajectory pass every wall of each chain on the claimed side
+/// (at its crossing time, exactly from the zero-order-hold motion)? Walls
+/// it does not reach within the horizon are not asked about.
+pub fn sides_hold(
+    d: &Dynamics,
+    p0: f64,
+    c0: f64,
+    accel: &[f64],
+    walls: &[Wall],
+    chains: &[Vec<usize>],
+    sides: &[bool],
+) -> Result<(), String> {
+    let (c, v) = simulate(d, c0, accel);
+    for (chain, above) in chains.iter().zip(sides) {
+        for &wi in chain {
+            let w = walls.get(wi).ok_or("a chain names a missing wall")?;
+            let Some((k, tau)) = crossing(d, p0, w) else {
+                continue;
+            };
+            let a = accel.get(k).copied().unwrap_or(0.0);
+            let ck = if tau == 0.0 {
+                c[k]
+            } else {
+                c[k] + v[k] * tau + 0.5 * a * tau * tau
+            };
+            if (*above && ck <= w.hi) || (!*above && ck >= w.lo) {
+                return Err(format!(
+                    "the trajectory is not on the claimed side of wall {wi}"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn inner_prepared(
@@ -722,6 +848,7 @@ fn inner_prepared(
     d: &Dynamics,
     cl: &Classes,
     prep: &Prepared,
+    p0: f64,
     c0: f64,
 ) -> Option<Trajectory> {
     let n = cl.steps;
@@ -799,7 +926,7 @@ fn inner_prepared(
         return None;
     };
     let accel: Vec<f64> = (0..n).map(|k| x[ai(k)].clamp(lo, hi)).collect();
-    check_trajectory(p, d, cl.p0, c0, &accel).ok()?;
+    check_trajectory(p, d, p0, c0, &accel).ok()?;
     let (c, v) = simulate(d, c0, &accel);
     Some(Trajectory {
         c0,
@@ -819,6 +946,9 @@ pub enum Status {
 /// One sampled start and its per-class results.
 #[derive(Debug, Clone)]
 pub struct Sample {
+    /// The start's progress (the piece's p0, or on a slanted piece its
+    /// progress at c0) and control value.
+    pub p0: f64,
     pub c0: f64,
     pub status: Vec<Status>,
 }
@@ -859,10 +989,47 @@ impl Sample {
     }
 }
 
+/// A straight piece of X_init, (progress, control) at its two ends: across
+/// the control axis (both ends at one progress) or slanted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartPiece {
+    pub a: (f64, f64),
+    pub b: (f64, f64),
+}
+
+impl StartPiece {
+    /// Across the control axis at progress p0, control in [lo, hi].
+    pub fn across(p0: f64, lo: f64, hi: f64) -> StartPiece {
+        StartPiece {
+            a: (p0, lo),
+            b: (p0, hi),
+        }
+    }
+    pub fn is_slanted(&self) -> bool {
+        self.a.0 != self.b.0
+    }
+    /// The progress of the piece's start with control value c0 (the piece
+    /// must not run along the progress axis).
+    pub fn p0_at(&self, c0: f64) -> f64 {
+        if !self.is_slanted() {
+            return self.a.0;
+        }
+        self.a.0 + (c0 - self.a.1) * (self.b.0 - self.a.0) / (self.b.1 - self.a.1)
+    }
+    pub fn lo(&self) -> f64 {
+        self.a.1.min(self.b.1)
+    }
+    pub fn hi(&self) -> f64 {
+        self.a.1.max(self.b.1)
+    }
+}
+
 /// Everything the class analysis found along one piece of X_init.
 #[derive(Debug, Clone)]
 pub struct Analysis {
     pub classes: Classes,
+    /// The piece swept (starts from `piece.p0_at(c0)`).
+    pub piece: StartPiece,
     pub sides: Vec<Sides>,
     /// Sorted by c0.
     pub samples: Vec<Sample>,
@@ -872,55 +1039,87 @@ pub struct Analysis {
     pub solves: usize,
 }
 
+/// The grid data the per-start programs of a sweep share.
+struct Shared<'a> {
+    g: &'a Grid,
+    blocked: &'a Labels,
+    piece: StartPiece,
+    count: &'a AtomicUsize,
+}
+
 fn solve_start(
     p: &Problem,
     d: &Dynamics,
     cl: &Classes,
     sides: &[Sides],
     prep: &[Option<Prepared>],
+    sh: &Shared,
     c0: f64,
-    count: &AtomicUsize,
 ) -> Sample {
+    let p0 = sh.piece.p0_at(c0);
+    // a start off the classes' own p0 (a slanted piece): the outer LP for
+    // every start near it, the corridor from its own steps
+    let slack = if sh.piece.is_slanted() {
+        slant_slack(p)
+    } else {
+        0.0
+    };
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
         .par_iter()
         .zip(prep.par_iter())
         .map(|(s, pr)| {
-            let (rows, bounds) = outer_rows(p, d, cl.p0, &cl.walls, &cl.chains, s, c0);
-            count.fetch_add(1, Ordering::Relaxed);
+            let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, slack);
+            sh.count.fetch_add(1, Ordering::Relaxed);
             if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
                 && exact::verify_ray(&rows, &y, &bounds).is_ok()
             {
                 return Status::Infeasible(y);
             }
+            let own;
+            let pr = if p0 == cl.p0 {
+                pr.as_ref()
+            } else {
+                own = prepare_at(p, d, sh.g, cl, sh.blocked, s, p0);
+                own.as_ref()
+            };
             if pr.is_some() {
-                count.fetch_add(1, Ordering::Relaxed);
+                sh.count.fetch_add(1, Ordering::Relaxed);
             }
-            match pr.as_ref().and_then(|pr| inner_prepared(p, d, cl, pr, c0)) {
+            // a safe trajectory counts for the class only on its side of every wall
+            match pr
+                .and_then(|pr| inner_prepared(p, d, cl, pr, p0, c0))
+                .filter(|t| sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, s).is_ok())
+            {
                 Some(t) => Status::Feasible(t),
                 None => Status::Undecided,
             }
         })
         .collect();
-    Sample { c0, status }
+    Sample { p0, c0, status }
 }
 
-/// Sweeps the control interval [lo, hi] of a start piece at progress p0:
-/// a coarse sweep, then bisection wherever the outcome changes, down to `tol`.
-#[allow(clippy::too_many_arguments)]
+/// Sweeps a straight start piece along its control values [lo, hi]: a
+/// coarse sweep, then bisection wherever the outcome changes, down to `tol`.
 pub fn sweep(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
     cl: Classes,
-    lo: f64,
-    hi: f64,
+    piece: StartPiece,
     coarse: usize,
     tol: f64,
 ) -> Analysis {
+    let (lo, hi) = (piece.lo(), piece.hi());
     let sides = all_classes(&cl);
     let blocked = crate::topology::blocked_labels(g);
     let count = AtomicUsize::new(0);
+    let sh = Shared {
+        g,
+        blocked: &blocked,
+        piece,
+        count: &count,
+    };
     let prep: Vec<Option<Prepared>> = sides
         .iter()
         .map(|s| prepare(p, d, g, &cl, &blocked, s))
@@ -941,7 +1140,7 @@ pub fn sweep(
     };
     let mut samples: Vec<Sample> = starts
         .par_iter()
-        .map(|&c| solve_start(p, d, &cl, &sides, &prep, c, &count))
+        .map(|&c| solve_start(p, d, &cl, &sides, &prep, &sh, c))
         .collect();
     // bisect every bracket whose ends differ (brackets in parallel); a bracket
     // can hide several changes, so repeat until every change is within `tol`
@@ -961,7 +1160,7 @@ pub fn sweep(
             .map(|(mut a, mut b)| {
                 let mut extra = Vec::new();
                 while b.c0 - a.c0 > tol {
-                    let m = solve_start(p, d, &cl, &sides, &prep, 0.5 * (a.c0 + b.c0), &count);
+                    let m = solve_start(p, d, &cl, &sides, &prep, &sh, 0.5 * (a.c0 + b.c0));
                     if m.signature() == a.signature() {
                         a = m.clone();
                     } else {
@@ -986,6 +1185,7 @@ pub fn sweep(
     let solves = count.load(Ordering::Relaxed);
     Analysis {
         classes: cl,
+        piece,
         sides,
         samples,
         critical,

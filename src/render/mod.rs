@@ -486,7 +486,7 @@ fn draw_map<DB: DrawingBackend>(
                 .iter()
                 .enumerate()
                 .map(|(k, ck)| {
-                    let pk = classes::progress_at(d, cl.classes.p0, k);
+                    let pk = classes::progress_at(d, s.p0, k);
                     if d.progress_axis == 0 {
                         (pk, *ck)
                     } else {
