@@ -539,6 +539,34 @@ pub struct Adam {
     pub eps: f64,
 }
 
+/// Adam's element update, `k` = [beta1, beta2, 1/(1 - beta1^t), 1/(1 -
+/// beta2^t), lr, eps]; compiled for AVX-512 when the CPU has it (sqrt and
+/// division are exactly rounded in every width, so the result is the same).
+fn adam_update(theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], k: [f32; 6]) {
+    #[inline(always)]
+    fn body(theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], k: [f32; 6]) {
+        let [b1, b2, c1, c2, lr, eps] = k;
+        for (((t, m), v), &g) in theta.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *t -= lr * (*m * c1) / ((*v * c2).sqrt() + eps);
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f")]
+        fn avx512(theta: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], k: [f32; 6]) {
+            body(theta, m, v, g, k)
+        }
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            unsafe { avx512(theta, m, v, g, k) };
+            return;
+        }
+    }
+    body(theta, m, v, g, k)
+}
+
 impl Adam {
     pub fn new(vars: Vec<Var>, beta1: f64, beta2: f64) -> Result<Adam> {
         let m: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
@@ -566,11 +594,7 @@ impl Adam {
             let Some(g) = grads.get(var) else { continue };
             let g: Vec<f32> = g.flatten_all()?.to_vec1()?;
             let mut theta: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
-            for i in 0..theta.len() {
-                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                theta[i] -= lr * (m[i] * c1) / ((v[i] * c2).sqrt() + eps);
-            }
+            adam_update(&mut theta, m, v, &g, [b1, b2, c1, c2, lr, eps]);
             let t = Tensor::from_vec(theta, var.shape(), var.device())?;
             var.set(&t)?;
         }
