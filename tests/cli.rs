@@ -19,6 +19,7 @@ const SHIPPED: &[(&str, &str, i32, i32)] = &[
     ("specs/slalom.toml", "no-obstruction", 0, 0),
     ("specs/pillar-point.toml", "continuous-infeasible", 0, 1),
     ("specs/pillar-region.toml", "continuous-infeasible", 0, 1),
+    ("specs/pillar-slanted.toml", "continuous-infeasible", 0, 1),
 ];
 
 #[test]
