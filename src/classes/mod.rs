@@ -809,8 +809,8 @@ fn prepare_at(
 }
 
 /// Does the trajectory pass every wall of each chain on the claimed side
-/// (at its crossing time, exactly from the zero-order-hold motion)? Walls
-/// it does not reach within the horizon are not asked about.
+/// (at its crossing time, exactly from the zero-order-hold motion)? A wall
+/// it does not reach within the horizon fails: its side is unknown.
 pub fn sides_hold(
     d: &Dynamics,
     p0: f64,
@@ -825,7 +825,9 @@ pub fn sides_hold(
         for &wi in chain {
             let w = walls.get(wi).ok_or("a chain names a missing wall")?;
             let Some((k, tau)) = crossing(d, p0, w) else {
-                continue;
+                return Err(format!(
+                    "the trajectory does not pass wall {wi} within the horizon"
+                ));
             };
             let a = accel.get(k).copied().unwrap_or(0.0);
             let ck = if tau == 0.0 {
