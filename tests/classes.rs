@@ -529,5 +529,24 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
     assert!(hit.is_some());
     assert!(!checks(&p, &moved));
     let straight = load("gate.toml", &standard_gate(-1.0, 6.0));
-    assert!(!checks(&straight, &a.certificate));
+    match topocert::certificate::check(&straight, &a.certificate) {
+        topocert::certificate::CheckOutcome::Invalid { why, .. } => {
+            assert!(why.contains("progress p0"), "{why}");
+        }
+        other => panic!("accepted: {other:?}"),
+    }
+    // with the upper end moved back to x0 = -2.5 its trajectories end at
+    // x = 3.5, before the walls at x in (3.5, 4]: the walls claim fails
+    let far_text = text
+        .replace("to = [0.0, 6]", "to = [-2.5, 6]")
+        .replace("bounds = [[0.0, 6.5]", "bounds = [[-3.0, 6.5]");
+    assert!(far_text.contains("[[-3.0, 6.5]") && far_text.contains("[-2.5, 6]"));
+    let far = load("gate-far.toml", &far_text);
+    match topocert::certificate::check(&far, &a.certificate) {
+        topocert::certificate::CheckOutcome::Invalid { claim, why } => {
+            assert_eq!(claim, "walls");
+            assert!(why.contains("within the horizon"), "{why}");
+        }
+        other => panic!("accepted: {other:?}"),
+    }
 }
