@@ -17,10 +17,9 @@ fn standard_gate(lo: f64, hi: f64) -> String {
     gate(3.0, 0.0, 5.0, lo, hi, 0.0, false)
 }
 
-#[test]
-fn certified_boundaries_bracket_the_closed_form_threshold() {
-    let p = load("gate.toml", &standard_gate(3.0, 6.0));
-    let a = verify(&p);
+/// The class analysis of a gate spec and the indices of its classes below
+/// and above the gate.
+fn gate_classes(a: &topocert::analysis::Analysis) -> (&topocert::classes::Analysis, usize, usize) {
     let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
         panic!("class analysis ran")
     };
@@ -29,7 +28,14 @@ fn certified_boundaries_bracket_the_closed_form_threshold() {
         .iter()
         .position(|s| s == &vec![false])
         .expect("below class");
-    let above = 1 - below;
+    (cl, below, 1 - below)
+}
+
+#[test]
+fn certified_boundaries_bracket_the_closed_form_threshold() {
+    let p = load("gate.toml", &standard_gate(3.0, 6.0));
+    let a = verify(&p);
+    let (cl, below, above) = gate_classes(&a);
     let feasible: Vec<f64> = cl
         .samples
         .iter()
@@ -449,15 +455,7 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
         a.report.reasons
     );
     assert_eq!(a.report.required_modes, Some(2));
-    let Some(topocert::analysis::ClassOutcome::Done(cl)) = &a.classes else {
-        panic!("class analysis ran")
-    };
-    let below = cl
-        .sides
-        .iter()
-        .position(|s| s == &vec![false])
-        .expect("below");
-    let above = 1 - below;
+    let (cl, below, above) = gate_classes(&a);
     // from (x0, y0) at rest with |a| <= 1 the gate's front x = 3 is 3 - x0
     // seconds away: below needs y0 < (3 - x0)^2 / 2, above y0 > 5 - that
     let reach = |x0: f64| 0.5 * (3.0 - x0) * (3.0 - x0);

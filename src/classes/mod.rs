@@ -770,7 +770,7 @@ pub fn inner(
     sides: &[bool],
     c0: f64,
 ) -> Option<Trajectory> {
-    let prep = prepare(p, d, g, cl, blocked, sides)?;
+    let prep = prepare(p, d, g, cl, blocked, sides, cl.p0)?;
     inner_prepared(p, d, cl, &prep, cl.p0, c0)
 }
 
@@ -781,20 +781,9 @@ pub struct Prepared {
     goal: (f64, f64),
 }
 
-/// The corridor and goal interval of a class (None: no inner program).
+/// The corridor and goal interval of a class for starts at progress `p0`
+/// (None: no inner program).
 pub fn prepare(
-    p: &Problem,
-    d: &Dynamics,
-    g: &Grid,
-    cl: &Classes,
-    blocked: &Labels,
-    sides: &[bool],
-) -> Option<Prepared> {
-    prepare_at(p, d, g, cl, blocked, sides, cl.p0)
-}
-
-/// [`prepare`] for starts at progress `p0` (a slanted piece of X_init).
-fn prepare_at(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
@@ -1082,7 +1071,7 @@ fn solve_start(
             let pr = if p0 == cl.p0 {
                 pr.as_ref()
             } else {
-                own = prepare_at(p, d, sh.g, cl, sh.blocked, s, p0);
+                own = prepare(p, d, sh.g, cl, sh.blocked, s, p0);
                 own.as_ref()
             };
             if pr.is_some() {
@@ -1124,7 +1113,7 @@ pub fn sweep(
     };
     let prep: Vec<Option<Prepared>> = sides
         .iter()
-        .map(|s| prepare(p, d, g, &cl, &blocked, s))
+        .map(|s| prepare(p, d, g, &cl, &blocked, s, cl.p0))
         .collect();
     let n = coarse.max(2);
     let starts: Vec<f64> = if hi > lo {
