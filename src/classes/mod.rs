@@ -211,9 +211,10 @@ pub fn reached_within(d: &Dynamics, p0: f64, q: f64) -> bool {
     t >= 1e-9 * horizon && t <= horizon * (1.0 - 1e-9)
 }
 
-/// [`build`], keeping only the steps that a start at progress `behind`
-/// also passes within its horizon: on a slanted piece of X_init (starts
-/// from p0 to `behind`), the walls every start reaches.
+/// [`build`], keeping only the steps that starts at p0 and at progress
+/// `behind` both pass within their horizon (the guard of [`reached_within`]):
+/// on a slanted piece of X_init (starts from p0 to `behind`), the walls
+/// every start reaches, as `check` asks.
 pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<f64>) -> Classes {
     let cols = Cols {
         g,
@@ -224,7 +225,7 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
     let mut walls: Vec<Wall> = Vec::new();
     for k in 1..=n {
         let pk = progress_at(d, p0, k);
-        if behind.is_some_and(|b| !reached_within(d, b, pk)) {
+        if behind.is_some_and(|b| !(reached_within(d, b, pk) && reached_within(d, p0, pk))) {
             continue;
         }
         // a column whose closed extent holds p_k (the lower one on an edge);
