@@ -438,16 +438,20 @@ fn slanted_gate() -> String {
         .replace("size = [0.4, 19.0]", "size = [1.0, 19.0]")
 }
 
-#[test]
-fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
-    let text = slanted_gate();
-    assert!(
-        text.contains("from = [0.2, -1]") && text.contains("[1.0, 19.0]"),
-        "{text}"
-    );
-    let p = load("gate-slanted.toml", &text);
+/// Verifies a gate spec whose starts lie at progress `x0_of(y0)` and checks
+/// it against the closed form at every sampled start: from (x0, y0) at rest
+/// with |a| <= 1 the gate's front x = 3 is 3 - x0 seconds away, so below
+/// needs y0 < (3 - x0)^2 / 2 and above y0 > 5 - that. Asserts the verdict
+/// (class-disjoint, 2 modes), every inner-feasible and outer-infeasible
+/// sample on the right side of its own threshold, the critical states on
+/// X_init and near each of `thresholds`.
+fn assert_gate_closed_form(
+    p: &topocert::spec::Problem,
+    x0_of: impl Fn(f64) -> f64,
+    thresholds: &[f64],
+) -> topocert::analysis::Analysis {
     let d = p.dynamics.clone().expect("dynamics");
-    let a = verify(&p);
+    let a = verify(p);
     assert_eq!(
         a.report.verdict,
         Verdict::ContinuousInfeasible,
@@ -456,19 +460,20 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
     );
     assert_eq!(a.report.required_modes, Some(2));
     let (cl, below, above) = gate_classes(&a);
-    // from (x0, y0) at rest with |a| <= 1 the gate's front x = 3 is 3 - x0
-    // seconds away: below needs y0 < (3 - x0)^2 / 2, above y0 > 5 - that
     let reach = |x0: f64| 0.5 * (3.0 - x0) * (3.0 - x0);
     let mut decided = [0usize; 4];
     for s in &cl.samples {
-        // each start lies on the segment, its progress from its control value
-        let on = 0.2 - 0.2 * (s.c0 + 1.0) / 7.0;
-        assert!((s.p0 - on).abs() < 1e-12, "start ({}, {})", s.p0, s.c0);
+        assert!(
+            (s.p0 - x0_of(s.c0)).abs() < 1e-12,
+            "start ({}, {})",
+            s.p0,
+            s.c0
+        );
         let r = reach(s.p0);
         match &s.status[below] {
             Status::Feasible(t) => {
                 assert!(s.c0 < r, "below feasible from y0 = {} > {r}", s.c0);
-                assert!(check_trajectory(&p, &d, s.p0, s.c0, &t.accel).is_ok());
+                assert!(check_trajectory(p, &d, s.p0, s.c0, &t.accel).is_ok());
                 decided[0] += 1;
             }
             Status::Infeasible(_) => {
@@ -498,21 +503,59 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
         }
     }
     assert!(decided.iter().all(|&n| n >= 3), "{decided:?}");
-    // the thresholds solved on the segment: y0 = 4.361 (below) and 0.925
-    // (above); the critical states lie near them, each on the segment
     let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
-    for truth in [0.925, 4.361] {
+    for truth in thresholds {
         assert!(
             crit.iter().any(|c| (c - truth).abs() < 0.8),
             "no critical state near {truth}: {crit:?}"
         );
     }
     for q in &a.report.critical_states {
-        assert!(
-            (q[0] - (0.2 - 0.2 * (q[1] + 1.0) / 7.0)).abs() < 1e-9,
-            "{q:?}"
-        );
+        assert!((q[0] - x0_of(q[1])).abs() < 1e-9, "{q:?}");
     }
+    a
+}
+
+#[test]
+fn a_v_shaped_polyline_of_starts_is_decided_across_its_two_pieces() {
+    // starts from (0.2, -1) to (0, 2.5) to (0.2, 6): neither straight piece
+    // alone has both classes ruled out (the lower one only rules out
+    // passing above, the upper one only passing below), the polyline does
+    let text = slanted_gate().replace(
+        "kind = \"segment\"\nfrom = [0.2, -1]\nto = [0.0, 6]",
+        "kind = \"polyline\"\npoints = [[0.2, -1.0], [0.0, 2.5], [0.2, 6.0]]",
+    );
+    assert!(text.contains("polyline"), "{text}");
+    let p = load("gate-v.toml", &text);
+    // thresholds on the pieces: 0.79 (above, lower piece), 4.21 (below, upper)
+    let a = assert_gate_closed_form(&p, |y| 0.2 * (y - 2.5).abs() / 3.5, &[0.79, 4.21]);
+    assert!(checks(&p, &a.certificate));
+    // the class claims come from both pieces
+    let starts: Vec<[f64; 2]> = a
+        .certificate
+        .claims
+        .iter()
+        .filter_map(|c| match c {
+            topocert::certificate::Claim::ClassInfeasible { start, .. } => Some(*start),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        starts.iter().any(|q| q[1] < 2.5) && starts.iter().any(|q| q[1] > 2.5),
+        "{starts:?}"
+    );
+}
+
+#[test]
+fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
+    let text = slanted_gate();
+    assert!(
+        text.contains("from = [0.2, -1]") && text.contains("[1.0, 19.0]"),
+        "{text}"
+    );
+    let p = load("gate-slanted.toml", &text);
+    // the thresholds solved on the segment: y0 = 4.361 (below) and 0.925 (above)
+    let a = assert_gate_closed_form(&p, |y| 0.2 - 0.2 * (y + 1.0) / 7.0, &[0.925, 4.361]);
     // the certificate re-checks; a start moved off the segment by 1e-6 is
     // rejected, and so is the certificate against the segment at x0 = 0
     assert!(checks(&p, &a.certificate));

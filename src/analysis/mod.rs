@@ -755,16 +755,21 @@ fn class_stage(
         }
     }
     let p0 = pts[0][pa];
-    let (cl, piece) = if pts.iter().all(|q| q[pa] == p0) {
+    let (cl, pieces, slack) = if pts.iter().all(|q| q[pa] == p0) {
         let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
         let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
         (
             classes::build(p, d, g, p0),
-            classes::StartPiece::across(p0, lo, hi),
+            vec![classes::StartPiece::across(p0, lo, hi)],
+            0.0,
         )
     } else {
-        match slanted_piece(p, d, &pts) {
-            Ok((piece, last)) => (classes::build_until(p, d, g, piece.a.0, Some(last)), piece),
+        match slanted_pieces(p, d, &pts) {
+            Ok((pieces, ahead, behind)) => (
+                classes::build_until(p, d, g, ahead, Some(behind)),
+                pieces,
+                classes::slant_slack(p),
+            ),
             Err(why) => return ClassOutcome::Skipped(why),
         }
     };
@@ -775,63 +780,65 @@ fn class_stage(
             opts.max_classes
         ));
     }
-    ClassOutcome::Done(classes::sweep(
+    ClassOutcome::Done(classes::sweep_pieces(
         p,
         d,
         g,
         cl,
-        piece,
+        &pieces,
+        slack,
         opts.coarse_starts,
         g.h * opts.bisect_cells,
     ))
 }
 
-/// A segment X_init whose ends lie at different progress: the piece, its
-/// first end the one furthest along the progress direction (the walls are
-/// cut at that start's steps), and the progress of the other end (walls
-/// it does not pass within the horizon are not used).
-fn slanted_piece(
+/// A segment or polyline X_init whose points lie at different progress:
+/// its straight pieces in order (each with its end furthest along the
+/// progress direction first), and the progress of the vertex furthest along
+/// and of the one furthest behind. The walls are cut at the steps of the
+/// first and kept where the second also passes them within the horizon, so
+/// every start passes every wall (progress is linear along each piece), and
+/// one set of classes serves all pieces.
+fn slanted_pieces(
     p: &Problem,
     d: &Dynamics,
     pts: &[[f64; 2]],
-) -> Result<(classes::StartPiece, f64), String> {
+) -> Result<(Vec<classes::StartPiece>, f64, f64), String> {
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    let [a, b] = pts else {
-        return Err(
-            "the class analysis in this version takes a polyline X_init only when all its vertices lie at one progress value; a slanted segment works"
-                .into(),
-        );
-    };
-    if a[ca] == b[ca] {
-        return Err("X_init runs along the progress axis: its starts differ only in progress, which the class analysis does not sweep".into());
-    }
     let ahead = |q: &[f64; 2]| q[pa] * d.progress_rate.signum();
-    let (first, other) = if ahead(a) >= ahead(b) { (a, b) } else { (b, a) };
+    let mut pieces = Vec::new();
+    for w in pts.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if a[ca] == b[ca] {
+            return Err("a piece of X_init runs along the progress axis: its starts differ only in progress, which the class analysis does not sweep".into());
+        }
+        let (first, other) = if ahead(a) >= ahead(b) { (a, b) } else { (b, a) };
+        pieces.push(classes::StartPiece {
+            a: (first[pa], first[ca]),
+            b: (other[pa], other[ca]),
+        });
+    }
+    let by = |x: &&[f64; 2], y: &&[f64; 2]| ahead(x).total_cmp(&ahead(y));
+    let (Some(front), Some(back)) = (pts.iter().max_by(by), pts.iter().min_by(by)) else {
+        return Err("X_init has no points".into());
+    };
     let horizon = classes::steps(d) as f64 * d.dt;
-    if (first[pa] - other[pa]).abs() >= (d.progress_rate * horizon).abs() {
+    if (front[pa] - back[pa]).abs() >= (d.progress_rate * horizon).abs() {
         return Err(format!(
             "the slanted X_init spans more progress than the horizon covers ({} along {})",
-            (first[pa] - other[pa]).abs(),
+            (front[pa] - back[pa]).abs(),
             p.axes[pa]
         ));
     }
-    Ok((
-        classes::StartPiece {
-            a: (first[pa], first[ca]),
-            b: (other[pa], other[ca]),
-        },
-        other[pa],
-    ))
+    Ok((pieces, front[pa], back[pa]))
 }
 
-fn fmt_c(p: &Problem, d: &Dynamics, piece: &classes::StartPiece, c: f64) -> String {
+/// A start in words: its control value, and its progress when the starts
+/// differ in it.
+fn fmt_c(p: &Problem, d: &Dynamics, a: &classes::Analysis, (p0, c): (f64, f64)) -> String {
     let ctrl = format!("{}0 = {c:.3}", p.axes[1 - d.progress_axis]);
-    if piece.is_slanted() {
-        format!(
-            "{ctrl} ({}0 = {:.3})",
-            p.axes[d.progress_axis],
-            piece.p0_at(c)
-        )
+    if a.slanted {
+        format!("{ctrl} ({}0 = {p0:.3})", p.axes[d.progress_axis])
     } else {
         ctrl
     }
@@ -859,7 +866,7 @@ fn apply_classes(
     };
     let m = a.sides.len();
     let pa = d.progress_axis;
-    let point = |c: f64| classes::pt(d, a.piece.p0_at(c), c);
+    let point = |(p0, c): (f64, f64)| classes::pt(d, p0, c);
     let labels: Vec<String> = a
         .sides
         .iter()
@@ -879,7 +886,7 @@ fn apply_classes(
             "optimal": a.samples.iter().filter(|s| s.optimal() == Some(i)).count(),
         }));
     }
-    report.critical_states = a.critical.iter().map(|c| point(*c)).collect();
+    report.critical_states = a.critical.iter().map(|&q| point(q)).collect();
     let walls_claim = Claim::Walls {
         id: "walls".into(),
         p0: a.classes.p0,
@@ -897,7 +904,7 @@ fn apply_classes(
                 id: format!("class-{i}-infeasible"),
                 label: labels[i].clone(),
                 sides: a.sides[i].clone(),
-                start: point(s.c0),
+                start: point((s.p0, s.c0)),
                 ray: y.clone(),
             }),
             _ => None,
@@ -919,7 +926,7 @@ fn apply_classes(
                 id: format!("class-{i}-feasible"),
                 label: labels[i].clone(),
                 sides: a.sides[i].clone(),
-                start: point(best.0.c0),
+                start: point((best.0.p0, best.0.c0)),
                 accel: best.1.accel.clone(),
                 cost: best.1.cost,
             })
@@ -935,7 +942,7 @@ fn apply_classes(
         report.required_modes = None;
         reasons.push(Reason {
             kind: "no-class-feasible".into(),
-            detail: format!("from the start {} no trajectory of any class reaches the goal safely ({solves} analyzed)", fmt_c(p, d, &a.piece, s.c0)),
+            detail: format!("from the start {} no trajectory of any class reaches the goal safely ({solves} analyzed)", fmt_c(p, d, a, (s.p0, s.c0))),
         });
         claims.push(walls_claim);
         claims.extend((0..m).filter_map(|i| class_claim(i, s)));
@@ -981,7 +988,7 @@ fn apply_classes(
         let crit = a
             .critical
             .iter()
-            .map(|c| format!("{c:.3}"))
+            .map(|(_, c)| format!("{c:.3}"))
             .collect::<Vec<_>>()
             .join(", ");
         reasons.push(Reason {
@@ -1061,7 +1068,7 @@ fn apply_classes(
             detail: format!(
                 "every start can pass as `{}`, but the optimal class changes along X_init (near {}): no continuous policy is optimal (Theorem 1); the best single class costs {mean:.4} more on average and {worst:.4} more at worst than the per-start optimum (upper-bound costs from the inner programs)",
                 labels[bi],
-                a.critical.iter().map(|c| fmt_c(p, d, &a.piece, *c)).collect::<Vec<_>>().join(", ")
+                a.critical.iter().map(|&q| fmt_c(p, d, a, q)).collect::<Vec<_>>().join(", ")
             ),
         });
         report.gap = Some(serde_json::json!({"class": bi, "mean": mean, "worst": worst}));

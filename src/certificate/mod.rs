@@ -536,10 +536,11 @@ fn check_walls(
             return Err(format!("wall {i} is not inside X_viol"));
         }
         // on a slanted X_init every start must pass every wall within the
-        // horizon (its progress is linear along the segment: the ends decide)
-        if let Some((a, b)) = slanted_init(p)
-            && !(classes::reached_within(d, a[d.progress_axis], w.p)
-                && classes::reached_within(d, b[d.progress_axis], w.p))
+        // horizon (progress is linear along each piece: the vertices decide)
+        if let Some(pts) = slanted_init(p)
+            && !pts
+                .iter()
+                .all(|q| classes::reached_within(d, q[d.progress_axis], w.p))
         {
             return Err(format!(
                 "wall {i} is not passed within the horizon from every start of X_init"
@@ -587,9 +588,12 @@ fn check_walls(
 pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    if let Some((a, b)) = slanted_init(p) {
+    if let Some(pts) = slanted_init(p) {
         let e = classes::slant_slack(p);
-        if !finite_pts(&[start]) || crate::geometry::dist_point_segment(start, a, b) > 0.5 * e {
+        let near = pts
+            .windows(2)
+            .any(|w| crate::geometry::dist_point_segment(start, w[0], w[1]) <= 0.5 * e);
+        if !finite_pts(&[start]) || !near {
             return Err(format!(
                 "start {start:?} is not within {:e} of the slanted X_init",
                 0.5 * e
@@ -629,13 +633,17 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     Ok(0.0)
 }
 
-/// X_init as a segment whose ends lie at different progress, with `[dynamics]`.
-pub fn slanted_init(p: &Problem) -> Option<(Pt, Pt)> {
+/// The points of X_init when it is a segment or polyline whose points lie
+/// at different progress (with `[dynamics]`): a slanted X_init.
+pub fn slanted_init(p: &Problem) -> Option<Vec<Pt>> {
     let d = p.dynamics.as_ref()?;
-    match &p.init {
-        Shape::Segment(a, b) if a[d.progress_axis] != b[d.progress_axis] => Some((*a, *b)),
-        _ => None,
-    }
+    let pts = match &p.init {
+        Shape::Segment(a, b) => vec![*a, *b],
+        Shape::Polyline(v) => v.clone(),
+        _ => return None,
+    };
+    let pa = d.progress_axis;
+    pts.iter().any(|q| q[pa] != pts[0][pa]).then_some(pts)
 }
 
 type WallsData = (f64, Vec<[f64; 4]>, Vec<Vec<usize>>);

@@ -1016,17 +1016,19 @@ impl StartPiece {
     }
 }
 
-/// Everything the class analysis found along one piece of X_init.
+/// Everything the class analysis found along X_init (one piece, or the
+/// straight pieces of a slanted polyline in order).
 #[derive(Debug, Clone)]
 pub struct Analysis {
     pub classes: Classes,
-    /// The piece swept (starts from `piece.p0_at(c0)`).
-    pub piece: StartPiece,
+    /// Are the starts at different progress (a slanted segment or polyline)?
+    pub slanted: bool,
     pub sides: Vec<Sides>,
-    /// Sorted by c0.
+    /// Sorted by c0 within each piece.
     pub samples: Vec<Sample>,
-    /// Starts (control value) where the feasible set or the optimal class changes.
-    pub critical: Vec<f64>,
+    /// Starts (progress, control) where the feasible set or the optimal
+    /// class changes.
+    pub critical: Vec<(f64, f64)>,
     /// Convex programs solved (outer LPs and inner QPs).
     pub solves: usize,
 }
@@ -1036,6 +1038,7 @@ struct Shared<'a> {
     g: &'a Grid,
     blocked: &'a Labels,
     piece: StartPiece,
+    slack: f64,
     count: &'a AtomicUsize,
 }
 
@@ -1051,11 +1054,7 @@ fn solve_start(
     let p0 = sh.piece.p0_at(c0);
     // a start off the classes' own p0 (a slanted piece): the outer LP for
     // every start near it, the corridor from its own steps
-    let slack = if sh.piece.is_slanted() {
-        slant_slack(p)
-    } else {
-        0.0
-    };
+    let slack = sh.slack;
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
         .par_iter()
@@ -1091,14 +1090,52 @@ fn solve_start(
     Sample { p0, c0, status }
 }
 
+/// Sweeps straight start pieces one after the other with the same classes
+/// (see [`sweep`]) and joins what they found; `slack` as in [`outer_rows`]
+/// (> 0 when X_init is slanted, for every piece).
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_pieces(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: Classes,
+    pieces: &[StartPiece],
+    slack: f64,
+    coarse: usize,
+    tol: f64,
+) -> Analysis {
+    let mut all: Option<Analysis> = None;
+    for &piece in pieces {
+        let a = sweep(p, d, g, cl.clone(), piece, slack, coarse, tol);
+        match &mut all {
+            None => all = Some(a),
+            Some(x) => {
+                x.samples.extend(a.samples);
+                x.critical.extend(a.critical);
+                x.solves += a.solves;
+            }
+        }
+    }
+    all.unwrap_or_else(|| Analysis {
+        sides: all_classes(&cl),
+        classes: cl,
+        slanted: slack > 0.0,
+        samples: vec![],
+        critical: vec![],
+        solves: 0,
+    })
+}
+
 /// Sweeps a straight start piece along its control values [lo, hi]: a
 /// coarse sweep, then bisection wherever the outcome changes, down to `tol`.
+#[allow(clippy::too_many_arguments)]
 pub fn sweep(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
     cl: Classes,
     piece: StartPiece,
+    slack: f64,
     coarse: usize,
     tol: f64,
 ) -> Analysis {
@@ -1110,6 +1147,7 @@ pub fn sweep(
         g,
         blocked: &blocked,
         piece,
+        slack,
         count: &count,
     };
     let prep: Vec<Option<Prepared>> = sides
@@ -1170,14 +1208,15 @@ pub fn sweep(
     samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
     for w in samples.windows(2) {
         if w[0].signature() != w[1].signature() {
-            critical.push(0.5 * (w[0].c0 + w[1].c0));
+            let c = 0.5 * (w[0].c0 + w[1].c0);
+            critical.push((piece.p0_at(c), c));
         }
     }
     samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
     let solves = count.load(Ordering::Relaxed);
     Analysis {
         classes: cl,
-        piece,
+        slanted: slack > 0.0,
         sides,
         samples,
         critical,

@@ -286,7 +286,7 @@ fn draw_costs<DB: DrawingBackend>(
             .label(label)
             .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
     }
-    for c in &cl.critical {
+    for (_, c) in &cl.critical {
         chart
             .draw_series(std::iter::once(PathElement::new(
                 vec![(*c, y0), (*c, y1)],
