@@ -582,9 +582,9 @@ fn check_walls(
 
 /// Is `start` a point of X_init with progress exactly `p0`, on a piece of
 /// X_init parallel to the control axis (so all such starts lie on one
-/// connected piece)? On a slanted segment X_init: is it within half the
-/// slant slack of the segment? Returns the start slack its outer LP must
-/// carry (0 but on a slanted segment).
+/// connected piece)? On a slanted segment or polyline X_init: is it within
+/// half the slant slack of one of its pieces? Returns the start slack its
+/// outer LP must carry (0 but on a slanted X_init).
 pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
