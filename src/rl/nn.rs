@@ -7,6 +7,7 @@ use candle_core::{
 };
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use std::mem::MaybeUninit;
 
 /// Exact GELU, x Phi(x), with a vectorizable erf (Abramowitz and Stegun
 /// 7.1.26, |error| < 1.5e-7, below f32 resolution of the result). candle's
@@ -72,23 +73,25 @@ enum Kernel<'a> {
     BiasGelu(&'a [f32]),
 }
 
+/// Writes the kernel of every element of `src` into `dst` (same length),
+/// uninitialized memory: the output is not zeroed first.
 #[inline(always)]
-fn kernel_into(k: Kernel, src: &[f32], dst: &mut [f32]) {
+fn kernel_into(k: Kernel, src: &[f32], dst: &mut [MaybeUninit<f32>]) {
     match k {
         Kernel::Gelu => {
             for (d, &x) in dst.iter_mut().zip(src) {
-                *d = gelu_scalar(x);
+                d.write(gelu_scalar(x));
             }
         }
         Kernel::GeluGrad => {
             for (d, &x) in dst.iter_mut().zip(src) {
-                *d = gelu_grad_scalar(x);
+                d.write(gelu_grad_scalar(x));
             }
         }
         Kernel::BiasGelu(b) => {
             for (orow, xrow) in dst.chunks_mut(b.len()).zip(src.chunks(b.len())) {
                 for ((o, &x), &bv) in orow.iter_mut().zip(xrow).zip(b) {
-                    *o = gelu_scalar(x + bv);
+                    o.write(gelu_scalar(x + bv));
                 }
             }
         }
@@ -98,29 +101,37 @@ fn kernel_into(k: Kernel, src: &[f32], dst: &mut [f32]) {
 /// A kernel over `src`, compiled for AVX-512 or AVX2 when the CPU has them
 /// (checked at run time), plain otherwise.
 fn run_kernel(k: Kernel, src: &[f32]) -> Vec<f32> {
-    let mut out = vec![0f32; src.len()];
+    let n = src.len();
+    let mut out: Vec<f32> = Vec::with_capacity(n);
+    let dst = &mut out.spare_capacity_mut()[..n];
+    let mut done = false;
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx512f")]
-        fn avx512(k: Kernel, src: &[f32], dst: &mut [f32]) {
+        fn avx512(k: Kernel, src: &[f32], dst: &mut [MaybeUninit<f32>]) {
             kernel_into(k, src, dst)
         }
         #[target_feature(enable = "avx2,fma")]
-        fn avx2(k: Kernel, src: &[f32], dst: &mut [f32]) {
+        fn avx2(k: Kernel, src: &[f32], dst: &mut [MaybeUninit<f32>]) {
             kernel_into(k, src, dst)
         }
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { avx512(k, src, &mut out) };
-            return out;
-        }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            unsafe { avx512(k, src, dst) };
+            done = true;
+        } else if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { avx2(k, src, &mut out) };
-            return out;
+            unsafe { avx2(k, src, dst) };
+            done = true;
         }
     }
-    kernel_into(k, src, &mut out);
+    if !done {
+        kernel_into(k, src, dst);
+    }
+    // SAFETY: kernel_into wrote all n elements: every kernel writes one
+    // output per input, the bias kernel row by row with the last row possibly
+    // short (a non-empty bias, checked by its caller).
+    unsafe { out.set_len(n) };
     out
 }
 
@@ -184,6 +195,10 @@ impl CustomOp2 for BiasGelu {
         else {
             candle_core::bail!("bias gelu: contiguous inputs only")
         };
+        let h = b1 - b0;
+        if h == 0 || l1.dims().last() != Some(&h) {
+            candle_core::bail!("bias gelu: the bias must match the rows of x")
+        }
         let out = run_kernel(Kernel::BiasGelu(&b[b0..b1]), &x[x0..x1]);
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
