@@ -292,6 +292,18 @@ fn gate_region_of(lo: f64, hi: f64, flip: bool) -> String {
     )
 }
 
+/// The claim `topocert check`'s library form rejects in the certificate for
+/// `p`, and why (panics when it accepts).
+fn rejection(
+    p: &topocert::spec::Problem,
+    cert: &topocert::certificate::Certificate,
+) -> (String, String) {
+    match topocert::certificate::check(p, cert) {
+        topocert::certificate::CheckOutcome::Invalid { claim, why } => (claim, why),
+        other => panic!("accepted: {other:?}"),
+    }
+}
+
 /// Does `topocert check`'s library form accept the certificate for `p`?
 fn checks(p: &topocert::spec::Problem, cert: &topocert::certificate::Certificate) -> bool {
     matches!(
@@ -399,13 +411,9 @@ fn the_checker_wants_the_starts_of_a_region_joined_inside_it() {
     );
     assert!(notched.contains("polygon"), "{notched}");
     let q = load("gate-notched.toml", &notched);
-    match topocert::certificate::check(&q, &a.certificate) {
-        topocert::certificate::CheckOutcome::Invalid { claim, why } => {
-            assert_eq!(claim, "verdict");
-            assert!(why.contains("joining the starts leaves X_init"), "{why}");
-        }
-        other => panic!("accepted: {other:?}"),
-    }
+    let (claim, why) = rejection(&q, &a.certificate);
+    assert_eq!(claim, "verdict");
+    assert!(why.contains("joining the starts leaves X_init"), "{why}");
 }
 
 #[test]
@@ -570,12 +578,8 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
     assert!(hit.is_some());
     assert!(!checks(&p, &moved));
     let straight = load("gate.toml", &standard_gate(-1.0, 6.0));
-    match topocert::certificate::check(&straight, &a.certificate) {
-        topocert::certificate::CheckOutcome::Invalid { why, .. } => {
-            assert!(why.contains("progress p0"), "{why}");
-        }
-        other => panic!("accepted: {other:?}"),
-    }
+    let (_, why) = rejection(&straight, &a.certificate);
+    assert!(why.contains("progress p0"), "{why}");
     // with the upper end moved back to x0 = -2.5 its trajectories end at
     // x = 3.5, before the walls at x in (3.5, 4]: the walls claim fails
     let far_text = text
@@ -583,11 +587,7 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
         .replace("bounds = [[0.0, 6.5]", "bounds = [[-3.0, 6.5]");
     assert!(far_text.contains("[[-3.0, 6.5]") && far_text.contains("[-2.5, 6]"));
     let far = load("gate-far.toml", &far_text);
-    match topocert::certificate::check(&far, &a.certificate) {
-        topocert::certificate::CheckOutcome::Invalid { claim, why } => {
-            assert_eq!(claim, "walls");
-            assert!(why.contains("within the horizon"), "{why}");
-        }
-        other => panic!("accepted: {other:?}"),
-    }
+    let (claim, why) = rejection(&far, &a.certificate);
+    assert_eq!(claim, "walls");
+    assert!(why.contains("within the horizon"), "{why}");
 }

@@ -723,8 +723,9 @@ fn region_classes(
     last
 }
 
-/// Runs the class analysis when X_init is a piece along the control axis
-/// (or, given `slice`, on that slice of a region X_init).
+/// Runs the class analysis when X_init is a point, a segment or polyline
+/// (across the control axis or slanted), or, given `slice`, on that slice
+/// of a region X_init.
 fn class_stage(
     p: &Problem,
     d: &Dynamics,
@@ -746,7 +747,7 @@ fn class_stage(
         }
     };
     let n = classes::steps(d);
-    for q in [pts[0], pts[pts.len() - 1]] {
+    for q in &pts {
         let pn = classes::progress_at(d, q[pa], n);
         if pn > p.bounds.hi[pa] || pn < p.bounds.lo[pa] {
             return ClassOutcome::Skipped(format!(

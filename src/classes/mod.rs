@@ -1052,21 +1052,20 @@ fn solve_start(
     c0: f64,
 ) -> Sample {
     let p0 = sh.piece.p0_at(c0);
-    // a start off the classes' own p0 (a slanted piece): the outer LP for
-    // every start near it, the corridor from its own steps
-    let slack = sh.slack;
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
         .par_iter()
         .zip(prep.par_iter())
         .map(|(s, pr)| {
-            let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, slack);
+            let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, sh.slack);
             sh.count.fetch_add(1, Ordering::Relaxed);
             if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
                 && exact::verify_ray(&rows, &y, &bounds).is_ok()
             {
                 return Status::Infeasible(y);
             }
+            // a start off the classes' own p0 (a slanted piece): the corridor
+            // from its own steps
             let own;
             let pr = if p0 == cl.p0 {
                 pr.as_ref()
