@@ -549,12 +549,24 @@ fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
 
 fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64) {
     if let ClassOutcome::Done(a) = outcome {
-        report.class_stats = Some(serde_json::json!({
+        let mut st = serde_json::json!({
             "starts": a.samples.len(),
             "classes": a.sides.len(),
             "solves": a.solves,
             "solves_per_s": a.solves as f64 / (class_ms / 1e3).max(1e-9),
-        }));
+        });
+        if let Some(gr) = &a.graph {
+            st["graph"] = serde_json::json!({
+                "columns": gr.columns,
+                "intervals": gr.intervals,
+                "edges": gr.edges,
+                "sources": gr.sources,
+                "sinks": gr.sinks,
+                "paths": u64::try_from(gr.classes.paths).unwrap_or(u64::MAX),
+                "homotopy_classes": gr.classes.classes.len(),
+            });
+        }
+        report.class_stats = Some(st);
     }
 }
 
@@ -774,14 +786,34 @@ fn class_stage(
             Err(why) => return ClassOutcome::Skipped(why),
         }
     };
+    // the homotopy classes: source-to-sink paths of the interval graph
+    let blocked = crate::topology::blocked_labels(g);
+    let graph = match classes::dag::IntervalDag::build(d, g, &blocked, &pts) {
+        None => None,
+        Some(dag) => match dag.classes(p, d, g, opts.max_classes) {
+            Ok(c) => Some(Box::new(dag.summary(c))),
+            Err(t) => {
+                return ClassOutcome::Skipped(format!(
+                    "the interval graph has more than {} homotopy classes ({} source-to-sink paths), beyond --max-classes {}",
+                    t.max, t.paths, t.max
+                ));
+            }
+        },
+    };
+    // where the graph shows each hole passed on one side, a hole's walls
+    // that do not form one chain need not multiply the classes
+    let cl = match &graph {
+        Some(gr) if gr.classes.one_side_per_hole() => cl.one_chain_per_hole(),
+        _ => cl,
+    };
     let count = 1u64.checked_shl(cl.chains.len() as u32).unwrap_or(u64::MAX);
     if count > opts.max_classes as u64 {
         return ClassOutcome::Skipped(format!(
-            "{count} classes exceed --max-classes {}",
+            "{count} classes of walls exceed --max-classes {}",
             opts.max_classes
         ));
     }
-    ClassOutcome::Done(classes::sweep_pieces(
+    let mut a = classes::sweep_pieces(
         p,
         d,
         g,
@@ -790,7 +822,9 @@ fn class_stage(
         slack,
         opts.coarse_starts,
         g.h * opts.bisect_cells,
-    ))
+    );
+    a.graph = graph;
+    ClassOutcome::Done(a)
 }
 
 /// A segment or polyline X_init whose points lie at different progress:
@@ -886,6 +920,20 @@ fn apply_classes(
             "undecided": count(&|x| matches!(x, Status::Undecided)),
             "optimal": a.samples.iter().filter(|s| s.optimal() == Some(i)).count(),
         }));
+    }
+    // the interval graph's homotopy classes each analyzed class stands for
+    if let Some(gr) = &a.graph {
+        let dc = &gr.classes;
+        for (row, ks) in report
+            .classes
+            .iter_mut()
+            .zip(dc.matches(&a.classes, &a.sides))
+        {
+            row["homotopy_classes"] = ks
+                .iter()
+                .map(|&k| serde_json::Value::from(dc.label(p, d, &dc.classes[k])))
+                .collect();
+        }
     }
     report.critical_states = a.critical.iter().map(|&q| point(q)).collect();
     let walls_claim = Claim::Walls {
@@ -1073,6 +1121,25 @@ fn apply_classes(
             ),
         });
         report.gap = Some(serde_json::json!({"class": bi, "mean": mean, "worst": worst}));
+    } else if let Some(unseen) = a
+        .graph
+        .as_ref()
+        .map(|gr| gr.classes.unseen(&a.classes))
+        .filter(|u| !u.is_empty())
+    {
+        // the walls cannot tell the sides of an obstacle between two time
+        // steps apart, so one analyzed class may hide an obstruction
+        report.verdict = Verdict::Inconclusive;
+        report.required_modes = None;
+        reasons.push(Reason {
+            kind: "classes-merged".into(),
+            detail: format!(
+                "the interval graph has {} homotopy classes, but no wall at a time step meets {} (it lies between two steps of dt = {}), so the convex programs analyze its sides as one class; try a smaller dt",
+                a.graph.as_ref().map_or(0, |gr| gr.classes.classes.len()),
+                unseen.join(", "),
+                d.dt
+            ),
+        });
     } else {
         report.verdict = Verdict::NoObstruction;
         let best = opt.first().copied().flatten().unwrap_or(everywhere[0]);

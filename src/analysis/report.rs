@@ -208,6 +208,12 @@ impl Report {
                 st["solves"],
                 st["solves_per_s"].as_f64().unwrap_or(0.0)
             ));
+            if let Some(gr) = st.get("graph") {
+                s.push_str(&format!(
+                    "interval graph: {} columns, {} intervals, {} source-to-sink paths, {} homotopy classes\n",
+                    gr["columns"], gr["intervals"], gr["paths"], gr["homotopy_classes"]
+                ));
+            }
         }
         let order = [
             "membership",

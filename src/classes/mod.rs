@@ -12,6 +12,7 @@
 //! one and below the next without crossing it. A *chain* is a run of joined
 //! walls, a *class* a side for every chain.
 
+pub mod dag;
 pub mod exact;
 pub mod lp;
 
@@ -293,6 +294,65 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
         walls,
         chains,
         chain_obstacle,
+    }
+}
+
+impl Classes {
+    /// The same classes with one chain per hole (the one with the most
+    /// walls, the first on a tie), the other chains' walls dropped. Sound
+    /// whatever the grid says: fewer walls give coarser classes, each still
+    /// constant under a continuous policy (THEOREMS.md, section 5). It pays
+    /// when a hole's walls cannot be joined into one chain (two runs of
+    /// the hole at one step, e.g. a cup's arms) while the interval graph
+    /// shows every path passing the hole on one side: the side vectors that
+    /// mix its chains then have no corridor, yet would be counted and solved.
+    /// Unchanged when every hole has one chain.
+    pub fn one_chain_per_hole(&self) -> Classes {
+        let mut keep: Vec<usize> = Vec::new();
+        for (i, c) in self.chains.iter().enumerate() {
+            let h = self.walls[c[0]].hole;
+            match keep
+                .iter()
+                .position(|&k| self.walls[self.chains[k][0]].hole == h)
+            {
+                Some(at) if self.chains[keep[at]].len() < c.len() => keep[at] = i,
+                Some(_) => {}
+                None => keep.push(i),
+            }
+        }
+        if keep.len() == self.chains.len() {
+            return self.clone();
+        }
+        keep.sort();
+        let mut walls = Vec::new();
+        let mut chains = Vec::new();
+        for &k in &keep {
+            let c = &self.chains[k];
+            chains.push((walls.len()..walls.len() + c.len()).collect());
+            walls.extend(c.iter().map(|&w| self.walls[w].clone()));
+        }
+        // walls by step, as `build` makes them
+        let mut order: Vec<usize> = (0..walls.len()).collect();
+        order.sort_by_key(|&w| walls[w].step);
+        let mut at = vec![0; walls.len()];
+        for (new, &old) in order.iter().enumerate() {
+            at[old] = new;
+        }
+        let chains: Vec<Vec<usize>> = chains
+            .into_iter()
+            .map(|c: Vec<usize>| c.into_iter().map(|w| at[w]).collect())
+            .collect();
+        let walls: Vec<Wall> = order.iter().map(|&w| walls[w].clone()).collect();
+        Classes {
+            p0: self.p0,
+            steps: self.steps,
+            chain_obstacle: chains
+                .iter()
+                .map(|c| walls[c[0]].obstacle.clone())
+                .collect(),
+            walls,
+            chains,
+        }
     }
 }
 
@@ -1031,6 +1091,8 @@ pub struct Analysis {
     pub critical: Vec<(f64, f64)>,
     /// Convex programs solved (outer LPs and inner QPs).
     pub solves: usize,
+    /// The interval graph's homotopy classes, where the caller computed them.
+    pub graph: Option<Box<dag::Summary>>,
 }
 
 /// The grid data the per-start programs of a sweep share.
@@ -1122,6 +1184,7 @@ pub fn sweep_pieces(
         samples: vec![],
         critical: vec![],
         solves: 0,
+        graph: None,
     })
 }
 
@@ -1220,6 +1283,7 @@ pub fn sweep(
         samples,
         critical,
         solves,
+        graph: None,
     }
 }
 
