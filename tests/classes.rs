@@ -210,6 +210,20 @@ proptest::proptest! {
         proptest::prop_assert_eq!(a.report.verdict, c.report.verdict);
         proptest::prop_assert_eq!(a.report.required_modes, b.report.required_modes);
         proptest::prop_assert_eq!(a.report.required_modes, c.report.required_modes);
+        // the interval graph's homotopy classes: as many, and mirrored sides
+        let graph = |an: &topocert::analysis::Analysis, flip: bool| {
+            let Some(topocert::analysis::ClassOutcome::Done(cl)) = &an.classes else { return None };
+            let gr = cl.graph.as_ref()?;
+            let mut sides: Vec<Vec<u8>> = gr.classes.classes.iter()
+                .map(|sig| sig.iter().map(|x| if flip { 3 - x.1 } else { x.1 }).collect())
+                .collect();
+            sides.sort();
+            Some((gr.classes.paths, sides))
+        };
+        let ga = graph(&a, false);
+        proptest::prop_assert!(ga.as_ref().is_some_and(|g| g.1.len() == 2), "{:?}", ga);
+        proptest::prop_assert_eq!(&ga, &graph(&b, false));
+        proptest::prop_assert_eq!(&ga, &graph(&c, true));
         // where each class is certified impossible moves with the spec (the
         // optimal-class switch is a cost comparison and may move with noise)
         let bounds = |an: &topocert::analysis::Analysis, shift: f64, flip: bool| -> Vec<(bool, Option<(f64, f64)>)> {

@@ -355,7 +355,16 @@ fn bypass_is_class_disjoint_with_a_switch_near_zero() {
             c["feasible"].as_u64().expect("count") > 0,
             "each class works from some start"
         );
+        // the interval graph's homotopy class this class stands for
+        assert_eq!(
+            c["homotopy_classes"],
+            serde_json::json!([c["label"]]),
+            "{c}"
+        );
     }
+    let st = rep.class_stats.as_ref().expect("class_stats");
+    assert_eq!(st["graph"]["homotopy_classes"], 2, "{st}");
+    assert_eq!(st["graph"]["paths"], 2, "{st}");
     let labels: Vec<&str> = rep
         .classes
         .iter()

@@ -564,6 +564,7 @@ fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64
                 "sinks": gr.sinks,
                 "paths": u64::try_from(gr.classes.paths).unwrap_or(u64::MAX),
                 "homotopy_classes": gr.classes.classes.len(),
+                "ms": gr.ms,
             });
         }
         report.class_stats = Some(st);
@@ -787,11 +788,12 @@ fn class_stage(
         }
     };
     // the homotopy classes: source-to-sink paths of the interval graph
+    let t = std::time::Instant::now();
     let blocked = crate::topology::blocked_labels(g);
     let graph = match classes::dag::IntervalDag::build(d, g, &blocked, &pts) {
         None => None,
         Some(dag) => match dag.classes(p, d, g, opts.max_classes) {
-            Ok(c) => Some(Box::new(dag.summary(c))),
+            Ok(c) => Some(Box::new(dag.summary(c, t.elapsed().as_secs_f64() * 1e3))),
             Err(t) => {
                 return ClassOutcome::Skipped(format!(
                     "the interval graph has more than {} homotopy classes ({} source-to-sink paths), beyond --max-classes {}",

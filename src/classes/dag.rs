@@ -85,6 +85,8 @@ pub struct Summary {
     pub sources: usize,
     pub sinks: usize,
     pub classes: DagClasses,
+    /// Time to build the graph and find its classes.
+    pub ms: f64,
 }
 
 /// More than `max` classes (with the number of paths, saturating).
@@ -347,7 +349,7 @@ impl IntervalDag {
 
 impl IntervalDag {
     /// The graph's sizes with its classes.
-    pub fn summary(&self, classes: DagClasses) -> Summary {
+    pub fn summary(&self, classes: DagClasses, ms: f64) -> Summary {
         Summary {
             columns: self.columns,
             intervals: self.graph.node_count(),
@@ -355,6 +357,7 @@ impl IntervalDag {
             sources: self.sources.len(),
             sinks: self.sinks.len(),
             classes,
+            ms,
         }
     }
 }

@@ -301,7 +301,7 @@ impl Classes {
     /// The same classes with one chain per hole (the one with the most
     /// walls, the first on a tie), the other chains' walls dropped. Sound
     /// whatever the grid says: fewer walls give coarser classes, each still
-    /// constant under a continuous policy (THEOREMS.md, section 5). It pays
+    /// constant under a continuous policy (THEOREMS.md, section 6). It pays
     /// when a hole's walls cannot be joined into one chain (two runs of
     /// the hole at one step, e.g. a cup's arms) while the interval graph
     /// shows every path passing the hole on one side: the side vectors that

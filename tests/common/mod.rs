@@ -82,6 +82,9 @@ pub struct Report {
     pub critical_states: Vec<[f64; 2]>,
     pub required_modes: Option<u32>,
     pub certificate: Option<String>,
+    /// With [dynamics]: starts, classes, solves, the interval graph.
+    #[serde(default)]
+    pub class_stats: Option<serde_json::Value>,
     pub timings_ms: std::collections::BTreeMap<String, f64>,
 }
 
