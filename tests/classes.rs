@@ -469,8 +469,8 @@ fn slanted_gate() -> String {
 /// X_init and near each of `thresholds`.
 fn assert_gate_closed_form(
     p: &topocert::spec::Problem,
-    x0_of: impl Fn(f64) -> f64,
-    thresholds: &[f64],
+    on_init: impl Fn([f64; 2]) -> bool,
+    thresholds: &[[f64; 2]],
 ) -> topocert::analysis::Analysis {
     let d = p.dynamics.clone().expect("dynamics");
     let a = verify(p);
@@ -485,12 +485,7 @@ fn assert_gate_closed_form(
     let reach = |x0: f64| 0.5 * (3.0 - x0) * (3.0 - x0);
     let mut decided = [0usize; 4];
     for s in &cl.samples {
-        assert!(
-            (s.p0 - x0_of(s.c0)).abs() < 1e-12,
-            "start ({}, {})",
-            s.p0,
-            s.c0
-        );
+        assert!(on_init([s.p0, s.c0]), "start ({}, {})", s.p0, s.c0);
         let r = reach(s.p0);
         match &s.status[below] {
             Status::Feasible(t) => {
@@ -525,17 +520,23 @@ fn assert_gate_closed_form(
         }
     }
     assert!(decided.iter().all(|&n| n >= 3), "{decided:?}");
-    let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
+    let crit = &a.report.critical_states;
     for truth in thresholds {
         assert!(
-            crit.iter().any(|c| (c - truth).abs() < 0.8),
-            "no critical state near {truth}: {crit:?}"
+            crit.iter()
+                .any(|c| (c[0] - truth[0]).hypot(c[1] - truth[1]) < 0.8),
+            "no critical state near {truth:?}: {crit:?}"
         );
     }
-    for q in &a.report.critical_states {
-        assert!((q[0] - x0_of(q[1])).abs() < 1e-9, "{q:?}");
+    for q in crit {
+        assert!(on_init(*q), "{q:?}");
     }
     a
+}
+
+/// Is `q` within 1e-9 of the start segment or polyline x0 = `x0_of(y0)`?
+fn on_curve(x0_of: impl Fn(f64) -> f64) -> impl Fn([f64; 2]) -> bool {
+    move |q| (q[0] - x0_of(q[1])).abs() < 1e-9
 }
 
 #[test]
@@ -550,7 +551,8 @@ fn a_v_shaped_polyline_of_starts_is_decided_across_its_two_pieces() {
     assert!(text.contains("polyline"), "{text}");
     let p = load("gate-v.toml", &text);
     // thresholds on the pieces: 0.79 (above, lower piece), 4.21 (below, upper)
-    let a = assert_gate_closed_form(&p, |y| 0.2 * (y - 2.5).abs() / 3.5, &[0.79, 4.21]);
+    let x0 = |y: f64| 0.2 * (y - 2.5).abs() / 3.5;
+    let a = assert_gate_closed_form(&p, on_curve(x0), &[[x0(0.79), 0.79], [x0(4.21), 4.21]]);
     assert!(checks(&p, &a.certificate));
     // the class claims come from both pieces
     let starts: Vec<[f64; 2]> = a
@@ -577,7 +579,8 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
     );
     let p = load("gate-slanted.toml", &text);
     // the thresholds solved on the segment: y0 = 4.361 (below) and 0.925 (above)
-    let a = assert_gate_closed_form(&p, |y| 0.2 - 0.2 * (y + 1.0) / 7.0, &[0.925, 4.361]);
+    let x0 = |y: f64| 0.2 - 0.2 * (y + 1.0) / 7.0;
+    let a = assert_gate_closed_form(&p, on_curve(x0), &[[x0(0.925), 0.925], [x0(4.361), 4.361]]);
     // the certificate re-checks; a start moved off the segment by 1e-6 is
     // rejected, and so is the certificate against the segment at x0 = 0
     assert!(checks(&p, &a.certificate));
@@ -604,4 +607,57 @@ fn a_slanted_segment_of_starts_matches_the_closed_form_at_each_start() {
     let (claim, why) = rejection(&far, &a.certificate);
     assert_eq!(claim, "walls");
     assert!(why.contains("within the horizon"), "{why}");
+}
+
+#[test]
+fn a_piece_of_starts_along_the_progress_axis_is_swept_by_progress() {
+    // an L of starts: up the control axis at x0 = 0 from y0 = 6 to 2, then
+    // along the progress axis at y0 = 2 from x0 = 0 to 0.9. From (x0, 2),
+    // below needs 2 < (3 - x0)^2 / 2 (x0 < 1: everywhere on the leg) and
+    // above 2 > 5 - (3 - x0)^2 / 2 (x0 < 3 - sqrt 6 = 0.551); at x0 = 0,
+    // below needs y0 < 4.5. Each piece rules out one class: class-disjoint
+    let text = slanted_gate()
+        .replace(
+            "kind = \"segment\"\nfrom = [0.2, -1]\nto = [0.0, 6]",
+            "kind = \"polyline\"\npoints = [[0.0, 6.0], [0.0, 2.0], [0.9, 2.0]]",
+        )
+        .replace("size = [1.0, 19.0]", "size = [2.0, 19.0]")
+        .replace("bounds = [[0.0, 6.5]", "bounds = [[0.0, 7.5]");
+    assert!(
+        text.contains("[0.9, 2.0]") && text.contains("[2.0, 19.0]") && text.contains("[[0.0, 7.5]"),
+        "{text}"
+    );
+    let p = load("gate-l.toml", &text);
+    let on_l = |q: [f64; 2]| {
+        (q[0] == 0.0 && (2.0..=6.0).contains(&q[1])) || (q[1] == 2.0 && (0.0..=0.9).contains(&q[0]))
+    };
+    let a = assert_gate_closed_form(&p, on_l, &[[0.0, 4.5], [3.0 - 6f64.sqrt(), 2.0]]);
+    let (cl, _, above) = gate_classes(&a);
+    // the leg is swept by progress: bisection brackets the threshold 0.551
+    let leg: Vec<&topocert::classes::Sample> = cl
+        .samples
+        .iter()
+        .filter(|s| s.c0 == 2.0 && s.p0 > 0.0)
+        .collect();
+    assert!(leg.len() >= 10, "{}", leg.len());
+    let feasible = leg
+        .iter()
+        .filter(|s| matches!(s.status[above], Status::Feasible(_)))
+        .map(|s| s.p0)
+        .fold(f64::MIN, f64::max);
+    let infeasible = leg
+        .iter()
+        .filter(|s| matches!(s.status[above], Status::Infeasible(_)))
+        .map(|s| s.p0)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        feasible < 0.551 && infeasible > 0.551,
+        "{feasible} {infeasible}"
+    );
+    assert!(infeasible - feasible < 0.3, "{feasible} {infeasible}");
+    // the certificate re-checks from the spec alone, its starts on the L
+    assert!(checks(&p, &a.certificate));
+    // the human reason names the leg by its progress
+    let r = &a.report.reasons[0];
+    assert!(r.detail.contains("x in ["), "{}", r.detail);
 }

@@ -505,7 +505,7 @@ fn too_many_classes_is_inconclusive_with_the_count() {
     assert_eq!(r.code, 3);
     assert_eq!(rep.verdict, "inconclusive");
     assert!(
-        rep.reasons[0].detail.contains("8 classes"),
+        rep.reasons[0].detail.contains("8 homotopy classes"),
         "{}",
         rep.reasons[0].detail
     );

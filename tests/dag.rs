@@ -193,8 +193,9 @@ fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
     let r = &a.report.reasons[0];
     assert_eq!(r.kind, "classes-not-analyzed");
     assert!(
-        r.detail.contains("more than 4 homotopy classes")
-            && r.detail.contains("8 source-to-sink paths"),
+        r.detail
+            .contains("8 homotopy classes (8 source-to-sink paths)")
+            && r.detail.contains("--max-classes 4"),
         "{}",
         r.detail
     );

@@ -796,8 +796,8 @@ fn class_stage(
             Ok(c) => Some(Box::new(dag.summary(c, t.elapsed().as_secs_f64() * 1e3))),
             Err(t) => {
                 return ClassOutcome::Skipped(format!(
-                    "the interval graph has more than {} homotopy classes ({} source-to-sink paths), beyond --max-classes {}",
-                    t.max, t.paths, t.max
+                    "the interval graph has {t}, beyond --max-classes {}",
+                    t.max
                 ));
             }
         },
@@ -846,8 +846,8 @@ fn slanted_pieces(
     let mut pieces = Vec::new();
     for w in pts.windows(2) {
         let (a, b) = (&w[0], &w[1]);
-        if a[ca] == b[ca] {
-            return Err("a piece of X_init runs along the progress axis: its starts differ only in progress, which the class analysis does not sweep".into());
+        if a == b {
+            return Err("X_init has two equal consecutive points".into());
         }
         let (first, other) = if ahead(a) >= ahead(b) { (a, b) } else { (b, a) };
         pieces.push(classes::StartPiece {
@@ -1010,25 +1010,32 @@ fn apply_classes(
     // where each class is the only feasible one
     let only: Vec<String> = (0..m)
         .filter_map(|i| {
-            let cs: Vec<f64> = a
+            let only: Vec<&classes::Sample> = a
                 .samples
                 .iter()
                 .filter(|s| {
                     s.feasible() == vec![i]
                         && (0..m).all(|j| j == i || matches!(s.status[j], Status::Infeasible(_)))
                 })
-                .map(|s| s.c0)
                 .collect();
-            if cs.is_empty() {
+            if only.is_empty() {
                 return None;
             }
-            let (lo, hi) = (
-                cs.iter().cloned().fold(f64::INFINITY, f64::min),
-                cs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-            );
+            let range = |axis: usize, f: &dyn Fn(&classes::Sample) -> f64| {
+                let (lo, hi) = only
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |r, s| {
+                        (r.0.min(f(s)), r.1.max(f(s)))
+                    });
+                format!("{} in [{lo:.3}, {hi:.3}]", p.axes[axis])
+            };
+            let mut at = vec![range(1 - pa, &|s| s.c0)];
+            if a.slanted {
+                at.insert(0, range(pa, &|s| s.p0));
+            }
             Some(format!(
-                "starts with {} in [{lo:.3}, {hi:.3}] can only pass as `{}`",
-                p.axes[1 - pa],
+                "starts with {} can only pass as `{}`",
+                at.join(" and "),
                 labels[i]
             ))
         })

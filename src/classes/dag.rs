@@ -89,11 +89,23 @@ pub struct Summary {
     pub ms: f64,
 }
 
-/// More than `max` classes (with the number of paths, saturating).
+/// More than `max` classes: how many (`None` when over 16 `max`, where the
+/// count stops), and the number of paths (saturating).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TooMany {
     pub max: usize,
+    pub count: Option<usize>,
     pub paths: u128,
+}
+
+impl std::fmt::Display for TooMany {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.count {
+            Some(c) => write!(f, "{c} homotopy classes")?,
+            None => write!(f, "more than {} homotopy classes", 16 * self.max)?,
+        }
+        write!(f, " ({} source-to-sink paths)", self.paths)
+    }
 }
 
 fn merge(a: &[(u32, u8)], b: &[(u32, u8)]) -> Signature {
@@ -242,7 +254,7 @@ impl IntervalDag {
     }
 
     /// The distinct signatures of the source-to-sink paths, or [`TooMany`]
-    /// once more than `max` appear. Hole names come from the exact
+    /// when more than `max` appear (counted up to 16 `max`). Hole names come from the exact
     /// geometry (the obstacle a run's segment lies in).
     pub fn classes(
         &self,
@@ -286,7 +298,7 @@ impl IntervalDag {
                     }
                 }
             }
-            if set.len() > max {
+            if set.len() > 16 * max {
                 too_many = true;
             }
             counts[u.index()] = count;
@@ -302,7 +314,11 @@ impl IntervalDag {
             .flat_map(|s| sets[s.index()].iter().cloned())
             .collect();
         if too_many || classes.len() > max {
-            return Err(TooMany { max, paths });
+            return Err(TooMany {
+                max,
+                count: (!too_many).then_some(classes.len()),
+                paths,
+            });
         }
         let cols = Cols {
             g,

@@ -1068,11 +1068,32 @@ impl StartPiece {
         }
         self.a.0 + (c0 - self.a.1) * (self.b.0 - self.a.0) / (self.b.1 - self.a.1)
     }
-    pub fn lo(&self) -> f64 {
-        self.a.1.min(self.b.1)
+    /// Does the piece run along the progress axis (one control value,
+    /// starts differing only in progress)?
+    pub fn along_progress(&self) -> bool {
+        self.a.1 == self.b.1 && self.a.0 != self.b.0
     }
-    pub fn hi(&self) -> f64 {
-        self.a.1.max(self.b.1)
+    /// The sweep's parameter of a start: its control value, or its
+    /// progress on a piece along the progress axis.
+    pub fn param(&self, p0: f64, c0: f64) -> f64 {
+        if self.along_progress() { p0 } else { c0 }
+    }
+    /// The start (progress, control) at parameter `u`.
+    pub fn at(&self, u: f64) -> (f64, f64) {
+        if self.along_progress() {
+            (u, self.a.1)
+        } else {
+            (self.p0_at(u), u)
+        }
+    }
+    /// The parameter's range over the piece.
+    pub fn range(&self) -> (f64, f64) {
+        let (x, y) = if self.along_progress() {
+            (self.a.0, self.b.0)
+        } else {
+            (self.a.1, self.b.1)
+        };
+        (x.min(y), x.max(y))
     }
 }
 
@@ -1084,7 +1105,7 @@ pub struct Analysis {
     /// Are the starts at different progress (a slanted segment or polyline)?
     pub slanted: bool,
     pub sides: Vec<Sides>,
-    /// Sorted by c0 within each piece.
+    /// Sorted within each piece by its parameter ([`StartPiece::param`]).
     pub samples: Vec<Sample>,
     /// Starts (progress, control) where the feasible set or the optimal
     /// class changes.
@@ -1111,9 +1132,9 @@ fn solve_start(
     sides: &[Sides],
     prep: &[Option<Prepared>],
     sh: &Shared,
-    c0: f64,
+    u: f64,
 ) -> Sample {
-    let p0 = sh.piece.p0_at(c0);
+    let (p0, c0) = sh.piece.at(u);
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
         .par_iter()
@@ -1188,7 +1209,8 @@ pub fn sweep_pieces(
     })
 }
 
-/// Sweeps a straight start piece along its control values [lo, hi]: a
+/// Sweeps a straight start piece along its parameter (control values, or
+/// progress on a piece along the progress axis): a
 /// coarse sweep, then bisection wherever the outcome changes, down to `tol`.
 #[allow(clippy::too_many_arguments)]
 pub fn sweep(
@@ -1201,7 +1223,8 @@ pub fn sweep(
     coarse: usize,
     tol: f64,
 ) -> Analysis {
-    let (lo, hi) = (piece.lo(), piece.hi());
+    let (lo, hi) = piece.range();
+    let u = |s: &Sample| piece.param(s.p0, s.c0);
     let sides = all_classes(&cl);
     let blocked = crate::topology::blocked_labels(g);
     let count = AtomicUsize::new(0);
@@ -1238,10 +1261,10 @@ pub fn sweep(
     // can hide several changes, so repeat until every change is within `tol`
     let mut critical = Vec::new();
     for _round in 0..8 {
-        samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
+        samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
         let brackets: Vec<(Sample, Sample)> = samples
             .windows(2)
-            .filter(|w| w[1].c0 - w[0].c0 > tol && w[0].signature() != w[1].signature())
+            .filter(|w| u(&w[1]) - u(&w[0]) > tol && w[0].signature() != w[1].signature())
             .map(|w| (w[0].clone(), w[1].clone()))
             .collect();
         if brackets.is_empty() {
@@ -1251,8 +1274,8 @@ pub fn sweep(
             .into_par_iter()
             .map(|(mut a, mut b)| {
                 let mut extra = Vec::new();
-                while b.c0 - a.c0 > tol {
-                    let m = solve_start(p, d, &cl, &sides, &prep, &sh, 0.5 * (a.c0 + b.c0));
+                while u(&b) - u(&a) > tol {
+                    let m = solve_start(p, d, &cl, &sides, &prep, &sh, 0.5 * (u(&a) + u(&b)));
                     if m.signature() == a.signature() {
                         a = m.clone();
                     } else {
@@ -1267,14 +1290,12 @@ pub fn sweep(
             samples.extend(extra);
         }
     }
-    samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
+    samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
     for w in samples.windows(2) {
         if w[0].signature() != w[1].signature() {
-            let c = 0.5 * (w[0].c0 + w[1].c0);
-            critical.push((piece.p0_at(c), c));
+            critical.push(piece.at(0.5 * (u(&w[0]) + u(&w[1]))));
         }
     }
-    samples.sort_by(|x, y| x.c0.total_cmp(&y.c0));
     let solves = count.load(Ordering::Relaxed);
     Analysis {
         classes: cl,

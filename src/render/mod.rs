@@ -221,6 +221,11 @@ fn draw_costs<DB: DrawingBackend>(
     d: &Dynamics,
     area: &DrawingArea<DB, plotters::coord::Shift>,
 ) -> Result<(), RenderError> {
+    // against the start's control value, or its progress when the starts
+    // share one control value (X_init along the progress axis)
+    let by_progress = cl.samples.windows(2).all(|w| w[0].c0 == w[1].c0)
+        && cl.samples.windows(2).any(|w| w[0].p0 != w[1].p0);
+    let coord = move |s: &classes::Sample| if by_progress { s.p0 } else { s.c0 };
     let pts: Vec<(usize, f64, f64)> = cl
         .samples
         .iter()
@@ -229,7 +234,7 @@ fn draw_costs<DB: DrawingBackend>(
                 .iter()
                 .enumerate()
                 .filter_map(move |(i, st)| match st {
-                    Status::Feasible(t) => Some((i, s.c0, t.cost)),
+                    Status::Feasible(t) => Some((i, coord(s), t.cost)),
                     _ => None,
                 })
         })
@@ -237,8 +242,8 @@ fn draw_costs<DB: DrawingBackend>(
     let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in &cl.samples {
-        x0 = x0.min(s.c0);
-        x1 = x1.max(s.c0);
+        x0 = x0.min(coord(s));
+        x1 = x1.max(coord(s));
     }
     for &(_, _, c) in &pts {
         y0 = y0.min(c);
@@ -251,7 +256,11 @@ fn draw_costs<DB: DrawingBackend>(
         y0 = if y0.is_finite() { y0 - 1.0 } else { 0.0 };
         y1 = y0 + 2.0;
     }
-    let ctrl = &p.axes[1 - d.progress_axis];
+    let ctrl = &p.axes[if by_progress {
+        d.progress_axis
+    } else {
+        1 - d.progress_axis
+    }];
     let mut chart = ChartBuilder::on(area)
         .caption(
             "optimal cost of each class against the start",
