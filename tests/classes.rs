@@ -661,3 +661,154 @@ fn a_piece_of_starts_along_the_progress_axis_is_swept_by_progress() {
     let r = &a.report.reasons[0];
     assert!(r.detail.contains("x in ["), "{}", r.detail);
 }
+
+#[test]
+fn an_annulus_of_starts_is_decided_on_a_slice() {
+    // an annulus of starts around (0, 2.5) whose hole is free, so X_init is
+    // contractible in X_cstr and Theorem 2 is silent. The slice nearest the
+    // gate (x in [5, 6], y in [0, 5]) is x0 = 3.15: 1.85 s before the gate at
+    // |a| <= 1, below needs y0 < 1.85^2 / 2 = 1.711 and above y0 > 3.289, but
+    // the chord spans y0 in [1.94, 3.06]: no class is feasible from it
+    let text = r#"version = 1
+name = "gate-annulus"
+[space]
+axes = ["x", "y"]
+bounds = [[-4.0, 22.5], [-12.0, 12.0]]
+cell = 0.05
+[[obstacles]]
+name = "gate"
+kind = "rect"
+center = [5.5, 2.5]
+size = [1.0, 5.0]
+[init]
+kind = "annulus"
+center = [0.0, 2.5]
+inner = 0.3
+outer = 3.2
+[goal]
+kind = "annulus"
+center = [15.0, 0.0]
+inner = 0.5
+outer = 7.0
+[dynamics]
+model = "double-integrator"
+progress_axis = "x"
+progress_rate = 1.0
+control_axis = "y"
+initial_velocity = 0.0
+accel_bounds = [-1.0, 1.0]
+dt = 0.1
+horizon = 12.0
+reference = 0.0
+"#;
+    let p = load("gate-annulus.toml", text);
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::Infeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    let r = &a.report.reasons[0];
+    assert_eq!(r.kind, "no-class-feasible");
+    assert!(r.detail.contains("x0 = 3.150"), "{}", r.detail);
+    let starts: Vec<[f64; 2]> = a
+        .certificate
+        .claims
+        .iter()
+        .filter_map(|c| match c {
+            topocert::certificate::Claim::ClassInfeasible { start, .. } => Some(*start),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(starts.len(), 2, "both classes from one start");
+    let reach = 0.5 * 1.85f64.powi(2);
+    assert!(
+        starts
+            .iter()
+            .all(|q| (q[0] - 3.15).abs() < 1e-9 && q[1] > reach && q[1] < 5.0 - reach),
+        "{starts:?}"
+    );
+    assert!(checks(&p, &a.certificate));
+    // the same claims from a start in the annulus's hole are rejected
+    let mut moved = a.certificate.clone();
+    for c in moved.claims.iter_mut() {
+        if let topocert::certificate::Claim::ClassInfeasible { start, .. } = c {
+            *start = [0.0, 2.5];
+        }
+    }
+    let (_, why) = rejection(&p, &moved);
+    assert!(
+        why.contains("not inside X_init") || why.contains("progress p0"),
+        "{why}"
+    );
+}
+
+#[test]
+fn a_union_of_starts_is_decided_on_one_member() {
+    // the standard gate's class-disjoint segment of starts (x0 = 0.025, off
+    // the grid lines, y0 in [0, 6]: thresholds 0.58 and 4.43) and a short far segment of starts
+    // below the gate, where both classes may work
+    let text = standard_gate(0.0, 6.0).replace(
+        "kind = \"segment\"\nfrom = [0.0, 0]\nto = [0.0, 6]",
+        "kind = \"union\"\nparts = [\n  { kind = \"segment\", from = [0.025, -6.3], to = [0.025, -5.7] },\n  { kind = \"segment\", from = [0.025, 0.0], to = [0.025, 6.0] },\n]",
+    );
+    assert!(text.contains("union"), "{text}");
+    let p = load("gate-union.toml", &text);
+    let a = verify(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::ContinuousInfeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    let r = &a.report.reasons[0];
+    assert_eq!(r.kind, "class-disjoint");
+    assert!(r.detail.contains("member 1 (a segment)"), "{}", r.detail);
+    let member = a.certificate.claims.iter().find_map(|c| match c {
+        topocert::certificate::Claim::Walls { member, .. } => Some(*member),
+        _ => None,
+    });
+    assert_eq!(member, Some(Some(1)));
+    assert!(checks(&p, &a.certificate));
+    // naming the other member instead: the starts are not on it
+    let mut other = a.certificate.clone();
+    for c in other.claims.iter_mut() {
+        if let topocert::certificate::Claim::Walls { member, .. } = c {
+            *member = Some(0);
+        }
+    }
+    assert!(!checks(&p, &other));
+    // a member that does not exist, or a member on a spec without a union
+    for c in other.claims.iter_mut() {
+        if let topocert::certificate::Claim::Walls { member, .. } = c {
+            *member = Some(2);
+        }
+    }
+    let (claim, why) = rejection(&p, &other);
+    assert_eq!(claim, "walls");
+    assert!(why.contains("member 2"), "{why}");
+    let plain = load("gate.toml", &standard_gate(0.0, 6.0));
+    let mut named = a.certificate.clone();
+    for c in named.claims.iter_mut() {
+        if let topocert::certificate::Claim::Walls { member, .. } = c {
+            *member = Some(1);
+        }
+    }
+    assert_eq!(rejection(&plain, &named).0, "walls");
+    // the disc alone has no obstruction: the union of two such is inconclusive
+    let far = text.replace(
+        "{ kind = \"segment\", from = [0.025, 0.0], to = [0.025, 6.0] }",
+        "{ kind = \"segment\", from = [0.025, -4.3], to = [0.025, -3.7] }",
+    );
+    assert!(far.contains("-4.3"), "{far}");
+    let b = verify(&load("gate-far.toml", &far));
+    assert_eq!(b.report.verdict, Verdict::Inconclusive);
+    let r = b.report.reasons.last().expect("reason");
+    assert_eq!(r.kind, "union-members", "{:?}", b.report.reasons);
+    assert!(
+        r.detail.contains("member 0 (a segment)") && r.detail.contains("member 1 (a segment)"),
+        "{}",
+        r.detail
+    );
+}

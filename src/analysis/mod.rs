@@ -459,22 +459,18 @@ pub fn verify_with(p: &Problem, opts: &Options) -> Analysis {
                     });
                 } else if let Some(d) = &p.dynamics {
                     let t = Instant::now();
-                    class_data = Some(match init_slices(p, d, g.h) {
-                        None => {
-                            let outcome = class_stage(p, d, &g, opts, None);
-                            record_class_stats(&mut report, &outcome, ms(t));
-                            apply_classes(p, d, outcome, &mut report, &mut reasons, &mut claims)
-                        }
-                        Some(slices) => region_classes(
+                    class_data = Some(match &p.init {
+                        Shape::Union(parts) => union_classes(
                             p,
                             d,
                             &g,
                             opts,
-                            &slices,
+                            parts,
                             &mut report,
                             &mut reasons,
                             &mut claims,
                         ),
+                        _ => set_classes(p, d, &g, opts, &mut report, &mut reasons, &mut claims),
                     });
                     timings.insert("classes".into(), ms(t));
                 } else {
@@ -575,15 +571,15 @@ fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64
 pub type Slice = (f64, f64, f64);
 
 /// The start regions the class analysis takes by slices (rect, polygon,
-/// disc); the certificate checker asks the same.
+/// disc, annulus); the certificate checker asks the same.
 pub fn is_sliced_region(s: &Shape) -> bool {
     matches!(
         s,
-        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. }
+        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. } | Shape::Annulus { .. }
     )
 }
 
-/// For a region X_init (rect, polygon, disc) with `[dynamics]`: the slices
+/// For a region X_init (rect, polygon, disc, annulus) with `[dynamics]`: the slices
 /// the class analysis looks at, nearest the obstacles first (the end of the
 /// region the progress runs toward), then the middle, then the far end; at
 /// each, the longest piece of the line `progress = p0` inside the region,
@@ -612,6 +608,26 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
                     vec![]
                 }
             }
+            Shape::Annulus {
+                center,
+                inner,
+                outer,
+            } => {
+                // one chord past the hole, two beside it
+                let off = p0 - center[pa];
+                let (o2, i2) = (outer * outer - off * off, inner * inner - off * off);
+                let c = center[ca];
+                if o2 <= 0.0 {
+                    vec![]
+                } else if i2 <= 0.0 {
+                    vec![(c - o2.sqrt(), c + o2.sqrt())]
+                } else {
+                    vec![
+                        (c - o2.sqrt(), c - i2.sqrt()),
+                        (c + i2.sqrt(), c + o2.sqrt()),
+                    ]
+                }
+            }
             _ => vec![],
         }
     };
@@ -633,19 +649,133 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
         if out.iter().any(|s| s.0 == p0) {
             continue;
         }
+        // the longest chord, pulled in until it lies inside with margin (a
+        // chord near a curved or slanted boundary needs more than the margin
+        // along itself: double the pull up to a quarter of its length)
+        let inside = |a: f64, b: f64| {
+            p.init
+                .contains_segment(classes::pt(d, p0, a), classes::pt(d, p0, b), tol)
+        };
         let best = chords(p0)
             .into_iter()
-            .map(|(a, b)| (a + margin, b - margin))
-            .filter(|(a, b)| b > a)
-            .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)));
-        if let Some((a, b)) = best
-            && p.init
-                .contains_segment(classes::pt(d, p0, a), classes::pt(d, p0, b), tol)
-        {
+            .filter(|(a, b)| b - a > 2.0 * margin)
+            .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)))
+            .and_then(|(a, b)| {
+                let mut m = margin;
+                while m <= 0.25 * (b - a) {
+                    if inside(a + m, b - m) {
+                        return Some((a + m, b - m));
+                    }
+                    m *= 2.0;
+                }
+                None
+            });
+        if let Some((a, b)) = best {
             out.push((p0, a, b));
         }
     }
     Some(out)
+}
+
+/// The class analysis of a point, curve or region X_init (by slices).
+fn set_classes(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    opts: &Options,
+    report: &mut Report,
+    reasons: &mut Vec<Reason>,
+    claims: &mut Vec<Claim>,
+) -> ClassOutcome {
+    match init_slices(p, d, g.h) {
+        None => {
+            let t = Instant::now();
+            let outcome = class_stage(p, d, g, opts, None);
+            record_class_stats(report, &outcome, ms(t));
+            apply_classes(p, d, outcome, report, reasons, claims)
+        }
+        Some(slices) => region_classes(p, d, g, opts, &slices, report, reasons, claims),
+    }
+}
+
+/// How strong an obstruction a verdict is: no policy at all, then no
+/// continuous one, then no optimal continuous one.
+fn strength(v: Verdict) -> u8 {
+    match v {
+        Verdict::Infeasible => 3,
+        Verdict::ContinuousInfeasible => 2,
+        Verdict::ContinuousSuboptimal => 1,
+        _ => 0,
+    }
+}
+
+/// The class analysis of a union X_init, member by member: each member is
+/// connected, so an obstruction on one holds for X_init (a continuous policy
+/// on X_init is one on the member); the strongest decides (the first member
+/// on ties), and its walls claim names the member, which `check` then takes
+/// as X_init. Without one the verdict is `inconclusive`: members that meet
+/// may together force what none forces alone.
+#[allow(clippy::too_many_arguments)]
+fn union_classes(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    opts: &Options,
+    parts: &[Shape],
+    report: &mut Report,
+    reasons: &mut Vec<Reason>,
+    claims: &mut Vec<Claim>,
+) -> ClassOutcome {
+    type Best = (u8, Report, Vec<Reason>, Vec<Claim>, ClassOutcome);
+    let mut best: Option<Best> = None;
+    let mut seen = Vec::new();
+    let mut last = ClassOutcome::Skipped("the union X_init has no members".into());
+    for (j, part) in parts.iter().enumerate() {
+        let member = Problem {
+            init: part.clone(),
+            ..p.clone()
+        };
+        let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
+        let outcome = set_classes(&member, d, g, opts, &mut r, &mut why, &mut cl);
+        let k = strength(r.verdict);
+        let name = format!("member {j} (a {})", part.kind());
+        if k > 0 && best.as_ref().is_none_or(|b| k > b.0) {
+            for reason in why.iter_mut().skip(reasons.len()) {
+                reason.detail = format!(
+                    "on {name} of the union X_init (connected, so what no continuous policy can do there it cannot do on X_init): {}",
+                    reason.detail
+                );
+            }
+            for c in cl.iter_mut() {
+                if let Claim::Walls { member, .. } = c {
+                    *member = Some(j);
+                }
+            }
+            best = Some((k, r, why, cl, outcome));
+            continue;
+        }
+        let said = why
+            .get(reasons.len())
+            .map_or(String::new(), |x| format!(": {}", x.kind));
+        seen.push(format!("{name}{said}"));
+        last = outcome;
+    }
+    if let Some((_, r, why, cl, outcome)) = best {
+        *report = r;
+        *reasons = why;
+        *claims = cl;
+        return outcome;
+    }
+    report.verdict = Verdict::Inconclusive;
+    report.required_modes = None;
+    reasons.push(Reason {
+        kind: "union-members".into(),
+        detail: format!(
+            "no obstruction on any member of the union X_init analyzed alone ({}); members that meet may together force one, which this version does not analyze",
+            seen.join("; ")
+        ),
+    });
+    last
 }
 
 /// The class analysis of a region X_init, slice by slice: a slice is a
@@ -676,12 +806,6 @@ fn region_classes(
     // continuous one, then no optimal continuous one (the nearest slice on
     // ties); a region whose far end cannot reach the goal in time is
     // `infeasible` even when its near end is only class-disjoint
-    let strength = |v: Verdict| match v {
-        Verdict::Infeasible => 3,
-        Verdict::ContinuousInfeasible => 2,
-        Verdict::ContinuousSuboptimal => 1,
-        _ => 0,
-    };
     type Best = (u8, Report, Vec<Reason>, Vec<Claim>, ClassOutcome);
     let mut best: Option<Best> = None;
     for &(p0, lo, hi) in slices {
@@ -754,7 +878,7 @@ fn class_stage(
         (Shape::Polyline(v), None) => v.clone(),
         (other, None) => {
             return ClassOutcome::Skipped(format!(
-                "the class analysis in this version needs X_init to be a point, segment or polyline across the control axis, or a rect, polygon or disc, not a {}",
+                "the class analysis in this version needs X_init to be a point, segment or polyline, or a rect, polygon, disc or annulus, not a {}",
                 other.kind()
             ));
         }
@@ -940,6 +1064,7 @@ fn apply_classes(
     report.critical_states = a.critical.iter().map(|&q| point(q)).collect();
     let walls_claim = Claim::Walls {
         id: "walls".into(),
+        member: None,
         p0: a.classes.p0,
         walls: a
             .classes

@@ -77,6 +77,10 @@ pub enum Claim {
     /// start has one side per chain: its class.
     Walls {
         id: String,
+        /// With a union X_init: the member the class claims are about (a
+        /// connected part of X_init), which `check` then takes as X_init.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        member: Option<usize>,
         p0: f64,
         walls: Vec<[f64; 4]>,
         chains: Vec<Vec<usize>>,
@@ -237,12 +241,37 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
         } => Some((*p0, walls.clone(), chains.clone())),
         _ => None,
     });
+    // the class claims speak about one member of a union X_init, if named
+    let member = cert.claims.iter().find_map(|c| match c {
+        Claim::Walls {
+            member: Some(j), ..
+        } => Some(*j),
+        _ => None,
+    });
+    let on_member;
+    let pc = match (member, &p.init) {
+        (None, _) => p,
+        (Some(j), Shape::Union(parts)) if j < parts.len() => {
+            on_member = Problem {
+                init: parts[j].clone(),
+                ..p.clone()
+            };
+            &on_member
+        }
+        (Some(j), _) => {
+            return fail(
+                "walls",
+                format!("member {j} named, but X_init has no such member of a union"),
+            );
+        }
+    };
     for c in &cert.claims {
         let r = match c {
             Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => match &walls {
-                Some(w) => check_class_claim(p, c, w),
+                Some(w) => check_class_claim(pc, c, w),
                 None => Err("no walls claim to build the class's program from".into()),
             },
+            Claim::Walls { .. } => check_claim(pc, c),
             _ => check_claim(p, c),
         };
         if let Err(why) = r {
@@ -328,6 +357,7 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             // a region X_init: the starts must be joined inside it (they lie
             // on one slice at p0, each checked inside; the segment through
             // all of them must be too)
+            let p = pc;
             if crate::analysis::is_sliced_region(&p.init)
                 && let Some(d) = &p.dynamics
             {
@@ -617,7 +647,7 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
         }
         other => {
             return Err(format!(
-                "class claims need a point, segment, polyline, rect, polygon or disc X_init, not a {}",
+                "class claims need a point, segment, polyline, rect, polygon, disc or annulus X_init, not a {}",
                 other.kind()
             ));
         }
