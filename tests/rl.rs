@@ -347,3 +347,100 @@ fn component_spread_starts_the_mixture_components_apart() {
         }
     }
 }
+
+fn pillar_trainer(focus: f64, critical: Vec<[f64; 2]>) -> Trainer {
+    let p = topocert::spec::load(Path::new("specs/pillar-point.toml"), &Default::default())
+        .expect("spec");
+    let hyper = Hyper {
+        iterations: 400,
+        envs: 64,
+        batch: 16,
+        buffer: 5_000,
+        warmup: 48,
+        hidden: 16,
+        layers: 1,
+        eval_every: 1000,
+        eval_starts: 3,
+        checkpoint_every: 1000,
+        focus,
+        focus_width: 0.25,
+        ..Hyper::preset(Preset::Quick)
+    };
+    let gate = topocert::rl::train::GateRecord {
+        verdict: "continuous-infeasible".into(),
+        reasons: vec![],
+        required_modes: Some(2),
+        forced: false,
+        critical_states: critical,
+    };
+    Trainer::new(&p, Algo::Mupo, hyper, 11, 1, "test", Some(gate)).expect("trainer")
+}
+
+#[test]
+fn focus_draws_starts_near_the_critical_states_and_nothing_else_when_off() {
+    // every start near y0 = 1.148 or -0.911 (two of pillar-point's critical
+    // states) with focus 1, first at reset and after every episode
+    let crit = vec![[0.0, 1.148], [0.0, -0.911]];
+    let mut t = pillar_trainer(1.0, crit.clone());
+    let near =
+        |q: [f64; 2]| q[0] == 0.0 && crit.iter().any(|c| (q[1] - c[1]).abs() <= 0.25 + 1e-12);
+    let ys: Vec<[f64; 2]> = t.env_states().iter().map(|s| t.sim.position(s)).collect();
+    assert!(ys.iter().all(|q| near(*q)), "{ys:?}");
+    assert!(ys.iter().any(|q| q[1] > 0.0) && ys.iter().any(|q| q[1] < 0.0));
+    // the draw every episode start goes through
+    let h = t.config.hyper.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let draws: Vec<[f64; 2]> = (0..2000)
+        .map(|_| topocert::rl::train::draw_start(&t.sim, &h, &crit, &mut rng))
+        .collect();
+    assert!(draws.iter().all(|q| near(*q)), "{draws:?}");
+    // focus 0.5: about half near, the rest uniform on [-2, 2]
+    let half = Hyper {
+        focus: 0.5,
+        ..h.clone()
+    };
+    let far = (0..2000)
+        .map(|_| topocert::rl::train::draw_start(&t.sim, &half, &crit, &mut rng))
+        .filter(|q| !near(*q))
+        .count();
+    // uniform draws land near with probability 1/4 (two windows of 0.5 in 4)
+    assert!((600..900).contains(&far), "{far}");
+    // focus 0 draws exactly the uniform stream
+    let off = Hyper {
+        focus: 0.0,
+        ..h.clone()
+    };
+    let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+    for _ in 0..100 {
+        assert_eq!(
+            topocert::rl::train::draw_start(&t.sim, &off, &crit, &mut r1),
+            t.sim.sample_start(&mut r2)
+        );
+    }
+    for _ in 0..50 {
+        t.iterate().expect("iterate");
+    }
+    // with focus 0 the run is the run without critical states, draw for draw
+    let mut a = pillar_trainer(0.0, crit);
+    let mut b = pillar_trainer(0.0, vec![]);
+    for _ in 0..60 {
+        a.iterate().expect("iterate");
+        b.iterate().expect("iterate");
+    }
+    assert_eq!(tensors(&a), tensors(&b));
+    let pos = |t: &Trainer| -> Vec<[f64; 2]> {
+        t.env_states().iter().map(|s| t.sim.position(s)).collect()
+    };
+    assert_eq!(pos(&a), pos(&b));
+    // a bad focus is refused
+    let p = topocert::spec::load(Path::new("specs/pillar-point.toml"), &Default::default())
+        .expect("spec");
+    let bad = Hyper {
+        focus: 1.5,
+        ..Hyper::preset(Preset::Quick)
+    };
+    let e = Trainer::new(&p, Algo::Mupo, bad, 0, 1, "test", None)
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("focus"), "{e}");
+}
