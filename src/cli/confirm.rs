@@ -61,10 +61,6 @@ pub struct ConfirmArgs {
     /// Iterations of the runs trained here.
     #[arg(long)]
     pub iterations: Option<u64>,
-    /// For the runs trained here: fraction of episode starts drawn near the
-    /// verifier's critical states (see `train --focus`).
-    #[arg(long, value_name = "F")]
-    pub focus: Option<f64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Starts per piece of X_init.
@@ -498,8 +494,6 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
             preset,
             components: None,
             fwd_kl: None,
-            focus: a.focus,
-            focus_width: None,
             force: algo != Algo::Mupo,
             threads: a.threads,
             quiet: true,

@@ -48,13 +48,6 @@ pub struct Args {
     /// How MUPO's forward-KL term finds its target action.
     #[arg(long, value_parser = parse_fwd_kl)]
     pub fwd_kl: Option<FwdKl>,
-    /// Fraction of episode starts drawn within --focus-width of the
-    /// verifier's critical states instead of uniformly from X_init [default: 0].
-    #[arg(long, value_name = "F")]
-    pub focus: Option<f64>,
-    /// Half-width of the window around each critical state, along X_init [default: 1].
-    #[arg(long, value_name = "W")]
-    pub focus_width: Option<f64>,
     /// Train even when the verifier rules this policy class out.
     #[arg(long)]
     pub force: bool,
@@ -133,7 +126,6 @@ fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateReco
         reasons: r.reasons.iter().map(|x| x.detail.clone()).collect(),
         required_modes: r.required_modes,
         forced: false,
-        critical_states: r.critical_states.clone(),
     };
     match r.verdict {
         Verdict::InvalidSpec => {
@@ -212,12 +204,6 @@ pub fn run(a: Args) -> u8 {
             }
             if let Some(f) = a.fwd_kl {
                 hyper.fwd_kl_method = f;
-            }
-            if let Some(f) = a.focus {
-                hyper.focus = f;
-            }
-            if let Some(w) = a.focus_width {
-                hyper.focus_width = w;
             }
             if let Err(e) = hyper.check() {
                 eprintln!("error: bad hyper-parameters: {e}");

@@ -94,22 +94,9 @@ pub struct Hyper {
     /// implementation).
     #[serde(default)]
     pub component_spread: f64,
-    /// Fraction of episode starts drawn near the verifier's critical states
-    /// (where the feasible or the optimal class changes along X_init)
-    /// instead of uniformly from X_init: within `focus_width` of one of
-    /// them, chosen uniformly (0: all starts uniform, as in the paper).
-    #[serde(default)]
-    pub focus: f64,
-    /// Half-width of the window around a critical state (spec units).
-    #[serde(default = "default_focus_width")]
-    pub focus_width: f64,
     pub eval_every: u64,
     pub eval_starts: usize,
     pub checkpoint_every: u64,
-}
-
-fn default_focus_width() -> f64 {
-    1.0
 }
 
 impl Hyper {
@@ -136,8 +123,6 @@ impl Hyper {
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
             component_spread: 0.0,
-            focus: 0.0,
-            focus_width: default_focus_width(),
             eval_every: 2_000,
             eval_starts: 10,
             checkpoint_every: 5_000,
@@ -215,8 +200,6 @@ impl Hyper {
             ("lipschitz", &mut self.lipschitz),
             ("fwd_kl", &mut self.fwd_kl),
             ("component_spread", &mut self.component_spread),
-            ("focus", &mut self.focus),
-            ("focus_width", &mut self.focus_width),
         ] {
             if let Some(v) = f(k) {
                 *slot = v;
@@ -259,15 +242,6 @@ impl Hyper {
             if !(v > 0.0 && v.is_finite()) {
                 p.push(format!("{k} must be a positive number, got {v}"));
             }
-        }
-        if !(0.0..=1.0).contains(&self.focus) {
-            p.push(format!("focus must be in [0, 1], got {}", self.focus));
-        }
-        if !(self.focus_width > 0.0 && self.focus_width.is_finite()) {
-            p.push(format!(
-                "focus_width must be a positive number, got {}",
-                self.focus_width
-            ));
         }
         if !(0.0..1.0).contains(&self.gamma) {
             p.push(format!("gamma must be in [0, 1), got {}", self.gamma));

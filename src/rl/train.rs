@@ -47,17 +47,6 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     }
 }
 
-/// An episode's start: uniform on X_init, or with probability `focus`
-/// near one of `critical` (no extra draws when `focus` is 0 or there are
-/// no critical states, so such runs are what they were before `focus`).
-pub fn draw_start<R: Rng>(sim: &Sim, h: &Hyper, critical: &[Pt], rng: &mut R) -> Pt {
-    if h.focus > 0.0 && !critical.is_empty() && rng.random::<f64>() < h.focus {
-        let q = critical[rng.random_range(0..critical.len())];
-        return sim::sample_near(sim.init(), q, h.focus_width, rng);
-    }
-    sim.sample_start(rng)
-}
-
 /// What the gate (the verifier run before training) said.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GateRecord {
@@ -66,10 +55,6 @@ pub struct GateRecord {
     pub required_modes: Option<u32>,
     /// Training went ahead although the verdict rules this policy out.
     pub forced: bool,
-    /// Where the feasible or optimal class changes along X_init (the
-    /// report's `critical_states`): `focus` draws starts near them.
-    #[serde(default)]
-    pub critical_states: Vec<Pt>,
 }
 
 /// Everything that defines a run (written once, checked on resume).
@@ -312,10 +297,9 @@ impl Trainer {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
         let replay = Replay::new(hyper.buffer, sim.obs_dim(), sim.act_dim());
-        let focus_on: Vec<Pt> = gate.as_ref().map_or(vec![], |g| g.critical_states.clone());
         let envs: Vec<State> = (0..hyper.envs)
             .map(|_| {
-                let s = draw_start(&sim, &hyper, &focus_on, &mut rng);
+                let s = sim.sample_start(&mut rng);
                 sim.reset(s)
             })
             .collect();
@@ -350,11 +334,6 @@ impl Trainer {
             eval_starts,
             last_eval: None,
         })
-    }
-
-    /// The environments' current states.
-    pub fn env_states(&self) -> &[State] {
-        &self.envs
     }
 
     /// One iteration: each environment steps once (uniform random actions
@@ -396,12 +375,7 @@ impl Trainer {
                     self.recent.pop_front();
                 }
                 self.episodes += 1;
-                let focus_on = self
-                    .config
-                    .gate
-                    .as_ref()
-                    .map_or(&[][..], |g| &g.critical_states[..]);
-                let s = draw_start(&self.sim, &self.config.hyper, focus_on, &mut self.rng);
+                let s = self.sim.sample_start(&mut self.rng);
                 self.envs[i] = self.sim.reset(s);
                 self.env_return[i] = 0.0;
                 self.env_worst_h[i] = f64::NEG_INFINITY;

@@ -251,71 +251,6 @@ pub fn sample_shape<R: Rng>(shape: &Shape, rng: &mut R) -> Pt {
     bb.center()
 }
 
-/// The fraction of the chain's length at which its point nearest `q` lies.
-pub fn fraction_nearest(pts: &[Pt], q: Pt) -> f64 {
-    let lens: Vec<f64> = pts
-        .windows(2)
-        .map(|w| crate::geometry::dist(w[0], w[1]))
-        .collect();
-    let total: f64 = lens.iter().sum();
-    if total <= 0.0 {
-        return 0.0;
-    }
-    let (mut best, mut at, mut before) = (f64::INFINITY, 0.0, 0.0);
-    for (w, l) in pts.windows(2).zip(&lens) {
-        let (a, b) = (w[0], w[1]);
-        let s = if *l > 0.0 {
-            (((q[0] - a[0]) * (b[0] - a[0]) + (q[1] - a[1]) * (b[1] - a[1])) / (l * l))
-                .clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let p = [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
-        let dd = crate::geometry::dist(p, q);
-        if dd < best {
-            best = dd;
-            at = before + s * l;
-        }
-        before += l;
-    }
-    at / total
-}
-
-/// A start near `q`: on a curve, uniform by arc length within `w` of the
-/// curve's point nearest `q`; on a region, uniform in the square of half-side
-/// `w` around `q` where it lies in the shape (a uniform start of the shape
-/// when 64 tries miss).
-pub fn sample_near<R: Rng>(shape: &Shape, q: Pt, w: f64, rng: &mut R) -> Pt {
-    if let Some((pts, closed)) = chain(shape) {
-        let total: f64 = pts
-            .windows(2)
-            .map(|x| crate::geometry::dist(x[0], x[1]))
-            .sum();
-        if total <= 0.0 {
-            return pts[0];
-        }
-        let f0 = fraction_nearest(&pts, q);
-        let dw = w / total;
-        let f = f0 + (2.0 * rng.random::<f64>() - 1.0) * dw;
-        let f = if closed {
-            f.rem_euclid(1.0)
-        } else {
-            f.clamp(0.0, 1.0)
-        };
-        return point_along(&pts, f);
-    }
-    for _ in 0..64 {
-        let p = [
-            q[0] + (2.0 * rng.random::<f64>() - 1.0) * w,
-            q[1] + (2.0 * rng.random::<f64>() - 1.0) * w,
-        ];
-        if shape.signed_dist_point(p) <= 0.0 {
-            return p;
-        }
-    }
-    sample_shape(shape, rng)
-}
-
 /// A single curve as a chain of points (a loop's first point repeated at
 /// its end) and whether it is closed; None for regions and unions.
 pub fn chain(shape: &Shape) -> Option<(Vec<Pt>, bool)> {
@@ -382,37 +317,6 @@ pub fn even_starts(shape: &Shape, n: usize) -> Vec<Pt> {
 mod tests {
     use super::*;
     use rand::SeedableRng;
-
-    #[test]
-    fn starts_near_a_point_stay_within_the_width_along_the_curve() {
-        let seg = Shape::Segment([0.0, -8.0], [0.0, 8.0]);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let ys: Vec<f64> = (0..2000)
-            .map(|_| sample_near(&seg, [0.3, -1.5], 1.0, &mut rng)[1])
-            .collect();
-        assert!(ys.iter().all(|y| (-2.5..=-0.5).contains(y)), "{ys:?}");
-        // uniform: both halves of the window get about half
-        let below = ys.iter().filter(|y| **y < -1.5).count();
-        assert!((850..1150).contains(&below), "{below}");
-        // clamped at the segment's end
-        let end = sample_near(&seg, [0.0, 9.0], 0.5, &mut rng);
-        assert!(end[1] >= 7.5 && end[1] <= 8.0, "{end:?}");
-        // a polyline: the nearest point is found on the right piece
-        let pl = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]];
-        assert!((fraction_nearest(&pl, [1.2, 0.5]) - 0.75).abs() < 1e-12);
-        // a region: inside the shape and the square
-        let disc = Shape::Disc {
-            center: [0.0, 0.0],
-            radius: 1.0,
-        };
-        for _ in 0..200 {
-            let p = sample_near(&disc, [0.9, 0.0], 0.2, &mut rng);
-            assert!(
-                p[0] * p[0] + p[1] * p[1] <= 1.0 + 1e-12 && p[0] >= 0.7 - 1e-12,
-                "{p:?}"
-            );
-        }
-    }
 
     #[test]
     fn point_along_hits_ends_and_middle() {
