@@ -34,7 +34,7 @@ pub struct Args {
     /// Refuse grids with more cells than this.
     #[arg(long, value_name = "N", default_value_t = spec::DEFAULT_CELL_BUDGET)]
     max_cells: u64,
-    /// With [dynamics]: beyond this many trajectory classes the verdict is inconclusive.
+    /// With [dynamics]: beyond this many homotopy classes (start-to-goal paths of the interval graph, or wall classes) the verdict is inconclusive.
     #[arg(long, value_name = "N", default_value_t = 64)]
     max_classes: usize,
     /// With [dynamics]: starts in the coarse sweep along X_init (bisection refines).
