@@ -730,18 +730,19 @@ reference = 0.0
         "{starts:?}"
     );
     assert!(checks(&p, &a.certificate));
-    // the same claims from a start in the annulus's hole are rejected
-    let mut moved = a.certificate.clone();
-    for c in moved.claims.iter_mut() {
-        if let topocert::certificate::Claim::ClassInfeasible { start, .. } = c {
-            *start = [0.0, 2.5];
+    // the same claims from a start on the slice's line just outside the
+    // annulus, above or below the chord, are rejected as not inside X_init
+    let x0 = starts[0][0];
+    for q in [[x0, 3.5], [x0, 1.5]] {
+        let mut moved = a.certificate.clone();
+        for c in moved.claims.iter_mut() {
+            if let topocert::certificate::Claim::ClassInfeasible { start, .. } = c {
+                *start = q;
+            }
         }
+        let (_, why) = rejection(&p, &moved);
+        assert!(why.contains("not inside X_init"), "{q:?}: {why}");
     }
-    let (_, why) = rejection(&p, &moved);
-    assert!(
-        why.contains("not inside X_init") || why.contains("progress p0"),
-        "{why}"
-    );
 }
 
 #[test]
@@ -778,7 +779,8 @@ fn a_union_of_starts_is_decided_on_one_member() {
             *member = Some(0);
         }
     }
-    assert!(!checks(&p, &other));
+    let (_, why) = rejection(&p, &other);
+    assert!(why.contains("is not on X_init"), "{why}");
     // a member that does not exist, or a member on a spec without a union
     for c in other.claims.iter_mut() {
         if let topocert::certificate::Claim::Walls { member, .. } = c {
@@ -796,7 +798,7 @@ fn a_union_of_starts_is_decided_on_one_member() {
         }
     }
     assert_eq!(rejection(&plain, &named).0, "walls");
-    // the disc alone has no obstruction: the union of two such is inconclusive
+    // the far segment alone has no obstruction: a union of two such is inconclusive
     let far = text.replace(
         "{ kind = \"segment\", from = [0.025, 0.0], to = [0.025, 6.0] }",
         "{ kind = \"segment\", from = [0.025, -4.3], to = [0.025, -3.7] }",

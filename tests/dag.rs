@@ -200,3 +200,65 @@ fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
         r.detail
     );
 }
+
+#[test]
+fn beyond_sixteen_times_the_limit_the_count_stops_and_unreached_space_adds_nothing() {
+    // five obstacles: 32 classes, over 16 x --max-classes 1, so the count
+    // stops and says so
+    let five: String = (0..5)
+        .map(|k| {
+            rect(
+                &format!("o{k}"),
+                1.0 + k as f64,
+                0.3 * (k % 2) as f64,
+                0.3,
+                0.5,
+            )
+        })
+        .collect();
+    let p = load("five.toml", &spec(&five, 0.1));
+    let opts = Options {
+        max_classes: 1,
+        ..Options::default()
+    };
+    let a = verify_with(&p, &opts);
+    let r = &a.report.reasons[0];
+    assert!(
+        r.detail
+            .contains("more than 16 homotopy classes (32 source-to-sink paths)"),
+        "{}",
+        r.detail
+    );
+    // the same five obstacles below a wall from beyond the left border to
+    // x = 5.5:
+    // no start reaches them (paths only advance), so the graph has one
+    // class and the walls none
+    let below: String = (0..5)
+        .map(|k| {
+            rect(
+                &format!("o{k}"),
+                1.0 + k as f64,
+                -3.5 + 0.3 * (k % 2) as f64,
+                0.3,
+                0.5,
+            )
+        })
+        .collect();
+    let walled = format!("{}{below}", rect("wall", 2.5, -2.0, 6.0, 0.2));
+    let p = load("walled.toml", &spec(&walled, 0.1));
+    let a = verify_with(&p, &opts);
+    let cl = analysis(&a);
+    let gr = cl.graph.as_ref().expect("interval graph");
+    assert_eq!(gr.classes.classes.len(), 1, "{:?}", gr.classes);
+    assert_eq!(gr.classes.fixed_holes().len(), 5);
+    // their walls (32 classes of walls, over the limit) are dropped: they
+    // tell no classes apart, and a single class is feasible everywhere
+    assert!(cl.classes.chains.is_empty());
+    assert!(gr.classes.unseen(&cl.classes).is_empty());
+    assert_eq!(
+        a.report.verdict,
+        Verdict::NoObstruction,
+        "{:?}",
+        a.report.reasons
+    );
+}

@@ -928,11 +928,21 @@ fn class_stage(
     };
     // where the graph shows each hole passed on one side, a hole's walls
     // that do not form one chain need not multiply the classes
-    let cl = match &graph {
+    let mut cl = match &graph {
         Some(gr) if gr.classes.one_side_per_hole() => cl.one_chain_per_hole(),
         _ => cl,
     };
-    let count = 1u64.checked_shl(cl.chains.len() as u32).unwrap_or(u64::MAX);
+    let count_of =
+        |cl: &classes::Classes| 1u64.checked_shl(cl.chains.len() as u32).unwrap_or(u64::MAX);
+    // too many classes of walls: drop the walls of holes every graph class
+    // passes on the same side (they tell no classes apart; fewer walls are
+    // sound), e.g. obstacles no start can reach the other side of
+    if count_of(&cl) > opts.max_classes as u64
+        && let Some(gr) = &graph
+    {
+        cl = cl.without_holes(&gr.classes.fixed_holes());
+    }
+    let count = count_of(&cl);
     if count > opts.max_classes as u64 {
         return ClassOutcome::Skipped(format!(
             "{count} classes of walls exceed --max-classes {}",

@@ -102,7 +102,11 @@ impl std::fmt::Display for TooMany {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self.count {
             Some(c) => write!(f, "{c} homotopy classes")?,
-            None => write!(f, "more than {} homotopy classes", 16 * self.max)?,
+            None => write!(
+                f,
+                "more than {} homotopy classes",
+                self.max.saturating_mul(16)
+            )?,
         }
         write!(f, " ({} source-to-sink paths)", self.paths)
     }
@@ -279,10 +283,20 @@ impl IntervalDag {
             let c = self.graph[u].col;
             if forward { usize::MAX - c } else { c }
         });
+        // only intervals a start reaches count (free space cut off from the
+        // starts, e.g. below a wall from the border, adds no class)
+        let mut reached = vec![false; nn];
+        let mut todo: Vec<NodeIndex> = self.sources.clone();
+        while let Some(u) = todo.pop() {
+            if !std::mem::replace(&mut reached[u.index()], true) {
+                todo.extend(self.graph.neighbors_directed(u, Direction::Outgoing));
+            }
+        }
+        let cap = max.saturating_mul(16);
         let mut sets: Vec<BTreeSet<Signature>> = vec![BTreeSet::new(); nn];
         let mut counts: Vec<u128> = vec![0; nn];
         let mut too_many = false;
-        for &u in &by_col {
+        for &u in by_col.iter().filter(|u| reached[u.index()]) {
             let here = self.local(u);
             let mut set = BTreeSet::new();
             let mut count: u128 = 0;
@@ -298,7 +312,7 @@ impl IntervalDag {
                     }
                 }
             }
-            if set.len() > 16 * max {
+            if set.len() > cap {
                 too_many = true;
             }
             counts[u.index()] = count;
@@ -430,14 +444,34 @@ impl DagClasses {
             .all(|sig| sig.iter().all(|&(_, s)| s == ABOVE || s == BELOW))
     }
 
-    /// Holes some class passes on which no chain of walls lies (an
-    /// obstacle between two time steps): their sides are not told apart by
-    /// the convex programs.
+    /// Holes every class passes on the same one side: they tell no two
+    /// classes apart.
+    pub fn fixed_holes(&self) -> BTreeSet<u32> {
+        let Some(first) = self.classes.first() else {
+            return BTreeSet::new();
+        };
+        first
+            .iter()
+            .filter(|&&(h, s)| {
+                (s == ABOVE || s == BELOW)
+                    && self
+                        .classes
+                        .iter()
+                        .all(|sig| sig.iter().any(|&(x, t)| x == h && t == s))
+            })
+            .map(|x| x.0)
+            .collect()
+    }
+
+    /// Holes that tell classes apart (not [`DagClasses::fixed_holes`]) on
+    /// which no chain of walls lies (an obstacle between two time steps):
+    /// their sides are not told apart by the convex programs.
     pub fn unseen(&self, cl: &super::Classes) -> Vec<String> {
         let walled: BTreeSet<u32> = cl.chains.iter().map(|c| cl.walls[c[0]].hole).collect();
+        let fixed = self.fixed_holes();
         self.names
             .iter()
-            .filter(|(h, _)| !walled.contains(h))
+            .filter(|(h, _)| !walled.contains(h) && !fixed.contains(h))
             .map(|(_, n)| n.clone())
             .collect::<BTreeSet<_>>()
             .into_iter()

@@ -324,9 +324,27 @@ impl Classes {
             return self.clone();
         }
         keep.sort();
+        self.keep_chains(&keep)
+    }
+
+    /// The same classes without the chains of the holes in `drop` (sound
+    /// for the same reason as [`Classes::one_chain_per_hole`]). Unchanged
+    /// when no chain lies on them.
+    pub fn without_holes(&self, drop: &std::collections::BTreeSet<u32>) -> Classes {
+        let keep: Vec<usize> = (0..self.chains.len())
+            .filter(|&i| !drop.contains(&self.walls[self.chains[i][0]].hole))
+            .collect();
+        if keep.len() == self.chains.len() {
+            return self.clone();
+        }
+        self.keep_chains(&keep)
+    }
+
+    /// The chains `keep` (indices, increasing) with their walls.
+    fn keep_chains(&self, keep: &[usize]) -> Classes {
         let mut walls = Vec::new();
         let mut chains = Vec::new();
-        for &k in &keep {
+        for &k in keep {
             let c = &self.chains[k];
             chains.push((walls.len()..walls.len() + c.len()).collect());
             walls.extend(c.iter().map(|&w| self.walls[w].clone()));
@@ -1068,27 +1086,30 @@ impl StartPiece {
         }
         self.a.0 + (c0 - self.a.1) * (self.b.0 - self.a.0) / (self.b.1 - self.a.1)
     }
-    /// Does the piece run along the progress axis (one control value,
-    /// starts differing only in progress)?
-    pub fn along_progress(&self) -> bool {
-        self.a.1 == self.b.1 && self.a.0 != self.b.0
+    /// Is the sweep's parameter the starts' progress rather than their
+    /// control value? When the piece spans more progress than control (a
+    /// piece along the progress axis has one control value): its samples and
+    /// bisection brackets are then spaced along the longer extent.
+    pub fn by_progress(&self) -> bool {
+        (self.b.0 - self.a.0).abs() > (self.b.1 - self.a.1).abs()
     }
     /// The sweep's parameter of a start: its control value, or its
-    /// progress on a piece along the progress axis.
+    /// progress ([`StartPiece::by_progress`]).
     pub fn param(&self, p0: f64, c0: f64) -> f64 {
-        if self.along_progress() { p0 } else { c0 }
+        if self.by_progress() { p0 } else { c0 }
     }
     /// The start (progress, control) at parameter `u`.
     pub fn at(&self, u: f64) -> (f64, f64) {
-        if self.along_progress() {
-            (u, self.a.1)
+        if self.by_progress() {
+            let c = self.a.1 + (u - self.a.0) * (self.b.1 - self.a.1) / (self.b.0 - self.a.0);
+            (u, c)
         } else {
             (self.p0_at(u), u)
         }
     }
     /// The parameter's range over the piece.
     pub fn range(&self) -> (f64, f64) {
-        let (x, y) = if self.along_progress() {
+        let (x, y) = if self.by_progress() {
             (self.a.0, self.b.0)
         } else {
             (self.a.1, self.b.1)
