@@ -318,6 +318,31 @@ fn rejection(
     }
 }
 
+/// The starts of a certificate's class-infeasible claims.
+fn infeasible_starts(cert: &topocert::certificate::Certificate) -> Vec<[f64; 2]> {
+    cert.claims
+        .iter()
+        .filter_map(|c| match c {
+            topocert::certificate::Claim::ClassInfeasible { start, .. } => Some(*start),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The certificate with its walls claim naming union member `j`.
+fn with_member(
+    cert: &topocert::certificate::Certificate,
+    j: usize,
+) -> topocert::certificate::Certificate {
+    let mut c = cert.clone();
+    for claim in c.claims.iter_mut() {
+        if let topocert::certificate::Claim::Walls { member, .. } = claim {
+            *member = Some(j);
+        }
+    }
+    c
+}
+
 /// Does `topocert check`'s library form accept the certificate for `p`?
 fn checks(p: &topocert::spec::Problem, cert: &topocert::certificate::Certificate) -> bool {
     matches!(
@@ -555,15 +580,7 @@ fn a_v_shaped_polyline_of_starts_is_decided_across_its_two_pieces() {
     let a = assert_gate_closed_form(&p, on_curve(x0), &[[x0(0.79), 0.79], [x0(4.21), 4.21]]);
     assert!(checks(&p, &a.certificate));
     // the class claims come from both pieces
-    let starts: Vec<[f64; 2]> = a
-        .certificate
-        .claims
-        .iter()
-        .filter_map(|c| match c {
-            topocert::certificate::Claim::ClassInfeasible { start, .. } => Some(*start),
-            _ => None,
-        })
-        .collect();
+    let starts = infeasible_starts(&a.certificate);
     assert!(
         starts.iter().any(|q| q[1] < 2.5) && starts.iter().any(|q| q[1] > 2.5),
         "{starts:?}"
@@ -712,15 +729,7 @@ reference = 0.0
     let r = &a.report.reasons[0];
     assert_eq!(r.kind, "no-class-feasible");
     assert!(r.detail.contains("x0 = 3.150"), "{}", r.detail);
-    let starts: Vec<[f64; 2]> = a
-        .certificate
-        .claims
-        .iter()
-        .filter_map(|c| match c {
-            topocert::certificate::Claim::ClassInfeasible { start, .. } => Some(*start),
-            _ => None,
-        })
-        .collect();
+    let starts = infeasible_starts(&a.certificate);
     assert_eq!(starts.len(), 2, "both classes from one start");
     let reach = 0.5 * 1.85f64.powi(2);
     assert!(
@@ -773,30 +782,16 @@ fn a_union_of_starts_is_decided_on_one_member() {
     assert_eq!(member, Some(Some(1)));
     assert!(checks(&p, &a.certificate));
     // naming the other member instead: the starts are not on it
-    let mut other = a.certificate.clone();
-    for c in other.claims.iter_mut() {
-        if let topocert::certificate::Claim::Walls { member, .. } = c {
-            *member = Some(0);
-        }
-    }
+    let other = with_member(&a.certificate, 0);
     let (_, why) = rejection(&p, &other);
     assert!(why.contains("is not on X_init"), "{why}");
     // a member that does not exist, or a member on a spec without a union
-    for c in other.claims.iter_mut() {
-        if let topocert::certificate::Claim::Walls { member, .. } = c {
-            *member = Some(2);
-        }
-    }
+    let other = with_member(&a.certificate, 2);
     let (claim, why) = rejection(&p, &other);
     assert_eq!(claim, "walls");
     assert!(why.contains("member 2"), "{why}");
     let plain = load("gate.toml", &standard_gate(0.0, 6.0));
-    let mut named = a.certificate.clone();
-    for c in named.claims.iter_mut() {
-        if let topocert::certificate::Claim::Walls { member, .. } = c {
-            *member = Some(1);
-        }
-    }
+    let named = with_member(&a.certificate, 1);
     assert_eq!(rejection(&plain, &named).0, "walls");
     // the far segment alone has no obstruction: a union of two such is inconclusive
     let far = text.replace(

@@ -48,6 +48,17 @@ fn rect(name: &str, cx: f64, cy: f64, w: f64, h: f64) -> String {
     )
 }
 
+/// Three separate obstacles a, b, c one after the other, dt = 0.1.
+fn three_obstacles() -> topocert::spec::Problem {
+    let obs = [
+        rect("a", 1.5, 0.0, 0.4, 0.6),
+        rect("b", 3.0, 0.3, 0.4, 0.6),
+        rect("c", 4.5, -0.2, 0.4, 0.6),
+    ]
+    .concat();
+    load("three.toml", &spec(&obs, 0.1))
+}
+
 fn analysis(a: &topocert::analysis::Analysis) -> &topocert::classes::Analysis {
     match &a.classes {
         Some(ClassOutcome::Done(cl)) => cl,
@@ -57,13 +68,7 @@ fn analysis(a: &topocert::analysis::Analysis) -> &topocert::classes::Analysis {
 
 #[test]
 fn separate_obstacles_give_two_to_the_k_classes_each_matching_one_side_vector() {
-    let obs = [
-        rect("a", 1.5, 0.0, 0.4, 0.6),
-        rect("b", 3.0, 0.3, 0.4, 0.6),
-        rect("c", 4.5, -0.2, 0.4, 0.6),
-    ]
-    .concat();
-    let p = load("three.toml", &spec(&obs, 0.1));
+    let p = three_obstacles();
     let a = verify(&p);
     let cl = analysis(&a);
     let gr = cl.graph.as_ref().expect("interval graph");
@@ -177,13 +182,7 @@ fn an_obstacle_between_time_steps_is_not_called_unobstructed() {
 
 #[test]
 fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
-    let obs = [
-        rect("a", 1.5, 0.0, 0.4, 0.6),
-        rect("b", 3.0, 0.3, 0.4, 0.6),
-        rect("c", 4.5, -0.2, 0.4, 0.6),
-    ]
-    .concat();
-    let p = load("three.toml", &spec(&obs, 0.1));
+    let p = three_obstacles();
     let opts = Options {
         max_classes: 4,
         ..Options::default()

@@ -709,63 +709,111 @@ fn strength(v: Verdict) -> u8 {
     }
 }
 
-/// The class analysis of a union X_init, member by member: each member is
-/// connected, so an obstruction on one holds for X_init (a continuous policy
-/// on X_init is one on the member); the strongest decides (the first member
-/// on ties), and its walls claim names the member, which `check` then takes
-/// as X_init. Without one the verdict is `inconclusive`: members that meet
-/// may together force what none forces alone.
+/// What one connected part of X_init (a slice of a region, a member of a
+/// union) gave, analyzed on copies of the report so far.
+struct Part {
+    /// Where it is, in words, for the part list of an `inconclusive`.
+    name: String,
+    /// Put before the detail of each reason it added, when it decides.
+    context: String,
+    report: Report,
+    reasons: Vec<Reason>,
+    claims: Vec<Claim>,
+    outcome: ClassOutcome,
+}
+
+/// No part had an obstruction: the parts' names and the last outcome.
+struct NoPartDecides {
+    names: Vec<String>,
+    last: Option<ClassOutcome>,
+}
+
+/// Each connected part of X_init is a subset of it, and a continuous policy
+/// on X_init is one on the part, so an obstruction on a part holds for
+/// X_init: the strongest one decides (no policy at all, then no continuous
+/// one, then no optimal continuous one; the first part on ties), with its
+/// reasons set in context.
+fn strongest_part(
+    parts: Vec<Part>,
+    report: &mut Report,
+    reasons: &mut Vec<Reason>,
+    claims: &mut Vec<Claim>,
+) -> Result<ClassOutcome, Box<NoPartDecides>> {
+    let mut best: Option<(u8, Part)> = None;
+    let mut names = Vec::new();
+    let mut last = None;
+    for mut part in parts {
+        let k = strength(part.report.verdict);
+        if k > 0 && best.as_ref().is_none_or(|b| k > b.0) {
+            for reason in part.reasons.iter_mut().skip(reasons.len()) {
+                reason.detail = format!("{}: {}", part.context, reason.detail);
+            }
+            best = Some((k, part));
+            continue;
+        }
+        names.push(part.name);
+        last = Some(part.outcome);
+    }
+    match best {
+        Some((_, part)) => {
+            *report = part.report;
+            *reasons = part.reasons;
+            *claims = part.claims;
+            Ok(part.outcome)
+        }
+        None => Err(Box::new(NoPartDecides { names, last })),
+    }
+}
+
+/// The class analysis of a union X_init, member by member
+/// ([`strongest_part`]); the deciding member's walls claim names it, and
+/// `check` then takes it as X_init. Without an obstruction on any member
+/// the verdict is `inconclusive`: members that meet may together force what
+/// none forces alone.
 #[allow(clippy::too_many_arguments)]
 fn union_classes(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
     opts: &Options,
-    parts: &[Shape],
+    members: &[Shape],
     report: &mut Report,
     reasons: &mut Vec<Reason>,
     claims: &mut Vec<Claim>,
 ) -> ClassOutcome {
-    type Best = (u8, Report, Vec<Reason>, Vec<Claim>, ClassOutcome);
-    let mut best: Option<Best> = None;
-    let mut seen = Vec::new();
-    let mut last = ClassOutcome::Skipped("the union X_init has no members".into());
-    for (j, part) in parts.iter().enumerate() {
-        let member = Problem {
-            init: part.clone(),
-            ..p.clone()
-        };
-        let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
-        let outcome = set_classes(&member, d, g, opts, &mut r, &mut why, &mut cl);
-        let k = strength(r.verdict);
-        let name = format!("member {j} (a {})", part.kind());
-        if k > 0 && best.as_ref().is_none_or(|b| k > b.0) {
-            for reason in why.iter_mut().skip(reasons.len()) {
-                reason.detail = format!(
-                    "on {name} of the union X_init (connected, so what no continuous policy can do there it cannot do on X_init): {}",
-                    reason.detail
-                );
-            }
+    let parts = members
+        .iter()
+        .enumerate()
+        .map(|(j, shape)| {
+            let member = Problem {
+                init: shape.clone(),
+                ..p.clone()
+            };
+            let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
+            let outcome = set_classes(&member, d, g, opts, &mut r, &mut why, &mut cl);
             for c in cl.iter_mut() {
                 if let Claim::Walls { member, .. } = c {
                     *member = Some(j);
                 }
             }
-            best = Some((k, r, why, cl, outcome));
-            continue;
-        }
-        let said = why
-            .get(reasons.len())
-            .map_or(String::new(), |x| format!(": {}", x.kind));
-        seen.push(format!("{name}{said}"));
-        last = outcome;
-    }
-    if let Some((_, r, why, cl, outcome)) = best {
-        *report = r;
-        *reasons = why;
-        *claims = cl;
-        return outcome;
-    }
+            let name = format!("member {j} (a {})", shape.kind());
+            let said = why
+                .get(reasons.len())
+                .map_or(String::new(), |x| format!(": {}", x.kind));
+            Part {
+                context: format!("on {name} of the union X_init (connected, so what no continuous policy can do there it cannot do on X_init)"),
+                name: format!("{name}{said}"),
+                report: r,
+                reasons: why,
+                claims: cl,
+                outcome,
+            }
+        })
+        .collect();
+    let NoPartDecides { names: seen, last } = match strongest_part(parts, report, reasons, claims) {
+        Ok(outcome) => return outcome,
+        Err(e) => *e,
+    };
     report.verdict = Verdict::Inconclusive;
     report.required_modes = None;
     reasons.push(Reason {
@@ -775,15 +823,14 @@ fn union_classes(
             seen.join("; ")
         ),
     });
-    last
+    last.unwrap_or_else(|| ClassOutcome::Skipped("the union X_init has no members".into()))
 }
 
-/// The class analysis of a region X_init, slice by slice: a slice is a
-/// connected part of X_init, so an obstruction on it (no class feasible
-/// from one start, class-disjoint, a class switch) holds for X_init; the
-/// strongest one over the slices decides. Without one the verdict is
-/// `inconclusive`: a slice without obstruction says nothing about the rest
-/// of the region.
+/// The class analysis of a region X_init, slice by slice
+/// ([`strongest_part`]; a region whose far end cannot reach the goal in
+/// time is `infeasible` even when its near end is only class-disjoint).
+/// Without an obstruction on a slice the verdict is `inconclusive`: a slice
+/// without one says nothing about the rest of the region.
 #[allow(clippy::too_many_arguments)]
 fn region_classes(
     p: &Problem,
@@ -797,49 +844,36 @@ fn region_classes(
 ) -> ClassOutcome {
     let axis = |i: usize| p.axes[i].as_str();
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    let mut last = ClassOutcome::Skipped(format!(
-        "no slice across the control axis fits inside the X_init {}",
-        p.init.kind()
-    ));
-    let mut seen = Vec::new();
-    // the strongest obstruction over all slices: no policy at all, then no
-    // continuous one, then no optimal continuous one (the nearest slice on
-    // ties); a region whose far end cannot reach the goal in time is
-    // `infeasible` even when its near end is only class-disjoint
-    type Best = (u8, Report, Vec<Reason>, Vec<Claim>, ClassOutcome);
-    let mut best: Option<Best> = None;
-    for &(p0, lo, hi) in slices {
-        let t = Instant::now();
-        let outcome = class_stage(p, d, g, opts, Some((p0, lo, hi)));
-        let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
-        record_class_stats(&mut r, &outcome, ms(t));
-        let outcome = apply_classes(p, d, outcome, &mut r, &mut why, &mut cl);
-        let slice = format!(
-            "{}0 = {p0:.3}, {} in [{lo:.3}, {hi:.3}]",
-            axis(pa),
-            axis(ca)
-        );
-        let k = strength(r.verdict);
-        if k > 0 && best.as_ref().is_none_or(|b| k > b.0) {
-            for reason in why.iter_mut().skip(reasons.len()) {
-                reason.detail = format!(
-                    "on the slice {slice} of the X_init {} (a connected part of X_init, so what no continuous policy can do there it cannot do on X_init): {}",
-                    p.init.kind(),
-                    reason.detail
-                );
+    let parts = slices
+        .iter()
+        .map(|&(p0, lo, hi)| {
+            let t = Instant::now();
+            let outcome = class_stage(p, d, g, opts, Some((p0, lo, hi)));
+            let (mut r, mut why, mut cl) = (report.clone(), reasons.clone(), claims.clone());
+            record_class_stats(&mut r, &outcome, ms(t));
+            let outcome = apply_classes(p, d, outcome, &mut r, &mut why, &mut cl);
+            let slice = format!(
+                "{}0 = {p0:.3}, {} in [{lo:.3}, {hi:.3}]",
+                axis(pa),
+                axis(ca)
+            );
+            Part {
+                context: format!(
+                    "on the slice {slice} of the X_init {} (a connected part of X_init, so what no continuous policy can do there it cannot do on X_init)",
+                    p.init.kind()
+                ),
+                name: slice,
+                report: r,
+                reasons: why,
+                claims: cl,
+                outcome,
             }
-            best = Some((k, r, why, cl, outcome));
-            continue;
-        }
-        seen.push(slice);
-        last = outcome;
-    }
-    if let Some((_, r, why, cl, outcome)) = best {
-        *report = r;
-        *reasons = why;
-        *claims = cl;
-        return outcome;
-    }
+        })
+        .collect();
+    let NoPartDecides { names: seen, last } = match strongest_part(parts, report, reasons, claims) {
+        Ok(outcome) => return outcome,
+        Err(e) => *e,
+    };
     report.verdict = Verdict::Inconclusive;
     report.required_modes = None;
     reasons.push(Reason {
@@ -857,7 +891,12 @@ fn region_classes(
             )
         },
     });
-    last
+    last.unwrap_or_else(|| {
+        ClassOutcome::Skipped(format!(
+            "no slice across the control axis fits inside the X_init {}",
+            p.init.kind()
+        ))
+    })
 }
 
 /// Runs the class analysis when X_init is a point, a segment or polyline
