@@ -1032,7 +1032,7 @@ fn slanted_pieces(
     let (Some(front), Some(back)) = (pts.iter().max_by(by), pts.iter().min_by(by)) else {
         return Err("X_init has no points".into());
     };
-    let horizon = classes::steps(d) as f64 * d.dt;
+    let horizon = d.horizon;
     if (front[pa] - back[pa]).abs() >= (d.progress_rate * horizon).abs() {
         return Err(format!(
             "the slanted X_init spans more progress than the horizon covers ({} along {})",

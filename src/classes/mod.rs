@@ -77,14 +77,24 @@ pub fn pc(d: &Dynamics, q: Pt) -> (f64, f64) {
     (q[d.progress_axis], q[1 - d.progress_axis])
 }
 
-/// Number of steps N = horizon / dt (rounded when within 1e-9).
+/// Number of steps N = horizon / dt: validation refuses a horizon that is
+/// not a whole number of steps and sets dt = T / N exactly.
 pub fn steps(d: &Dynamics) -> usize {
-    crate::grid::cells_along(d.horizon, d.dt)
+    crate::spec::whole_steps(d.horizon, d.dt).unwrap_or(1)
+}
+
+/// The time of step k; step N is the horizon T itself.
+pub fn time_at(d: &Dynamics, k: usize) -> f64 {
+    if k >= steps(d) {
+        d.horizon
+    } else {
+        k as f64 * d.dt
+    }
 }
 
 /// Progress at step k.
 pub fn progress_at(d: &Dynamics, p0: f64, k: usize) -> f64 {
-    p0 + d.progress_rate * (k as f64 * d.dt)
+    p0 + d.progress_rate * time_at(d, k)
 }
 
 /// Words for the two sides of an obstacle.
@@ -207,7 +217,7 @@ pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
 /// Does a trajectory from progress `p0` pass progress `q` strictly inside
 /// its horizon (with a guard of 1e-9 of the horizon at both ends)?
 pub fn reached_within(d: &Dynamics, p0: f64, q: f64) -> bool {
-    let horizon = steps(d) as f64 * d.dt;
+    let horizon = d.horizon;
     let t = (q - p0) / d.progress_rate;
     t >= 1e-9 * horizon && t <= horizon * (1.0 - 1e-9)
 }
@@ -402,7 +412,7 @@ pub fn crossing(d: &Dynamics, p0: f64, w: &Wall) -> Option<(usize, f64)> {
         return Some((w.step, 0.0));
     }
     let t = (w.p - p0) / d.progress_rate;
-    let horizon = n as f64 * d.dt;
+    let horizon = d.horizon;
     if !(t > 0.0 && t <= horizon) {
         return None;
     }

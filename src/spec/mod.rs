@@ -6,6 +6,7 @@ mod error;
 mod map;
 mod raw;
 mod validate;
+pub use validate::whole_steps;
 
 pub use error::{SpecError, SpecProblem};
 pub use map::{MapCell, OccupancyMap};
@@ -143,7 +144,8 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 /// Reads and validates a spec file.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Problem, SpecError> {
-    let bytes = std::fs::read(path).map_err(|e| SpecError::io(path, e))?;
+    let bytes = crate::files::read_bounded(path, crate::files::MAX_SPEC_BYTES)
+        .map_err(|e| SpecError::io(path, e))?;
     load_bytes(path, &bytes, opts)
 }
 

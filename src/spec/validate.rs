@@ -720,6 +720,21 @@ fn dynamics(
                 "horizon / dt exceeds 1e6 steps",
             );
             ok = false;
+        } else if whole_steps(h, dt).is_none() {
+            // the goal holds at t = T: a partial last step would put it (and
+            // the walls) at N dt instead
+            let q = h / dt;
+            let (lo, hi) = (q.floor().max(1.0), q.ceil());
+            probs.add(
+                d.horizon.span(),
+                "dynamics.horizon",
+                format!(
+                    "horizon {h} is not a whole number of steps dt = {dt} ({q:.4} steps); use horizon = {} or {}, or a dt that divides it",
+                    fmt_num(lo * dt),
+                    fmt_num(hi * dt)
+                ),
+            );
+            ok = false;
         }
     }
     let pair = |v: &Spanned<[f64; 2]>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
@@ -825,7 +840,9 @@ fn dynamics(
         initial_velocity: v0,
         velocity_bounds: vel?,
         accel_bounds: accel?,
-        dt: dt?,
+        // the step that makes T exactly N steps (it differs from the spec's
+        // dt by at most 1e-9 of it): every stage places the goal at N dt = T
+        dt: horizon? / whole_steps(horizon?, dt?)? as f64,
         horizon: horizon?,
         reference,
         speed_reference: speed_ref?.unwrap_or(v0),
@@ -931,4 +948,23 @@ fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
         }
     }
     out
+}
+
+/// N when the horizon is N whole steps of dt (to 1e-9 of a step).
+pub fn whole_steps(horizon: f64, dt: f64) -> Option<usize> {
+    let q = horizon / dt;
+    let n = q.round();
+    (n >= 1.0 && (q - n).abs() <= 1e-9 * n).then_some(n as usize)
+}
+
+/// A number as a spec would write it: the shortest form that reads back
+/// (up to float noise in the 12th digit).
+fn fmt_num(x: f64) -> String {
+    let r = format!("{:.12}", x);
+    let r = r.trim_end_matches('0').trim_end_matches('.');
+    if r.is_empty() || r == "-" {
+        "0".into()
+    } else {
+        r.to_string()
+    }
 }
