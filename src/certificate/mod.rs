@@ -172,9 +172,11 @@ fn fail(claim: &str, why: impl Into<String>) -> CheckOutcome {
 
 /// Reads a certificate file and checks it against the spec it names.
 pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
-    let bytes = std::fs::read(path).map_err(|e| CheckError::Io {
-        path: path.to_path_buf(),
-        source: e,
+    let bytes = crate::files::read_bounded(path, crate::files::MAX_CERT_BYTES).map_err(|e| {
+        CheckError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }
     })?;
     let cert: Certificate = serde_json::from_slice(&bytes).map_err(|e| CheckError::Format {
         path: path.to_path_buf(),
@@ -191,10 +193,13 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
     }
     let base = path.parent().unwrap_or(Path::new("."));
     let spec_path = base.join(&cert.spec.path);
-    let spec_bytes = std::fs::read(&spec_path).map_err(|e| CheckError::Io {
-        path: spec_path.clone(),
-        source: e,
-    })?;
+    let spec_bytes =
+        crate::files::read_bounded(&spec_path, crate::files::MAX_SPEC_BYTES).map_err(|e| {
+            CheckError::Io {
+                path: spec_path.clone(),
+                source: e,
+            }
+        })?;
     if spec::sha256_hex(&spec_bytes) != cert.spec.sha256 {
         return Ok(fail(
             "spec",
@@ -278,120 +283,239 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             return fail(c.id(), why);
         }
     }
-    let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
-    let inside = |s: &str| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if set == s));
-    match (cert.verdict.as_str(), cert.reason.as_deref()) {
-        ("continuous-infeasible", Some("theorem-2")) => {
-            if !inside("init") || !inside("goal") {
+    check_verdict(p, pc, cert, walls.as_ref().map(|w| &w.2))
+}
+
+/// The strongest verdict the (already checked) claims prove, with the
+/// reasons that prove it.
+#[derive(Debug, Clone, PartialEq)]
+enum Proven {
+    /// No policy of any kind succeeds.
+    Infeasible(Vec<&'static str>),
+    /// Every continuous policy fails from some start.
+    ContinuousInfeasible(Vec<&'static str>),
+    /// No obstruction is proved.
+    Nothing,
+}
+
+/// The verdicts a certificate may state whose claims prove nothing, and the
+/// `required_modes` each implies (they are reports, not proof claims).
+const UNPROVED: [(&str, Option<u32>); 3] = [
+    ("no-obstruction", Some(1)),
+    ("continuous-suboptimal", Some(1)),
+    ("inconclusive", None),
+];
+
+/// Ties the verdict, reason and `required_modes` to exactly what the claims
+/// prove: the strongest proved verdict, one of its reasons, and the modes it
+/// implies (2 for continuous-infeasible: a 1-mode policy is continuous and the
+/// claims say nothing about 3; none when no policy can work).
+fn check_verdict(
+    p: &Problem,
+    pc: &Problem,
+    cert: &Certificate,
+    chains: Option<&Vec<Vec<usize>>>,
+) -> CheckOutcome {
+    let (proven, notes) = match proven(pc, cert, chains) {
+        Ok(x) => x,
+        Err(why) => return fail("verdict", why),
+    };
+    let verdict = cert.verdict.as_str();
+    let reason = cert.reason.as_deref().unwrap_or("");
+    let (want, reasons, modes): (&str, &[&str], Option<u32>) = match &proven {
+        Proven::Infeasible(r) => ("infeasible", r, None),
+        Proven::ContinuousInfeasible(r) => ("continuous-infeasible", r, Some(2)),
+        Proven::Nothing => {
+            if verdict == "invalid-spec" {
+                return check_invalid_spec(p, cert);
+            }
+            let Some((_, modes)) = UNPROVED.iter().find(|(v, _)| *v == verdict) else {
                 return fail(
                     "verdict",
-                    "theorem-2 needs inside-cstr claims for init and goal",
-                );
-            }
-            if !has(&|c| matches!(c, Claim::Noncontractible { set, .. } if set == "init")) {
-                return fail(
-                    "verdict",
-                    "theorem-2 needs a noncontractible claim about init",
-                );
-            }
-            if !has(&|c| matches!(c, Claim::Contractible { set, .. } if set == "goal")) {
-                return fail("verdict", "theorem-2 needs a contractible claim about goal");
-            }
-            if cert.required_modes.is_some_and(|m| m < 2) {
-                return fail("verdict", "theorem-2 implies at least 2 modes");
-            }
-        }
-        ("infeasible", Some("goal-unreachable")) => {
-            if !inside("init") || !inside("goal") {
-                return fail(
-                    "verdict",
-                    "goal-unreachable needs inside-cstr claims for init and goal",
-                );
-            }
-            if !has(&|c| matches!(c, Claim::Unreachable { .. })) {
-                return fail("verdict", "goal-unreachable needs an unreachable claim");
-            }
-            if cert.required_modes.is_some() {
-                return fail(
-                    "verdict",
-                    "no number of modes works when the goal is unreachable",
-                );
-            }
-        }
-        ("continuous-infeasible", Some("class-disjoint"))
-        | ("infeasible", Some("no-class-feasible")) => {
-            let Some((_, _, chains)) = &walls else {
-                return fail("verdict", "class verdicts need a walls claim");
-            };
-            let m = chains.len();
-            if m > 20 {
-                return fail("verdict", "too many chains");
-            }
-            let same_start = cert.reason.as_deref() == Some("no-class-feasible");
-            let claims: Vec<(&Vec<bool>, &Pt)> = cert
-                .claims
-                .iter()
-                .filter_map(|c| match c {
-                    Claim::ClassInfeasible { sides, start, .. } => Some((sides, start)),
-                    _ => None,
-                })
-                .collect();
-            let first_start = claims.first().map(|c| *c.1);
-            for bits in 0..1u64 << m {
-                let want: Vec<bool> = (0..m).map(|j| bits >> j & 1 == 1).collect();
-                let ok = claims
-                    .iter()
-                    .any(|(s, st)| **s == want && (!same_start || Some(**st) == first_start));
-                if !ok {
-                    return fail(
-                        "verdict",
-                        format!("no infeasibility claim for class {want:?}"),
-                    );
-                }
-            }
-            if cert.reason.as_deref() == Some("class-disjoint")
-                && cert.required_modes.is_some_and(|k| k < 2)
-            {
-                return fail("verdict", "class-disjoint implies at least 2 modes");
-            }
-            // a region X_init: the starts must be joined inside it (they lie
-            // on one slice at p0, each checked inside; the segment through
-            // all of them must be too)
-            let p = pc;
-            if crate::analysis::is_sliced_region(&p.init)
-                && let Some(d) = &p.dynamics
-            {
-                let ca = 1 - d.progress_axis;
-                let by_c =
-                    |a: &&(&Vec<bool>, &Pt), b: &&(&Vec<bool>, &Pt)| a.1[ca].total_cmp(&b.1[ca]);
-                if let (Some(lo), Some(hi)) =
-                    (claims.iter().min_by(by_c), claims.iter().max_by(by_c))
-                    && !p.init.contains_segment(*lo.1, *hi.1, p.tolerance())
-                {
-                    return fail(
-                        "verdict",
+                    if ["infeasible", "continuous-infeasible"].contains(&verdict) {
                         format!(
-                            "the segment from {:?} to {:?} joining the starts leaves X_init",
-                            lo.1, hi.1
-                        ),
-                    );
-                }
+                            "the claims do not prove {verdict} (reason {reason:?}){}",
+                            notes.iter().map(|n| format!(": {n}")).collect::<String>()
+                        )
+                    } else {
+                        format!("unknown verdict {verdict:?}")
+                    },
+                );
+            };
+            if PROOF_REASONS.contains(&reason) || reason.is_empty() {
+                return fail(
+                    "verdict",
+                    format!(
+                        "verdict {verdict} with reason {reason:?}, which the claims do not prove"
+                    ),
+                );
             }
+            if cert.required_modes != *modes {
+                return fail(
+                    "verdict",
+                    format!(
+                        "verdict {verdict} implies required_modes {modes:?}, not {:?}",
+                        cert.required_modes
+                    ),
+                );
+            }
+            return CheckOutcome::Valid {
+                claims: cert.claims.len(),
+            };
         }
-        ("continuous-infeasible", _) | ("infeasible", _) => {
-            return fail(
-                "verdict",
-                format!(
-                    "verdict {} with reason {:?} cannot be checked by this version",
-                    cert.verdict, cert.reason
-                ),
-            );
-        }
-        _ => {}
+    };
+    if verdict != want {
+        return fail(
+            "verdict",
+            format!(
+                "the claims prove {want} ({}), not {verdict:?}",
+                reasons.join(", ")
+            ),
+        );
+    }
+    if !reasons.contains(&reason) {
+        return fail(
+            "verdict",
+            format!(
+                "the claims prove {want} by {}, not by reason {reason:?}",
+                reasons.join(", ")
+            ),
+        );
+    }
+    if cert.required_modes != modes {
+        return fail(
+            "verdict",
+            format!(
+                "{want} implies required_modes {modes:?}, not {:?}",
+                cert.required_modes
+            ),
+        );
     }
     CheckOutcome::Valid {
         claims: cert.claims.len(),
     }
+}
+
+/// The reasons that are proof claims.
+const PROOF_REASONS: [&str; 4] = [
+    "theorem-2",
+    "goal-unreachable",
+    "class-disjoint",
+    "no-class-feasible",
+];
+
+/// `invalid-spec` says X_init or X_goal is not inside X_cstr: re-checked,
+/// and nothing else may be claimed.
+fn check_invalid_spec(p: &Problem, cert: &Certificate) -> CheckOutcome {
+    let outside = ["init", "goal"].iter().any(|set| {
+        let c = Claim::InsideCstr {
+            id: String::new(),
+            set: (*set).into(),
+        };
+        check_claim(p, &c).is_err()
+    });
+    if !outside {
+        return fail(
+            "verdict",
+            "invalid-spec, but X_init and X_goal both lie inside X_cstr",
+        );
+    }
+    if cert.required_modes.is_some() || cert.reason.as_deref() != Some("overlap") {
+        return fail(
+            "verdict",
+            "invalid-spec has reason \"overlap\" and no required_modes",
+        );
+    }
+    CheckOutcome::Valid {
+        claims: cert.claims.len(),
+    }
+}
+
+/// What the claims prove. `Err` when the class claims are malformed for
+/// any verdict (more chains than a certificate may have).
+fn proven(
+    pc: &Problem,
+    cert: &Certificate,
+    chains: Option<&Vec<Vec<usize>>>,
+) -> Result<(Proven, Vec<String>), String> {
+    let mut notes = Vec::new();
+    let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
+    let inside = |s: &str| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if set == s));
+    let both_inside = inside("init") && inside("goal");
+    let mut infeasible = Vec::new();
+    let mut continuous = Vec::new();
+    if both_inside && has(&|c| matches!(c, Claim::Unreachable { .. })) {
+        infeasible.push("goal-unreachable");
+    }
+    if both_inside
+        && has(&|c| matches!(c, Claim::Noncontractible { set, .. } if set == "init"))
+        && has(&|c| matches!(c, Claim::Contractible { set, .. } if set == "goal"))
+    {
+        continuous.push("theorem-2");
+    }
+    if let Some(chains) = chains {
+        let m = chains.len();
+        if m > 20 {
+            return Err(format!("{m} chains: at most 20 are checked"));
+        }
+        let claims: Vec<(&Vec<bool>, &Pt)> = cert
+            .claims
+            .iter()
+            .filter_map(|c| match c {
+                Claim::ClassInfeasible { sides, start, .. } => Some((sides, start)),
+                _ => None,
+            })
+            .collect();
+        let covers = |same_start: Option<&Pt>| {
+            (0..1u64 << m).all(|bits| {
+                let want: Vec<bool> = (0..m).map(|j| bits >> j & 1 == 1).collect();
+                claims
+                    .iter()
+                    .any(|(s, st)| **s == want && same_start.is_none_or(|f| *st == f))
+            })
+        };
+        if claims.iter().any(|(_, st)| covers(Some(st))) {
+            infeasible.push("no-class-feasible");
+        }
+        if covers(None) {
+            match starts_joined(pc, &claims) {
+                Ok(()) => continuous.push("class-disjoint"),
+                Err(why) => notes.push(why),
+            }
+        }
+    }
+    let proven = if !infeasible.is_empty() {
+        Proven::Infeasible(infeasible)
+    } else if !continuous.is_empty() {
+        Proven::ContinuousInfeasible(continuous)
+    } else {
+        Proven::Nothing
+    };
+    Ok((proven, notes))
+}
+
+/// For a region X_init (sliced), the starts of the class claims must be
+/// joined inside it: they lie on one slice, each checked inside, and the
+/// segment through all of them must be too. Other shapes: the starts lie on
+/// the curve (each class claim checks that), a connected part of X_init.
+fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String> {
+    let Some(d) = &p.dynamics else {
+        return Err("class claims need [dynamics]".into());
+    };
+    if !crate::analysis::is_sliced_region(&p.init) {
+        return Ok(());
+    }
+    let ca = 1 - d.progress_axis;
+    let by_c = |a: &&(&Vec<bool>, &Pt), b: &&(&Vec<bool>, &Pt)| a.1[ca].total_cmp(&b.1[ca]);
+    if let (Some(lo), Some(hi)) = (claims.iter().min_by(by_c), claims.iter().max_by(by_c))
+        && !p.init.contains_segment(*lo.1, *hi.1, p.tolerance())
+    {
+        return Err(format!(
+            "the segment from {:?} to {:?} joining the starts leaves X_init",
+            lo.1, hi.1
+        ));
+    }
+    Ok(())
 }
 
 fn set_shape<'a>(p: &'a Problem, set: &str) -> Result<&'a Shape, String> {
