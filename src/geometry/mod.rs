@@ -528,6 +528,38 @@ impl Shape {
         atoms.iter().any(|a| atom_contains_box(a, b, r, tol))
     }
 
+    /// For a cell `b` on the border of the space box `bounds`: is `b ∩ bounds`
+    /// certainly inside the shape inflated by `r`? The part of `b` outside
+    /// the box is outside X_cstr anyway. A polygon edge lying on a line of the
+    /// box may touch the cell: it meets the clipped cell only on the cell's
+    /// own boundary, so an obstacle flush with the box border still covers
+    /// the cells along it (conservative otherwise, like [`Self::contains_box`]).
+    pub fn contains_box_within(&self, b: &Aabb, r: f64, tol: f64, bounds: &Aabb) -> bool {
+        let bc = Aabb::new(
+            [b.lo[0].max(bounds.lo[0]), b.lo[1].max(bounds.lo[1])],
+            [b.hi[0].min(bounds.hi[0]), b.hi[1].min(bounds.hi[1])],
+        );
+        if !(bc.lo[0] < bc.hi[0] && bc.lo[1] < bc.hi[1]) {
+            return false;
+        }
+        let on_box_line = |u: Pt, v: Pt| {
+            (0..2).any(|a| (u[a] == v[a]) && (u[a] == bounds.lo[a] || u[a] == bounds.hi[a]))
+        };
+        let mut atoms = Vec::new();
+        self.atoms(&mut atoms);
+        atoms.iter().any(|a| match a {
+            // the polygon's boundary misses the open clipped cell, whose
+            // centre is inside: the open cell is inside, so is its closure
+            Atom::Poly(reg) => {
+                reg.side(bc.center()) == Side::Inside
+                    && reg
+                        .edges()
+                        .all(|(u, v)| on_box_line(u, v) || seg_box_dist(u, v, &bc) > tol)
+            }
+            _ => atom_contains_box(a, &bc, r, tol),
+        })
+    }
+
     /// Does the closed segment `pq` lie inside the shape, with margin `tol`?
     /// Used to verify witness loops; regions only (a curve contains no segment
     /// with margin).

@@ -173,6 +173,7 @@ pub fn rasterize(p: &Problem) -> Grid {
         )
     };
     let fast_map = p.map.as_ref().map(|m| MapRows::new(m, &grid, r));
+    let on_border = move |i: usize, j: usize| i == 0 || j == 0 || i + 1 == nx || j + 1 == ny;
     grid.cells
         .par_chunks_mut(nx)
         .enumerate()
@@ -194,7 +195,9 @@ pub fn rasterize(p: &Problem) -> Grid {
                         continue;
                     }
                     let s = &p.obstacles[k].shape;
-                    if s.contains_box(&b, r, tol) {
+                    if s.contains_box(&b, r, tol)
+                        || (on_border(i, j) && s.contains_box_within(&b, r, tol, &p.bounds))
+                    {
                         blocked = true;
                         break;
                     }
