@@ -11,6 +11,7 @@ pub mod analysis;
 pub mod certificate;
 pub mod classes;
 pub mod falsify;
+pub mod files;
 pub mod geometry;
 pub mod grid;
 pub mod render;

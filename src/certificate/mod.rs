@@ -209,15 +209,8 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
             ),
         ));
     }
-    let problem = spec::load_bytes(
-        &spec_path,
-        &spec_bytes,
-        &LoadOptions {
-            cell: None,
-            cell_budget: u64::MAX,
-        },
-    )
-    .map_err(|e| CheckError::Spec(Box::new(e)))?;
+    let problem = spec::load_bytes(&spec_path, &spec_bytes, &LoadOptions::for_check())
+        .map_err(|e| CheckError::Spec(Box::new(e)))?;
     if problem.source.map_sha256 != cert.spec.map_sha256 {
         return Ok(fail(
             "spec",

@@ -5,7 +5,7 @@ use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, write_atomic};
 use clap::Parser;
 use std::path::PathBuf;
 use topocert::rl::rollouts;
-use topocert::rl::train::load_policy;
+use topocert::rl::train::load_policy_on;
 
 #[derive(Parser)]
 #[command(
@@ -24,6 +24,9 @@ pub struct Args {
     /// Write the rollout as JSON to PATH, or `-` for stdout.
     #[arg(long, value_name = "PATH|-")]
     pub json: Option<String>,
+    /// Roll out a policy trained on another spec (same observation layout).
+    #[arg(long)]
+    other_spec: bool,
 }
 
 fn parse_point(s: &str) -> Result<[f64; 2], String> {
@@ -44,10 +47,16 @@ fn parse_point(s: &str) -> Result<[f64; 2], String> {
 
 pub fn run(a: Args) -> u8 {
     set_threads(1);
+    if let Some(j) = a.json.as_deref().filter(|j| *j != "-")
+        && let Err(e) = super::check_outputs(&[("--json", std::path::Path::new(j))])
+    {
+        eprintln!("error: {e}");
+        return EXIT_BAD_INPUT;
+    }
     let Some(problem) = load_spec(&a.spec) else {
         return EXIT_BAD_INPUT;
     };
-    let loaded = match load_policy(&a.checkpoint, &problem) {
+    let loaded = match load_policy_on(&a.checkpoint, &problem, a.other_spec) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");

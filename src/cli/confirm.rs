@@ -11,7 +11,7 @@ use std::time::Instant;
 use topocert::analysis::{self, Analysis, Verdict};
 use topocert::falsify::{self, Falsified, Outcome, Piece, Switch};
 use topocert::render::sweep::{PolicyView, sweep_picture, training_picture};
-use topocert::rl::train::{Loaded, load_policy, rollouts};
+use topocert::rl::train::{Loaded, load_policy, load_policy_on, rollouts};
 use topocert::rl::{Algo, Preset};
 use topocert::spec::Problem;
 
@@ -25,8 +25,8 @@ pub struct FalsifyArgs {
     /// Run directory of the policy (or its checkpoint/ folder).
     #[arg(long)]
     pub policy: PathBuf,
-    /// Starts per piece of X_init.
-    #[arg(long, default_value_t = 1001)]
+    /// Starts per piece of X_init (2 to 100,000).
+    #[arg(long, default_value_t = 1001, value_parser = super::count_in::<2, 100_000>)]
     pub starts: usize,
     /// Bisection tolerance, as a fraction of the piece's length.
     #[arg(long, default_value_t = 1e-9)]
@@ -37,6 +37,9 @@ pub struct FalsifyArgs {
     /// Also write pictures (sweep.svg, sweep.png) into this folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Falsify a policy trained on another spec (same observation layout).
+    #[arg(long)]
+    pub other_spec: bool,
 }
 
 #[derive(Parser)]
@@ -63,13 +66,14 @@ pub struct ConfirmArgs {
     pub iterations: Option<u64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Starts per piece of X_init.
-    #[arg(long, default_value_t = 1001)]
+    /// Starts per piece of X_init (2 to 100,000).
+    #[arg(long, default_value_t = 1001, value_parser = super::count_in::<2, 100_000>)]
     pub starts: usize,
     /// Report folder [default: runs/confirm-<spec>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long, default_value_t = 1)]
+    /// Threads for the tensor kernels (1 to 256).
+    #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
 }
 
@@ -350,6 +354,12 @@ fn pictures(
 
 pub fn run_falsify(a: FalsifyArgs) -> u8 {
     set_threads(1);
+    if let Some(j) = a.json.as_deref().filter(|j| *j != "-")
+        && let Err(e) = super::check_outputs(&[("--json", Path::new(j))])
+    {
+        eprintln!("error: {e}");
+        return EXIT_BAD_INPUT;
+    }
     let Some(p) = load_spec(&a.spec) else {
         return EXIT_BAD_INPUT;
     };
@@ -361,7 +371,7 @@ pub fn run_falsify(a: FalsifyArgs) -> u8 {
         Ok(x) => x,
         Err(c) => return c,
     };
-    let l = match load_policy(&a.policy, &p) {
+    let l = match load_policy_on(&a.policy, &p, a.other_spec) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");

@@ -10,7 +10,7 @@ mod verify;
 
 use clap::{Parser, Subcommand};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -39,6 +39,55 @@ enum Cmd {
     Confirm(confirm::ConfirmArgs),
 }
 
+/// A count flag within `[LO, HI]`: a clear usage error (exit 2) instead of
+/// an allocation failure or a hang on absurd values.
+pub fn count_in<const LO: u64, const HI: u64>(s: &str) -> Result<usize, String> {
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a whole number from {LO} to {HI}, got {s:?}"))?;
+    if !(LO..=HI).contains(&n) {
+        return Err(format!("{n} is outside {LO}..={HI}"));
+    }
+    usize::try_from(n).map_err(|_| format!("{n} does not fit this machine"))
+}
+
+/// [`count_in`] for budgets kept as u64.
+pub fn budget_in<const LO: u64, const HI: u64>(s: &str) -> Result<u64, String> {
+    count_in::<LO, HI>(s).map(|n| n as u64)
+}
+
+/// The most threads a subcommand starts.
+pub const MAX_THREADS: u64 = 256;
+
+/// The spec budgets of `verify` and `render`, checked before any work.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Budgets {
+    /// Refuse grids with more cells than this (at most 2^31).
+    #[arg(long, value_name = "N", default_value_t = topocert::spec::DEFAULT_CELL_BUDGET,
+          value_parser = budget_in::<1, { topocert::spec::MAX_CELL_BUDGET }>)]
+    pub max_cells: u64,
+    /// Refuse specs whose shapes have more vertices than this in all (at most 1,000,000).
+    #[arg(long, value_name = "N", default_value_t = topocert::spec::DEFAULT_VERTEX_BUDGET,
+          value_parser = budget_in::<1, { topocert::spec::MAX_VERTEX_BUDGET }>)]
+    pub max_vertices: u64,
+    /// Refuse a horizon of more time steps (horizon / dt) than this (at most 100,000).
+    #[arg(long, value_name = "N", default_value_t = topocert::spec::DEFAULT_STEP_BUDGET,
+          value_parser = budget_in::<1, { topocert::spec::MAX_STEP_BUDGET }>)]
+    pub max_steps: u64,
+}
+
+impl Budgets {
+    pub fn load_options(&self, cell: Option<f64>) -> topocert::spec::LoadOptions {
+        topocert::spec::LoadOptions {
+            cell,
+            cell_budget: self.max_cells,
+            vertex_budget: self.max_vertices,
+            step_budget: self.max_steps,
+        }
+    }
+}
+
 /// Exit codes of DESIGN.md.
 pub const EXIT_OK: u8 = 0;
 pub const EXIT_RULED_OUT: u8 = 1;
@@ -46,6 +95,7 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 pub const EXIT_INCONCLUSIVE: u8 = 3;
 
 pub fn run() -> ExitCode {
+    install_signal_cleanup();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -67,21 +117,141 @@ pub fn run() -> ExitCode {
         Cmd::Falsify(a) => confirm::run_falsify(a),
         Cmd::Confirm(a) => confirm::run_confirm(a),
     };
+    if STDOUT_FAILED.load(std::sync::atomic::Ordering::SeqCst) {
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
     ExitCode::from(code)
 }
 
-/// Writes to stdout; a closed pipe is not an error.
+/// Set when stdout could not be written (other than a closed pipe).
+static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Writes to stdout. A closed pipe (`| head`) is not an error: the
+/// subcommand goes on and keeps its exit code, so a ruled-out verdict stays
+/// exit 1 for a CI gate with pipefail. Any other write error (a full disk,
+/// `> /dev/full`) is reported and the process exits 2.
 pub fn out(s: &str) {
     let mut o = std::io::stdout().lock();
     match o.write_all(s.as_bytes()).and_then(|_| o.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
-        _ => {}
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+        Err(e) => {
+            if !STDOUT_FAILED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                eprintln!("error: cannot write to stdout: {e}");
+            }
+        }
+        Ok(()) => {}
     }
 }
 
 /// Prints a diagnostic on stderr with miette's renderer (honours NO_COLOR).
 pub fn report_diag(d: impl miette::Diagnostic + Send + Sync + 'static) {
     eprintln!("{:?}", miette::Report::new(d));
+}
+
+/// A picture path must end in .svg or .png (checked before any work).
+pub fn check_picture(flag: &str, path: &Path) -> Result<(), String> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("svg" | "png") => Ok(()),
+        _ => Err(format!(
+            "{flag} {}: the picture format comes from the extension, .svg or .png",
+            path.display()
+        )),
+    }
+}
+
+/// Temporary files being written, removed by the signal handler.
+static TEMPS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// On SIGINT, SIGTERM or SIGHUP: remove the temporary files being written
+/// and exit 130, so an interrupted write leaves neither a half-written
+/// output nor a temporary file.
+pub fn install_signal_cleanup() {
+    let _ = ctrlc::set_handler(|| {
+        if let Ok(t) = TEMPS.lock() {
+            for p in t.iter() {
+                let _ = std::fs::remove_file(p);
+            }
+        }
+        std::process::exit(130);
+    });
+}
+
+/// A temporary file beside its destination, removed when dropped unless
+/// renamed into place.
+struct Temp(PathBuf);
+
+impl Temp {
+    /// Registers the temporary path and creates it at once, so it is
+    /// cleaned up from the first moment it could exist.
+    fn beside(path: &Path) -> Temp {
+        let tmp = temp_beside(path);
+        if let Ok(mut t) = TEMPS.lock() {
+            t.push(tmp.clone());
+        }
+        let _ = std::fs::File::create(&tmp);
+        Temp(tmp)
+    }
+    fn persist(self, path: &Path) -> std::io::Result<()> {
+        std::fs::rename(&self.0, path)
+    }
+}
+
+impl Drop for Temp {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+        if let Ok(mut t) = TEMPS.lock() {
+            t.retain(|p| *p != self.0);
+        }
+    }
+}
+
+/// Checks the output paths of a subcommand before any work: none is `-`
+/// unless stdout is allowed for it, no two are the same file, each one's
+/// folder exists, and nothing but a regular file is replaced (a symlink, a
+/// device or a folder at the destination is refused).
+pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), String> {
+    let mut seen: Vec<(PathBuf, &str)> = Vec::new();
+    for (flag, path) in outputs {
+        if path.as_os_str() == "-" {
+            return Err(format!(
+                "{flag} -: this output is a file (only --json writes to stdout with `-`)"
+            ));
+        }
+        let name = path
+            .file_name()
+            .ok_or_else(|| format!("{flag} {}: not a file name", path.display()))?;
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let dir = std::fs::canonicalize(dir)
+            .ok()
+            .filter(|d| d.is_dir())
+            .ok_or_else(|| {
+                format!(
+                    "{flag} {}: folder {} does not exist",
+                    path.display(),
+                    dir.display()
+                )
+            })?;
+        if let Ok(m) = std::fs::symlink_metadata(path)
+            && !m.file_type().is_file()
+        {
+            return Err(format!(
+                "{flag} {}: exists and is not a regular file (a symlink, device or folder is not replaced)",
+                path.display()
+            ));
+        }
+        let full = dir.join(name);
+        if let Some((_, other)) = seen.iter().find(|(p, _)| *p == full) {
+            return Err(format!(
+                "{flag} and {other} name the same file {}",
+                path.display()
+            ));
+        }
+        seen.push((full, flag));
+    }
+    Ok(())
 }
 
 /// A temporary path beside `path` with the same extension.
@@ -101,13 +271,12 @@ fn temp_beside(path: &Path) -> std::path::PathBuf {
     dir.join(format!(".{name}.tmp{}.{ext}", std::process::id()))
 }
 
-/// Writes a file atomically: a temp file beside it, then a rename.
+/// Writes a file atomically: a temp file beside it, then a rename; the
+/// temp file is removed on every exit path (errors, signals).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = temp_beside(path);
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
+    let tmp = Temp::beside(path);
+    std::fs::write(&tmp.0, bytes)?;
+    tmp.persist(path)
 }
 
 /// Renders to a temp path beside `path`, then renames it into place.
@@ -116,13 +285,8 @@ pub fn render_atomic(
     a: &topocert::analysis::Analysis,
     path: &Path,
 ) -> Result<(), String> {
-    let tmp = temp_beside(path);
-    topocert::render::render(p, a, &tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        e.to_string()
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot write {}: {e}", path.display())
-    })
+    let tmp = Temp::beside(path);
+    topocert::render::render(p, a, &tmp.0).map_err(|e| e.to_string())?;
+    tmp.persist(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

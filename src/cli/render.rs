@@ -2,7 +2,7 @@
 
 use super::{EXIT_BAD_INPUT, EXIT_OK, render_atomic, report_diag};
 use std::path::PathBuf;
-use topocert::spec::{self, LoadOptions};
+use topocert::spec;
 
 #[derive(clap::Args)]
 #[command(
@@ -18,19 +18,18 @@ pub struct Args {
     /// Grid cell edge length (overrides space.cell).
     #[arg(long, value_name = "H")]
     cell: Option<f64>,
-    /// Refuse grids with more cells than this.
-    #[arg(long, value_name = "N", default_value_t = spec::DEFAULT_CELL_BUDGET)]
-    max_cells: u64,
+    #[command(flatten)]
+    budgets: super::Budgets,
 }
 
 pub fn run(a: Args) -> u8 {
-    let problem = match spec::load(
-        &a.spec,
-        &LoadOptions {
-            cell: a.cell,
-            cell_budget: a.max_cells,
-        },
-    ) {
+    if let Err(e) = super::check_outputs(&[("--output", &a.output)])
+        .and_then(|_| super::check_picture("--output", &a.output))
+    {
+        eprintln!("error: {e}");
+        return EXIT_BAD_INPUT;
+    }
+    let problem = match spec::load(&a.spec, &a.budgets.load_options(a.cell)) {
         Ok(p) => p,
         Err(e) => {
             report_diag(e);

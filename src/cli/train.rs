@@ -51,8 +51,8 @@ pub struct Args {
     /// Train even when the verifier rules this policy class out.
     #[arg(long)]
     pub force: bool,
-    /// Threads for the tensor kernels (1 is fastest when other work shares the cores).
-    #[arg(long, default_value_t = 1)]
+    /// Threads for the tensor kernels, 1 to 256 (1 is fastest when other work shares the cores).
+    #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
     /// No progress bar (one line per evaluation instead).
     #[arg(long)]
@@ -80,14 +80,19 @@ fn parse_fwd_kl(s: &str) -> Result<FwdKl, String> {
 }
 
 /// Sets the thread count of rayon and of candle's kernels (both read
-/// RAYON_NUM_THREADS); must run before any thread pool starts.
+/// RAYON_NUM_THREADS) once, first thing in the subcommand, before any thread
+/// exists; later calls (confirm trains through `train::run`) change nothing.
 pub fn set_threads(n: usize) {
-    let n = n.max(1);
-    // SAFETY: called first thing in the subcommand, before any thread exists.
-    unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build_global();
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let n = n.clamp(1, super::MAX_THREADS as usize);
+        // SAFETY: the first call runs before any other thread is started
+        // (the subcommands call this before any work).
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
+    });
 }
 
 pub fn load_spec(path: &Path) -> Option<Problem> {

@@ -6,7 +6,7 @@ use super::{
 };
 use std::path::PathBuf;
 use topocert::analysis::{self, Verdict};
-use topocert::spec::{self, LoadOptions};
+use topocert::spec;
 
 #[derive(clap::Args)]
 #[command(
@@ -31,14 +31,13 @@ pub struct Args {
     /// Grid cell edge length (overrides space.cell).
     #[arg(long, value_name = "H")]
     cell: Option<f64>,
-    /// Refuse grids with more cells than this.
-    #[arg(long, value_name = "N", default_value_t = spec::DEFAULT_CELL_BUDGET)]
-    max_cells: u64,
-    /// With [dynamics]: beyond this many homotopy classes (start-to-goal paths of the interval graph, or wall classes) the verdict is inconclusive.
-    #[arg(long, value_name = "N", default_value_t = 64)]
+    #[command(flatten)]
+    budgets: super::Budgets,
+    /// With [dynamics]: beyond this many homotopy classes (start-to-goal paths of the interval graph, or wall classes) the verdict is inconclusive (at most 65,536).
+    #[arg(long, value_name = "N", default_value_t = 64, value_parser = super::count_in::<1, 65_536>)]
     max_classes: usize,
-    /// With [dynamics]: starts in the coarse sweep along X_init (bisection refines).
-    #[arg(long, value_name = "N", default_value_t = 21)]
+    /// With [dynamics]: starts in the coarse sweep along X_init, 2 to 10,000 (bisection refines).
+    #[arg(long, value_name = "N", default_value_t = 21, value_parser = super::count_in::<2, 10_000>)]
     starts: usize,
 }
 
@@ -101,10 +100,25 @@ fn spec_error_json(path: &std::path::Path, e: &spec::SpecError) -> String {
 }
 
 pub fn run(a: Args) -> u8 {
-    let opts = LoadOptions {
-        cell: a.cell,
-        cell_budget: a.max_cells,
-    };
+    let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
+    if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {
+        outputs.push(("--json", std::path::Path::new(j)));
+    }
+    if let Some(c) = &a.cert {
+        outputs.push(("--cert", c));
+    }
+    if let Some(r) = &a.render {
+        outputs.push(("--render", r));
+    }
+    if let Err(e) = super::check_outputs(&outputs).and_then(|_| {
+        a.render
+            .as_ref()
+            .map_or(Ok(()), |r| super::check_picture("--render", r))
+    }) {
+        eprintln!("error: {e}");
+        return EXIT_BAD_INPUT;
+    }
+    let opts = a.budgets.load_options(a.cell);
     let problem = match spec::load(&a.spec, &opts) {
         Ok(p) => p,
         Err(e) => {
@@ -132,9 +146,20 @@ pub fn run(a: Args) -> u8 {
     let verdict = analysis.report.verdict;
 
     if verdict == Verdict::InvalidSpec {
-        for r in &analysis.report.reasons {
-            eprintln!("error: {}: {}", a.spec.display(), r.detail);
-        }
+        let located: Vec<(&str, String)> = analysis
+            .report
+            .reasons
+            .iter()
+            .map(|r| {
+                let set = if r.detail.starts_with("X_goal") {
+                    "goal"
+                } else {
+                    "init"
+                };
+                (set, r.detail.clone())
+            })
+            .collect();
+        report_diag(problem.set_error(&located));
         if json_stdout(&a) {
             out(&to_json(&analysis.report));
         }

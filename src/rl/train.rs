@@ -586,8 +586,8 @@ pub fn checkpoint_dir(dir: &Path) -> Result<PathBuf, TrainError> {
 
 pub fn read_run(ck: &Path) -> Result<RunFile, TrainError> {
     let p = ck.join("run.json");
-    let text = std::fs::read_to_string(&p).map_err(io(&p))?;
-    serde_json::from_str(&text).map_err(|e| {
+    let text = crate::files::read_bounded(&p, crate::files::MAX_RUN_BYTES).map_err(io(&p))?;
+    serde_json::from_slice(&text).map_err(|e| {
         TrainError::Checkpoint(format!("{}: not a topocert run file: {e}", p.display()))
     })
 }
@@ -619,12 +619,35 @@ pub struct Loaded {
     pub agent: Agent,
 }
 
-/// Loads a checkpoint's networks to roll the policy out on `problem`.
+/// Loads a checkpoint's networks to roll the policy out on `problem`, which
+/// must be the spec the policy was trained on (same sha256).
 pub fn load_policy(dir: &Path, problem: &Problem) -> Result<Loaded, TrainError> {
+    load_policy_on(dir, problem, false)
+}
+
+/// [`load_policy`]; with `other_spec`, a policy trained on another spec is
+/// accepted when its observation and action layout match this one's.
+pub fn load_policy_on(
+    dir: &Path,
+    problem: &Problem,
+    other_spec: bool,
+) -> Result<Loaded, TrainError> {
     let ck = checkpoint_dir(dir)?;
     let run = read_run(&ck)?;
+    if !other_spec && run.config.spec_sha256 != problem.source.sha256 {
+        return Err(TrainError::Checkpoint(format!(
+            "{} was trained on another spec (sha256 {}…; {} is {}…): a policy answers for the task it was trained on (--other-spec to roll it out here anyway)",
+            ck.display(),
+            &run.config.spec_sha256[..12.min(run.config.spec_sha256.len())],
+            problem.source.path.display(),
+            &problem.source.sha256[..12.min(problem.source.sha256.len())]
+        )));
+    }
     let sim = Sim::from_problem(problem)?;
-    if sim.obs_dim() != run.config.obs_dim || sim.name() != run.config.env {
+    if sim.obs_dim() != run.config.obs_dim
+        || sim.act_dim() != run.config.act_dim
+        || sim.name() != run.config.env
+    {
         return Err(TrainError::Checkpoint(format!(
             "{} was trained on {} ({} observations); this spec gives {} ({})",
             ck.display(),

@@ -58,7 +58,13 @@ pub enum SpecError {
         error: std::io::Error,
     },
     /// The bytes are not UTF-8 text.
-    NotUtf8 { path: PathBuf, valid_up_to: usize },
+    NotUtf8 {
+        path: PathBuf,
+        valid_up_to: usize,
+        /// Line (1-based) and column (1-based, in bytes) of the first bad byte.
+        line: usize,
+        column: usize,
+    },
     /// One or more problems, all reported.
     Invalid {
         path: PathBuf,
@@ -73,10 +79,21 @@ impl SpecError {
             error,
         }
     }
-    pub fn not_utf8(path: &Path, valid_up_to: usize) -> Self {
+    /// The bytes are not UTF-8 from `valid_up_to` on.
+    pub fn not_utf8(path: &Path, bytes: &[u8], valid_up_to: usize) -> Self {
+        let before = &bytes[..valid_up_to.min(bytes.len())];
+        let line = before.iter().filter(|b| **b == b'\n').count() + 1;
+        let column = valid_up_to
+            - before
+                .iter()
+                .rposition(|b| *b == b'\n')
+                .map_or(0, |i| i + 1)
+            + 1;
         SpecError::NotUtf8 {
             path: path.to_path_buf(),
             valid_up_to,
+            line,
+            column,
         }
     }
     /// The problems, empty for I/O and encoding errors.
@@ -92,9 +109,14 @@ impl fmt::Display for SpecError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             SpecError::Io { path, error } => write!(f, "cannot read {}: {error}", path.display()),
-            SpecError::NotUtf8 { path, valid_up_to } => write!(
+            SpecError::NotUtf8 {
+                path,
+                valid_up_to,
+                line,
+                column,
+            } => write!(
                 f,
-                "{} is not a TOML text file (invalid UTF-8 at byte {valid_up_to})",
+                "{}:{line}:{column}: not a TOML text file (invalid UTF-8 at byte {valid_up_to}, line {line}, column {column})",
                 path.display()
             ),
             SpecError::Invalid { path, problems } => {

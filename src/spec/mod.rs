@@ -113,6 +113,19 @@ impl Train {
 
 /// Default limit on the number of grid cells (about 2^28).
 pub const DEFAULT_CELL_BUDGET: u64 = 1 << 28;
+/// The largest cell budget accepted: the grid keeps a byte per cell and
+/// labels beside it, so 2^31 cells is already several GiB.
+pub const MAX_CELL_BUDGET: u64 = 1 << 31;
+/// Default limit on the vertices of all shapes together (obstacles, X_init,
+/// X_goal): rasterizing tests every cell near a polygon against its edges.
+pub const DEFAULT_VERTEX_BUDGET: u64 = 10_000;
+/// The largest vertex budget accepted.
+pub const MAX_VERTEX_BUDGET: u64 = 1_000_000;
+/// Default limit on the time steps horizon / dt: every (start, class) pair
+/// solves convex programs of that many steps.
+pub const DEFAULT_STEP_BUDGET: u64 = 2_000;
+/// The largest step budget accepted.
+pub const MAX_STEP_BUDGET: u64 = 100_000;
 
 /// Options that change how a spec is read.
 #[derive(Debug, Clone)]
@@ -121,6 +134,10 @@ pub struct LoadOptions {
     pub cell: Option<f64>,
     /// Refuse grids with more cells than this.
     pub cell_budget: u64,
+    /// Refuse specs whose shapes have more vertices than this in all.
+    pub vertex_budget: u64,
+    /// Refuse a horizon of more time steps than this.
+    pub step_budget: u64,
 }
 
 impl Default for LoadOptions {
@@ -128,6 +145,22 @@ impl Default for LoadOptions {
         LoadOptions {
             cell: None,
             cell_budget: DEFAULT_CELL_BUDGET,
+            vertex_budget: DEFAULT_VERTEX_BUDGET,
+            step_budget: DEFAULT_STEP_BUDGET,
+        }
+    }
+}
+
+impl LoadOptions {
+    /// The budgets `check` reads a certificate's spec with: the largest
+    /// accepted, so a certificate made under raised budgets still checks
+    /// (check never rasterizes, so the cell budget does not apply).
+    pub fn for_check() -> Self {
+        LoadOptions {
+            cell: None,
+            cell_budget: u64::MAX,
+            vertex_budget: MAX_VERTEX_BUDGET,
+            step_budget: MAX_STEP_BUDGET,
         }
     }
 }
@@ -153,12 +186,27 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Problem, SpecError> {
 pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Problem, SpecError> {
     let text = match std::str::from_utf8(bytes) {
         Ok(t) => t.to_string(),
-        Err(e) => return Err(SpecError::not_utf8(path, e.valid_up_to())),
+        Err(e) => return Err(SpecError::not_utf8(path, bytes, e.valid_up_to())),
     };
     validate::validate(path, text, sha256_hex(bytes), opts)
 }
 
 impl Problem {
+    /// A located error about X_init (`init`) or X_goal (`goal`), pointing at
+    /// its table in the spec, as validation's errors do.
+    pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
+        let mut probs = error::Problems::new(&self.source.path, &self.source.text);
+        for (set, message) in problems {
+            let span = if *set == "goal" {
+                self.source.goal_span.clone()
+            } else {
+                self.source.init_span.clone()
+            };
+            probs.add(span, set, message.clone());
+        }
+        probs.into_error(&self.source.path)
+    }
+
     /// Length scale used for geometric tolerances.
     pub fn scale(&self) -> f64 {
         let w = self.bounds.hi[0] - self.bounds.lo[0];

@@ -3,10 +3,32 @@
 //! Every value is `Spanned` so that validation can point into the source.
 //! Nothing here checks meaning; `validate` does that and is the only reader.
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer, de};
 use toml::Spanned;
 
-pub type P = Spanned<[f64; 2]>;
+pub type P = Spanned<Arr<f64, 2>>;
+
+/// A TOML array of exactly `N` elements: serde's `[T; N]` reads the first
+/// `N` and ignores any more, so `at = [1, 1, "z"]` would pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arr<T, const N: usize>(pub [T; N]);
+
+impl<'de, T: Deserialize<'de>, const N: usize> Deserialize<'de> for Arr<T, N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Vec<T> = Vec::deserialize(d)?;
+        let n = v.len();
+        v.try_into().map(Arr).map_err(|_| {
+            de::Error::invalid_length(n, &format!("an array of exactly {N} elements").as_str())
+        })
+    }
+}
+
+impl<T, const N: usize> std::ops::Deref for Arr<T, N> {
+    type Target = [T; N];
+    fn deref(&self) -> &[T; N] {
+        &self.0
+    }
+}
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -36,7 +58,7 @@ pub struct RawSpec {
 #[serde(deny_unknown_fields)]
 pub struct RawSpace {
     pub axes: Spanned<Vec<Spanned<String>>>,
-    pub bounds: Spanned<[[f64; 2]; 2]>,
+    pub bounds: Spanned<Arr<Arr<f64, 2>, 2>>,
     pub cell: Spanned<f64>,
 }
 
@@ -62,7 +84,7 @@ pub struct RawObstacle {
     #[serde(default)]
     pub to: Option<P>,
     #[serde(default)]
-    pub points: Option<Spanned<Vec<[f64; 2]>>>,
+    pub points: Option<Spanned<Vec<Arr<f64, 2>>>>,
     #[serde(default)]
     pub center: Option<P>,
     #[serde(default)]
@@ -72,7 +94,7 @@ pub struct RawObstacle {
     #[serde(default)]
     pub radius: Option<Spanned<f64>>,
     #[serde(default)]
-    pub holes: Option<Spanned<Vec<Vec<[f64; 2]>>>>,
+    pub holes: Option<Spanned<Vec<Vec<Arr<f64, 2>>>>>,
     #[serde(default)]
     pub inner: Option<Spanned<f64>>,
     #[serde(default)]
@@ -94,7 +116,7 @@ pub struct RawShape {
     #[serde(default)]
     pub to: Option<P>,
     #[serde(default)]
-    pub points: Option<Spanned<Vec<[f64; 2]>>>,
+    pub points: Option<Spanned<Vec<Arr<f64, 2>>>>,
     #[serde(default)]
     pub center: Option<P>,
     #[serde(default)]
@@ -104,7 +126,7 @@ pub struct RawShape {
     #[serde(default)]
     pub radius: Option<Spanned<f64>>,
     #[serde(default)]
-    pub holes: Option<Spanned<Vec<Vec<[f64; 2]>>>>,
+    pub holes: Option<Spanned<Vec<Vec<Arr<f64, 2>>>>>,
     #[serde(default)]
     pub inner: Option<Spanned<f64>>,
     #[serde(default)]
@@ -172,8 +194,8 @@ pub struct RawDynamics {
     #[serde(default)]
     pub initial_velocity: Option<Spanned<f64>>,
     #[serde(default)]
-    pub velocity_bounds: Option<Spanned<[f64; 2]>>,
-    pub accel_bounds: Spanned<[f64; 2]>,
+    pub velocity_bounds: Option<Spanned<Arr<f64, 2>>>,
+    pub accel_bounds: Spanned<Arr<f64, 2>>,
     pub dt: Spanned<f64>,
     pub horizon: Spanned<f64>,
     #[serde(default)]

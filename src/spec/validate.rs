@@ -3,7 +3,7 @@
 
 use super::error::Problems;
 use super::map::{OccupancyMap, classify, decode_pgm};
-use super::raw::{RawShape, RawSpec};
+use super::raw::{Arr, P, RawShape, RawSpec};
 use super::{Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv};
 use crate::geometry::{Aabb, Pt, Region, Shape};
 use geo::Validation;
@@ -22,7 +22,7 @@ pub(super) fn validate(
         Err(e) => {
             let span = e.span().unwrap_or(0..0);
             let msg = e.message().to_string();
-            let key = key_from_toml_message(&msg);
+            let key = key_of_error(&text, &span, &msg);
             let help = if msg.contains("unknown field") {
                 Some("SPEC-FORMAT.md lists every key a version-1 spec may use".to_string())
             } else {
@@ -158,6 +158,46 @@ pub(super) fn validate(
         }
     }
 
+    // the vertex budget, before any shape is built
+    let mut counts: Vec<(usize, std::ops::Range<usize>, String)> = raw
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let o = o.get_ref();
+            (
+                vertices(&o.points, &o.holes, &o.parts),
+                o.points.as_ref().map_or(o.kind.span(), |p| p.span()),
+                format!("obstacles[{i}].points"),
+            )
+        })
+        .collect();
+    for (set, r) in [("init", raw.init.get_ref()), ("goal", raw.goal.get_ref())] {
+        counts.push((
+            vertices(&r.points, &r.holes, &r.parts),
+            r.points.as_ref().map_or(r.kind.span(), |p| p.span()),
+            format!("{set}.points"),
+        ));
+    }
+    let total: usize = counts.iter().map(|c| c.0).sum();
+    if total as u64 > opts.vertex_budget
+        && let Some((n, span, key)) = counts.iter().max_by_key(|c| c.0)
+    {
+        probs.push(
+            span.clone(),
+            key,
+            format!(
+                "the shapes have {total} vertices in all ({n} here), above the budget of {} vertices",
+                opts.vertex_budget
+            ),
+            Some(format!(
+                "simplify the shapes, or raise the budget with --max-vertices (at most {})",
+                super::MAX_VERTEX_BUDGET
+            )),
+        );
+        return Err(probs.into_error(path));
+    }
+
     // [[obstacles]]
     let mut obstacles = Vec::new();
     let mut obstacle_spans = Vec::new();
@@ -216,7 +256,7 @@ pub(super) fn validate(
                 format!("resolution must be finite and > 0, got {res}"),
             );
         }
-        let origin = *m.origin.get_ref();
+        let origin = m.origin.get_ref().0;
         if !origin.iter().all(|v| v.is_finite()) {
             probs.add(m.origin.span(), "map.origin", "origin must be finite");
         }
@@ -265,7 +305,7 @@ pub(super) fn validate(
             .parent()
             .unwrap_or(Path::new("."))
             .join(m.image.get_ref());
-        match std::fs::read(&img) {
+        match crate::files::read_bounded(&img, crate::files::MAX_MAP_BYTES) {
             Err(e) => probs.push(
                 m.image.span(),
                 "map.image",
@@ -313,10 +353,15 @@ pub(super) fn validate(
     }
 
     // [dynamics]
-    let dynamics = raw
-        .dynamics
-        .as_ref()
-        .and_then(|d| dynamics(d.get_ref(), &axes2, goal.as_ref(), &mut probs));
+    let dynamics = raw.dynamics.as_ref().and_then(|d| {
+        dynamics(
+            d.get_ref(),
+            &axes2,
+            goal.as_ref(),
+            opts.step_budget,
+            &mut probs,
+        )
+    });
 
     // [train]
     let train = raw.train.as_ref().map(|t| train(t, &mut probs));
@@ -354,14 +399,73 @@ pub(super) fn validate(
     })
 }
 
-/// Best-effort key name from a toml/serde message ("unknown field `foo`").
-fn key_from_toml_message(msg: &str) -> String {
-    if let Some(rest) = msg.split("field `").nth(1)
-        && let Some(k) = rest.split('`').next()
-    {
-        return k.to_string();
+/// The key a TOML/serde error is about: the path of the innermost value
+/// whose span holds the error's (`obstacles[0].size`, `space.bounds[2]`),
+/// joined with the field a message names ("unknown field `foo`"); `toml`
+/// only for a document that does not parse at all.
+fn key_of_error(text: &str, span: &std::ops::Range<usize>, msg: &str) -> String {
+    let field = msg
+        .split("field `")
+        .nth(1)
+        .and_then(|rest| rest.split('`').next())
+        .map(str::to_string);
+    let path = toml::de::DeTable::parse(text)
+        .ok()
+        .map(|doc| {
+            let mut path = String::new();
+            key_path(doc.get_ref(), span, &mut path);
+            path
+        })
+        .filter(|p| !p.is_empty());
+    match (path, field) {
+        (Some(p), Some(f)) if p == f || p.ends_with(&format!(".{f}")) => p,
+        (Some(p), Some(f)) => format!("{p}.{f}"),
+        (Some(p), None) => p,
+        (None, Some(f)) => f,
+        (None, None) => "toml".to_string(),
     }
-    "toml".to_string()
+}
+
+/// The path (keys and array indices) of the innermost value in `table`
+/// whose span contains `span`. Tables opened by a header have no span
+/// around their keys, so every table is searched.
+fn key_path(table: &toml::de::DeTable, span: &std::ops::Range<usize>, path: &mut String) -> bool {
+    let inside = |s: std::ops::Range<usize>| s.start <= span.start && span.end <= s.end;
+    for (k, v) in table {
+        let len = path.len();
+        push_key(path, k.get_ref());
+        if value_path(v.get_ref(), span, path) || inside(v.span()) || inside(k.span()) {
+            return true;
+        }
+        path.truncate(len);
+    }
+    false
+}
+
+/// Like [`key_path`], below a value: true when the path now names a value
+/// inside it that holds `span`.
+fn value_path(v: &toml::de::DeValue, span: &std::ops::Range<usize>, path: &mut String) -> bool {
+    let inside = |s: std::ops::Range<usize>| s.start <= span.start && span.end <= s.end;
+    match v {
+        toml::de::DeValue::Table(t) => key_path(t, span, path),
+        toml::de::DeValue::Array(a) => a.iter().enumerate().any(|(i, e)| {
+            let len = path.len();
+            path.push_str(&format!("[{i}]"));
+            if value_path(e.get_ref(), span, path) || inside(e.span()) {
+                return true;
+            }
+            path.truncate(len);
+            false
+        }),
+        _ => false,
+    }
+}
+
+fn push_key(path: &mut String, k: &str) {
+    if !path.is_empty() {
+        path.push('.');
+    }
+    path.push_str(k);
 }
 
 fn allowed_keys(kind: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
@@ -405,8 +509,8 @@ fn present_keys(r: &RawShape) -> Vec<(&'static str, std::ops::Range<usize>)> {
     v
 }
 
-fn finite_pt(p: &Spanned<Pt>, key: &str, probs: &mut Problems) -> Option<Pt> {
-    let v = *p.get_ref();
+fn finite_pt(p: &P, key: &str, probs: &mut Problems) -> Option<Pt> {
+    let v = p.get_ref().0;
     if v.iter().all(|x| x.is_finite()) {
         Some(v)
     } else {
@@ -423,12 +527,12 @@ fn finite_pt(p: &Spanned<Pt>, key: &str, probs: &mut Problems) -> Option<Pt> {
 }
 
 fn finite_pts(
-    p: &Spanned<Vec<Pt>>,
+    p: &Spanned<Vec<Arr<f64, 2>>>,
     key: &str,
     min: usize,
     probs: &mut Problems,
 ) -> Option<Vec<Pt>> {
-    let v = p.get_ref();
+    let v: Vec<Pt> = p.get_ref().iter().map(|a| a.0).collect();
     if v.len() < min {
         probs.add(
             p.span(),
@@ -544,7 +648,7 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
         "rect" => {
             let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
             let sz = r.size.as_ref()?;
-            let size = *sz.get_ref();
+            let size = sz.get_ref().0;
             let size_ok = size.iter().all(|v| v.is_finite() && *v > 0.0);
             if !size_ok {
                 probs.add(
@@ -593,7 +697,7 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             let mut holes = Vec::new();
             if let Some(h) = &r.holes {
                 for (i, hole) in h.get_ref().iter().enumerate() {
-                    if hole.len() < 3 || !hole.iter().flatten().all(|x| x.is_finite()) {
+                    if hole.len() < 3 || !hole.iter().flat_map(|a| a.0).all(|x| x.is_finite()) {
                         probs.add(
                             h.span(),
                             &k(&format!("holes[{i}]")),
@@ -601,7 +705,7 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
                         );
                         return None;
                     }
-                    holes.push(hole.clone());
+                    holes.push(hole.iter().map(|a| a.0).collect());
                 }
             }
             let region = Region::new(outer, holes);
@@ -667,6 +771,7 @@ fn dynamics(
     d: &super::raw::RawDynamics,
     axes: &[String; 2],
     goal: Option<&Shape>,
+    step_budget: u64,
     probs: &mut Problems,
 ) -> Option<Dynamics> {
     let mut ok = true;
@@ -713,11 +818,19 @@ fn dynamics(
                 format!("horizon {h} is shorter than one step dt = {dt}"),
             );
             ok = false;
-        } else if h / dt > 1e6 {
-            probs.add(
+        } else if h / dt > step_budget as f64 {
+            probs.push(
                 d.horizon.span(),
                 "dynamics.horizon",
-                "horizon / dt exceeds 1e6 steps",
+                format!(
+                    "horizon {h} / dt {dt} = {:.0} steps, above the budget of {step_budget} steps",
+                    h / dt
+                ),
+                Some(format!(
+                    "use a horizon of at most {} or a larger dt, or raise the budget with --max-steps (at most {})",
+                    fmt_num(step_budget as f64 * dt),
+                    super::MAX_STEP_BUDGET
+                )),
             );
             ok = false;
         } else if whole_steps(h, dt).is_none() {
@@ -737,14 +850,14 @@ fn dynamics(
             ok = false;
         }
     }
-    let pair = |v: &Spanned<[f64; 2]>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
-        let x = *v.get_ref();
-        if x.iter().any(|a| a.is_nan()) || x[0] >= x[1] {
+    let pair = |v: &Spanned<Arr<f64, 2>>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
+        let x = v.get_ref().0;
+        if !x.iter().all(|a| a.is_finite()) || x[0] >= x[1] {
             probs.add(
                 v.span(),
                 key,
                 format!(
-                    "bounds must be [lo, hi] with lo < hi, got [{}, {}]",
+                    "bounds must be finite [lo, hi] with lo < hi (leave the key out for no bound), got [{}, {}]",
                     x[0], x[1]
                 ),
             );
@@ -967,4 +1080,27 @@ fn fmt_num(x: f64) -> String {
     } else {
         r.to_string()
     }
+}
+
+type RawPoints = Option<Spanned<Vec<Arr<f64, 2>>>>;
+
+/// Vertices of a raw shape: its points, its holes' points, its parts'.
+fn vertices(
+    points: &RawPoints,
+    holes: &Option<Spanned<Vec<Vec<Arr<f64, 2>>>>>,
+    parts: &Option<Spanned<Vec<Spanned<RawShape>>>>,
+) -> usize {
+    points.as_ref().map_or(0, |p| p.get_ref().len())
+        + holes
+            .as_ref()
+            .map_or(0, |h| h.get_ref().iter().map(Vec::len).sum())
+        + parts.as_ref().map_or(0, |ps| {
+            ps.get_ref()
+                .iter()
+                .map(|s| {
+                    let s = s.get_ref();
+                    vertices(&s.points, &s.holes, &s.parts)
+                })
+                .sum()
+        })
 }
