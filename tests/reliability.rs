@@ -372,3 +372,107 @@ fn an_interrupted_render_leaves_no_temporary_file() {
     }
     assert!(!tmp_exists(), "temporary file left behind");
 }
+
+/// Edits `run.json` of the run in `dir` with `f`.
+fn edit_run(dir: &Path, f: impl Fn(&mut serde_json::Value)) {
+    let p = dir.join("checkpoint/run.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).expect("read")).expect("json");
+    f(&mut v);
+    std::fs::write(&p, v.to_string()).expect("write");
+}
+
+#[test]
+fn checkpoints_are_validated_like_specs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = root().join("specs/pillar-point.toml");
+    let spec = spec.to_str().expect("utf-8");
+    let run = dir.path().join("run");
+    let run_s = run.to_str().expect("utf-8");
+    let r = topocert(&[
+        "train",
+        spec,
+        "--algo",
+        "sac",
+        "--force",
+        "--preset",
+        "quick",
+        "--iterations",
+        "40",
+        "--out",
+        run_s,
+        "--quiet",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let pristine = std::fs::read(run.join("checkpoint/run.json")).expect("read");
+    let v: serde_json::Value = serde_json::from_slice(&pristine).expect("json");
+    assert_eq!(v["checksums"]["state"].as_str().map(str::len), Some(64));
+    // a resume that would do nothing is refused, not a silent exit 0
+    for n in ["40", "20"] {
+        let r = topocert(&["train", spec, "--resume", run_s, "--iterations", n]);
+        refused(&r, &["would do nothing", "N > 40"]);
+    }
+    let act = |r: &Path| {
+        topocert(&[
+            "act",
+            r.to_str().expect("utf-8"),
+            "--spec",
+            spec,
+            "--start",
+            "0,0",
+        ])
+    };
+    assert!(act(&run).code <= 1, "the pristine run rolls out");
+    // absurd sizes in run.json are refused before anything is allocated
+    for (key, value, needle) in [
+        (
+            "hidden",
+            serde_json::json!(1_000_000_000u64),
+            "hidden must be at most 4096",
+        ),
+        (
+            "envs",
+            serde_json::json!(1_000_000_000u64),
+            "envs must be at most 65536",
+        ),
+        ("layers", serde_json::json!(0), "layers must be positive"),
+    ] {
+        edit_run(&run, |v| v["config"]["hyper"][key] = value.clone());
+        refused(&act(&run), &[needle]);
+        std::fs::write(run.join("checkpoint/run.json"), &pristine).expect("restore");
+    }
+    edit_run(&run, |v| {
+        v["progress"]["iteration"] = serde_json::json!(1_000_000)
+    });
+    refused(&act(&run), &["beyond the run's 40 iterations"]);
+    std::fs::write(run.join("checkpoint/run.json"), &pristine).expect("restore");
+    // a changed state or policy file fails its checksum
+    for file in ["state.safetensors", "policy.safetensors"] {
+        let p = run.join("checkpoint").join(file);
+        let good = std::fs::read(&p).expect("read");
+        let mut bad = good.clone();
+        let last = bad.len() - 1;
+        bad[last] ^= 1;
+        std::fs::write(&p, &bad).expect("write");
+        let r = topocert(&["train", spec, "--resume", run_s, "--iterations", "60"]);
+        refused(&r, &[file, "does not match run.json"]);
+        std::fs::write(&p, &good).expect("restore");
+    }
+    // a policy trained on another spec is refused by act and falsify
+    let other = root().join("specs/pillar-slanted.toml");
+    let other = other.to_str().expect("utf-8");
+    let r = topocert(&["act", run_s, "--spec", other, "--start", "0,0"]);
+    refused(&r, &["trained on another spec", "--other-spec"]);
+    let r = topocert(&["falsify", other, "--policy", run_s, "--starts", "3"]);
+    refused(&r, &["trained on another spec"]);
+    let r = topocert(&[
+        "act",
+        run_s,
+        "--spec",
+        other,
+        "--start",
+        "0,0",
+        "--other-spec",
+    ]);
+    assert!(r.code <= 1, "{}", r.stderr);
+}

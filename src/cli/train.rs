@@ -183,6 +183,16 @@ pub fn run(a: Args) -> u8 {
                     t.config.hyper.iterations = n;
                     t.agent.hyper.iterations = n;
                 }
+                if t.iteration >= t.config.hyper.iterations {
+                    eprintln!(
+                        "error: {} is at iteration {} and the run is {} iterations long: resuming would do nothing; give --iterations N with N > {}",
+                        dir.display(),
+                        t.iteration,
+                        t.config.hyper.iterations,
+                        t.iteration
+                    );
+                    return EXIT_BAD_INPUT;
+                }
                 eprintln!(
                     "resuming {} at iteration {} of {}",
                     dir.display(),

@@ -226,6 +226,25 @@ impl Hyper {
                 p.push(format!("{k} must be positive"));
             }
         }
+        for (k, v, max) in [
+            ("envs", self.envs, 65_536),
+            ("batch", self.batch, 65_536),
+            ("buffer", self.buffer, 10_000_000),
+            ("hidden", self.hidden, 4096),
+            ("layers", self.layers, 16),
+            ("components", self.components, 16),
+            ("eval_starts", self.eval_starts, 100_000),
+        ] {
+            if v > max {
+                p.push(format!("{k} must be at most {max}, got {v}"));
+            }
+        }
+        if self.iterations > 1_000_000_000 {
+            p.push(format!(
+                "iterations must be at most 1e9, got {}",
+                self.iterations
+            ));
+        }
         if self.batch > self.buffer {
             p.push(format!(
                 "batch ({}) must not exceed buffer ({})",

@@ -129,6 +129,80 @@ pub struct Progress {
 pub struct RunFile {
     pub config: RunConfig,
     pub progress: Progress,
+    /// sha256 of the checkpoint's tensor files (absent in runs written
+    /// before checksums; those load unchecked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checksums: Option<Checksums>,
+}
+
+/// sha256 of `policy.safetensors` and `state.safetensors`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checksums {
+    pub policy: String,
+    pub state: String,
+}
+
+/// Largest observation or action dimension a run file may declare.
+const MAX_DIM: usize = 4096;
+
+impl RunFile {
+    /// A run file is input like a spec: every value is checked before it
+    /// sizes an allocation or a loop.
+    fn validate(&self) -> Result<(), String> {
+        let c = &self.config;
+        c.hyper
+            .check()
+            .map_err(|e| format!("bad hyper-parameters: {e}"))?;
+        if !(1..=MAX_DIM).contains(&c.obs_dim) || !(1..=MAX_DIM).contains(&c.act_dim) {
+            return Err(format!(
+                "obs_dim {} and act_dim {} must be in 1..={MAX_DIM}",
+                c.obs_dim, c.act_dim
+            ));
+        }
+        let p = &self.progress;
+        if p.iteration > c.hyper.iterations {
+            return Err(format!(
+                "progress.iteration {} is beyond the run's {} iterations",
+                p.iteration, c.hyper.iterations
+            ));
+        }
+        if p.envs.len() != c.hyper.envs
+            || p.env_return.len() != c.hyper.envs
+            || p.env_worst_h.len() != c.hyper.envs
+        {
+            return Err(format!(
+                "{} environment states for envs = {}",
+                p.envs.len(),
+                c.hyper.envs
+            ));
+        }
+        if p.replay_len > c.hyper.buffer || p.replay_pos >= c.hyper.buffer.max(1) {
+            return Err(format!(
+                "replay_len {} / replay_pos {} do not fit buffer {}",
+                p.replay_len, p.replay_pos, c.hyper.buffer
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Verifies a tensor file against the run file's checksum, when it has one.
+fn verify_checksum(path: &Path, want: Option<&str>) -> Result<(), TrainError> {
+    let Some(want) = want else {
+        return Ok(());
+    };
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    let got = crate::spec::sha256_hex(&bytes);
+    if got != want {
+        return Err(TrainError::Checkpoint(format!(
+            "{}: sha256 {}… does not match run.json's {}… (the file was changed or is incomplete)",
+            path.display(),
+            &got[..12],
+            &want[..12.min(want.len())]
+        )));
+    }
+    Ok(())
 }
 
 /// One closed-loop rollout of the deterministic policy.
@@ -494,9 +568,17 @@ impl Trainer {
                 .collect::<std::collections::HashMap<_, _>>(),
             new.join("state.safetensors"),
         )?;
+        let sum = |name: &str| -> Result<String, TrainError> {
+            let p = new.join(name);
+            Ok(crate::spec::sha256_hex(&std::fs::read(&p).map_err(io(&p))?))
+        };
         let run = RunFile {
             config: self.config.clone(),
             progress: self.progress(),
+            checksums: Some(Checksums {
+                policy: sum("policy.safetensors")?,
+                state: sum("state.safetensors")?,
+            }),
         };
         let json = serde_json::to_string_pretty(&run).expect("run file serializes");
         let p = new.join("run.json");
@@ -535,9 +617,10 @@ impl Trainer {
             &run.config.preset,
             run.config.gate.clone(),
         )?;
-        load_networks(&mut t.agent, &ck)?;
+        load_networks(&mut t.agent, &ck, &run)?;
         let p = &run.progress;
         let sp = ck.join("state.safetensors");
+        verify_checksum(&sp, run.checksums.as_ref().map(|c| c.state.as_str()))?;
         let state = candle_core::safetensors::load(&sp, t.agent.device())
             .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
         t.agent
@@ -587,13 +670,17 @@ pub fn checkpoint_dir(dir: &Path) -> Result<PathBuf, TrainError> {
 pub fn read_run(ck: &Path) -> Result<RunFile, TrainError> {
     let p = ck.join("run.json");
     let text = crate::files::read_bounded(&p, crate::files::MAX_RUN_BYTES).map_err(io(&p))?;
-    serde_json::from_slice(&text).map_err(|e| {
+    let run: RunFile = serde_json::from_slice(&text).map_err(|e| {
         TrainError::Checkpoint(format!("{}: not a topocert run file: {e}", p.display()))
-    })
+    })?;
+    run.validate()
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", p.display())))?;
+    Ok(run)
 }
 
-fn load_networks(agent: &mut Agent, ck: &Path) -> Result<(), TrainError> {
+fn load_networks(agent: &mut Agent, ck: &Path, run: &RunFile) -> Result<(), TrainError> {
     let pp = ck.join("policy.safetensors");
+    verify_checksum(&pp, run.checksums.as_ref().map(|c| c.policy.as_str()))?;
     let nets = candle_core::safetensors::load(&pp, agent.device())
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", pp.display())))?;
     let wrap = |e: candle_core::Error| TrainError::Checkpoint(format!("{}: {e}", pp.display()));
@@ -666,6 +753,6 @@ pub fn load_policy_on(
         &mut rng,
         &Device::Cpu,
     )?;
-    load_networks(&mut agent, &ck)?;
+    load_networks(&mut agent, &ck, &run)?;
     Ok(Loaded { run, sim, agent })
 }
