@@ -14,6 +14,7 @@ pub mod falsify;
 pub mod files;
 pub mod geometry;
 pub mod grid;
+pub mod kernel;
 pub mod render;
 pub mod rl;
 pub mod sim;

@@ -31,7 +31,7 @@ pub struct Analysis {
 /// The class stage's result.
 #[derive(Debug, Clone)]
 pub enum ClassOutcome {
-    Done(classes::Analysis),
+    Done(Box<classes::Analysis>),
     Skipped(String),
 }
 
@@ -570,14 +570,7 @@ fn record_class_stats(report: &mut Report, outcome: &ClassOutcome, class_ms: f64
 /// A segment of X_init across the control axis: (progress p0, lo, hi).
 pub type Slice = (f64, f64, f64);
 
-/// The start regions the class analysis takes by slices (rect, polygon,
-/// disc, annulus); the certificate checker asks the same.
-pub fn is_sliced_region(s: &Shape) -> bool {
-    matches!(
-        s,
-        Shape::Rect { .. } | Shape::Polygon(_) | Shape::Disc { .. } | Shape::Annulus { .. }
-    )
-}
+pub use crate::kernel::starts::is_sliced_region;
 
 /// For a region X_init (rect, polygon, disc, annulus) with `[dynamics]`: the slices
 /// the class analysis looks at, nearest the obstacles first (the end of the
@@ -999,7 +992,7 @@ fn class_stage(
         g.h * opts.bisect_cells,
     );
     a.graph = graph;
-    ClassOutcome::Done(a)
+    ClassOutcome::Done(Box::new(a))
 }
 
 /// A segment or polyline X_init whose points lie at different progress:

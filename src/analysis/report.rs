@@ -5,29 +5,7 @@ use crate::spec::Problem;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    Infeasible,
-    ContinuousInfeasible,
-    ContinuousSuboptimal,
-    NoObstruction,
-    Inconclusive,
-    InvalidSpec,
-}
-
-impl Verdict {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Verdict::Infeasible => "infeasible",
-            Verdict::ContinuousInfeasible => "continuous-infeasible",
-            Verdict::ContinuousSuboptimal => "continuous-suboptimal",
-            Verdict::NoObstruction => "no-obstruction",
-            Verdict::Inconclusive => "inconclusive",
-            Verdict::InvalidSpec => "invalid-spec",
-        }
-    }
-}
+pub use crate::certificate::Verdict;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reason {

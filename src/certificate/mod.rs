@@ -3,138 +3,16 @@
 //! spec with exact geometry, never rasterizing it.
 
 pub mod rects;
+pub mod wire;
 
-use crate::classes::{self, Wall};
+pub use wire::*;
+
 use crate::geometry::{Aabb, Pt, Shape, Winding, winding_number};
+use crate::kernel::walls::{self, Wall};
+use crate::kernel::{exact, model, rows, starts};
 use crate::spec::{self, LoadOptions, Problem};
 use rects::Compressed;
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-pub const SCHEMA: &str = "topocert-certificate";
-pub const SCHEMA_VERSION: u32 = 1;
-
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct SpecRef {
-    /// Path of the spec, relative to the certificate file's folder when possible.
-    pub path: String,
-    pub sha256: String,
-    pub map_sha256: Option<String>,
-}
-
-/// A rectangle `[lo0, lo1, hi0, hi1]`.
-pub type RectArr = [f64; 4];
-
-pub fn rect_arr(b: &Aabb) -> RectArr {
-    [b.lo[0], b.lo[1], b.hi[0], b.hi[1]]
-}
-
-pub fn arr_rect(r: &RectArr) -> Aabb {
-    Aabb::new([r[0], r[1]], [r[2], r[3]])
-}
-
-/// One claim and the data that proves it.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum Claim {
-    /// X_init / X_goal lies in X_cstr: meets no (inflated) obstacle or map obstacle.
-    InsideCstr { id: String, set: String },
-    /// The set is noncontractible in X_cstr: `loop` lies in the set and winds
-    /// `winding` != 0 times around `point`, which lies in X_viol (`obstacle`).
-    Noncontractible {
-        id: String,
-        set: String,
-        #[serde(rename = "loop")]
-        loop_pts: Vec<Pt>,
-        point: Pt,
-        winding: i64,
-        obstacle: String,
-    },
-    /// The set is contractible in X_cstr. `method`: `open-curve`,
-    /// `loop-winds-zero`, or `rectangles` (closed rectangles inside X_cstr
-    /// whose union has no hole and covers the set).
-    Contractible {
-        id: String,
-        set: String,
-        method: String,
-        #[serde(default)]
-        rects: Vec<RectArr>,
-    },
-    /// No path in X_cstr joins `start` (a point of X_init) to X_goal: `start`
-    /// lies in the union of `region`, X_goal stays away from it, and every
-    /// boundary edge of `region` inside the box is covered by a `walls`
-    /// rectangle lying in X_viol.
-    Unreachable {
-        id: String,
-        start: Pt,
-        region: Vec<RectArr>,
-        walls: Vec<RectArr>,
-    },
-    /// Walls `[step, p, lo, hi]` (segments {p} x [lo, hi] in X_viol at the
-    /// progress of step `step` from starts at progress `p0`) and chains of
-    /// walls joined by spines in X_viol. Every feasible trajectory from such a
-    /// start has one side per chain: its class.
-    Walls {
-        id: String,
-        /// With a union X_init: the member the class claims are about (a
-        /// connected part of X_init), which `check` then takes as X_init.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        member: Option<usize>,
-        p0: f64,
-        walls: Vec<[f64; 4]>,
-        chains: Vec<Vec<usize>>,
-    },
-    /// From `start`, the exact zero-order-hold trajectory with accelerations
-    /// `accel` passes as class `sides` and reaches X_goal safely (re-simulated,
-    /// every step's box checked to lie in X_cstr).
-    ClassFeasible {
-        id: String,
-        label: String,
-        sides: Vec<bool>,
-        start: Pt,
-        accel: Vec<f64>,
-        cost: f64,
-    },
-    /// From `start`, no trajectory of class `sides` exists: `ray` proves the
-    /// outer LP (rebuilt from the spec and the walls) infeasible.
-    ClassInfeasible {
-        id: String,
-        label: String,
-        sides: Vec<bool>,
-        start: Pt,
-        ray: Vec<f64>,
-    },
-}
-
-impl Claim {
-    pub fn id(&self) -> &str {
-        match self {
-            Claim::InsideCstr { id, .. }
-            | Claim::Noncontractible { id, .. }
-            | Claim::Contractible { id, .. }
-            | Claim::Unreachable { id, .. }
-            | Claim::Walls { id, .. }
-            | Claim::ClassInfeasible { id, .. }
-            | Claim::ClassFeasible { id, .. } => id,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Certificate {
-    pub schema: String,
-    pub schema_version: u32,
-    pub tool_version: String,
-    pub spec: SpecRef,
-    pub verdict: String,
-    pub reason: Option<String>,
-    pub required_modes: Option<u32>,
-    /// The margin every "certainly" predicate keeps, in spec units.
-    pub tolerance: f64,
-    pub claims: Vec<Claim>,
-}
 
 /// The outcome of checking a certificate.
 #[derive(Debug, Clone, PartialEq)]
@@ -291,95 +169,92 @@ enum Proven {
     Nothing,
 }
 
-/// The verdicts a certificate may state whose claims prove nothing, and the
-/// `required_modes` each implies (they are reports, not proof claims).
-const UNPROVED: [(&str, Option<u32>); 3] = [
-    ("no-obstruction", Some(1)),
-    ("continuous-suboptimal", Some(1)),
-    ("inconclusive", None),
-];
+/// The `required_modes` a verdict implies. Proved verdicts: 2 for
+/// continuous-infeasible (a 1-mode policy is continuous; the claims say
+/// nothing about 3), none for infeasible (no policy works). Unproved
+/// verdicts (reports, not proof claims): 1 for no-obstruction and
+/// continuous-suboptimal (a continuous policy is not ruled out), none for
+/// inconclusive and invalid-spec.
+fn modes_of(v: Verdict) -> Option<u32> {
+    match v {
+        Verdict::ContinuousInfeasible => Some(2),
+        Verdict::NoObstruction | Verdict::ContinuousSuboptimal => Some(1),
+        Verdict::Infeasible | Verdict::Inconclusive | Verdict::InvalidSpec => None,
+    }
+}
 
 /// Ties the verdict, reason and `required_modes` to exactly what the claims
 /// prove: the strongest proved verdict, one of its reasons, and the modes it
-/// implies (2 for continuous-infeasible: a 1-mode policy is continuous and the
-/// claims say nothing about 3; none when no policy can work).
+/// implies ([`modes_of`]); an unproved verdict only when nothing is proved.
 fn check_verdict(
     p: &Problem,
     pc: &Problem,
     cert: &Certificate,
     chains: Option<&Vec<Vec<usize>>>,
 ) -> CheckOutcome {
+    let Some(verdict) = Verdict::parse(&cert.verdict) else {
+        return fail("verdict", format!("unknown verdict {:?}", cert.verdict));
+    };
     let (proven, notes) = match proven(pc, cert, chains) {
         Ok(x) => x,
         Err(why) => return fail("verdict", why),
     };
-    let verdict = cert.verdict.as_str();
     let reason = cert.reason.as_deref().unwrap_or("");
-    let (want, reasons, modes): (&str, &[&str], Option<u32>) = match &proven {
-        Proven::Infeasible(r) => ("infeasible", r, None),
-        Proven::ContinuousInfeasible(r) => ("continuous-infeasible", r, Some(2)),
-        Proven::Nothing => {
-            if verdict == "invalid-spec" {
-                return check_invalid_spec(p, cert);
-            }
-            let Some((_, modes)) = UNPROVED.iter().find(|(v, _)| *v == verdict) else {
-                return fail(
-                    "verdict",
-                    if ["infeasible", "continuous-infeasible"].contains(&verdict) {
-                        format!(
-                            "the claims do not prove {verdict} (reason {reason:?}){}",
-                            notes.iter().map(|n| format!(": {n}")).collect::<String>()
-                        )
-                    } else {
-                        format!("unknown verdict {verdict:?}")
-                    },
-                );
-            };
-            if PROOF_REASONS.contains(&reason) || reason.is_empty() {
+    let (want, reasons): (Verdict, &[&str]) = match &proven {
+        Proven::Infeasible(r) => (Verdict::Infeasible, r),
+        Proven::ContinuousInfeasible(r) => (Verdict::ContinuousInfeasible, r),
+        Proven::Nothing => match verdict {
+            Verdict::InvalidSpec => return check_invalid_spec(p, cert),
+            Verdict::Infeasible | Verdict::ContinuousInfeasible => {
                 return fail(
                     "verdict",
                     format!(
-                        "verdict {verdict} with reason {reason:?}, which the claims do not prove"
+                        "the claims do not prove {} (reason {reason:?}){}",
+                        verdict.as_str(),
+                        notes.iter().map(|n| format!(": {n}")).collect::<String>()
                     ),
                 );
             }
-            if cert.required_modes != *modes {
+            _ if PROOF_REASONS.contains(&reason) || reason.is_empty() => {
                 return fail(
                     "verdict",
                     format!(
-                        "verdict {verdict} implies required_modes {modes:?}, not {:?}",
-                        cert.required_modes
+                        "verdict {} with reason {reason:?}, which the claims do not prove",
+                        verdict.as_str()
                     ),
                 );
             }
-            return CheckOutcome::Valid {
-                claims: cert.claims.len(),
-            };
-        }
+            _ => (verdict, &[]),
+        },
     };
     if verdict != want {
         return fail(
             "verdict",
             format!(
-                "the claims prove {want} ({}), not {verdict:?}",
+                "the claims prove {} ({}), not {:?}",
+                want.as_str(),
+                reasons.join(", "),
+                cert.verdict
+            ),
+        );
+    }
+    if !reasons.is_empty() && !reasons.contains(&reason) {
+        return fail(
+            "verdict",
+            format!(
+                "the claims prove {} by {}, not by reason {reason:?}",
+                want.as_str(),
                 reasons.join(", ")
             ),
         );
     }
-    if !reasons.contains(&reason) {
+    if cert.required_modes != modes_of(want) {
         return fail(
             "verdict",
             format!(
-                "the claims prove {want} by {}, not by reason {reason:?}",
-                reasons.join(", ")
-            ),
-        );
-    }
-    if cert.required_modes != modes {
-        return fail(
-            "verdict",
-            format!(
-                "{want} implies required_modes {modes:?}, not {:?}",
+                "{} implies required_modes {:?}, not {:?}",
+                want.as_str(),
+                modes_of(want),
                 cert.required_modes
             ),
         );
@@ -495,7 +370,7 @@ fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String
     let Some(d) = &p.dynamics else {
         return Err("class claims need [dynamics]".into());
     };
-    if !crate::analysis::is_sliced_region(&p.init) {
+    if !starts::is_sliced_region(&p.init) {
         return Ok(());
     }
     let ca = 1 - d.progress_axis;
@@ -648,7 +523,7 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
 
 fn to_walls(p: &Problem, p0: f64, walls: &[[f64; 4]]) -> Result<Vec<Wall>, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
-    let n = classes::steps(d);
+    let n = model::steps(d);
     walls
         .iter()
         .enumerate()
@@ -658,13 +533,18 @@ fn to_walls(p: &Problem, p0: f64, walls: &[[f64; 4]]) -> Result<Vec<Wall>, Strin
                 return Err(format!("wall {i} has a bad step {step}"));
             }
             let step = step as usize;
-            if w[1] != classes::progress_at(d, p0, step) {
+            if w[1] != model::progress_at(d, p0, step) {
                 return Err(format!("wall {i} is not at the progress of step {step}"));
             }
             if !(w[2].is_finite() && w[3].is_finite() && w[2] <= w[3]) {
                 return Err(format!("wall {i} has a bad extent"));
             }
-            Ok(Wall::new(step, w[1], w[2], w[3]))
+            Ok(Wall {
+                step,
+                p: w[1],
+                lo: w[2],
+                hi: w[3],
+            })
         })
         .collect()
 }
@@ -687,7 +567,7 @@ fn check_walls(
         if let Some(pts) = slanted_init(p)
             && !pts
                 .iter()
-                .all(|q| classes::reached_within(d, q[d.progress_axis], w.p))
+                .all(|q| model::reached_within(d, q[d.progress_axis], w.p))
         {
             return Err(format!(
                 "wall {i} is not passed within the horizon from every start of X_init"
@@ -736,7 +616,7 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
     if let Some(pts) = slanted_init(p) {
-        let e = classes::slant_slack(p);
+        let e = model::slant_slack(p);
         let near = pts
             .windows(2)
             .any(|w| crate::geometry::dist_point_segment(start, w[0], w[1]) <= 0.5 * e);
@@ -752,7 +632,7 @@ pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
         Shape::Point(q) => vec![*q],
         Shape::Segment(a, b) => vec![*a, *b],
         Shape::Polyline(v) => v.clone(),
-        s if crate::analysis::is_sliced_region(s) => {
+        s if starts::is_sliced_region(s) => {
             // a region: the start lies on the slice at p0, inside with margin
             if start[pa] != p0 || !finite_pts(&[start]) {
                 return Err("the start must lie at progress p0 exactly".into());
@@ -810,13 +690,13 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
             return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
         }
         start_on_init(p, *p0, *start)?;
-        let (s0, c0) = classes::pc(d, *start);
-        classes::check_trajectory(p, d, s0, c0, accel)?;
+        let (s0, c0) = model::pc(d, *start);
+        model::check_trajectory(p, d, s0, c0, accel)?;
         // the trajectory passes every wall of each chain on the claimed side
         let ws = to_walls(p, *p0, wl)?;
-        classes::sides_hold(d, s0, c0, accel, &ws, chains, sides)?;
-        let (c, v) = classes::simulate(d, c0, accel);
-        let j = classes::cost_of(d, &c, &v, accel);
+        walls::sides_hold(d, s0, c0, accel, &ws, chains, sides)?;
+        let (c, v) = model::simulate(d, c0, accel);
+        let j = model::cost_of(d, &c, &v, accel);
         if (j - cost).abs() > 1e-6 * j.abs().max(1.0) {
             return Err(format!("the trajectory costs {j}, not {cost}"));
         }
@@ -838,9 +718,9 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
     if chains.iter().flatten().any(|&i| i >= ws.len()) {
         return Err("a chain names a missing wall".into());
     }
-    let (s0, c0) = classes::pc(d, *start);
-    let (rows, bounds) = classes::outer_rows(p, d, s0, &ws, chains, sides, c0, slack);
-    classes::exact::verify_ray(&rows, ray, &bounds)
+    let (s0, c0) = model::pc(d, *start);
+    let (rows, bounds) = rows::outer_rows(p, d, s0, &ws, chains, sides, c0, slack);
+    exact::verify_ray(&rows, ray, &bounds)
 }
 
 /// A simple loop inside X_cstr is contractible iff it winds zero times
@@ -948,21 +828,4 @@ fn check_unreachable(
         }
     }
     Ok(())
-}
-
-/// Path of `target` relative to folder `base` (for the certificate's spec path).
-pub fn relative_path(target: &Path, base: &Path) -> String {
-    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let (t, b) = (abs(target), abs(base));
-    let tc: Vec<_> = t.components().collect();
-    let bc: Vec<_> = b.components().collect();
-    let common = tc.iter().zip(&bc).take_while(|(x, y)| x == y).count();
-    let mut out = PathBuf::new();
-    for _ in common..bc.len() {
-        out.push("..");
-    }
-    for c in &tc[common..] {
-        out.push(c);
-    }
-    out.to_string_lossy().replace('\\', "/")
 }

@@ -3,7 +3,7 @@
 //! used, so the answers are exact.
 
 use crate::geometry::{Aabb, Shape};
-use crate::topology::label::{Window, label};
+use crate::kernel::label::{Window, label};
 
 /// The cells cut by every rectangle edge, with a frame around them.
 pub struct Compressed {

@@ -417,7 +417,7 @@ impl DagClasses {
     /// `cl`), the graph classes compatible with it: a class is, at every
     /// chain's hole it passes on one side only, on that side.
     pub fn matches(&self, cl: &super::Classes, sides: &[super::Sides]) -> Vec<Vec<usize>> {
-        let holes: Vec<u32> = cl.chains.iter().map(|c| cl.walls[c[0]].hole).collect();
+        let holes: Vec<u32> = cl.chains.iter().map(|c| cl.holes[c[0]]).collect();
         sides
             .iter()
             .map(|s| {
@@ -467,7 +467,7 @@ impl DagClasses {
     /// which no chain of walls lies (an obstacle between two time steps):
     /// their sides are not told apart by the convex programs.
     pub fn unseen(&self, cl: &super::Classes) -> Vec<String> {
-        let walled: BTreeSet<u32> = cl.chains.iter().map(|c| cl.walls[c[0]].hole).collect();
+        let walled: BTreeSet<u32> = cl.chains.iter().map(|c| cl.holes[c[0]]).collect();
         let fixed = self.fixed_holes();
         self.names
             .iter()

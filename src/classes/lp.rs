@@ -4,51 +4,27 @@
 //!
 //! Variables: c_0..c_N, v_0..v_N (outer LP), plus a_0..a_{N-1} (inner QP).
 
+pub use crate::kernel::rows::Rows;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-/// A linear system `A x (=|<=) b`: `eq` rows first, then `le` rows.
-#[derive(Debug, Clone, Default)]
-pub struct Rows {
-    pub n: usize,
-    /// (row entries (var, coeff), rhs)
-    pub eq: Vec<(Vec<(usize, f64)>, f64)>,
-    pub le: Vec<(Vec<(usize, f64)>, f64)>,
-}
-
-impl Rows {
-    pub fn new(n: usize) -> Self {
-        Rows {
-            n,
-            ..Default::default()
+/// The CSC matrix and right-hand side of `rows`.
+fn matrix(rows: &Rows) -> (CscMatrix<f64>, Vec<f64>) {
+    let (mut ii, mut jj, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (r, (row, rhs)) in rows.eq.iter().chain(rows.le.iter()).enumerate() {
+        for &(j, v) in row {
+            ii.push(r);
+            jj.push(j);
+            vv.push(v);
         }
+        b.push(*rhs);
     }
-    pub fn eq(&mut self, row: Vec<(usize, f64)>, rhs: f64) {
-        self.eq.push((row, rhs));
-    }
-    pub fn le(&mut self, row: Vec<(usize, f64)>, rhs: f64) {
-        self.le.push((row, rhs));
-    }
-    pub fn m(&self) -> usize {
-        self.eq.len() + self.le.len()
-    }
-    fn matrix(&self) -> (CscMatrix<f64>, Vec<f64>) {
-        let (mut ii, mut jj, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (r, (row, rhs)) in self.eq.iter().chain(self.le.iter()).enumerate() {
-            for &(j, v) in row {
-                ii.push(r);
-                jj.push(j);
-                vv.push(v);
-            }
-            b.push(*rhs);
-        }
-        (
-            CscMatrix::new_from_triplets(self.m(), self.n, ii, jj, vv),
-            b,
-        )
-    }
+    (
+        CscMatrix::new_from_triplets(rows.m(), rows.n, ii, jj, vv),
+        b,
+    )
 }
 
 /// What a solve found.
@@ -66,7 +42,7 @@ pub enum Outcome {
 /// Minimizes 1/2 x^T diag(p) x + q^T x subject to the rows.
 pub fn solve(rows: &Rows, p_diag: &[f64], q: &[f64]) -> Outcome {
     let n = rows.n;
-    let (a, b) = rows.matrix();
+    let (a, b) = matrix(rows);
     let pi: Vec<usize> = (0..n)
         .filter(|&i| p_diag.get(i).is_some_and(|v| *v != 0.0))
         .collect();

@@ -13,49 +13,23 @@
 //! walls, a *class* a side for every chain.
 
 pub mod dag;
-pub mod exact;
 pub mod lp;
 
-use crate::geometry::{Aabb, Pt};
+pub use crate::kernel::exact;
+pub use crate::kernel::model::{
+    check_trajectory, cost_of, crossing, pc, progress_at, pt, reached_within, simulate,
+    slant_slack, steps, time_at,
+};
+pub use crate::kernel::rows::outer_rows;
+pub use crate::kernel::walls::{Wall, sides_hold};
+
 use crate::grid::{Cstr, Grid, Member};
+use crate::kernel::rows::Rows;
 use crate::spec::{Dynamics, Problem};
 use crate::topology::label::Labels;
-use lp::{Outcome, Rows};
+use lp::Outcome;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// A wall {p} x [lo, hi] at step `step`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Wall {
-    pub step: usize,
-    pub p: f64,
-    pub lo: f64,
-    pub hi: f64,
-    pub obstacle: String,
-    hole: u32,
-}
-
-impl Wall {
-    /// The wall's ends, in the plane.
-    pub fn ends(&self, d: &Dynamics) -> (Pt, Pt) {
-        (pt(d, self.p, self.lo), pt(d, self.p, self.hi))
-    }
-    /// Its midpoint, where spines start and end.
-    pub fn mid(&self, d: &Dynamics) -> Pt {
-        pt(d, self.p, 0.5 * (self.lo + self.hi))
-    }
-    /// A wall read back from a certificate (obstacle and hole unknown).
-    pub fn new(step: usize, p: f64, lo: f64, hi: f64) -> Wall {
-        Wall {
-            step,
-            p,
-            lo,
-            hi,
-            obstacle: String::new(),
-            hole: u32::MAX,
-        }
-    }
-}
 
 /// The class structure of a problem for starts at progress `p0`.
 #[derive(Debug, Clone)]
@@ -63,6 +37,10 @@ pub struct Classes {
     pub p0: f64,
     pub steps: usize,
     pub walls: Vec<Wall>,
+    /// Per wall: the Blocked component (hole) it was cut from.
+    pub holes: Vec<u32>,
+    /// Per wall: the obstacle it lies in.
+    pub wall_obstacle: Vec<String>,
     /// Indices into `walls`, by increasing step.
     pub chains: Vec<Vec<usize>>,
     /// Human names for each chain's obstacle.
@@ -71,31 +49,6 @@ pub struct Classes {
 
 /// A class: for every chain, true = the side of larger control values.
 pub type Sides = Vec<bool>;
-
-/// The (progress, control) coordinates of a point.
-pub fn pc(d: &Dynamics, q: Pt) -> (f64, f64) {
-    (q[d.progress_axis], q[1 - d.progress_axis])
-}
-
-/// Number of steps N = horizon / dt: validation refuses a horizon that is
-/// not a whole number of steps and sets dt = T / N exactly.
-pub fn steps(d: &Dynamics) -> usize {
-    crate::spec::whole_steps(d.horizon, d.dt).unwrap_or(1)
-}
-
-/// The time of step k; step N is the horizon T itself.
-pub fn time_at(d: &Dynamics, k: usize) -> f64 {
-    if k >= steps(d) {
-        d.horizon
-    } else {
-        k as f64 * d.dt
-    }
-}
-
-/// Progress at step k.
-pub fn progress_at(d: &Dynamics, p0: f64, k: usize) -> f64 {
-    p0 + d.progress_rate * time_at(d, k)
-}
 
 /// Words for the two sides of an obstacle.
 pub fn side_word(p: &Problem, d: &Dynamics, up: bool) -> String {
@@ -204,22 +157,9 @@ impl Cols<'_> {
     }
 }
 
-/// The plane point at progress `p` and control value `c`.
-pub fn pt(d: &Dynamics, p: f64, c: f64) -> Pt {
-    if d.progress_axis == 0 { [p, c] } else { [c, p] }
-}
-
 /// Walls and chains from the grid, each piece re-checked with exact geometry.
 pub fn build(p: &Problem, d: &Dynamics, g: &Grid, p0: f64) -> Classes {
     build_until(p, d, g, p0, None)
-}
-
-/// Does a trajectory from progress `p0` pass progress `q` strictly inside
-/// its horizon (with a guard of 1e-9 of the horizon at both ends)?
-pub fn reached_within(d: &Dynamics, p0: f64, q: f64) -> bool {
-    let horizon = d.horizon;
-    let t = (q - p0) / d.progress_rate;
-    t >= 1e-9 * horizon && t <= horizon * (1.0 - 1e-9)
 }
 
 /// [`build`], keeping only the steps that starts at p0 and at progress
@@ -234,6 +174,8 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
     let n = steps(d);
     let blocked: Labels = crate::topology::blocked_labels(g);
     let mut walls: Vec<Wall> = Vec::new();
+    let mut holes: Vec<u32> = Vec::new();
+    let mut wall_obstacle: Vec<String> = Vec::new();
     for k in 1..=n {
         let pk = progress_at(d, p0, k);
         if behind.is_some_and(|b| !(reached_within(d, b, pk) && reached_within(d, p0, pk))) {
@@ -259,9 +201,9 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
                     p: pk,
                     lo,
                     hi,
-                    obstacle: name,
-                    hole,
                 });
+                holes.push(hole);
+                wall_obstacle.push(name);
             }
         }
     }
@@ -269,13 +211,12 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
     let mut chains: Vec<Vec<usize>> = Vec::new();
     let mut chain_of: Vec<usize> = vec![usize::MAX; walls.len()];
     for w in 0..walls.len() {
-        let (k, hole) = (walls[w].step, walls[w].hole);
-        let same_now = walls
-            .iter()
-            .filter(|x| x.step == k && x.hole == hole)
+        let (k, hole) = (walls[w].step, holes[w]);
+        let same_now = (0..walls.len())
+            .filter(|&x| walls[x].step == k && holes[x] == hole)
             .count();
         let prev: Vec<usize> = (0..w)
-            .filter(|&x| walls[x].step + 1 == k && walls[x].hole == hole)
+            .filter(|&x| walls[x].step + 1 == k && holes[x] == hole)
             .collect();
         let mut joined = false;
         if same_now == 1 && prev.len() == 1 {
@@ -294,14 +235,13 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
             chains.push(vec![w]);
         }
     }
-    let chain_obstacle = chains
-        .iter()
-        .map(|c| walls[c[0]].obstacle.clone())
-        .collect();
+    let chain_obstacle = chains.iter().map(|c| wall_obstacle[c[0]].clone()).collect();
     Classes {
         p0,
         steps: n,
         walls,
+        holes,
+        wall_obstacle,
         chains,
         chain_obstacle,
     }
@@ -320,10 +260,10 @@ impl Classes {
     pub fn one_chain_per_hole(&self) -> Classes {
         let mut keep: Vec<usize> = Vec::new();
         for (i, c) in self.chains.iter().enumerate() {
-            let h = self.walls[c[0]].hole;
+            let h = self.holes[c[0]];
             match keep
                 .iter()
-                .position(|&k| self.walls[self.chains[k][0]].hole == h)
+                .position(|&k| self.holes[self.chains[k][0]] == h)
             {
                 Some(at) if self.chains[keep[at]].len() < c.len() => keep[at] = i,
                 Some(_) => {}
@@ -342,7 +282,7 @@ impl Classes {
     /// when no chain lies on them.
     pub fn without_holes(&self, drop: &std::collections::BTreeSet<u32>) -> Classes {
         let keep: Vec<usize> = (0..self.chains.len())
-            .filter(|&i| !drop.contains(&self.walls[self.chains[i][0]].hole))
+            .filter(|&i| !drop.contains(&self.holes[self.chains[i][0]]))
             .collect();
         if keep.len() == self.chains.len() {
             return self.clone();
@@ -352,13 +292,14 @@ impl Classes {
 
     /// The chains `keep` (indices, increasing) with their walls.
     fn keep_chains(&self, keep: &[usize]) -> Classes {
-        let mut walls = Vec::new();
+        let mut picked: Vec<usize> = Vec::new();
         let mut chains = Vec::new();
         for &k in keep {
             let c = &self.chains[k];
-            chains.push((walls.len()..walls.len() + c.len()).collect());
-            walls.extend(c.iter().map(|&w| self.walls[w].clone()));
+            chains.push((picked.len()..picked.len() + c.len()).collect());
+            picked.extend(c.iter().copied());
         }
+        let walls: Vec<Wall> = picked.iter().map(|&w| self.walls[w]).collect();
         // walls by step, as `build` makes them
         let mut order: Vec<usize> = (0..walls.len()).collect();
         order.sort_by_key(|&w| walls[w].step);
@@ -370,15 +311,16 @@ impl Classes {
             .into_iter()
             .map(|c: Vec<usize>| c.into_iter().map(|w| at[w]).collect())
             .collect();
-        let walls: Vec<Wall> = order.iter().map(|&w| walls[w].clone()).collect();
+        let old: Vec<usize> = order.iter().map(|&w| picked[w]).collect();
+        let wall_obstacle: Vec<String> =
+            old.iter().map(|&w| self.wall_obstacle[w].clone()).collect();
         Classes {
             p0: self.p0,
             steps: self.steps,
-            chain_obstacle: chains
-                .iter()
-                .map(|c| walls[c[0]].obstacle.clone())
-                .collect(),
-            walls,
+            chain_obstacle: chains.iter().map(|c| wall_obstacle[c[0]].clone()).collect(),
+            walls: old.iter().map(|&w| self.walls[w]).collect(),
+            holes: old.iter().map(|&w| self.holes[w]).collect(),
+            wall_obstacle,
             chains,
         }
     }
@@ -392,292 +334,12 @@ pub fn all_classes(cl: &Classes) -> Vec<Sides> {
         .collect()
 }
 
-fn vel_bound(d: &Dynamics, k: usize) -> f64 {
-    let amax = d.accel_bounds[0].abs().max(d.accel_bounds[1].abs());
-    let vb = d.velocity_bounds[0].abs().max(d.velocity_bounds[1].abs());
-    if vb.is_finite() {
-        vb.max(d.initial_velocity.abs())
-    } else {
-        d.initial_velocity.abs() + amax * d.dt * k as f64 + 1.0
-    }
-}
-
-/// When a trajectory from progress `p0` passes the wall: `(k, tau)` with
-/// the crossing at t = k dt + tau, k < N (k = the wall's step and tau = 0
-/// when the wall sits at that step from this p0). `None` when the wall is
-/// not strictly ahead of the start or lies beyond the horizon.
-pub fn crossing(d: &Dynamics, p0: f64, w: &Wall) -> Option<(usize, f64)> {
-    let n = steps(d);
-    if w.step >= 1 && w.step <= n && progress_at(d, p0, w.step) == w.p {
-        return Some((w.step, 0.0));
-    }
-    let t = (w.p - p0) / d.progress_rate;
-    let horizon = d.horizon;
-    if !(t > 0.0 && t <= horizon) {
-        return None;
-    }
-    let k = ((t / d.dt).floor() as usize).min(n - 1);
-    Some((k, t - k as f64 * d.dt))
-}
-
-/// The start uncertainty a claim on a slanted piece of X_init carries: its
-/// start is a float within `slant_slack / 2` of the piece (no float point
-/// lies exactly on a slanted segment), and its outer LP holds for every
-/// start within `slant_slack` of it.
-pub fn slant_slack(p: &Problem) -> f64 {
-    1e-3 * p.tolerance()
-}
-
-/// The outer LP for one start and class, from exact data only (the spec's
-/// numbers and the walls). Variables c_0..c_N, v_0..v_N. Returns the rows and
-/// a bound |x_i| <= M_i every feasible point satisfies.
-///
-/// With `slack` e > 0 (starts on a slanted piece) the rows hold for every
-/// start within e of (p0, c0) in both coordinates: c_0 in [c0 - e, c0 + e],
-/// and each wall's crossing time known within e / |rate|.
-#[allow(clippy::too_many_arguments)]
-pub fn outer_rows(
-    p: &Problem,
-    d: &Dynamics,
-    p0: f64,
-    walls: &[Wall],
-    chains: &[Vec<usize>],
-    sides: &[bool],
-    c0: f64,
-    slack: f64,
-) -> (Rows, Vec<f64>) {
-    let n = steps(d);
-    let ci = |k: usize| k;
-    let vi = |k: usize| n + 1 + k;
-    let mut r = Rows::new(2 * (n + 1));
-    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
-    let dt = d.dt;
-    if slack > 0.0 {
-        r.le(vec![(ci(0), 1.0)], c0 + slack);
-        r.le(vec![(ci(0), -1.0)], -(c0 - slack));
-    } else {
-        r.eq(vec![(ci(0), 1.0)], c0);
-    }
-    r.eq(vec![(vi(0), 1.0)], d.initial_velocity);
-    // |e| <= w dt^2/4 with e = c1 - c0 - v0 dt/2 - v1 dt/2
-    // every right-hand side is rounded outward (relative 1e-12), so the LP
-    // with f64 data still contains every real trajectory
-    let up = |x: f64| x + x.abs() * 1e-12;
-    let w = up(0.5 * (hi - lo) * dt * dt / 4.0);
-    let half = 0.5 * dt;
-    for k in 0..n {
-        r.le(vec![(vi(k + 1), 1.0), (vi(k), -1.0)], up(hi * dt));
-        r.le(vec![(vi(k + 1), -1.0), (vi(k), 1.0)], up(-(lo * dt)));
-        r.le(
-            vec![
-                (ci(k + 1), 1.0),
-                (ci(k), -1.0),
-                (vi(k), -half),
-                (vi(k + 1), -half),
-            ],
-            w,
-        );
-        r.le(
-            vec![
-                (ci(k + 1), -1.0),
-                (ci(k), 1.0),
-                (vi(k), half),
-                (vi(k + 1), half),
-            ],
-            w,
-        );
-    }
-    let ca = 1 - d.progress_axis;
-    let (blo, bhi) = (p.bounds.lo[ca], p.bounds.hi[ca]);
-    for k in 1..=n {
-        r.le(vec![(ci(k), 1.0)], bhi);
-        r.le(vec![(ci(k), -1.0)], -blo);
-        if d.velocity_bounds[1].is_finite() {
-            r.le(vec![(vi(k), 1.0)], d.velocity_bounds[1]);
-        }
-        if d.velocity_bounds[0].is_finite() {
-            r.le(vec![(vi(k), -1.0)], -d.velocity_bounds[0]);
-        }
-    }
-    // the wall sits at the f64 progress of step k; the real trajectory passes
-    // it within rounding of t_k, so the side constraint keeps a margin.
-    // Between steps (a wall at t = t_k + tau) bounded acceleration gives
-    // c_k + v_k tau + lo tau^2/2 <= c(t) <= c_k + v_k tau + hi tau^2/2, so
-    // above the wall needs c_k + tau v_k >= hi_w - hi tau^2/2 and below it
-    // c_k + tau v_k <= lo_w - lo tau^2/2; a crossing time known within
-    // delta = e / |rate| moves these by at most delta (V_k + |a| (tau + delta/2)).
-    // A wall the start does not reach within the horizon is left out (fewer
-    // rows: still every real trajectory).
-    let margin = p.tolerance();
-    let delta = slack / d.progress_rate.abs();
-    for (chain, above) in chains.iter().zip(sides) {
-        for &wi in chain {
-            let wl = &walls[wi];
-            let Some((k, tau)) = crossing(d, p0, wl) else {
-                continue;
-            };
-            let acc = if *above { hi } else { lo };
-            let extra = if delta > 0.0 {
-                up(delta * (vel_bound(d, k) + acc.abs() * (tau + delta)))
-            } else {
-                0.0
-            };
-            let bend = 0.5 * acc * tau * tau;
-            let mut row = vec![(ci(k), 1.0)];
-            if tau != 0.0 {
-                row.push((vi(k), tau));
-            }
-            if *above {
-                let row = row.into_iter().map(|(j, v)| (j, -v)).collect();
-                r.le(row, -(wl.hi - margin - bend - extra));
-            } else {
-                r.le(row, wl.lo + margin - bend + extra);
-            }
-        }
-    }
-    let gb = p.goal.bbox();
-    r.le(vec![(ci(n), 1.0)], gb.hi[ca]);
-    r.le(vec![(ci(n), -1.0)], -gb.lo[ca]);
-    // the progress at T is fixed: outside X_goal's extent along the
-    // progress axis (with a margin for the rounding of p0 + rate T), no
-    // trajectory ends in X_goal, which the LP says with v_0 <= v0 - 1
-    // against the row v_0 = v0
-    let pa = d.progress_axis;
-    let pn = progress_at(d, p0, n);
-    let end_slack = 1e-9 * (1.0 + pn.abs()) + slack;
-    if pn < gb.lo[pa] - end_slack || pn > gb.hi[pa] + end_slack {
-        r.le(vec![(vi(0), 1.0)], d.initial_velocity - 1.0);
-    }
-    let cm = blo.abs().max(bhi.abs()).max(c0.abs() + slack);
-    let mut bounds = vec![cm; n + 1];
-    bounds.extend((0..=n).map(|k| vel_bound(d, k)));
-    (r, bounds)
-}
-
 /// A trajectory of the exact zero-order-hold dynamics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     pub c0: f64,
     pub accel: Vec<f64>,
     pub cost: f64,
-}
-
-/// Re-simulates a trajectory and returns (c_k, v_k) for k = 0..N.
-pub fn simulate(d: &Dynamics, c0: f64, accel: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let mut c = vec![c0];
-    let mut v = vec![d.initial_velocity];
-    for a in accel {
-        let (ck, vk) = (c[c.len() - 1], v[v.len() - 1]);
-        c.push(ck + vk * d.dt + 0.5 * a * d.dt * d.dt);
-        v.push(vk + a * d.dt);
-    }
-    (c, v)
-}
-
-pub fn cost_of(d: &Dynamics, c: &[f64], v: &[f64], a: &[f64]) -> f64 {
-    let w = &d.cost;
-    (0..a.len())
-        .map(|k| {
-            d.dt * (w.track * (c[k] - d.reference).powi(2)
-                + w.speed * (v[k] - d.speed_reference).powi(2)
-                + w.effort * a[k] * a[k])
-        })
-        .sum()
-}
-
-/// Is the motion of one step during [ta, tb] inside X_cstr? The box spanned
-/// by its progress and its control range (chord range plus the parabola's
-/// bulge |a| (tb - ta)^2 / 8) must be free; halves are tried when it is not.
-#[allow(clippy::too_many_arguments)]
-fn step_is_free(
-    p: &Problem,
-    d: &Dynamics,
-    pk: f64,
-    ck: f64,
-    vk: f64,
-    a: f64,
-    ta: f64,
-    tb: f64,
-    depth: u32,
-) -> bool {
-    let tol = p.tolerance();
-    let at = |t: f64| ck + vk * t + 0.5 * a * t * t;
-    let (ca, cb) = (at(ta), at(tb));
-    let dev = a.abs() * (tb - ta) * (tb - ta) / 8.0 + tol;
-    let (cl, ch) = (ca.min(cb) - dev, ca.max(cb) + dev);
-    let (xa, xb) = (pk + d.progress_rate * ta, pk + d.progress_rate * tb);
-    let b = if d.progress_axis == 0 {
-        Aabb::new([xa, cl], [xb, ch])
-    } else {
-        Aabb::new([cl, xa], [ch, xb])
-    };
-    if p.box_is_free(&b) {
-        return true;
-    }
-    if depth >= 10 {
-        return false;
-    }
-    let tm = 0.5 * (ta + tb);
-    step_is_free(p, d, pk, ck, vk, a, ta, tm, depth + 1)
-        && step_is_free(p, d, pk, ck, vk, a, tm, tb, depth + 1)
-}
-
-/// Checks with exact geometry that a trajectory from (p0, c0) is safe in
-/// continuous time and ends in X_goal (see [`step_is_free`]).
-pub fn check_trajectory(
-    p: &Problem,
-    d: &Dynamics,
-    p0: f64,
-    c0: f64,
-    accel: &[f64],
-) -> Result<(), String> {
-    let n = steps(d);
-    if accel.len() != n {
-        return Err(format!("{} accelerations for {n} steps", accel.len()));
-    }
-    let tol = p.tolerance();
-    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
-    if let Some(k) = accel
-        .iter()
-        .position(|a| !a.is_finite() || *a < lo || *a > hi)
-    {
-        return Err(format!("acceleration {k} is outside accel_bounds"));
-    }
-    let (c, v) = simulate(d, c0, accel);
-    if let Some(k) = v
-        .iter()
-        .position(|x| *x < d.velocity_bounds[0] - tol || *x > d.velocity_bounds[1] + tol)
-    {
-        return Err(format!("velocity at step {k} is outside velocity_bounds"));
-    }
-    for k in 0..n {
-        if !step_is_free(
-            p,
-            d,
-            progress_at(d, p0, k),
-            c[k],
-            v[k],
-            accel[k],
-            0.0,
-            d.dt,
-            0,
-        ) {
-            return Err(format!(
-                "step {k} (from progress {:.3}) may leave X_cstr",
-                progress_at(d, p0, k)
-            ));
-        }
-    }
-    let end = pt(d, progress_at(d, p0, n), c[n]);
-    let in_goal = if p.goal.is_curve() {
-        p.goal.dist_point(end) <= tol
-    } else {
-        p.goal.contains_point(end, 0.0, tol)
-    };
-    if !in_goal {
-        return Err(format!("the end point {end:?} is not certainly in X_goal"));
-    }
-    Ok(())
 }
 
 /// A piece of the inner corridor: during [ta, tb] of its step, the control
@@ -707,7 +369,7 @@ fn corridor(
     let n = cl.steps;
     let mut hole_side: Vec<(u32, bool)> = Vec::new();
     for (chain, up) in cl.chains.iter().zip(sides) {
-        let h = cl.walls[chain[0]].hole;
+        let h = cl.holes[chain[0]];
         match hole_side.iter().find(|(x, _)| *x == h) {
             Some((_, s)) if s != up => return None,
             Some(_) => {}
@@ -884,43 +546,6 @@ pub fn prepare(
     let corridor = corridor(d, g, cl, sides, blocked, p0)?;
     let goal = goal_interval(p, d, g, progress_at(d, p0, cl.steps))?;
     Some(Prepared { corridor, goal })
-}
-
-/// Does the trajectory pass every wall of each chain on the claimed side
-/// (at its crossing time, exactly from the zero-order-hold motion)? A wall
-/// it does not reach within the horizon fails: its side is unknown.
-pub fn sides_hold(
-    d: &Dynamics,
-    p0: f64,
-    c0: f64,
-    accel: &[f64],
-    walls: &[Wall],
-    chains: &[Vec<usize>],
-    sides: &[bool],
-) -> Result<(), String> {
-    let (c, v) = simulate(d, c0, accel);
-    for (chain, above) in chains.iter().zip(sides) {
-        for &wi in chain {
-            let w = walls.get(wi).ok_or("a chain names a missing wall")?;
-            let Some((k, tau)) = crossing(d, p0, w) else {
-                return Err(format!(
-                    "the trajectory does not pass wall {wi} within the horizon"
-                ));
-            };
-            let a = accel.get(k).copied().unwrap_or(0.0);
-            let ck = if tau == 0.0 {
-                c[k]
-            } else {
-                c[k] + v[k] * tau + 0.5 * a * tau * tau
-            };
-            if (*above && ck <= w.hi) || (!*above && ck >= w.lo) {
-                return Err(format!(
-                    "the trajectory is not on the claimed side of wall {wi}"
-                ));
-            }
-        }
-    }
-    Ok(())
 }
 
 fn inner_prepared(

@@ -3,7 +3,7 @@
 //! variable bounds |x_i| <= M_i valid for every feasible point, the system is
 //! infeasible when b^T y < -sum_i |r_i| M_i.
 
-use super::lp::Rows;
+use super::rows::Rows;
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{Signed, Zero};

@@ -1,0 +1,15 @@
+//! The trusted kernel: everything `certificate::check` relies on besides the
+//! spec and exact geometry. It never sees the grid, the topology or a
+//! solver: the dynamics model ([`model`]), walls and sides ([`walls`]), the
+//! outer LP as exact data ([`rows`]), the Farkas-ray verification in exact
+//! rational arithmetic ([`exact`]), the connected-component labeling that
+//! decides whether a union of rectangles has a hole ([`label`]) and how X_init is taken apart
+//! ([`starts`]). The class analysis builds its programs from the same
+//! functions, so producer and checker cannot disagree on the model.
+
+pub mod exact;
+pub mod label;
+pub mod model;
+pub mod rows;
+pub mod starts;
+pub mod walls;
