@@ -511,20 +511,6 @@ fn goal_interval(p: &Problem, d: &Dynamics, g: &Grid, pn: f64) -> Option<(f64, f
     best
 }
 
-/// The inner QP: a real safe trajectory of the class with the least cost.
-pub fn inner(
-    p: &Problem,
-    d: &Dynamics,
-    g: &Grid,
-    cl: &Classes,
-    blocked: &Labels,
-    sides: &[bool],
-    c0: f64,
-) -> Option<Trajectory> {
-    let prep = prepare(p, d, g, cl, blocked, sides, cl.p0)?;
-    inner_prepared(p, d, cl, &prep, cl.p0, c0)
-}
-
 /// What the inner QP of a class needs that does not depend on the start.
 #[derive(Debug, Clone)]
 pub struct Prepared {

@@ -218,11 +218,6 @@ impl Problem {
     pub fn tolerance(&self) -> f64 {
         tolerance_for(&self.bounds)
     }
-
-    /// Index of an axis name.
-    pub fn axis_index(&self, name: &str) -> Option<usize> {
-        self.axes.iter().position(|a| a == name)
-    }
 }
 
 /// The outward tolerance for a box: 1e-9 of its larger extent.
