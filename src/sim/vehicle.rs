@@ -104,17 +104,20 @@ impl Vehicle {
     }
 
     /// The ego starts at heading 0 and 3 m/s; bypass: at the start point
-    /// (x, y); encounter: at x = the start's control coordinate, y = 0. The
-    /// reference starts level with the ego and runs at 3 m/s along y = 0.
+    /// (x, y), with the reference starting level with it; encounter: at x =
+    /// the start's control coordinate (the offset dx0 in [-8, 8]), y = 0,
+    /// with the reference starting at the origin, as the published
+    /// implementation places it (the crossing car is 13 m ahead of the
+    /// reference, not of the ego). The reference runs at 3 m/s along y = 0.
     pub fn reset(&self, start: Pt) -> State {
-        let (x, y) = match self.task {
-            Task::Bypass { .. } => (start[0], start[1]),
-            Task::Encounter => (start[1], 0.0),
+        let (x, y, anchor) = match self.task {
+            Task::Bypass { .. } => (start[0], start[1], start[0]),
+            Task::Encounter => (start[1], 0.0, 0.0),
         };
         State {
             x: [x, y, 0.0, REF_SPEED, 0.0, 0.0],
             t: 0,
-            anchor: x,
+            anchor,
         }
     }
 
@@ -208,15 +211,29 @@ impl Vehicle {
         let dphi = wrap(s.x[2] - r[2]);
         let du = s.x[3] - r[3];
         let w0 = s.x[5];
-        let mut reward = 0.5
-            - 0.01
-                * (2.0 * dx * dx
-                    + 2.0 * dy * dy
-                    + 500.0 * dphi * dphi
-                    + 50.0 * du * du
-                    + 1000.0 * w0 * w0
-                    + 1000.0 * delta * delta
-                    + 50.0 * ax * ax);
+        let mut reward = match self.task {
+            Task::Bypass { .. } => {
+                0.5 - 0.01
+                    * (2.0 * dx * dx
+                        + 2.0 * dy * dy
+                        + 500.0 * dphi * dphi
+                        + 50.0 * du * du
+                        + 1000.0 * w0 * w0
+                        + 1000.0 * delta * delta
+                        + 50.0 * ax * ax)
+            }
+            // the published Encounter reward: no dx term (the ego may pass
+            // first or yield), |dy| instead of dy^2, a tenth of the speed weight
+            Task::Encounter => {
+                0.5 - 0.01
+                    * (50.0 * dy.abs()
+                        + 500.0 * dphi * dphi
+                        + 5.0 * du * du
+                        + 1000.0 * w0 * w0
+                        + 1000.0 * delta * delta
+                        + 50.0 * ax * ax)
+            }
+        };
         s.x = dynamics(&s.x, delta, ax);
         s.t += 1;
         let h = self.constraint(s);
@@ -387,6 +404,52 @@ mod tests {
         s.anchor = 10.0;
         let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
         assert!(st.h > 0.0 && (st.reward - (0.5 - PENALTY)).abs() < 1e-12);
+    }
+
+    fn encounter() -> Vehicle {
+        let p = spec::load(Path::new("specs/encounter.toml"), &LoadOptions::default())
+            .expect("encounter spec");
+        Vehicle::new(&p).expect("vehicle")
+    }
+
+    #[test]
+    fn encounter_reward_is_the_published_formula() {
+        let v = encounter();
+        // the reference starts at the origin, not at the ego's start
+        let s = v.reset([0.0, -5.0]);
+        assert_eq!((s.x[0], s.x[1], s.anchor), (-5.0, 0.0, 0.0));
+        // a constructed state: 5 m behind the reference, 0.4 m left of it,
+        // heading 0.1, 3.5 m/s, yaw rate 0.05; action (0.2, -0.4) in [-1, 1]
+        let mut s = State {
+            x: [-5.0, 0.4, 0.1, 3.5, 0.02, 0.05],
+            t: 0,
+            anchor: 0.0,
+        };
+        let st = v.step(&mut s, [0.2, -0.4], Mode::Eval);
+        let (delta, ax) = (0.2 * 0.5, -0.4 * 1.5);
+        // 0.5 - 0.01 (50 |dy| + 500 dphi^2 + 5 du^2 + 1000 w^2 + 1000 delta^2 + 50 a_x^2),
+        // no dx term: 5 m behind costs nothing
+        let want = 0.5
+            - 0.01
+                * (50.0 * 0.4
+                    + 500.0 * 0.01
+                    + 5.0 * 0.25
+                    + 1000.0 * 0.0025
+                    + 1000.0 * delta * delta
+                    + 50.0 * ax * ax);
+        assert!((st.reward - want).abs() < 1e-12, "{} vs {want}", st.reward);
+        assert!(st.h < 0.0 && !st.terminal);
+        // the Bypass formula at the same state would charge 2 dx^2 = 50 for dx = -5
+        let bypass = 0.5
+            - 0.01
+                * (2.0 * 25.0
+                    + 2.0 * 0.16
+                    + 500.0 * 0.01
+                    + 50.0 * 0.25
+                    + 1000.0 * 0.0025
+                    + 1000.0 * delta * delta
+                    + 50.0 * ax * ax);
+        assert!(st.reward - bypass > 0.4, "{} vs {bypass}", st.reward);
     }
 
     #[test]
