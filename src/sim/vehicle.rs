@@ -244,7 +244,9 @@ impl Vehicle {
         let (dx, dy) = (s.x[0] - r[0], s.x[1] - r[1]);
         let terminal = match self.task {
             Task::Bypass { .. } => dx.abs() > 20.0 || dy.abs() > 10.0,
-            Task::Encounter => dy.abs() > 2.0,
+            // the published Encounter ends also 20 m from the reference along
+            // the road (judge_done of pyth_encounter_data.py)
+            Task::Encounter => dx.abs() > 20.0 || dy.abs() > 2.0,
         };
         if terminal {
             reward += FAIL_REWARD;
@@ -450,6 +452,30 @@ mod tests {
                     + 1000.0 * delta * delta
                     + 50.0 * ax * ax);
         assert!(st.reward - bypass > 0.4, "{} vs {bypass}", st.reward);
+    }
+
+    #[test]
+    fn encounter_ends_twenty_metres_from_the_reference() {
+        let v = encounter();
+        let at = |x: f64| State {
+            x: [x, 0.0, 0.0, 3.0, 0.0, 0.0],
+            t: 0,
+            anchor: 0.0,
+        };
+        // after the step the reference is at 0.3 and the ego at x + 0.3
+        let mut s = at(-20.05);
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!(st.terminal && st.done && st.reward < -99.0);
+        let mut s = at(-19.95);
+        assert!(!v.step(&mut s, [0.0, 0.0], Mode::Eval).terminal);
+        let mut s = at(20.05);
+        assert!(v.step(&mut s, [0.0, 0.0], Mode::Eval).terminal);
+        // and 2 m off the road, as before
+        let mut s = State {
+            x: [0.0, 2.05, 0.0, 3.0, 0.0, 0.0],
+            ..at(0.0)
+        };
+        assert!(v.step(&mut s, [0.0, 0.0], Mode::Eval).terminal);
     }
 
     #[test]
