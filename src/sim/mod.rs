@@ -32,7 +32,9 @@ pub struct State {
 /// What one step returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
-    /// Reward including the constraint penalty.
+    /// Reward including the constraint penalty (the vehicle judges the
+    /// state before the step, as the published code does; the point mass
+    /// whole motion of the step).
     pub reward: f64,
     /// Constraint value after the step: > 0 is a violation.
     pub h: f64,

@@ -211,6 +211,9 @@ impl Vehicle {
         let dphi = wrap(s.x[2] - r[2]);
         let du = s.x[3] - r[3];
         let w0 = s.x[5];
+        // the penalty judges the state the action is applied in, as the
+        // published compute_reward does (it runs before the dynamics)
+        let h_before = self.constraint(s);
         let mut reward = match self.task {
             Task::Bypass { .. } => {
                 0.5 - 0.01
@@ -237,7 +240,7 @@ impl Vehicle {
         s.x = dynamics(&s.x, delta, ax);
         s.t += 1;
         let h = self.constraint(s);
-        if h > mode.margin() {
+        if h_before > mode.margin() {
             reward -= PENALTY;
         }
         let r = self.reference(s, 0);
@@ -476,6 +479,39 @@ mod tests {
             ..at(0.0)
         };
         assert!(v.step(&mut s, [0.0, 0.0], Mode::Eval).terminal);
+    }
+
+    #[test]
+    fn the_penalty_judges_the_state_before_the_step() {
+        let v = bypass();
+        // heading 0 at 3 m/s on the reference behind the car: h = 2 r - 7.2 + x
+        let at = |x: f64| State {
+            x: [x, 0.0, 0.0, 3.0, 0.0, 0.0],
+            t: 0,
+            anchor: x,
+        };
+        // x = 4.2: h = -0.172 before (beyond the training margin -0.1), +0.128 after
+        let mut s = at(4.2);
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Train);
+        assert!(
+            (st.h - (2.0 * DISC_RADIUS - 7.2 + 4.5)).abs() < 1e-9,
+            "{}",
+            st.h
+        );
+        assert!(
+            st.h > 0.0 && (st.reward - 0.5).abs() < 1e-12,
+            "{}",
+            st.reward
+        );
+        // x = 4.5: violated before the step, penalized
+        let mut s = at(4.5);
+        let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
+        assert!((st.reward - (0.5 - PENALTY)).abs() < 1e-12, "{}", st.reward);
+        // x = 4.3: h = -0.072 before, inside the training margin only
+        let mut s = at(4.3);
+        assert!((v.step(&mut s, [0.0, 0.0], Mode::Train).reward - (0.5 - PENALTY)).abs() < 1e-12);
+        let mut s = at(4.3);
+        assert!((v.step(&mut s, [0.0, 0.0], Mode::Eval).reward - 0.5).abs() < 1e-12);
     }
 
     #[test]
