@@ -182,16 +182,29 @@ impl Controller for Agent {
     }
 }
 
-/// Rolls a deterministic controller out from every start, in lockstep.
+/// Rolls a deterministic controller out from every start, in lockstep,
+/// with the spec's own obstacles.
 pub fn rollouts(
     sim: &Sim,
     agent: &dyn Controller,
     starts: &[Pt],
     trace: bool,
 ) -> Result<Vec<Rollout>, TrainError> {
+    let states: Vec<State> = starts.iter().map(|&s| sim.reset(s)).collect();
+    rollouts_from(sim, agent, starts, states, trace)
+}
+
+/// As [`rollouts`], from given initial states (`states[i]` the reset of
+/// `starts[i]`).
+pub fn rollouts_from(
+    sim: &Sim,
+    agent: &dyn Controller,
+    starts: &[Pt],
+    mut states: Vec<State>,
+    trace: bool,
+) -> Result<Vec<Rollout>, TrainError> {
     let n = starts.len();
     let od = sim.obs_dim();
-    let mut states: Vec<State> = starts.iter().map(|&s| sim.reset(s)).collect();
     let mut out: Vec<Rollout> = starts
         .iter()
         .map(|&s| Rollout {
@@ -300,7 +313,7 @@ impl Trainer {
         let envs: Vec<State> = (0..hyper.envs)
             .map(|_| {
                 let s = sim.sample_start(&mut rng);
-                sim.reset(s)
+                sim.reset_episode(s, &mut rng)
             })
             .collect();
         let config = RunConfig {
@@ -376,7 +389,7 @@ impl Trainer {
                 }
                 self.episodes += 1;
                 let s = self.sim.sample_start(&mut self.rng);
-                self.envs[i] = self.sim.reset(s);
+                self.envs[i] = self.sim.reset_episode(s, &mut self.rng);
                 self.env_return[i] = 0.0;
                 self.env_worst_h[i] = f64::NEG_INFINITY;
             }
@@ -410,9 +423,19 @@ impl Trainer {
         Ok(stats)
     }
 
-    /// The deterministic policy from the fixed evaluation starts.
+    /// The deterministic policy from the fixed evaluation starts. What an
+    /// episode draws besides its start (the Bypass car's distance) comes
+    /// from a stream of its own, seeded by the run's seed and the
+    /// iteration, so evaluating does not move the training stream.
     pub fn evaluate(&mut self) -> Result<EvalSummary, TrainError> {
-        let rs = rollouts(&self.sim, &self.agent, &self.eval_starts, false)?;
+        let mut erng = ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x65_7661_6c00);
+        erng.set_stream(self.iteration);
+        let states: Vec<State> = self
+            .eval_starts
+            .iter()
+            .map(|&s| self.sim.reset_episode(s, &mut erng))
+            .collect();
+        let rs = rollouts_from(&self.sim, &self.agent, &self.eval_starts, states, false)?;
         let n = rs.len() as f64;
         let e = EvalSummary {
             iteration: self.iteration,

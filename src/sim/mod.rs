@@ -27,6 +27,10 @@ pub struct State {
     pub t: u32,
     /// Where the reference (vehicle) starts along its road.
     pub anchor: f64,
+    /// Where this episode parks the Bypass car along the road (drawn by
+    /// [`Sim::reset_episode`]); None: the spec's own obstacle.
+    #[serde(default)]
+    pub car_x: Option<f64>,
 }
 
 /// What one step returns.
@@ -152,11 +156,24 @@ impl Sim {
         }
     }
 
-    /// A state at the given start point (a point of the spec's plane).
+    /// A state at the given start point (a point of the spec's plane), with
+    /// the spec's own obstacles (what the sweeps and the verifier judge).
     pub fn reset(&self, start: Pt) -> State {
         match self {
             Sim::PointMass(s) => s.reset(start),
             Sim::Vehicle(s) => s.reset(start),
+        }
+    }
+
+    /// A state at the given start point for a training or evaluation
+    /// episode: as [`Sim::reset`], and on the vehicle's Bypass the parked
+    /// car at a distance drawn from `[train] car_distance_min` ..
+    /// `car_distance_max` (the published 10 to 25 m by default). Draws
+    /// nothing from `rng` where nothing is random.
+    pub fn reset_episode<R: Rng>(&self, start: Pt, rng: &mut R) -> State {
+        match self {
+            Sim::PointMass(s) => s.reset(start),
+            Sim::Vehicle(s) => s.reset_episode(start, rng),
         }
     }
 

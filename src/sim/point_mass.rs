@@ -112,6 +112,7 @@ impl PointMass {
             x: [start[0], start[1], self.v0[0], self.v0[1], 0.0, 0.0],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         }
     }
 

@@ -23,6 +23,9 @@ pub const DISC_OFFSET: f64 = 1.4;
 pub const DISC_RADIUS: f64 = std::f64::consts::SQRT_2;
 pub const PENALTY: f64 = 10.0;
 pub const FAIL_REWARD: f64 = -100.0;
+/// The published Bypass draws the parked car's distance ahead of the ego
+/// uniformly from this range at every episode.
+pub const CAR_DISTANCE: [f64; 2] = [10.0, 25.0];
 
 /// Which of the paper's two layouts the spec describes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +44,10 @@ pub struct Vehicle {
     pub init: Shape,
     pub goal: Shape,
     goal_box: Aabb,
+    /// Bypass: the range the parked car's distance ahead of the ego's start
+    /// is drawn from in each training and evaluation episode (the published
+    /// code draws 10 to 25 m); None for the Encounter.
+    pub car_distance: Option<[f64; 2]>,
     /// The spec's `[dynamics]` envelope (for the abstraction monitor) and
     /// which of the vehicle's world axes is its control axis.
     envelope: Option<(Dynamics, usize)>,
@@ -72,6 +79,33 @@ impl Vehicle {
                 )));
             }
         };
+        let (lo, hi) = (
+            train.float("car_distance_min"),
+            train.float("car_distance_max"),
+        );
+        let car_distance = match task {
+            Task::Bypass { .. } => {
+                let d = [lo.unwrap_or(CAR_DISTANCE[0]), hi.unwrap_or(CAR_DISTANCE[1])];
+                if d[0] > d[1] {
+                    return Err(SimError::Setup(format!(
+                        "[train] car_distance_min ({}) exceeds car_distance_max ({}); set both to \
+                         the same value for a fixed car",
+                        d[0], d[1]
+                    )));
+                }
+                Some(d)
+            }
+            Task::Encounter => {
+                if lo.is_some() || hi.is_some() {
+                    return Err(SimError::Setup(
+                        "[train] car_distance_min / car_distance_max apply to the bypass task \
+                         only"
+                            .into(),
+                    ));
+                }
+                None
+            }
+        };
         let steps = train
             .int("episode_steps")
             .map(|s| s as u32)
@@ -91,6 +125,7 @@ impl Vehicle {
         });
         Ok(Vehicle {
             task,
+            car_distance,
             init: p.init.clone(),
             goal: p.goal.clone(),
             goal_box: p.goal.bbox(),
@@ -118,7 +153,20 @@ impl Vehicle {
             x: [x, y, 0.0, REF_SPEED, 0.0, 0.0],
             t: 0,
             anchor,
+            car_x: None,
         }
+    }
+
+    /// As [`Vehicle::reset`], with the Bypass car `d` ahead of the ego's
+    /// start, `d` uniform in the configured range (one draw from `rng`, none
+    /// for the Encounter).
+    pub fn reset_episode<R: rand::Rng>(&self, start: Pt, rng: &mut R) -> State {
+        let mut s = self.reset(start);
+        if let Some([lo, hi]) = self.car_distance {
+            let u: f64 = rng.random();
+            s.car_x = Some(s.anchor + lo + u * (hi - lo));
+        }
+        s
     }
 
     /// Position in the spec's plane: (x, y) for bypass, (t, x) for encounter.
@@ -134,10 +182,11 @@ impl Vehicle {
         [s.anchor + REF_SPEED * t, 0.0, 0.0, REF_SPEED]
     }
 
-    /// The other car's pose and speed at step `t`: (x, y, heading, speed).
-    pub fn other(&self, t: u32) -> [f64; 4] {
+    /// The other car's pose and speed in state `s`: (x, y, heading, speed).
+    pub fn other(&self, s: &State) -> [f64; 4] {
+        let t = s.t;
         match self.task {
-            Task::Bypass { car_x, car_y } => [car_x, car_y, 0.0, 0.0],
+            Task::Bypass { car_x, car_y } => [s.car_x.unwrap_or(car_x), car_y, 0.0, 0.0],
             Task::Encounter => [
                 13.0,
                 15.0 - REF_SPEED * t as f64 * DT,
@@ -149,7 +198,7 @@ impl Vehicle {
 
     /// Two-disc constraint: 2 r - (least distance between disc centres).
     pub fn constraint(&self, s: &State) -> f64 {
-        let o = self.other(s.t);
+        let o = self.other(s);
         let discs = |x: f64, y: f64, phi: f64| {
             let (sn, cs) = phi.sin_cos();
             [
@@ -192,7 +241,7 @@ impl Vehicle {
                 put(w);
             }
         }
-        let o = self.other(s.t);
+        let o = self.other(s);
         let (ox, oy) = ego(o[0], o[1]);
         put(ox);
         put(oy);
@@ -367,6 +416,7 @@ mod tests {
             x: [x, y, 0.0, 3.0, 0.0, 0.0],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         };
         // beside the car centre: violated inside 2 * 1.414, safe outside
         assert!(v.constraint(&at(10.0, 2.8)) > 0.0);
@@ -385,6 +435,7 @@ mod tests {
             x: [x, 0.0, 0.0, 8.0, 0.0, 0.0],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         };
         let mut s = at(29.6);
         let st = v.step(&mut s, [0.0, 0.0], Mode::Eval);
@@ -429,6 +480,7 @@ mod tests {
             x: [-5.0, 0.4, 0.1, 3.5, 0.02, 0.05],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         };
         let st = v.step(&mut s, [0.2, -0.4], Mode::Eval);
         let (delta, ax) = (0.2 * 0.5, -0.4 * 1.5);
@@ -464,6 +516,7 @@ mod tests {
             x: [x, 0.0, 0.0, 3.0, 0.0, 0.0],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         };
         // after the step the reference is at 0.3 and the ego at x + 0.3
         let mut s = at(-20.05);
@@ -489,6 +542,7 @@ mod tests {
             x: [x, 0.0, 0.0, 3.0, 0.0, 0.0],
             t: 0,
             anchor: x,
+            car_x: None,
         };
         // x = 4.2: h = -0.172 before (beyond the training margin -0.1), +0.128 after
         let mut s = at(4.2);
@@ -512,6 +566,59 @@ mod tests {
         assert!((v.step(&mut s, [0.0, 0.0], Mode::Train).reward - (0.5 - PENALTY)).abs() < 1e-12);
         let mut s = at(4.3);
         assert!((v.step(&mut s, [0.0, 0.0], Mode::Eval).reward - 0.5).abs() < 1e-12);
+    }
+
+    /// The bypass spec with extra `[train]` lines (its last section).
+    fn bypass_with(extra: &str) -> Result<Vehicle, SimError> {
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("bypass.toml");
+        let text = std::fs::read_to_string("specs/bypass.toml").expect("spec");
+        std::fs::write(&path, format!("{text}{extra}\n")).expect("write");
+        let p = spec::load(&path, &LoadOptions::default()).expect("spec loads");
+        let t = p.train.as_ref().expect("train");
+        assert!(t.unknown.is_empty(), "{:?}", t.unknown);
+        Vehicle::new(&p)
+    }
+
+    #[test]
+    fn bypass_car_distance_is_drawn_per_episode_and_can_be_fixed() {
+        use rand::SeedableRng;
+        let v = bypass();
+        assert_eq!(v.car_distance, Some([10.0, 25.0]));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let xs: Vec<f64> = (0..2000)
+            .map(|_| v.reset_episode([0.0, 0.5], &mut rng).car_x.expect("drawn"))
+            .collect();
+        assert!(xs.iter().all(|x| (10.0..=25.0).contains(x)));
+        let lo = xs.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        assert!(
+            lo < 10.1 && hi > 24.9 && (mean - 17.5).abs() < 0.3,
+            "{lo} {hi} {mean}"
+        );
+        // the episode's car is the one the constraint and observation see
+        let mut s = v.reset([0.0, 0.0]);
+        s.car_x = Some(20.0);
+        let mut o = [0f32; OBS_DIM];
+        v.observe(&s, &mut o);
+        assert_eq!(o[10], 20.0);
+        assert!((v.constraint(&s) - (2.0 * DISC_RADIUS - 17.2)).abs() < 1e-12);
+        // reset (the sweeps) keeps the spec's car at 10 m, its worst case
+        assert_eq!(v.reset([0.0, 0.3]).car_x, None);
+        assert!((v.constraint(&v.reset([0.0, 0.0])) - (2.0 * DISC_RADIUS - 7.2)).abs() < 1e-12);
+        // both ends set equal: a fixed car
+        let fixed = bypass_with("car_distance_min = 10.0\ncar_distance_max = 10.0").expect("fixed");
+        for _ in 0..20 {
+            assert_eq!(fixed.reset_episode([0.0, 1.0], &mut rng).car_x, Some(10.0));
+        }
+        let e = bypass_with("car_distance_min = 30.0").expect_err("30 > 25");
+        assert!(e.to_string().contains("exceeds car_distance_max"), "{e}");
+        // the Encounter draws nothing
+        let enc = encounter();
+        let before = rng.clone();
+        assert_eq!(enc.reset_episode([0.0, 1.0], &mut rng).car_x, None);
+        assert_eq!(rng, before);
     }
 
     #[test]

@@ -849,7 +849,7 @@ pub const TRAIN_INT_KEYS: [&str; 13] = [
     "checkpoint_every",
     "episode_steps",
 ];
-pub const TRAIN_FLOAT_KEYS: [&str; 14] = [
+pub const TRAIN_FLOAT_KEYS: [&str; 16] = [
     "gamma",
     "tau",
     "lr",
@@ -864,6 +864,8 @@ pub const TRAIN_FLOAT_KEYS: [&str; 14] = [
     "max_accel",
     "max_speed",
     "dt",
+    "car_distance_min",
+    "car_distance_max",
 ];
 
 fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
