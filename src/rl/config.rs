@@ -59,7 +59,8 @@ pub enum Preset {
 /// Every hyper-parameter of a run. Defaults are the paper's; where the
 /// paper's table and the published implementation differ, the
 /// implementation's value is used (Lipschitz bound 2.0, initial log alpha 1,
-/// alpha learning rate 2e-4) and the paper's Adam betas (0.99, 0.999).
+/// alpha learning rate 2e-4, Adam betas (0.9, 0.999); REFERENCE.md,
+/// "Corrections").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hyper {
     pub iterations: u64,
@@ -116,7 +117,9 @@ impl Hyper {
             lr_final: 5e-5,
             alpha_lr: 2e-4,
             init_alpha: std::f64::consts::E,
-            beta1: 0.99,
+            // the published code uses PyTorch's default Adam (0.9, 0.999);
+            // the paper's table lists 0.99
+            beta1: 0.9,
             beta2: 0.999,
             delay: 2,
             lipschitz: 2.0,
@@ -142,7 +145,6 @@ impl Hyper {
                 lr_final: 3e-4,
                 alpha_lr: 3e-3,
                 init_alpha: 0.2,
-                beta1: 0.9,
                 eval_every: 500,
                 checkpoint_every: 1_000,
                 // measured on specs/pillar-point.toml (16,000 iterations):
@@ -287,6 +289,10 @@ mod tests {
         assert!((h.lr * h.lr_factor(60_000) - 5e-5).abs() < 1e-12);
         assert!((h.fwd_kl_weight(30_000) - 0.5).abs() < 1e-12);
         assert!(h.check().is_ok());
+        // the published code's Adam: PyTorch's defaults, in both presets
+        assert_eq!((h.beta1, h.beta2), (0.9, 0.999));
+        let q = Hyper::preset(Preset::Quick);
+        assert_eq!((q.beta1, q.beta2), (0.9, 0.999));
         let bad = Hyper {
             batch: 0,
             gamma: 1.5,
