@@ -359,7 +359,7 @@ impl Agent {
         };
         if it.is_multiple_of(self.hyper.delay) {
             let (actor, fwd, logp) = self.actor_step(batch, it, lr_f, rng)?;
-            self.alpha_step(logp, lr_f);
+            self.alpha_step(logp, self.hyper.alpha_lr_at(it));
             for j in 0..2 {
                 self.critics.target[j].polyak(&self.critics.q[j], self.hyper.tau)?;
             }
@@ -678,7 +678,7 @@ impl Agent {
     }
 
     /// Temperature toward the target entropy -dim(U), with Adam on log alpha.
-    fn alpha_step(&mut self, logp: f64, lr_f: f64) {
+    fn alpha_step(&mut self, logp: f64, lr: f64) {
         let target = -(self.policy.d as f64);
         let grad = -(logp + target);
         let (b1, b2) = (self.hyper.beta1, self.hyper.beta2);
@@ -687,7 +687,7 @@ impl Agent {
         let t = (self.policy_opt.step.max(1)) as i32;
         let mh = self.alpha_m / (1.0 - b1.powi(t));
         let vh = self.alpha_v / (1.0 - b2.powi(t));
-        self.log_alpha -= self.hyper.alpha_lr * lr_f * mh / (vh.sqrt() + 1e-8);
+        self.log_alpha -= lr * mh / (vh.sqrt() + 1e-8);
     }
 }
 

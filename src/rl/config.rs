@@ -79,6 +79,10 @@ pub struct Hyper {
     pub lr: f64,
     pub lr_final: f64,
     pub alpha_lr: f64,
+    /// The temperature's learning rate decays with the others (false: it
+    /// stays `alpha_lr`, as in the published code).
+    #[serde(default = "yes")]
+    pub alpha_lr_decays: bool,
     pub init_alpha: f64,
     pub beta1: f64,
     pub beta2: f64,
@@ -100,6 +104,10 @@ pub struct Hyper {
     pub checkpoint_every: u64,
 }
 
+fn yes() -> bool {
+    true
+}
+
 impl Hyper {
     pub fn preset(p: Preset) -> Hyper {
         let paper = Hyper {
@@ -116,6 +124,7 @@ impl Hyper {
             lr: 1e-3,
             lr_final: 5e-5,
             alpha_lr: 2e-4,
+            alpha_lr_decays: false,
             init_alpha: std::f64::consts::E,
             // the published code uses PyTorch's default Adam (0.9, 0.999);
             // the paper's table lists 0.99
@@ -144,6 +153,7 @@ impl Hyper {
                 lr: 3e-3,
                 lr_final: 3e-4,
                 alpha_lr: 3e-3,
+                alpha_lr_decays: true,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
@@ -268,6 +278,15 @@ impl Hyper {
         (self.lr_final / self.lr).powf(f)
     }
 
+    /// The temperature's learning rate at iteration `it`.
+    pub fn alpha_lr_at(&self, it: u64) -> f64 {
+        if self.alpha_lr_decays {
+            self.alpha_lr * self.lr_factor(it)
+        } else {
+            self.alpha_lr
+        }
+    }
+
     /// Forward-KL weight at iteration `it`: linear from `fwd_kl` to 0.
     pub fn fwd_kl_weight(&self, it: u64) -> f64 {
         self.fwd_kl * (1.0 - (it as f64 / self.iterations as f64).min(1.0))
@@ -293,6 +312,14 @@ mod tests {
         assert_eq!((h.beta1, h.beta2), (0.9, 0.999));
         let q = Hyper::preset(Preset::Quick);
         assert_eq!((q.beta1, q.beta2), (0.9, 0.999));
+        // the temperature's rate stays 2e-4 while the others decay 20x
+        for it in [0, 1_000, 30_000, 60_000] {
+            assert_eq!(h.alpha_lr_at(it), 2e-4);
+        }
+        assert!((h.lr * h.lr_factor(30_000) - 1e-3 * 0.05f64.sqrt()).abs() < 1e-12);
+        // the quick preset keeps its decaying temperature rate
+        assert!((q.alpha_lr_at(3_000) - 3e-4).abs() < 1e-12);
+        assert_eq!(q.alpha_lr_at(0), 3e-3);
         let bad = Hyper {
             batch: 0,
             gamma: 1.5,
