@@ -347,7 +347,7 @@ impl Agent {
     /// gate, temperature and target networks every `delay` iterations. The
     /// policy loss is computed only on the iterations that apply it.
     pub fn update(&mut self, batch: &Batch, it: u64, rng: &mut ChaCha8Rng) -> Result<Losses> {
-        let lr_f = self.hyper.lr_factor(it);
+        let lr_f = self.hyper.lr_factor_for(self.algo, it);
         if self.policy.sub.is_normalized() {
             self.policy.sub.power_iteration(1)?;
         }

@@ -78,6 +78,10 @@ pub struct Hyper {
     pub tau: f64,
     pub lr: f64,
     pub lr_final: f64,
+    /// SAC's and DSAC's final learning rate where it differs from
+    /// `lr_final` (the published baselines decay by 0.01, MUPO by 0.05).
+    #[serde(default)]
+    pub lr_final_baseline: Option<f64>,
     pub alpha_lr: f64,
     /// The temperature's learning rate decays with the others (false: it
     /// stays `alpha_lr`, as in the published code).
@@ -123,6 +127,7 @@ impl Hyper {
             tau: 0.05,
             lr: 1e-3,
             lr_final: 5e-5,
+            lr_final_baseline: Some(1e-5),
             alpha_lr: 2e-4,
             alpha_lr_decays: false,
             init_alpha: std::f64::consts::E,
@@ -152,6 +157,7 @@ impl Hyper {
                 layers: 2,
                 lr: 3e-3,
                 lr_final: 3e-4,
+                lr_final_baseline: None,
                 alpha_lr: 3e-3,
                 alpha_lr_decays: true,
                 init_alpha: 0.2,
@@ -200,6 +206,10 @@ impl Hyper {
         }
         if let Some(v) = u("checkpoint_every") {
             self.checkpoint_every = v;
+        }
+        if t.float("lr_final").is_some() {
+            // one final rate for every algorithm
+            self.lr_final_baseline = None;
         }
         let f = |k: &str| t.float(k);
         for (k, slot) in [
@@ -250,6 +260,10 @@ impl Hyper {
             ("alpha_lr", self.alpha_lr),
             ("init_alpha", self.init_alpha),
             ("lipschitz", self.lipschitz),
+            (
+                "lr_final_baseline",
+                self.lr_final_baseline.unwrap_or(self.lr_final),
+            ),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 p.push(format!("{k} must be a positive number, got {v}"));
@@ -276,6 +290,19 @@ impl Hyper {
     pub fn lr_factor(&self, it: u64) -> f64 {
         let f = (it as f64 / self.iterations as f64).min(1.0);
         (self.lr_final / self.lr).powf(f)
+    }
+
+    /// Learning-rate factor of `algo` at iteration `it`: as
+    /// [`Hyper::lr_factor`], toward `lr_final_baseline` for SAC and DSAC
+    /// where it is set.
+    pub fn lr_factor_for(&self, algo: Algo, it: u64) -> f64 {
+        match self.lr_final_baseline {
+            Some(last) if algo != Algo::Mupo => {
+                let f = (it as f64 / self.iterations as f64).min(1.0);
+                (last / self.lr).powf(f)
+            }
+            _ => self.lr_factor(it),
+        }
     }
 
     /// The temperature's learning rate at iteration `it`.
@@ -317,6 +344,14 @@ mod tests {
             assert_eq!(h.alpha_lr_at(it), 2e-4);
         }
         assert!((h.lr * h.lr_factor(30_000) - 1e-3 * 0.05f64.sqrt()).abs() < 1e-12);
+        // the published baselines decay by 0.01, MUPO by 0.05
+        let end = |a: Algo, h: &Hyper| h.lr * h.lr_factor_for(a, h.iterations);
+        assert!((end(Algo::Mupo, &h) - 5e-5).abs() < 1e-15);
+        assert!((end(Algo::Sac, &h) - 1e-5).abs() < 1e-15);
+        assert!((end(Algo::Dsac, &h) - 1e-5).abs() < 1e-15);
+        assert!((h.lr * h.lr_factor_for(Algo::Sac, 30_000) - 1e-4).abs() < 1e-15);
+        // quick: one schedule for all
+        assert_eq!(end(Algo::Sac, &q), end(Algo::Mupo, &q));
         // the quick preset keeps its decaying temperature rate
         assert!((q.alpha_lr_at(3_000) - 3e-4).abs() < 1e-12);
         assert_eq!(q.alpha_lr_at(0), 3e-3);
