@@ -2,15 +2,13 @@
 //! one component for the baselines), twin critics (distributional DSAC-T
 //! critics for MUPO and DSAC, plain ones for SAC), and one update.
 
-use super::config::{Algo, FwdKl, Hyper};
+use super::config::{Algo, FwdKl, Hyper, LOG_STD_MIN};
 use super::nn::{Adam, Mlp};
 use candle_core::{D, Device, Result, Tensor, Var};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-const LOG_STD_MIN: f64 = -20.0;
-const LOG_STD_MAX: f64 = 2.0;
 const GATE_CLAMP: f64 = 10.0;
 const Q_LOG_STD_MIN: f64 = -0.1;
 const Q_LOG_STD_MAX: f64 = 4.0;
@@ -25,6 +23,8 @@ pub struct Policy {
     pub sub: Mlp,
     pub k: usize,
     pub d: usize,
+    /// Upper clamp of the log stds.
+    pub log_std_max: f64,
 }
 
 /// The policy's outputs for a batch.
@@ -47,7 +47,7 @@ impl Policy {
         let mean = out.narrow(2, 0, self.d)?;
         let log_std = out
             .narrow(2, self.d, self.d)?
-            .clamp(LOG_STD_MIN, LOG_STD_MAX)?;
+            .clamp(LOG_STD_MIN, self.log_std_max)?;
         let logits = match &self.gate {
             Some(g) => Some(g.forward(obs, frozen)?),
             None => None,
@@ -309,6 +309,7 @@ impl Agent {
             sub,
             k,
             d: act_dim,
+            log_std_max: hyper.log_std_max,
         };
         let policy_opt = Adam::new(policy.vars(), hyper.beta1, hyper.beta2)?;
         let mut cv = q1.vars();
@@ -705,4 +706,64 @@ pub fn action_grid(d: usize, points: usize) -> Vec<f32> {
         out.extend(row);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::config::Preset;
+    use rand::SeedableRng;
+
+    const OBS: usize = 3;
+
+    /// A paper-preset agent at a tiny size (8 wide, 2 layers).
+    fn tiny(algo: Algo, edit: impl FnOnce(&mut Hyper)) -> Agent {
+        let mut h = Hyper {
+            hidden: 8,
+            layers: 2,
+            ..Hyper::preset(Preset::Paper)
+        };
+        edit(&mut h);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        Agent::new(algo, &h, OBS, 2, &mut rng, &Device::Cpu).expect("agent")
+    }
+
+    fn obs(n: usize, seed: u64) -> Tensor {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let v: Vec<f32> = (0..n * OBS).map(|_| rng.random_range(-1.0..1.0)).collect();
+        Tensor::from_vec(v, (n, OBS), &Device::Cpu).expect("obs")
+    }
+
+    /// Adds `by` to the output bias of the sub-policy's log-std outputs.
+    fn raise_log_std(a: &Agent, by: f32) {
+        let last = a.policy.sub.layers.last().expect("layers");
+        let mut b: Vec<f32> = last.bias.as_tensor().to_vec1().expect("bias");
+        let d = a.policy.d;
+        for c in 0..a.policy.k {
+            for j in 0..d {
+                b[c * 2 * d + d + j] += by;
+            }
+        }
+        let t = Tensor::from_vec(b, last.bias.as_tensor().shape(), &Device::Cpu).expect("t");
+        last.bias.set(&t).expect("set");
+    }
+
+    #[test]
+    fn policy_log_std_is_clamped_at_one_in_the_paper_preset() {
+        let a = tiny(Algo::Mupo, |_| {});
+        raise_log_std(&a, 5.0);
+        let (_, _, s) = a.policy.numbers(&obs(4, 1)).expect("numbers");
+        assert!(s.iter().all(|&v| v == 1.0), "{s:?}");
+        // the quick preset's bound is 2
+        let q = tiny(Algo::Mupo, |h| {
+            h.log_std_max = Hyper::preset(Preset::Quick).log_std_max
+        });
+        raise_log_std(&q, 5.0);
+        let (_, _, s) = q.policy.numbers(&obs(4, 1)).expect("numbers");
+        assert!(s.iter().all(|&v| v == 2.0), "{s:?}");
+        // below the bound the output passes unclamped
+        let a = tiny(Algo::Sac, |_| {});
+        let (_, _, s) = a.policy.numbers(&obs(4, 1)).expect("numbers");
+        assert!(s.iter().all(|&v| v < 1.0) && s.iter().any(|&v| v != 0.0));
+    }
 }

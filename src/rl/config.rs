@@ -2,6 +2,9 @@
 //! the `quick` preset, and overrides from `[train]` and the command line.
 
 use crate::spec::Train;
+
+/// Lower clamp of the policy's log std.
+pub const LOG_STD_MIN: f64 = -20.0;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,6 +93,10 @@ pub struct Hyper {
     pub init_alpha: f64,
     pub beta1: f64,
     pub beta2: f64,
+    /// Upper clamp of the policy's log std (the published code: 1; lower
+    /// clamp -20).
+    #[serde(default = "two")]
+    pub log_std_max: f64,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -110,6 +117,10 @@ pub struct Hyper {
 
 fn yes() -> bool {
     true
+}
+
+fn two() -> f64 {
+    2.0
 }
 
 impl Hyper {
@@ -135,6 +146,7 @@ impl Hyper {
             // the paper's table lists 0.99
             beta1: 0.9,
             beta2: 0.999,
+            log_std_max: 1.0,
             delay: 2,
             lipschitz: 2.0,
             fwd_kl: 1.0,
@@ -160,6 +172,7 @@ impl Hyper {
                 lr_final_baseline: None,
                 alpha_lr: 3e-3,
                 alpha_lr_decays: true,
+                log_std_max: 2.0,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
@@ -268,6 +281,12 @@ impl Hyper {
             if !(v > 0.0 && v.is_finite()) {
                 p.push(format!("{k} must be a positive number, got {v}"));
             }
+        }
+        if !(self.log_std_max.is_finite() && self.log_std_max > LOG_STD_MIN) {
+            p.push(format!(
+                "log_std_max must be a number above {LOG_STD_MIN}, got {}",
+                self.log_std_max
+            ));
         }
         if !(0.0..1.0).contains(&self.gamma) {
             p.push(format!("gamma must be in [0, 1), got {}", self.gamma));
