@@ -241,7 +241,8 @@ pub struct Targets {
 pub struct ActorLoss {
     pub loss: Tensor,
     pub fwd_kl: Option<f64>,
-    /// Mean over the batch of sum_i g_i log pi_i(a_i) (for the temperature).
+    /// Mean over the batch of sum_i g_i log p(a_i), p the mixture or the
+    /// component (`Hyper::mixture_entropy`), for the temperature.
     pub mean_logp: f64,
 }
 
@@ -506,7 +507,8 @@ impl Agent {
     }
 
     /// The policy loss for reparameterization noise `eps` `[n, k, d]`:
-    /// `mean_b sum_i g_i (alpha log pi_i(a_i) - min(Q1, Q2)(x, a_i))`, the
+    /// `mean_b sum_i g_i (alpha log p(a_i) - min(Q1, Q2)(x, a_i))` (p as in
+    /// [`Agent::sample_log_densities`]), the
     /// gate regularization, and for MUPO the forward-KL term
     /// `w(it) * mean_b relu(min_i |tanh(mu_i) - a*|^2 - d / 64)` toward the
     /// best action a* under Q1. Critics and temperature are constants.
@@ -522,13 +524,7 @@ impl Agent {
         let alpha = self.alpha();
         let h = self.policy.heads(&b.obs, false)?;
         let g = self.policy.gate_probs(&h)?; // [n, k]
-        let z = (&h.mean + h.log_std.exp()?.mul(eps)?)?;
-        let a = z.tanh()?;
-        // per-component log density with the tanh Jacobian: [n, k]
-        let gauss = ((eps.sqr()? * -0.5)? - &h.log_std)?.affine(1.0, -HALF_LOG_2PI)?;
-        let jac = ((z.neg()? + std::f64::consts::LN_2)? - softplus(&(z.clone() * -2.0)?)?)?;
-        let jac = (jac * 2.0)?;
-        let lp = (gauss - jac)?.sum(2)?;
+        let (a, lp) = self.sample_log_densities(&h, &g, eps)?;
         // Q at each component's sample, critics frozen
         let obs_rep = b
             .obs
@@ -571,6 +567,40 @@ impl Agent {
             fwd_kl,
             mean_logp: mean_logp.to_scalar::<f32>()? as f64,
         })
+    }
+
+    /// Each component's reparameterized sample `a_i = tanh(mu_i + s_i eps_i)`
+    /// `[n, k, d]` and the log density the entropy uses there `[n, k]`, with
+    /// the tanh Jacobian: the mixture's, `log sum_j g_j pi_j(a_i)`, with
+    /// `mixture_entropy` (gradients through the gate, every component and
+    /// the sample), else the component's own `log pi_i(a_i)`.
+    pub fn sample_log_densities(
+        &self,
+        h: &Heads,
+        g: &Tensor,
+        eps: &Tensor,
+    ) -> Result<(Tensor, Tensor)> {
+        let z = (&h.mean + h.log_std.exp()?.mul(eps)?)?;
+        let a = z.tanh()?;
+        let jac = ((z.neg()? + std::f64::consts::LN_2)? - softplus(&(z.clone() * -2.0)?)?)?;
+        let jac = (jac * 2.0)?.sum(2)?; // [n, k]
+        if !self.hyper.mixture_entropy || self.policy.k == 1 {
+            let gauss = ((eps.sqr()? * -0.5)? - &h.log_std)?.affine(1.0, -HALF_LOG_2PI)?;
+            return Ok((a, (gauss.sum(2)? - jac)?));
+        }
+        // [n, i, j, d]: sample i under component j
+        let e = z
+            .unsqueeze(2)?
+            .broadcast_sub(&h.mean.unsqueeze(1)?)?
+            .broadcast_div(&h.log_std.exp()?.unsqueeze(1)?)?;
+        let gauss = (e.sqr()? * -0.5)?
+            .broadcast_sub(&h.log_std.unsqueeze(1)?)?
+            .affine(1.0, -HALF_LOG_2PI)?
+            .sum(3)?; // [n, i, j]
+        let terms = gauss.broadcast_add(&g.log()?.unsqueeze(1)?)?;
+        let mx = terms.max_keepdim(2)?.detach();
+        let lse = (terms.broadcast_sub(&mx)?.exp()?.sum_keepdim(2)?.log()? + mx)?.squeeze(2)?;
+        Ok((a, (lse - jac)?))
     }
 
     /// Offsets the output bias of each component's mean so that the
@@ -746,6 +776,81 @@ mod tests {
         }
         let t = Tensor::from_vec(b, last.bias.as_tensor().shape(), &Device::Cpu).expect("t");
         last.bias.set(&t).expect("set");
+    }
+
+    #[test]
+    fn entropy_uses_the_mixture_log_density_at_each_sample() {
+        let a = tiny(Algo::Mupo, |_| {});
+        let n = 5;
+        let o = obs(n, 2);
+        let h = a.policy.heads(&o, false).expect("heads");
+        let g = a.policy.gate_probs(&h).expect("gate");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let eps: Vec<f32> = (0..n * 2 * 2)
+            .map(|_| StandardNormal.sample(&mut rng))
+            .collect();
+        let eps = Tensor::from_vec(eps.clone(), (n, 2, 2), &Device::Cpu).expect("eps");
+        let (_, lp) = a.sample_log_densities(&h, &g, &eps).expect("lp");
+        let lp: Vec<Vec<f32>> = lp.to_vec2().expect("lp");
+        let (gv, m, s) = a.policy.numbers(&o).expect("numbers");
+        let ev: Vec<f32> = eps.flatten_all().expect("f").to_vec1().expect("v");
+        let mut differs = 0.0f64;
+        for b in 0..n {
+            for i in 0..2 {
+                let z: Vec<f64> = (0..2)
+                    .map(|j| {
+                        let idx = (b * 2 + i) * 2 + j;
+                        m[idx] as f64 + (s[idx] as f64).exp() * ev[idx] as f64
+                    })
+                    .collect();
+                // log-sum-exp over both components by hand, in f64
+                let gb = &gv[b * 2..b * 2 + 2];
+                let terms: Vec<f64> = (0..2)
+                    .map(|c| {
+                        let mut t = (gb[c] as f64).ln();
+                        for (j, zj) in z.iter().enumerate() {
+                            let ls = s[(b * 2 + c) * 2 + j] as f64;
+                            let e = (zj - m[(b * 2 + c) * 2 + j] as f64) / ls.exp();
+                            t += -0.5 * e * e - ls - 0.5 * (2.0 * std::f64::consts::PI).ln();
+                        }
+                        t
+                    })
+                    .collect();
+                let mx = terms[0].max(terms[1]);
+                let jac: f64 = z.iter().map(|&zj| (1.0 - zj.tanh().powi(2)).ln()).sum();
+                let want = mx + terms.iter().map(|t| (t - mx).exp()).sum::<f64>().ln() - jac;
+                assert!(
+                    (lp[b][i] as f64 - want).abs() < 1e-4,
+                    "{} vs {want}",
+                    lp[b][i]
+                );
+                let gm = mixture_log_density(gb, &m[b * 4..b * 4 + 4], &s[b * 4..b * 4 + 4], &z);
+                assert!((gm - want).abs() < 1e-9);
+                // the component's own density differs from the mixture's
+                differs += (terms[i] - (gb[i] as f64).ln() - jac - want).abs();
+            }
+        }
+        assert!(differs > 1e-3, "{differs}");
+        // without the option: the component's own density
+        let c = tiny(Algo::Mupo, |h| h.mixture_entropy = false);
+        let (_, lpc) = c.sample_log_densities(&h, &g, &eps).expect("lp");
+        let lpc: Vec<Vec<f32>> = lpc.to_vec2().expect("lp");
+        let z00: Vec<f64> = (0..2)
+            .map(|j| m[j] as f64 + (s[j] as f64).exp() * ev[j] as f64)
+            .collect();
+        let own: f64 = (0..2)
+            .map(|j| {
+                -0.5 * (ev[j] as f64).powi(2)
+                    - s[j] as f64
+                    - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                    - (1.0 - z00[j].tanh().powi(2)).ln()
+            })
+            .sum();
+        assert!(
+            (lpc[0][0] as f64 - own).abs() < 1e-4,
+            "{} vs {own}",
+            lpc[0][0]
+        );
     }
 
     #[test]

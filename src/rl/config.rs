@@ -97,6 +97,11 @@ pub struct Hyper {
     /// clamp -20).
     #[serde(default = "two")]
     pub log_std_max: f64,
+    /// The entropy in the actor and temperature losses uses the mixture's
+    /// log-density at each component's sample, log sum_j g_j pi_j(a_i), as
+    /// the published code does (false: the component's own log pi_i(a_i)).
+    #[serde(default)]
+    pub mixture_entropy: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -147,6 +152,7 @@ impl Hyper {
             beta1: 0.9,
             beta2: 0.999,
             log_std_max: 1.0,
+            mixture_entropy: true,
             delay: 2,
             lipschitz: 2.0,
             fwd_kl: 1.0,
@@ -173,6 +179,7 @@ impl Hyper {
                 alpha_lr: 3e-3,
                 alpha_lr_decays: true,
                 log_std_max: 2.0,
+                mixture_entropy: false,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
