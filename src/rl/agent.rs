@@ -25,6 +25,8 @@ pub struct Policy {
     pub d: usize,
     /// Upper clamp of the log stds.
     pub log_std_max: f64,
+    /// `Hyper::mode_blend`.
+    pub mode_blend: Option<[f64; 2]>,
 }
 
 /// The policy's outputs for a batch.
@@ -78,7 +80,8 @@ impl Policy {
     }
 
     /// Deterministic actions: tanh of the mean of the component with the
-    /// largest gate probability (the first on ties), and that component.
+    /// largest gate probability (the first on ties), blended with the
+    /// runner-up near gate ties as [`mode_action`] says, and that component.
     pub fn act(&self, obs: &Tensor) -> Result<(Vec<Vec<f64>>, Vec<usize>)> {
         let (g, m, _) = self.numbers(obs)?;
         let (k, d) = (self.k, self.d);
@@ -86,15 +89,12 @@ impl Policy {
         let mut acts = Vec::with_capacity(b);
         let mut modes = Vec::with_capacity(b);
         for i in 0..b {
-            let gi = &g[i * k..(i + 1) * k];
-            let mut c = 0;
-            for j in 1..k {
-                if gi[j] > gi[c] {
-                    c = j;
-                }
-            }
-            let mu = &m[(i * k + c) * d..(i * k + c + 1) * d];
-            acts.push(mu.iter().map(|&x| (x as f64).tanh()).collect());
+            let (a, c) = mode_action(
+                &g[i * k..(i + 1) * k],
+                &m[i * k * d..(i + 1) * k * d],
+                self.mode_blend,
+            );
+            acts.push(a);
             modes.push(c);
         }
         Ok((acts, modes))
@@ -148,6 +148,59 @@ impl Policy {
         }
         v
     }
+}
+
+/// The deterministic action of one state from its gate probabilities `g`
+/// (k) and pre-tanh means (k x d, row-major), and the argmax component c1
+/// (the first on ties). With `blend = Some([lo, hi])` and the runner-up c2:
+/// `dist = |tanh mu_c1 - tanh mu_c2| / 2` (the width of [-1, 1] is 2),
+/// `gamma = clamp((dist - lo) / (hi - lo), 0, 1)`, `w = p1 + (1 - p1) gamma`,
+/// and the action `w tanh mu_c1 + (1 - w) tanh mu_c2` (the published
+/// `MixedTanGaussDistribution.mode`).
+pub fn mode_action(g: &[f32], mean: &[f32], blend: Option<[f64; 2]>) -> (Vec<f64>, usize) {
+    let k = g.len();
+    let d = mean.len() / k.max(1);
+    let mut c1 = 0;
+    for j in 1..k {
+        if g[j] > g[c1] {
+            c1 = j;
+        }
+    }
+    let squash = |c: usize| -> Vec<f64> {
+        mean[c * d..(c + 1) * d]
+            .iter()
+            .map(|&x| (x as f64).tanh())
+            .collect()
+    };
+    let a1 = squash(c1);
+    let Some([lo, hi]) = blend else {
+        return (a1, c1);
+    };
+    if k < 2 {
+        return (a1, c1);
+    }
+    let mut c2 = usize::from(c1 == 0);
+    for j in 0..k {
+        if j != c1 && g[j] > g[c2] {
+            c2 = j;
+        }
+    }
+    let a2 = squash(c2);
+    let dist = a1
+        .iter()
+        .zip(&a2)
+        .map(|(x, y)| ((x - y) / 2.0).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let gamma = ((dist - lo) / (hi - lo)).clamp(0.0, 1.0);
+    let p1 = g[c1] as f64;
+    let w = p1 + (1.0 - p1) * gamma;
+    let a = a1
+        .iter()
+        .zip(&a2)
+        .map(|(x, y)| w * x + (1.0 - w) * y)
+        .collect();
+    (a, c1)
 }
 
 /// Log density of the squashed mixture at the action `tanh(z)`: gate
@@ -311,6 +364,7 @@ impl Agent {
             k,
             d: act_dim,
             log_std_max: hyper.log_std_max,
+            mode_blend: hyper.mode_blend,
         };
         let policy_opt = Adam::new(policy.vars(), hyper.beta1, hyper.beta2)?;
         let mut cv = q1.vars();
@@ -851,6 +905,49 @@ mod tests {
             "{} vs {own}",
             lpc[0][0]
         );
+    }
+
+    #[test]
+    fn the_deterministic_action_blends_the_top_two_near_a_tie() {
+        let blend = Hyper::preset(Preset::Paper).mode_blend;
+        assert_eq!(blend, Some([0.2, 0.3]));
+        let at = |t: f64| t.atanh() as f32;
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+        // means 0.2 apart in [-1, 1] (normalized 0.1 < 0.2): the gate-weighted blend
+        let g = [0.4f32, 0.6];
+        let m = [at(0.1), at(0.0), at(0.3), at(0.0)];
+        let (a, c) = mode_action(&g, &m, blend);
+        let want = 0.6f32 as f64 * 0.3 + 0.4f32 as f64 * 0.1;
+        assert_eq!(c, 1);
+        assert!(close(&a, &[want, 0.0]), "{a:?} vs {want}");
+        // normalized 0.25: halfway, w = 0.6 + 0.4 * 0.5 = 0.8
+        let m = [at(-0.25), at(0.0), at(0.25), at(0.0)];
+        let (a, _) = mode_action(&g, &m, blend);
+        let w = 0.6f32 as f64 + (1.0 - 0.6f32 as f64) * 0.5;
+        assert!(close(&a, &[w * 0.25 - (1.0 - w) * 0.25, 0.0]), "{a:?}");
+        // normalized 0.5 (two distinct modes): the argmax component alone
+        let m = [at(-0.5), at(0.2), at(0.5), at(-0.2)];
+        let (a, _) = mode_action(&g, &m, blend);
+        assert!(close(&a, &[0.5, -0.2]), "{a:?}");
+        // without blending, the argmax mean even when close
+        let m = [at(0.1), at(0.0), at(0.3), at(0.0)];
+        assert!(close(&mode_action(&g, &m, None).0, &[0.3, 0.0]));
+        // three components: the runner-up, not the last
+        let g3 = [0.2f32, 0.5, 0.3];
+        let m3 = [at(0.9), at(0.0), at(0.1), at(0.0), at(0.2), at(0.0)];
+        let (a, c) = mode_action(&g3, &m3, blend);
+        let p1 = 0.5f32 as f64;
+        assert_eq!(c, 1);
+        assert!(close(&a, &[p1 * 0.1 + (1.0 - p1) * 0.2, 0.0]), "{a:?}");
+        // and the policy uses it
+        let a = tiny(Algo::Mupo, |_| {});
+        let o = obs(3, 4);
+        let (gv, mv, _) = a.policy.numbers(&o).expect("numbers");
+        let (acts, _) = a.policy.act(&o).expect("act");
+        for (i, act) in acts.iter().enumerate() {
+            let (want, _) = mode_action(&gv[2 * i..2 * i + 2], &mv[4 * i..4 * i + 4], blend);
+            assert_eq!(act, &want);
+        }
     }
 
     #[test]

@@ -102,6 +102,13 @@ pub struct Hyper {
     /// the published code does (false: the component's own log pi_i(a_i)).
     #[serde(default)]
     pub mixture_entropy: bool,
+    /// The deterministic action near gate ties (the published `mode()`):
+    /// with the top two components' squashed means `[lo, hi]` apart
+    /// (normalized by the action box's width, `|tanh mu_1 - tanh mu_2| / 2`),
+    /// below `lo` the gate-weighted blend `p_1 a_1 + (1 - p_1) a_2`, above `hi`
+    /// the argmax component's `a_1`, linear in between. None: always `a_1`.
+    #[serde(default)]
+    pub mode_blend: Option<[f64; 2]>,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -153,6 +160,7 @@ impl Hyper {
             beta2: 0.999,
             log_std_max: 1.0,
             mixture_entropy: true,
+            mode_blend: Some([0.2, 0.3]),
             delay: 2,
             lipschitz: 2.0,
             fwd_kl: 1.0,
@@ -180,6 +188,7 @@ impl Hyper {
                 alpha_lr_decays: true,
                 log_std_max: 2.0,
                 mixture_entropy: false,
+                mode_blend: None,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
@@ -293,6 +302,13 @@ impl Hyper {
             p.push(format!(
                 "log_std_max must be a number above {LOG_STD_MIN}, got {}",
                 self.log_std_max
+            ));
+        }
+        if let Some([lo, hi]) = self.mode_blend
+            && !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi)
+        {
+            p.push(format!(
+                "mode_blend must be two numbers 0 <= lo < hi, got [{lo}, {hi}]"
             ));
         }
         if !(0.0..1.0).contains(&self.gamma) {
