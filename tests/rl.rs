@@ -164,17 +164,16 @@ fn critic_loss_gradient_matches_finite_differences() {
         let grads = loss.backward().expect("backward");
         let x = Tensor::cat(&[&batch.obs, &batch.act], 1).expect("cat");
         let outputs = |j: usize| -> (Vec<f64>, Vec<f64>) {
-            let o: Vec<Vec<f32>> = agent.critics.q[j]
-                .forward(&x, true)
-                .expect("fwd")
-                .to_vec2()
-                .expect("v");
-            let q = o.iter().map(|r| r[0] as f64).collect();
-            let s = o
-                .iter()
-                .map(|r| r.get(1).map_or(0.0, |&l| (l as f64).clamp(-0.1, 4.0).exp()))
-                .collect();
-            (q, s)
+            let (q, s) = agent.critics.eval(j, false, &x, true).expect("eval");
+            let q: Vec<f32> = q.to_vec1().expect("v");
+            let s: Vec<f32> = match s {
+                Some(s) => s.to_vec1().expect("v"),
+                None => vec![0.0; q.len()],
+            };
+            (
+                q.iter().map(|&v| v as f64).collect(),
+                s.iter().map(|&v| v as f64).collect(),
+            )
         };
         // the objective whose gradient DSAC-T's surrogate is, with the
         // detached quantities frozen at the current parameters
@@ -200,16 +199,24 @@ fn critic_loss_gradient_matches_finite_differences() {
             total
         };
         for j in 0..2 {
-            for (li, idx) in [(0usize, 1usize), (1, 5), (2, 2)] {
-                let var = agent.critics.q[j].layers[li].weight.clone();
-                let num = fd(&var, idx, 1e-2, &|| objective(&t));
-                close(
-                    grad_at(&grads, &var, idx),
-                    num,
-                    &format!("{} critic {j} layer {li}[{idx}]", algo.name()),
-                );
+            let mut nets = vec![("mean", &agent.critics.q[j])];
+            if let Some(l) = &agent.critics.log_std {
+                nets.push(("log std", &l[j]));
+            }
+            for (what, net) in nets {
+                for (li, idx) in [(0usize, 1usize), (1, 5), (2, 0)] {
+                    let var = net.layers[li].weight.clone();
+                    let num = fd(&var, idx, 1e-2, &|| objective(&t));
+                    close(
+                        grad_at(&grads, &var, idx),
+                        num,
+                        &format!("{} critic {j} {what} layer {li}[{idx}]", algo.name()),
+                    );
+                }
             }
         }
+        // the paper preset's distributional critics are split in two networks
+        assert_eq!(agent.critics.log_std.is_some(), algo != Algo::Sac);
     }
 }
 

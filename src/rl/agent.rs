@@ -248,28 +248,75 @@ fn softplus(x: &Tensor) -> Result<Tensor> {
 
 /// Twin critics and their targets.
 pub struct Critics {
+    /// The mean networks (with the log std as a second output when the
+    /// critics are distributional and not split).
     pub q: [Mlp; 2],
     pub target: [Mlp; 2],
+    /// Split distributional critics: the log-std networks and their targets.
+    pub log_std: Option<[Mlp; 2]>,
+    pub target_log_std: Option<[Mlp; 2]>,
     pub distributional: bool,
 }
 
+/// The published soft bound of a critic's log std into
+/// `[Q_LOG_STD_MIN, Q_LOG_STD_MAX]`: with `t = tanh(x / max(|min|, max))`,
+/// `max * relu(t) - |min| * relu(-t)`.
+pub fn soft_bound_log_std(x: &Tensor) -> Result<Tensor> {
+    let den = Q_LOG_STD_MIN.abs().max(Q_LOG_STD_MAX);
+    let t = (x / den)?.tanh()?;
+    (t.relu()? * Q_LOG_STD_MAX)? - (t.neg()?.relu()? * Q_LOG_STD_MIN.abs())?
+}
+
 impl Critics {
-    /// (means, stds) of critic `j` on a batch `[B, in]`; stds are None for
-    /// plain critics.
-    fn eval(net: &Mlp, x: &Tensor, dist: bool, frozen: bool) -> Result<(Tensor, Option<Tensor>)> {
+    /// (means, stds) of critic `j` (its target with `target`) on a batch
+    /// `[B, in]`; stds are None for plain critics.
+    pub fn eval(
+        &self,
+        j: usize,
+        target: bool,
+        x: &Tensor,
+        frozen: bool,
+    ) -> Result<(Tensor, Option<Tensor>)> {
+        let (net, ls) = if target {
+            (&self.target[j], self.target_log_std.as_ref().map(|l| &l[j]))
+        } else {
+            (&self.q[j], self.log_std.as_ref().map(|l| &l[j]))
+        };
         let out = net.forward(x, frozen)?;
         let mean = out.narrow(1, 0, 1)?.squeeze(1)?;
-        let std = if dist {
-            Some(
-                out.narrow(1, 1, 1)?
-                    .squeeze(1)?
-                    .clamp(Q_LOG_STD_MIN, Q_LOG_STD_MAX)?
-                    .exp()?,
-            )
-        } else {
-            None
+        if !self.distributional {
+            return Ok((mean, None));
+        }
+        let log_std = match ls {
+            Some(l) => soft_bound_log_std(&l.forward(x, frozen)?.squeeze(1)?)?,
+            None => out
+                .narrow(1, 1, 1)?
+                .squeeze(1)?
+                .clamp(Q_LOG_STD_MIN, Q_LOG_STD_MAX)?,
         };
-        Ok((mean, std))
+        Ok((mean, Some(log_std.exp()?)))
+    }
+
+    /// The online networks' parameters (the critic optimizer's).
+    pub fn vars(&self) -> Vec<Var> {
+        let mut v = self.q[0].vars();
+        v.extend(self.q[1].vars());
+        if let Some(l) = &self.log_std {
+            v.extend(l[0].vars());
+            v.extend(l[1].vars());
+        }
+        v
+    }
+
+    /// Polyak averaging of every target network toward its online network.
+    pub fn polyak(&self, tau: f64) -> Result<()> {
+        for j in 0..2 {
+            self.target[j].polyak(&self.q[j], tau)?;
+            if let (Some(t), Some(l)) = (&self.target_log_std, &self.log_std) {
+                t[j].polyak(&l[j], tau)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -354,10 +401,23 @@ impl Agent {
             None
         };
         let dist = algo.distributional();
-        let q_out = if dist { 2 } else { 1 };
+        let split = dist && hyper.critic_split;
+        let q_out = if dist && !split { 2 } else { 1 };
         let q1 = Mlp::new(obs_dim + act_dim, h, l, q_out, rng, dev)?;
         let q2 = Mlp::new(obs_dim + act_dim, h, l, q_out, rng, dev)?;
         let target = [q1.duplicate()?, q2.duplicate()?];
+        let log_std = if split {
+            Some([
+                Mlp::new(obs_dim + act_dim, h, l, 1, rng, dev)?,
+                Mlp::new(obs_dim + act_dim, h, l, 1, rng, dev)?,
+            ])
+        } else {
+            None
+        };
+        let target_log_std = match &log_std {
+            Some([a, b]) => Some([a.duplicate()?, b.duplicate()?]),
+            None => None,
+        };
         let policy = Policy {
             gate,
             sub,
@@ -367,18 +427,19 @@ impl Agent {
             mode_blend: hyper.mode_blend,
         };
         let policy_opt = Adam::new(policy.vars(), hyper.beta1, hyper.beta2)?;
-        let mut cv = q1.vars();
-        cv.extend(q2.vars());
-        let critic_opt = Adam::new(cv, hyper.beta1, hyper.beta2)?;
+        let critics = Critics {
+            q: [q1, q2],
+            target,
+            log_std,
+            target_log_std,
+            distributional: dist,
+        };
+        let critic_opt = Adam::new(critics.vars(), hyper.beta1, hyper.beta2)?;
         Ok(Agent {
             algo,
             hyper: hyper.clone(),
             policy,
-            critics: Critics {
-                q: [q1, q2],
-                target,
-                distributional: dist,
-            },
+            critics,
             log_alpha: hyper.init_alpha.ln(),
             alpha_m: 0.0,
             alpha_v: 0.0,
@@ -416,9 +477,7 @@ impl Agent {
         if it.is_multiple_of(self.hyper.delay) {
             let (actor, fwd, logp) = self.actor_step(batch, it, lr_f, rng)?;
             self.alpha_step(logp, self.hyper.alpha_lr_at(it));
-            for j in 0..2 {
-                self.critics.target[j].polyak(&self.critics.q[j], self.hyper.tau)?;
-            }
+            self.critics.polyak(self.hyper.tau)?;
             losses.actor = Some(actor);
             losses.fwd_kl = fwd;
             losses.alpha = self.alpha();
@@ -453,8 +512,8 @@ impl Agent {
         let next_act = Tensor::from_vec(next_act, (n, d), &self.dev)?;
         let x_next = self.pairs(&b.next, &next_act)?;
         let dist = self.critics.distributional;
-        let (m1, s1) = Critics::eval(&self.critics.target[0], &x_next, dist, true)?;
-        let (m2, s2) = Critics::eval(&self.critics.target[1], &x_next, dist, true)?;
+        let (m1, s1) = self.critics.eval(0, true, &x_next, true)?;
+        let (m2, s2) = self.critics.eval(1, true, &x_next, true)?;
         let m1: Vec<f32> = m1.to_vec1()?;
         let m2: Vec<f32> = m2.to_vec1()?;
         let (s1, s2): (Vec<f32>, Vec<f32>) = match (s1, s2) {
@@ -501,9 +560,9 @@ impl Agent {
         let x = self.pairs(&b.obs, &b.act)?;
         let mut total = Tensor::zeros((), candle_core::DType::F32, &self.dev)?;
         let mut value = 0.0;
-        for (net, running) in self.critics.q.iter().zip(mean_std.iter_mut()) {
+        for (j, running) in mean_std.iter_mut().enumerate() {
             if self.critics.distributional {
-                let (q, s) = Critics::eval(net, &x, true, false)?;
+                let (q, s) = self.critics.eval(j, false, &x, false)?;
                 let s = s.expect("distributional");
                 let qv: Vec<f32> = q.to_vec1()?;
                 let sv: Vec<f32> = s.to_vec1()?;
@@ -532,7 +591,7 @@ impl Agent {
             } else {
                 let y: Vec<f32> = t.y.iter().map(|&v| v as f32).collect();
                 let y = Tensor::from_vec(y, n, &self.dev)?;
-                let (q, _) = Critics::eval(net, &x, false, false)?;
+                let (q, _) = self.critics.eval(j, false, &x, false)?;
                 let l = (q - &y)?.sqr()?.mean_all()?;
                 value += 0.5 * l.to_scalar::<f32>()? as f64;
                 total = (total + (l * 0.5)?)?;
@@ -586,9 +645,8 @@ impl Agent {
             .broadcast_as((n, k, self.obs_dim))?
             .reshape((n * k, self.obs_dim))?;
         let x = Tensor::cat(&[&obs_rep, &a.reshape((n * k, d))?], 1)?;
-        let dist = self.critics.distributional;
-        let (q1, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
-        let (q2, _) = Critics::eval(&self.critics.q[1], &x, dist, true)?;
+        let (q1, _) = self.critics.eval(0, false, &x, true)?;
+        let (q2, _) = self.critics.eval(1, false, &x, true)?;
         let q = q1.minimum(&q2)?.reshape((n, k))?;
         let per = ((&lp * alpha)? - q)?;
         let mut loss = (&g * per)?.sum(1)?.mean_all()?;
@@ -733,11 +791,10 @@ impl Agent {
         let mut a = h.mean.tanh()?.detach().reshape((n * k, d))?;
         let eta = 0.01;
         let alpha = self.alpha();
-        let dist = self.critics.distributional;
         for _ in 0..10 {
             let av = Var::from_tensor(&a)?;
             let x = Tensor::cat(&[&obs_rep, av.as_tensor()], 1)?;
-            let (q, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
+            let (q, _) = self.critics.eval(0, false, &x, true)?;
             let grads = q.sum_all()?.backward()?;
             let g = grads.get(&av).cloned().unwrap_or(a.zeros_like()?);
             let noise: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
@@ -746,7 +803,7 @@ impl Agent {
                 .clamp(-0.999, 0.999)?;
         }
         let x = Tensor::cat(&[&obs_rep, &a], 1)?;
-        let (q, _) = Critics::eval(&self.critics.q[0], &x, dist, true)?;
+        let (q, _) = self.critics.eval(0, false, &x, true)?;
         let q: Vec<f32> = q.to_vec1()?;
         let av: Vec<f32> = a.flatten_all()?.to_vec1()?;
         let mut best = Vec::with_capacity(n * d);
@@ -948,6 +1005,70 @@ mod tests {
             let (want, _) = mode_action(&gv[2 * i..2 * i + 2], &mv[4 * i..4 * i + 4], blend);
             assert_eq!(act, &want);
         }
+    }
+
+    /// Sets a network's last layer to the constant `c` (zero weights).
+    fn constant_output(net: &Mlp, c: f32) {
+        let last = net.layers.last().expect("layers");
+        let w = last.weight.as_tensor().zeros_like().expect("zeros");
+        last.weight.set(&w).expect("set");
+        let b = (last.bias.as_tensor().zeros_like().expect("zeros") + c as f64).expect("b");
+        last.bias.set(&b).expect("set");
+    }
+
+    #[test]
+    fn split_critic_log_std_is_soft_bounded_by_tanh() {
+        let a = tiny(Algo::Mupo, |_| {});
+        let ls = a.critics.log_std.as_ref().expect("split critics");
+        assert_eq!(a.critics.q[0].layers.last().expect("l").bias.dims(), &[1]);
+        let x = Tensor::cat(&[&obs(3, 5), &obs(3, 6).narrow(1, 0, 2).expect("a")], 1).expect("x");
+        let (m0, _) = a.critics.eval(0, false, &x, true).expect("eval");
+        // raw log std 2: 4 tanh(2 / 4); raw -8: 0.1 tanh(-8 / 4); raw 40: near 4
+        for (raw, want) in [
+            (2.0f32, 4.0 * 0.5f64.tanh()),
+            (-8.0, 0.1 * (-2.0f64).tanh()),
+            (40.0, 4.0 * 10f64.tanh()),
+        ] {
+            constant_output(&ls[0], raw);
+            let (m, s) = a.critics.eval(0, false, &x, true).expect("eval");
+            let s: Vec<f32> = s.expect("std").to_vec1().expect("v");
+            for v in s {
+                assert!(
+                    ((v as f64).ln() - want).abs() < 1e-5,
+                    "{raw}: {v} vs {}",
+                    want.exp()
+                );
+            }
+            // the mean is its own network: unchanged
+            let diff: f32 = (&m - &m0)
+                .expect("d")
+                .abs()
+                .expect("a")
+                .max_all()
+                .expect("m")
+                .to_scalar()
+                .expect("s");
+            assert_eq!(diff, 0.0);
+        }
+        // the bound is smooth: the gradient beyond the ends is small but not
+        // zero, where a clamp's vanishes
+        let v = Var::new(&[12.0f32, -12.0], &Device::Cpu).expect("var");
+        let y = soft_bound_log_std(v.as_tensor())
+            .expect("b")
+            .sum_all()
+            .expect("s");
+        let g: Vec<f32> = y
+            .backward()
+            .expect("b")
+            .get(&v)
+            .expect("g")
+            .to_vec1()
+            .expect("v");
+        assert!(g.iter().all(|&x| x > 1e-4 && x < 0.02), "{g:?}");
+        // the quick preset keeps one network with two outputs
+        let q = tiny(Algo::Dsac, |h| h.critic_split = false);
+        assert!(q.critics.log_std.is_none());
+        assert_eq!(q.critics.q[0].layers.last().expect("l").bias.dims(), &[2]);
     }
 
     #[test]

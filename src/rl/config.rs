@@ -109,6 +109,12 @@ pub struct Hyper {
     /// the argmax component's `a_1`, linear in between. None: always `a_1`.
     #[serde(default)]
     pub mode_blend: Option<[f64; 2]>,
+    /// Distributional critics with separate networks for the mean and the
+    /// log std, the log std soft-bounded into [-0.1, 4] by tanh (the
+    /// published ActionValueDistri); false: one network with two outputs,
+    /// the log std clamped.
+    #[serde(default)]
+    pub critic_split: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -161,6 +167,7 @@ impl Hyper {
             log_std_max: 1.0,
             mixture_entropy: true,
             mode_blend: Some([0.2, 0.3]),
+            critic_split: true,
             delay: 2,
             lipschitz: 2.0,
             fwd_kl: 1.0,
@@ -189,6 +196,7 @@ impl Hyper {
                 log_std_max: 2.0,
                 mixture_entropy: false,
                 mode_blend: None,
+                critic_split: false,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,

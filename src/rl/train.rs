@@ -486,6 +486,10 @@ impl Trainer {
         for j in 0..2 {
             t.extend(agent.critics.q[j].named(&format!("critic{}", j + 1)));
             t.extend(agent.critics.target[j].named(&format!("critic{}_target", j + 1)));
+            if let (Some(l), Some(lt)) = (&agent.critics.log_std, &agent.critics.target_log_std) {
+                t.extend(l[j].named(&format!("critic{}_log_std", j + 1)));
+                t.extend(lt[j].named(&format!("critic{}_log_std_target", j + 1)));
+            }
         }
         t
     }
@@ -631,6 +635,14 @@ fn load_networks(agent: &mut Agent, ck: &Path) -> Result<(), TrainError> {
         agent.critics.target[j]
             .load(&format!("critic{}_target", j + 1), &nets)
             .map_err(wrap)?;
+        if let Some(l) = &mut agent.critics.log_std {
+            l[j].load(&format!("critic{}_log_std", j + 1), &nets)
+                .map_err(wrap)?;
+        }
+        if let Some(l) = &mut agent.critics.target_log_std {
+            l[j].load(&format!("critic{}_log_std_target", j + 1), &nets)
+                .map_err(wrap)?;
+        }
     }
     Ok(())
 }
