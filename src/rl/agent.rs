@@ -27,6 +27,9 @@ pub struct Policy {
     pub log_std_max: f64,
     /// `Hyper::mode_blend`.
     pub mode_blend: Option<[f64; 2]>,
+    /// Factor on the sub-policy's mean outputs (`Hyper::lipschitz` with
+    /// `lipschitz_mean_only`, else 1).
+    pub mean_scale: f64,
 }
 
 /// The policy's outputs for a batch.
@@ -47,6 +50,11 @@ impl Policy {
             .forward(obs, frozen)?
             .reshape((b, self.k, 2 * self.d))?;
         let mean = out.narrow(2, 0, self.d)?;
+        let mean = if self.mean_scale == 1.0 {
+            mean
+        } else {
+            (mean * self.mean_scale)?
+        };
         let log_std = out
             .narrow(2, self.d, self.d)?
             .clamp(LOG_STD_MIN, self.log_std_max)?;
@@ -389,10 +397,22 @@ impl Agent {
         };
         let (h, l) = (hyper.hidden, hyper.layers);
         let mut sub = Mlp::new(obs_dim, h, l, k * 2 * act_dim, rng, dev)?;
+        let mean_scale = if algo == Algo::Mupo && hyper.lipschitz_mean_only {
+            hyper.lipschitz
+        } else {
+            1.0
+        };
         if algo == Algo::Mupo {
-            sub.spectral_normalize(hyper.lipschitz, rng)?;
+            // published: spectral_norm on every layer (norm 1), the mean
+            // outputs then times the Lipschitz constant
+            let bound = if hyper.lipschitz_mean_only {
+                1.0
+            } else {
+                hyper.lipschitz
+            };
+            sub.spectral_normalize(bound, rng)?;
             if k > 1 && hyper.component_spread > 0.0 {
-                Self::spread_components(&sub, k, act_dim, hyper.component_spread)?;
+                Self::spread_components(&sub, k, act_dim, hyper.component_spread / mean_scale)?;
             }
         }
         let gate = if k > 1 {
@@ -425,6 +445,7 @@ impl Agent {
             d: act_dim,
             log_std_max: hyper.log_std_max,
             mode_blend: hyper.mode_blend,
+            mean_scale,
         };
         let policy_opt = Adam::new(policy.vars(), hyper.beta1, hyper.beta2)?;
         let critics = Critics {
@@ -466,7 +487,8 @@ impl Agent {
     pub fn update(&mut self, batch: &Batch, it: u64, rng: &mut ChaCha8Rng) -> Result<Losses> {
         let lr_f = self.hyper.lr_factor_for(self.algo, it);
         if self.policy.sub.is_normalized() {
-            self.policy.sub.power_iteration(1)?;
+            let steps = if self.hyper.lipschitz_mean_only { 3 } else { 1 };
+            self.policy.sub.power_iteration(steps)?;
         }
         let critic = self.critic_step(batch, lr_f, rng)?;
         let mut losses = Losses {
@@ -1069,6 +1091,46 @@ mod tests {
         let q = tiny(Algo::Dsac, |h| h.critic_split = false);
         assert!(q.critics.log_std.is_none());
         assert_eq!(q.critics.q[0].layers.last().expect("l").bias.dims(), &[2]);
+    }
+
+    #[test]
+    fn spectral_norm_one_per_layer_and_only_the_mean_scaled_by_two() {
+        let mut a = tiny(Algo::Mupo, |_| {});
+        assert_eq!((a.hyper.lipschitz, a.policy.mean_scale), (2.0, 2.0));
+        a.policy.sub.power_iteration(300).expect("pi");
+        for n in a.policy.sub.layer_norms().expect("norms") {
+            assert!((n - 1.0).abs() < 1e-3, "layer norm {n}");
+        }
+        let o = obs(4, 7);
+        let raw: Vec<Vec<f32>> = a
+            .policy
+            .sub
+            .forward(&o, true)
+            .expect("f")
+            .to_vec2()
+            .expect("v");
+        let (_, m, s) = a.policy.numbers(&o).expect("numbers");
+        let d = 2;
+        for (i, row) in raw.iter().enumerate() {
+            for c in 0..2 {
+                for j in 0..d {
+                    let mean = m[(i * 2 + c) * d + j];
+                    let ls = s[(i * 2 + c) * d + j];
+                    assert!((mean - 2.0 * row[c * 2 * d + j]).abs() < 1e-6);
+                    assert!((ls - row[c * 2 * d + d + j].clamp(-20.0, 1.0)).abs() < 1e-6);
+                }
+            }
+        }
+        // the old scheme: 2^(1/3) per layer (3 layers), nothing scaled after
+        let mut q = tiny(Algo::Mupo, |h| h.lipschitz_mean_only = false);
+        q.policy.sub.power_iteration(300).expect("pi");
+        assert_eq!(q.policy.mean_scale, 1.0);
+        for n in q.policy.sub.layer_norms().expect("norms") {
+            assert!((n - 2f64.powf(1.0 / 3.0)).abs() < 1e-3, "layer norm {n}");
+        }
+        // the baselines have no spectral norm and no scale
+        let b = tiny(Algo::Dsac, |_| {});
+        assert!(!b.policy.sub.is_normalized() && b.policy.mean_scale == 1.0);
     }
 
     #[test]

@@ -118,6 +118,13 @@ pub struct Hyper {
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
+    /// How MUPO's sub-policy meets `lipschitz`: true (the published code):
+    /// every layer spectrally normalized to 1 and only the mean outputs
+    /// scaled by `lipschitz`, three power-iteration steps per update (one
+    /// per training forward pass of the published update); false: every
+    /// layer to `lipschitz^(1/layers)`, means and log stds alike, one step.
+    #[serde(default)]
+    pub lipschitz_mean_only: bool,
     /// Initial forward-KL weight (decays linearly to 0).
     pub fwd_kl: f64,
     pub fwd_kl_method: FwdKl,
@@ -170,6 +177,7 @@ impl Hyper {
             critic_split: true,
             delay: 2,
             lipschitz: 2.0,
+            lipschitz_mean_only: true,
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
             component_spread: 0.0,
@@ -197,6 +205,7 @@ impl Hyper {
                 mixture_entropy: false,
                 mode_blend: None,
                 critic_split: false,
+                lipschitz_mean_only: false,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
