@@ -490,14 +490,26 @@ impl Agent {
             let steps = if self.hyper.lipschitz_mean_only { 3 } else { 1 };
             self.policy.sub.power_iteration(steps)?;
         }
+        let policy_turn = it.is_multiple_of(self.hyper.delay);
+        // published order: the policy's gradient from the critics before
+        // their step, both steps applied after
+        let early = if policy_turn && self.hyper.actor_first {
+            Some(self.actor_grads(batch, it, rng)?)
+        } else {
+            None
+        };
         let critic = self.critic_step(batch, lr_f, rng)?;
         let mut losses = Losses {
             critic,
             alpha: self.alpha(),
             ..Losses::default()
         };
-        if it.is_multiple_of(self.hyper.delay) {
-            let (actor, fwd, logp) = self.actor_step(batch, it, lr_f, rng)?;
+        if policy_turn {
+            let (actor, fwd, logp, grads) = match early {
+                Some(e) => e,
+                None => self.actor_grads(batch, it, rng)?,
+            };
+            self.policy_opt.step(&grads, self.hyper.lr * lr_f)?;
             self.alpha_step(logp, self.hyper.alpha_lr_at(it));
             self.critics.polyak(self.hyper.tau)?;
             losses.actor = Some(actor);
@@ -623,22 +635,21 @@ impl Agent {
     }
 
     /// Returns (actor loss, forward-KL penalty, mean log density of the
-    /// samples) after applying the step.
-    fn actor_step(
-        &mut self,
+    /// samples, the loss's gradients); nothing is applied.
+    #[allow(clippy::type_complexity)]
+    fn actor_grads(
+        &self,
         b: &Batch,
         it: u64,
-        lr_f: f64,
         rng: &mut ChaCha8Rng,
-    ) -> Result<(f64, Option<f64>, f64)> {
+    ) -> Result<(f64, Option<f64>, f64, candle_core::backprop::GradStore)> {
         let (n, k, d) = (b.rew.len(), self.policy.k, self.policy.d);
         let eps: Vec<f32> = (0..n * k * d).map(|_| StandardNormal.sample(rng)).collect();
         let eps = Tensor::from_vec(eps, (n, k, d), &self.dev)?;
         let a = self.actor_loss(b, &eps, it, rng)?;
         let actor = a.loss.to_scalar::<f32>()? as f64;
         let grads = a.loss.backward()?;
-        self.policy_opt.step(&grads, self.hyper.lr * lr_f)?;
-        Ok((actor, a.fwd_kl, a.mean_logp))
+        Ok((actor, a.fwd_kl, a.mean_logp, grads))
     }
 
     /// The policy loss for reparameterization noise `eps` `[n, k, d]`:
@@ -1131,6 +1142,69 @@ mod tests {
         // the baselines have no spectral norm and no scale
         let b = tiny(Algo::Dsac, |_| {});
         assert!(!b.policy.sub.is_normalized() && b.policy.mean_scale == 1.0);
+    }
+
+    fn batch(n: usize) -> Batch {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut r =
+            |k: usize| -> Vec<f32> { (0..k).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let dev = Device::Cpu;
+        Batch {
+            obs: Tensor::from_vec(r(n * OBS), (n, OBS), &dev).expect("t"),
+            act: Tensor::from_vec(r(n * 2), (n, 2), &dev).expect("t"),
+            rew: r(n),
+            next: Tensor::from_vec(r(n * OBS), (n, OBS), &dev).expect("t"),
+            terminal: vec![0.0; n],
+        }
+    }
+
+    fn policy_numbers(a: &Agent) -> Vec<f32> {
+        a.policy
+            .vars()
+            .iter()
+            .flat_map(|v| {
+                v.as_tensor()
+                    .flatten_all()
+                    .expect("f")
+                    .to_vec1::<f32>()
+                    .expect("v")
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_actor_loss_sees_the_critics_before_their_step() {
+        let b = batch(8);
+        // two updates each: the second (it = 2) is a policy iteration whose
+        // critics have been trained once
+        let run = |first: bool| {
+            let mut a = tiny(Algo::Mupo, |h| h.actor_first = first);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            a.update(&b, 1, &mut rng).expect("update");
+            (a, rng)
+        };
+        let (mut a, mut ra) = run(true);
+        let (mut e, mut re) = run(true);
+        a.update(&b, 2, &mut ra).expect("update");
+        // by hand: the actor gradient from e's critics as they are, applied
+        // before any critic step
+        e.policy.sub.power_iteration(3).expect("pi");
+        let lr = e.hyper.lr * e.hyper.lr_factor_for(Algo::Mupo, 2);
+        let (_, _, _, grads) = e.actor_grads(&b, 2, &mut re).expect("grads");
+        e.policy_opt.step(&grads, lr).expect("step");
+        assert_eq!(policy_numbers(&a), policy_numbers(&e));
+        // the other order gives another policy
+        let (mut c, mut rc) = run(false);
+        c.update(&b, 2, &mut rc).expect("update");
+        let (pa, pc) = (policy_numbers(&a), policy_numbers(&c));
+        let diff = pa
+            .iter()
+            .zip(&pc)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(diff > 0.0, "{diff}");
+        assert!(Hyper::preset(Preset::Paper).actor_first);
+        assert!(!Hyper::preset(Preset::Quick).actor_first);
     }
 
     #[test]

@@ -115,6 +115,11 @@ pub struct Hyper {
     /// the log std clamped.
     #[serde(default)]
     pub critic_split: bool,
+    /// On policy iterations, the actor's gradient is taken from the critics
+    /// before their step (the published update computes every gradient,
+    /// then steps); false: after it.
+    #[serde(default)]
+    pub actor_first: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -175,6 +180,7 @@ impl Hyper {
             mixture_entropy: true,
             mode_blend: Some([0.2, 0.3]),
             critic_split: true,
+            actor_first: true,
             delay: 2,
             lipschitz: 2.0,
             lipschitz_mean_only: true,
@@ -205,6 +211,7 @@ impl Hyper {
                 mixture_entropy: false,
                 mode_blend: None,
                 critic_split: false,
+                actor_first: false,
                 lipschitz_mean_only: false,
                 init_alpha: 0.2,
                 eval_every: 500,
