@@ -183,7 +183,8 @@ fn critic_loss_gradient_matches_finite_differences() {
             for (j, (q0, s0)) in frozen.iter().enumerate() {
                 let (q, s) = outputs(j);
                 if algo == Algo::Sac {
-                    total += 0.5 * (0..n).map(|i| (q[i] - t.y[i]).powi(2)).sum::<f64>() / n as f64;
+                    let w = if agent.hyper.sac_half_mse { 0.5 } else { 1.0 };
+                    total += w * (0..n).map(|i| (q[i] - t.y[i]).powi(2)).sum::<f64>() / n as f64;
                     continue;
                 }
                 let m = ms[j].expect("running std");

@@ -583,7 +583,8 @@ impl Agent {
     /// per critic, with running std `ms` (updated here at rate tau) and bias
     /// 0.1, `(ms^2 + b) * mean(-(y - q)/(s^2 + b) * q - ((q - y_b)^2 - s^2)/(s^3 + b) * s)`
     /// with every coefficient detached and `y_b` the sampled target clipped
-    /// to within 3 ms of q. SAC: mean squared error against the min target.
+    /// to within 3 ms of q. SAC: the mean squared error against the min
+    /// target per critic (halved with `Hyper::sac_half_mse`).
     pub fn critic_loss(
         &self,
         b: &Batch,
@@ -628,7 +629,8 @@ impl Agent {
                 let (q, _) = self.critics.eval(j, false, &x, false)?;
                 let l = (q - &y)?.sqr()?.mean_all()?;
                 value += 0.5 * l.to_scalar::<f32>()? as f64;
-                total = (total + (l * 0.5)?)?;
+                let w = if self.hyper.sac_half_mse { 0.5 } else { 1.0 };
+                total = (total + (l * w)?)?;
             }
         }
         Ok((total, value))
@@ -1205,6 +1207,37 @@ mod tests {
         assert!(diff > 0.0, "{diff}");
         assert!(Hyper::preset(Preset::Paper).actor_first);
         assert!(!Hyper::preset(Preset::Quick).actor_first);
+    }
+
+    #[test]
+    fn sac_critic_loss_is_the_full_squared_error() {
+        let b = batch(6);
+        for half in [false, true] {
+            let a = tiny(Algo::Sac, |h| h.sac_half_mse = half);
+            let t = Targets {
+                y: (0..6).map(|i| i as f64 * 0.3 - 0.5).collect(),
+                y_sample: vec![0.0; 6],
+            };
+            let (loss, _) = a.critic_loss(&b, &t, &mut [None, None]).expect("loss");
+            let x = Tensor::cat(&[&b.obs, &b.act], 1).expect("x");
+            let mut want = 0.0;
+            for j in 0..2 {
+                let (q, _) = a.critics.eval(j, false, &x, true).expect("eval");
+                let q: Vec<f32> = q.to_vec1().expect("v");
+                want += q
+                    .iter()
+                    .zip(&t.y)
+                    .map(|(&q, y)| (q as f64 - y).powi(2))
+                    .sum::<f64>()
+                    / 6.0;
+            }
+            if half {
+                want *= 0.5;
+            }
+            let got = loss.to_scalar::<f32>().expect("s") as f64;
+            assert!((got - want).abs() < 1e-5 * want.max(1.0), "{got} vs {want}");
+        }
+        assert!(!Hyper::preset(Preset::Paper).sac_half_mse);
     }
 
     #[test]

@@ -120,6 +120,10 @@ pub struct Hyper {
     /// then steps); false: after it.
     #[serde(default)]
     pub actor_first: bool,
+    /// SAC's critic loss is half the squared error per critic (false: the
+    /// full squared error, as the published sac.py).
+    #[serde(default = "yes")]
+    pub sac_half_mse: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -181,6 +185,7 @@ impl Hyper {
             mode_blend: Some([0.2, 0.3]),
             critic_split: true,
             actor_first: true,
+            sac_half_mse: false,
             delay: 2,
             lipschitz: 2.0,
             lipschitz_mean_only: true,
@@ -212,6 +217,7 @@ impl Hyper {
                 mode_blend: None,
                 critic_split: false,
                 actor_first: false,
+                sac_half_mse: true,
                 lipschitz_mean_only: false,
                 init_alpha: 0.2,
                 eval_every: 500,
