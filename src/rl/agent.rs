@@ -378,6 +378,12 @@ pub struct Agent {
     pub mean_std: [Option<f64>; 2],
     pub updates: u64,
     pub obs_dim: usize,
+    /// With `Hyper::physical_actions` and a box set: the half widths and
+    /// centres `[d]` that map an action in [-1, 1] to the critics' input.
+    act_map: Option<(Tensor, Tensor)>,
+    /// `sum_j log(half width_j)`, subtracted from every log density (0
+    /// without the map).
+    pub log_scale: f64,
     dev: Device,
 }
 
@@ -469,8 +475,48 @@ impl Agent {
             mean_std: [None, None],
             updates: 0,
             obs_dim,
+            act_map: None,
+            log_scale: 0.0,
             dev: dev.clone(),
         })
+    }
+
+    /// The simulator's physical action box (`Sim::action_box`); with
+    /// `Hyper::physical_actions` the critics see actions in it and log
+    /// densities are the physical action's. Without the option: nothing.
+    pub fn set_action_box(&mut self, bounds: &[[f64; 2]]) -> Result<()> {
+        if !self.hyper.physical_actions {
+            return Ok(());
+        }
+        if bounds.len() != self.policy.d || bounds.iter().any(|b| !(b[1] > b[0])) {
+            candle_core::bail!(
+                "action box {bounds:?} does not fit {} actions",
+                self.policy.d
+            );
+        }
+        let half: Vec<f32> = bounds
+            .iter()
+            .map(|b| ((b[1] - b[0]) / 2.0) as f32)
+            .collect();
+        let mid: Vec<f32> = bounds
+            .iter()
+            .map(|b| ((b[1] + b[0]) / 2.0) as f32)
+            .collect();
+        self.log_scale = bounds.iter().map(|b| ((b[1] - b[0]) / 2.0).ln()).sum();
+        let d = half.len();
+        self.act_map = Some((
+            Tensor::from_vec(half, d, &self.dev)?,
+            Tensor::from_vec(mid, d, &self.dev)?,
+        ));
+        Ok(())
+    }
+
+    /// Actions `[.., d]` in [-1, 1] as the critics see them.
+    pub fn critic_action(&self, a: &Tensor) -> Result<Tensor> {
+        match &self.act_map {
+            None => Ok(a.clone()),
+            Some((half, mid)) => a.broadcast_mul(half)?.broadcast_add(mid),
+        }
     }
 
     pub fn alpha(&self) -> f64 {
@@ -521,7 +567,7 @@ impl Agent {
     }
 
     fn pairs(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
-        Tensor::cat(&[obs, act], 1)
+        Tensor::cat(&[obs, &self.critic_action(act)?], 1)
     }
 
     fn critic_step(&mut self, b: &Batch, lr_f: f64, rng: &mut ChaCha8Rng) -> Result<f64> {
@@ -572,8 +618,9 @@ impl Agent {
                 let q = (m1[i] as f64).min(m2[i] as f64);
                 (q, q)
             };
-            y.push(r + boot * (q - alpha * next_logp[i]));
-            y_sample.push(r + boot * (qs - alpha * next_logp[i]));
+            let lp = next_logp[i] - self.log_scale;
+            y.push(r + boot * (q - alpha * lp));
+            y_sample.push(r + boot * (qs - alpha * lp));
         }
         Ok(Targets { y, y_sample })
     }
@@ -673,13 +720,21 @@ impl Agent {
         let h = self.policy.heads(&b.obs, false)?;
         let g = self.policy.gate_probs(&h)?; // [n, k]
         let (a, lp) = self.sample_log_densities(&h, &g, eps)?;
+        let lp = if self.log_scale == 0.0 {
+            lp
+        } else {
+            (lp - self.log_scale)?
+        };
         // Q at each component's sample, critics frozen
         let obs_rep = b
             .obs
             .unsqueeze(1)?
             .broadcast_as((n, k, self.obs_dim))?
             .reshape((n * k, self.obs_dim))?;
-        let x = Tensor::cat(&[&obs_rep, &a.reshape((n * k, d))?], 1)?;
+        let x = Tensor::cat(
+            &[&obs_rep, &self.critic_action(&a.reshape((n * k, d))?)?],
+            1,
+        )?;
         let (q1, _) = self.critics.eval(0, false, &x, true)?;
         let (q2, _) = self.critics.eval(1, false, &x, true)?;
         let q = q1.minimum(&q2)?.reshape((n, k))?;
@@ -777,7 +832,7 @@ impl Agent {
         let grid = action_grid(d, 9);
         let na = grid.len() / d;
         let n = obs.dim(0)?;
-        let ga = Tensor::from_vec(grid.clone(), (na, d), &self.dev)?;
+        let ga = self.critic_action(&Tensor::from_vec(grid.clone(), (na, d), &self.dev)?)?;
         let best_of = |rows: &Tensor| -> Result<Vec<u32>> {
             let m = rows.dim(0)?;
             self.critics.q[0]
@@ -828,7 +883,7 @@ impl Agent {
         let alpha = self.alpha();
         for _ in 0..10 {
             let av = Var::from_tensor(&a)?;
-            let x = Tensor::cat(&[&obs_rep, av.as_tensor()], 1)?;
+            let x = Tensor::cat(&[&obs_rep, &self.critic_action(av.as_tensor())?], 1)?;
             let (q, _) = self.critics.eval(0, false, &x, true)?;
             let grads = q.sum_all()?.backward()?;
             let g = grads.get(&av).cloned().unwrap_or(a.zeros_like()?);
@@ -837,7 +892,7 @@ impl Agent {
             a = ((a + (g * (eta / alpha))?)? + (noise * (2.0f64 * eta).sqrt())?)?
                 .clamp(-0.999, 0.999)?;
         }
-        let x = Tensor::cat(&[&obs_rep, &a], 1)?;
+        let x = Tensor::cat(&[&obs_rep, &self.critic_action(&a)?], 1)?;
         let (q, _) = self.critics.eval(0, false, &x, true)?;
         let q: Vec<f32> = q.to_vec1()?;
         let av: Vec<f32> = a.flatten_all()?.to_vec1()?;
@@ -1238,6 +1293,58 @@ mod tests {
             assert!((got - want).abs() < 1e-5 * want.max(1.0), "{got} vs {want}");
         }
         assert!(!Hyper::preset(Preset::Paper).sac_half_mse);
+    }
+
+    #[test]
+    fn critics_see_physical_actions_and_densities_carry_the_box_scale() {
+        let vehicle = [[-0.5, 0.5], [-1.5, 1.5]];
+        let mut a = tiny(Algo::Mupo, |_| {});
+        a.set_action_box(&vehicle).expect("box");
+        let plain = tiny(Algo::Mupo, |h| h.physical_actions = false);
+        let u = Tensor::new(&[[1.0f32, -1.0], [0.5, 0.2]], &Device::Cpu).expect("u");
+        let p: Vec<Vec<f32>> = a.critic_action(&u).expect("map").to_vec2().expect("v");
+        assert_eq!(p, vec![vec![0.5, -1.5], vec![0.25, 0.3]]);
+        // -log(0.5) - log(1.5) = +0.2877 on every log density
+        assert!((a.log_scale - (0.5f64.ln() + 1.5f64.ln())).abs() < 1e-12);
+        // same networks (same seed): the critic loss on actions in [-1, 1]
+        // equals the unmapped agent's on the physical actions
+        let b = batch(6);
+        let t = Targets {
+            y: (0..6).map(|i| i as f64 * 0.2).collect(),
+            y_sample: (0..6).map(|i| i as f64 * 0.25).collect(),
+        };
+        let phys = Batch {
+            act: a.critic_action(&b.act).expect("map"),
+            obs: b.obs.clone(),
+            next: b.next.clone(),
+            rew: b.rew.clone(),
+            terminal: b.terminal.clone(),
+        };
+        let (la, _) = a.critic_loss(&b, &t, &mut [None, None]).expect("loss");
+        let (lp, _) = plain
+            .critic_loss(&phys, &t, &mut [None, None])
+            .expect("loss");
+        let (la, lp) = (
+            la.to_scalar::<f32>().expect("s"),
+            lp.to_scalar::<f32>().expect("s"),
+        );
+        assert!((la - lp).abs() < 1e-5 * la.abs().max(1.0), "{la} vs {lp}");
+        // the entropy the temperature sees shifts by the scale term
+        let eps = Tensor::zeros((6, 2, 2), candle_core::DType::F32, &Device::Cpu).expect("eps");
+        let ea = a
+            .actor_loss(&b, &eps, 0, &mut ChaCha8Rng::seed_from_u64(1))
+            .expect("a");
+        let ep = plain
+            .actor_loss(&b, &eps, 0, &mut ChaCha8Rng::seed_from_u64(1))
+            .expect("a");
+        let shift = ea.mean_logp - ep.mean_logp;
+        assert!((shift - (-(0.75f64).ln())).abs() < 1e-5, "{shift}");
+        // without the option the box changes nothing
+        let mut q = tiny(Algo::Mupo, |h| h.physical_actions = false);
+        q.set_action_box(&vehicle).expect("box");
+        assert_eq!(q.log_scale, 0.0);
+        let same: Vec<Vec<f32>> = q.critic_action(&u).expect("map").to_vec2().expect("v");
+        assert_eq!(same, vec![vec![1.0, -1.0], vec![0.5, 0.2]]);
     }
 
     #[test]

@@ -124,6 +124,12 @@ pub struct Hyper {
     /// full squared error, as the published sac.py).
     #[serde(default = "yes")]
     pub sac_half_mse: bool,
+    /// The critics see physical actions (the simulator's action box) and
+    /// log-probabilities are densities of the physical action, with the
+    /// box's scale term `-sum_j log((hi_j - lo_j) / 2)`, as in the published
+    /// code; false: actions in [-1, 1] and their densities.
+    #[serde(default)]
+    pub physical_actions: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
@@ -186,6 +192,7 @@ impl Hyper {
             critic_split: true,
             actor_first: true,
             sac_half_mse: false,
+            physical_actions: true,
             delay: 2,
             lipschitz: 2.0,
             lipschitz_mean_only: true,
@@ -218,6 +225,7 @@ impl Hyper {
                 critic_split: false,
                 actor_first: false,
                 sac_half_mse: true,
+                physical_actions: false,
                 lipschitz_mean_only: false,
                 init_alpha: 0.2,
                 eval_every: 500,

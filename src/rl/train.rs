@@ -308,7 +308,8 @@ impl Trainer {
         let sim = Sim::from_problem(problem)?;
         let dev = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
+        let mut agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
+        agent.set_action_box(&sim.action_box())?;
         let replay = Replay::new(hyper.buffer, sim.obs_dim(), sim.act_dim());
         let envs: Vec<State> = (0..hyper.envs)
             .map(|_| {
@@ -678,6 +679,7 @@ pub fn load_policy(dir: &Path, problem: &Problem) -> Result<Loaded, TrainError> 
         &mut rng,
         &Device::Cpu,
     )?;
+    agent.set_action_box(&sim.action_box())?;
     load_networks(&mut agent, &ck)?;
     Ok(Loaded { run, sim, agent })
 }

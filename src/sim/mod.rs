@@ -132,6 +132,18 @@ impl Sim {
         2
     }
 
+    /// The physical range `[lo, hi]` each action in `[-1, 1]` maps to
+    /// (affinely), per action dimension.
+    pub fn action_box(&self) -> [[f64; 2]; 2] {
+        match self {
+            Sim::PointMass(s) => s.action_box(),
+            Sim::Vehicle(_) => [
+                [-vehicle::MAX_STEER, vehicle::MAX_STEER],
+                [-vehicle::MAX_ACCEL, vehicle::MAX_ACCEL],
+            ],
+        }
+    }
+
     /// Steps per episode.
     pub fn max_steps(&self) -> u32 {
         match self {

@@ -181,6 +181,16 @@ impl PointMass {
         h
     }
 
+    /// The physical range of each action: the control axis's acceleration
+    /// bounds with `[dynamics]` (the second action unused, kept at [-1, 1]),
+    /// else +-max_accel on both axes.
+    pub fn action_box(&self) -> [[f64; 2]; 2] {
+        match &self.follow {
+            Some(d) => [d.accel_bounds, [-1.0, 1.0]],
+            None => [[-self.max_accel, self.max_accel]; 2],
+        }
+    }
+
     /// The acceleration an action asks for, and the step without speed limits.
     fn accelerate(&self, s: &State, a: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
         let dt = self.dt;
