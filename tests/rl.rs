@@ -256,6 +256,8 @@ fn ring_trainer() -> Trainer {
         eval_every: 1000,
         eval_starts: 3,
         checkpoint_every: 1000,
+        // syncs of the behaviour policy at 7, 14 (saved), 21, 28, 35
+        sync_every: 7,
         ..Hyper::preset(Preset::Paper)
     };
     Trainer::new(&p, Algo::Mupo, hyper, 7, 1, "test", None).expect("trainer")
@@ -298,6 +300,17 @@ fn resume_continues_exactly_where_the_run_stopped() {
     assert_eq!(resumed.agent.log_alpha, straight.agent.log_alpha);
     assert_eq!(resumed.env_steps, straight.env_steps);
     assert_eq!(tensors(&resumed), tensors(&straight));
+    let behaviour = |t: &Trainer| -> (Vec<(String, Vec<f32>)>, u64) {
+        let (b, at) = t.behaviour.as_ref().expect("behaviour policy");
+        let named = b
+            .named("b")
+            .into_iter()
+            .map(|(k, v)| (k, v.flatten_all().expect("f").to_vec1().expect("v")))
+            .collect();
+        (named, *at)
+    };
+    assert_eq!(behaviour(&resumed), behaviour(&straight));
+    assert_eq!(behaviour(&straight).1, 35);
     // a different spec is refused
     let other =
         topocert::spec::load(Path::new("specs/bypass.toml"), &Default::default()).expect("spec");

@@ -156,6 +156,40 @@ impl Policy {
         }
         v
     }
+
+    /// A copy with its own parameters (the behaviour policy).
+    pub fn duplicate(&self) -> Result<Policy> {
+        Ok(Policy {
+            gate: match &self.gate {
+                Some(g) => Some(g.duplicate()?),
+                None => None,
+            },
+            sub: self.sub.duplicate()?,
+            ..*self
+        })
+    }
+
+    /// Named tensors (`prefix.sub...`, `prefix.gate...`).
+    pub fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+        let mut t = self.sub.named(&format!("{prefix}.sub"));
+        if let Some(g) = &self.gate {
+            t.extend(g.named(&format!("{prefix}.gate")));
+        }
+        t
+    }
+
+    /// Restores what [`Policy::named`] wrote.
+    pub fn load(
+        &mut self,
+        prefix: &str,
+        t: &std::collections::HashMap<String, Tensor>,
+    ) -> Result<()> {
+        self.sub.load(&format!("{prefix}.sub"), t)?;
+        if let Some(g) = &mut self.gate {
+            g.load(&format!("{prefix}.gate"), t)?;
+        }
+        Ok(())
+    }
 }
 
 /// The deterministic action of one state from its gate probabilities `g`

@@ -71,8 +71,18 @@ pub struct Hyper {
     pub envs: usize,
     pub batch: usize,
     pub buffer: usize,
-    /// Transitions collected with uniform random actions before updates start.
+    /// Transitions collected before updates start (uniform random actions,
+    /// or the initial policy's with `warmup_policy`).
     pub warmup: usize,
+    /// The warm-up samples the initial policy (the published sampler) rather
+    /// than uniform random actions.
+    #[serde(default)]
+    pub warmup_policy: bool,
+    /// The environments act with a copy of the policy refreshed every
+    /// `sync_every` iterations (the published sampler's 100); 1: always the
+    /// current policy.
+    #[serde(default = "one")]
+    pub sync_every: u64,
     pub hidden: usize,
     pub layers: usize,
     /// Mixture components (MUPO; 1 for SAC and DSAC).
@@ -159,6 +169,10 @@ fn yes() -> bool {
     true
 }
 
+fn one() -> u64 {
+    1
+}
+
 fn two() -> f64 {
     2.0
 }
@@ -171,6 +185,8 @@ impl Hyper {
             batch: 256,
             buffer: 100_000,
             warmup: 1_000,
+            warmup_policy: true,
+            sync_every: 100,
             hidden: 256,
             layers: 3,
             components: 2,
@@ -212,6 +228,8 @@ impl Hyper {
                 batch: 128,
                 buffer: 50_000,
                 warmup: 2_000,
+                warmup_policy: false,
+                sync_every: 1,
                 hidden: 64,
                 layers: 2,
                 lr: 3e-3,
@@ -355,8 +373,12 @@ impl Hyper {
         if !(self.tau > 0.0 && self.tau <= 1.0) {
             p.push(format!("tau must be in (0, 1], got {}", self.tau));
         }
-        if self.delay == 0 || self.eval_every == 0 || self.checkpoint_every == 0 {
-            p.push("delay, eval_every and checkpoint_every must be positive".into());
+        if self.delay == 0
+            || self.eval_every == 0
+            || self.checkpoint_every == 0
+            || self.sync_every == 0
+        {
+            p.push("delay, eval_every, checkpoint_every and sync_every must be positive".into());
         }
         if p.is_empty() {
             Ok(())

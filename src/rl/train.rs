@@ -1,7 +1,7 @@
 //! The training loop: vector environments, warm-up, updates, evaluation on
 //! fixed starts, CSV logs, checkpoints and resume.
 
-use super::agent::{Agent, Losses};
+use super::agent::{Agent, Losses, Policy};
 use super::buffer::Replay;
 use super::config::{Algo, Hyper};
 use crate::geometry::Pt;
@@ -122,6 +122,10 @@ pub struct Progress {
     pub critic_adam_step: u64,
     pub mean_std: [Option<f64>; 2],
     pub last_eval: Option<EvalSummary>,
+    /// The iteration the behaviour policy was last synced at
+    /// (`Hyper::sync_every`).
+    #[serde(default)]
+    pub behaviour_synced: u64,
 }
 
 /// `checkpoint/run.json`.
@@ -285,6 +289,9 @@ pub struct Trainer {
     pub recent: VecDeque<(f64, f64)>,
     pub eval_starts: Vec<Pt>,
     pub last_eval: Option<EvalSummary>,
+    /// With `Hyper::sync_every` > 1: the copy of the policy the
+    /// environments act with, and the iteration it was taken at.
+    pub behaviour: Option<(Policy, u64)>,
 }
 
 /// What one iteration did.
@@ -332,7 +339,13 @@ impl Trainer {
             gate,
         };
         let eval_starts = sim::even_starts(sim.init(), hyper.eval_starts);
+        let behaviour = if hyper.sync_every > 1 {
+            Some((agent.policy.duplicate()?, 0))
+        } else {
+            None
+        };
         Ok(Trainer {
+            behaviour,
             config,
             env_return: vec![0.0; envs.len()],
             env_worst_h: vec![f64::NEG_INFINITY; envs.len()],
@@ -350,9 +363,10 @@ impl Trainer {
         })
     }
 
-    /// One iteration: each environment steps once (uniform random actions
-    /// during warm-up, then samples of the policy), then one update once the
-    /// buffer holds `warmup` transitions.
+    /// One iteration: each environment steps once (during warm-up uniform
+    /// random actions or, with `warmup_policy`, the initial policy's
+    /// samples; then samples of the behaviour policy), then one update once
+    /// the buffer holds `warmup` transitions.
     pub fn iterate(&mut self) -> Result<IterStats, TrainError> {
         let od = self.sim.obs_dim();
         let ad = self.sim.act_dim();
@@ -361,14 +375,26 @@ impl Trainer {
         for (i, s) in self.envs.iter().enumerate() {
             self.sim.observe(s, &mut obs[i * od..(i + 1) * od]);
         }
-        let acts: Vec<f32> = if self.replay.len < self.config.hyper.warmup {
-            (0..n * ad)
-                .map(|_| self.rng.random_range(-1.0f32..1.0))
-                .collect()
-        } else {
-            let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
-            self.agent.policy.sample(&t, &mut self.rng)?.0
-        };
+        let every = self.config.hyper.sync_every;
+        if let Some((b, at)) = &mut self.behaviour
+            && self.iteration >= *at + every
+        {
+            *b = self.agent.policy.duplicate()?;
+            *at = self.iteration;
+        }
+        let acts: Vec<f32> =
+            if self.replay.len < self.config.hyper.warmup && !self.config.hyper.warmup_policy {
+                (0..n * ad)
+                    .map(|_| self.rng.random_range(-1.0f32..1.0))
+                    .collect()
+            } else {
+                let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
+                let policy = match &self.behaviour {
+                    Some((b, _)) => b,
+                    None => &self.agent.policy,
+                };
+                policy.sample(&t, &mut self.rng)?.0
+            };
         let mut next = vec![0f32; n * od];
         let steps = sim::step_all(&self.sim, &mut self.envs, &acts, Mode::Train, &mut next);
         for (i, st) in steps.iter().enumerate() {
@@ -475,6 +501,7 @@ impl Trainer {
             critic_adam_step: self.agent.critic_opt.step,
             mean_std: self.agent.mean_std,
             last_eval: self.last_eval.clone(),
+            behaviour_synced: self.behaviour.as_ref().map_or(0, |(_, at)| *at),
         }
     }
 
@@ -516,6 +543,9 @@ impl Trainer {
         let mut state = self.agent.policy_opt.named("adam.policy")?;
         state.extend(self.agent.critic_opt.named("adam.critic")?);
         state.extend(self.replay.named(self.agent.device())?);
+        if let Some((b, _)) = &self.behaviour {
+            state.extend(b.named("behaviour"));
+        }
         candle_core::safetensors::save(
             &state
                 .into_iter()
@@ -575,6 +605,11 @@ impl Trainer {
             .critic_opt
             .load("adam.critic", &state, p.critic_adam_step)?;
         t.replay.load(&state, p.replay_len, p.replay_pos)?;
+        if let Some((b, at)) = &mut t.behaviour {
+            b.load("behaviour", &state)
+                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
+            *at = p.behaviour_synced;
+        }
         if p.envs.len() != t.envs.len() {
             return Err(TrainError::Checkpoint("environment count differs".into()));
         }
@@ -682,4 +717,86 @@ pub fn load_policy(dir: &Path, problem: &Problem) -> Result<Loaded, TrainError> 
     agent.set_action_box(&sim.action_box())?;
     load_networks(&mut agent, &ck)?;
     Ok(Loaded { run, sim, agent })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::config::Preset;
+
+    fn ring(edit: impl FnOnce(&mut Hyper)) -> Trainer {
+        let p = crate::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+        let mut h = Hyper {
+            iterations: 40,
+            envs: 4,
+            batch: 16,
+            buffer: 500,
+            warmup: 48,
+            hidden: 16,
+            layers: 1,
+            eval_every: 1000,
+            eval_starts: 3,
+            checkpoint_every: 1000,
+            ..Hyper::preset(Preset::Paper)
+        };
+        edit(&mut h);
+        Trainer::new(&p, Algo::Mupo, h, 7, 1, "test", None).expect("trainer")
+    }
+
+    fn policy_numbers(p: &Policy) -> Vec<f32> {
+        p.named("p")
+            .iter()
+            .flat_map(|(_, t)| t.flatten_all().expect("f").to_vec1::<f32>().expect("v"))
+            .collect()
+    }
+
+    fn replay_actions(t: &Trainer) -> Vec<f32> {
+        let named = t.replay.named(t.agent.device()).expect("named");
+        let (_, a) = named.iter().find(|(k, _)| k == "replay.act").expect("act");
+        a.flatten_all().expect("f").to_vec1().expect("v")
+    }
+
+    #[test]
+    fn the_behaviour_policy_is_synced_every_n_iterations_and_runs_the_warm_up() {
+        assert_eq!(Hyper::preset(Preset::Paper).sync_every, 100);
+        assert!(Hyper::preset(Preset::Paper).warmup_policy);
+        assert_eq!(Hyper::preset(Preset::Quick).sync_every, 1);
+        let mut t = ring(|h| h.sync_every = 7);
+        let initial = policy_numbers(&t.agent.policy);
+        // the warm-up acts with the initial policy: the first step's actions
+        // are its samples from the trainer's stream
+        let mut rng = t.rng.clone();
+        let od = t.sim.obs_dim();
+        let mut obs = vec![0f32; 4 * od];
+        for (i, s) in t.envs.iter().enumerate() {
+            t.sim.observe(s, &mut obs[i * od..(i + 1) * od]);
+        }
+        let o = Tensor::from_slice(&obs, (4, od), t.agent.device()).expect("obs");
+        let (want, _) = t.agent.policy.sample(&o, &mut rng).expect("sample");
+        t.iterate().expect("iterate");
+        assert_eq!(replay_actions(&t), want);
+        let mut synced = Vec::new();
+        for it in 1..30 {
+            t.iterate().expect("iterate");
+            let (b, at) = t.behaviour.as_ref().expect("behaviour");
+            synced.push(*at);
+            if it < 7 {
+                assert_eq!(policy_numbers(b), initial);
+            }
+        }
+        // synced at 7, 14, 21, 28 (the iteration each sync ran in)
+        assert_eq!(synced[5..8], [0, 7, 7]);
+        assert_eq!(*synced.last().expect("last"), 28);
+        assert!(t.agent.updates > 0);
+        // between syncs the behaviour lags the learner
+        let (b, _) = t.behaviour.as_ref().expect("behaviour");
+        assert_ne!(policy_numbers(b), policy_numbers(&t.agent.policy));
+        // uniform random warm-up without the option: other actions
+        let mut u = ring(|h| {
+            h.sync_every = 7;
+            h.warmup_policy = false;
+        });
+        u.iterate().expect("iterate");
+        assert_ne!(replay_actions(&u), want);
+    }
 }
