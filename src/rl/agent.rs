@@ -819,11 +819,12 @@ impl Agent {
         let z = (&h.mean + h.log_std.exp()?.mul(eps)?)?;
         let a = z.tanh()?;
         let jac = ((z.neg()? + std::f64::consts::LN_2)? - softplus(&(z.clone() * -2.0)?)?)?;
-        let jac = (jac * 2.0)?.sum(2)?; // [n, k]
+        let jac = (jac * 2.0)?; // [n, k, d]
         if !self.hyper.mixture_entropy || self.policy.k == 1 {
             let gauss = ((eps.sqr()? * -0.5)? - &h.log_std)?.affine(1.0, -HALF_LOG_2PI)?;
-            return Ok((a, (gauss.sum(2)? - jac)?));
+            return Ok((a, (gauss - jac)?.sum(2)?));
         }
+        let jac = jac.sum(2)?; // [n, k]
         // [n, i, j, d]: sample i under component j
         let e = z
             .unsqueeze(2)?
