@@ -522,7 +522,11 @@ impl Agent {
         if !self.hyper.physical_actions {
             return Ok(());
         }
-        if bounds.len() != self.policy.d || bounds.iter().any(|b| !(b[1] > b[0])) {
+        if bounds.len() != self.policy.d
+            || bounds
+                .iter()
+                .any(|b| b[1].partial_cmp(&b[0]) != Some(std::cmp::Ordering::Greater))
+        {
             candle_core::bail!(
                 "action box {bounds:?} does not fit {} actions",
                 self.policy.d
