@@ -437,10 +437,10 @@ impl Agent {
         };
         let (h, l) = (hyper.hidden, hyper.layers);
         let mut sub = Mlp::new(obs_dim, h, l, k * 2 * act_dim, rng, dev)?;
-        let mean_scale = if algo == Algo::Mupo && hyper.lipschitz_mean_only {
-            hyper.lipschitz
-        } else {
-            1.0
+        let mean_scale = match algo {
+            Algo::Mupo if hyper.lipschitz_mean_only => hyper.lipschitz,
+            Algo::Dsac => hyper.dsac_mean_scale,
+            _ => 1.0,
         };
         if algo == Algo::Mupo {
             // published: spectral_norm on every layer (norm 1), the mean
@@ -1235,9 +1235,32 @@ mod tests {
         for n in q.policy.sub.layer_norms().expect("norms") {
             assert!((n - 2f64.powf(1.0 / 3.0)).abs() < 1e-3, "layer norm {n}");
         }
-        // the baselines have no spectral norm and no scale
-        let b = tiny(Algo::Dsac, |_| {});
+        // the baselines have no spectral norm; SAC no scale
+        let b = tiny(Algo::Sac, |_| {});
         assert!(!b.policy.sub.is_normalized() && b.policy.mean_scale == 1.0);
+    }
+
+    #[test]
+    fn dsac_policy_mean_is_scaled_by_five_as_published() {
+        let a = tiny(Algo::Dsac, |_| {});
+        assert!(!a.policy.sub.is_normalized());
+        let o = obs(3, 8);
+        let raw: Vec<Vec<f32>> = a
+            .policy
+            .sub
+            .forward(&o, true)
+            .expect("f")
+            .to_vec2()
+            .expect("v");
+        let (_, m, s) = a.policy.numbers(&o).expect("numbers");
+        for (i, row) in raw.iter().enumerate() {
+            for j in 0..2 {
+                assert!((m[i * 2 + j] - 5.0 * row[j]).abs() < 1e-5);
+                assert!((s[i * 2 + j] - row[2 + j].clamp(-20.0, 1.0)).abs() < 1e-6);
+            }
+        }
+        let q = tiny(Algo::Dsac, |h| h.dsac_mean_scale = 1.0);
+        assert_eq!(q.policy.mean_scale, 1.0);
     }
 
     fn batch(n: usize) -> Batch {

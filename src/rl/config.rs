@@ -143,6 +143,11 @@ pub struct Hyper {
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
+    /// Factor on DSAC's policy mean outputs: the published dsac2 scripts
+    /// set policy_Lipschitz_constant 5.0 without spectral normalization,
+    /// which StochaPolicy applies as a plain factor on the mean.
+    #[serde(default = "one_f")]
+    pub dsac_mean_scale: f64,
     /// How MUPO's sub-policy meets `lipschitz`: true (the published code):
     /// every layer spectrally normalized to 1 and only the mean outputs
     /// scaled by `lipschitz`, three power-iteration steps per update (one
@@ -171,6 +176,10 @@ fn yes() -> bool {
 
 fn one() -> u64 {
     1
+}
+
+fn one_f() -> f64 {
+    1.0
 }
 
 fn two() -> f64 {
@@ -212,6 +221,7 @@ impl Hyper {
             delay: 2,
             lipschitz: 2.0,
             lipschitz_mean_only: true,
+            dsac_mean_scale: 5.0,
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
             component_spread: 0.0,
@@ -245,6 +255,7 @@ impl Hyper {
                 sac_half_mse: true,
                 physical_actions: false,
                 lipschitz_mean_only: false,
+                dsac_mean_scale: 1.0,
                 init_alpha: 0.2,
                 eval_every: 500,
                 checkpoint_every: 1_000,
@@ -345,6 +356,7 @@ impl Hyper {
             ("alpha_lr", self.alpha_lr),
             ("init_alpha", self.init_alpha),
             ("lipschitz", self.lipschitz),
+            ("dsac_mean_scale", self.dsac_mean_scale),
             (
                 "lr_final_baseline",
                 self.lr_final_baseline.unwrap_or(self.lr_final),
