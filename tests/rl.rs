@@ -368,3 +368,81 @@ fn component_spread_starts_the_mixture_components_apart() {
         }
     }
 }
+
+/// The Bypass with short episodes (5 steps), so cars are drawn mid-run.
+fn bypass_problem() -> topocert::spec::Problem {
+    let mut p =
+        topocert::spec::load(Path::new("specs/bypass.toml"), &Default::default()).expect("spec");
+    p.train
+        .as_mut()
+        .expect("train")
+        .ints
+        .push(("episode_steps".into(), 5));
+    p
+}
+
+fn bypass_trainer(p: &topocert::spec::Problem) -> Trainer {
+    let hyper = Hyper {
+        iterations: 30,
+        envs: 3,
+        batch: 8,
+        buffer: 200,
+        warmup: 24,
+        hidden: 8,
+        layers: 1,
+        eval_every: 1000,
+        eval_starts: 4,
+        checkpoint_every: 1000,
+        sync_every: 7,
+        ..Hyper::preset(Preset::Paper)
+    };
+    Trainer::new(p, Algo::Mupo, hyper, 3, 1, "test", None).expect("trainer")
+}
+
+#[test]
+fn bypass_car_draws_are_deterministic_and_survive_resume() {
+    let p = bypass_problem();
+    let mut straight = bypass_trainer(&p);
+    let mut cars = Vec::new();
+    for _ in 0..30 {
+        straight.iterate().expect("iterate");
+        cars.extend(straight_cars(&straight));
+    }
+    // drawn per episode in [10, 25] ahead of the start at x = 0
+    assert!(straight.episodes >= 15);
+    assert!(cars.iter().all(|c| (10.0..=25.0).contains(c)), "{cars:?}");
+    let distinct = {
+        let mut c = cars.clone();
+        c.sort_by(f64::total_cmp);
+        c.dedup();
+        c.len()
+    };
+    assert!(distinct >= 10, "{distinct}");
+    // evaluation draws from its own stream: the same summary twice, and
+    // the training stream does not move
+    let e1 = straight.evaluate().expect("eval");
+    let e2 = straight.evaluate().expect("eval");
+    assert_eq!(e1, e2);
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut first = bypass_trainer(&p);
+    for _ in 0..13 {
+        first.iterate().expect("iterate");
+    }
+    first.evaluate().expect("eval");
+    first.save(dir.path()).expect("save");
+    let mut resumed = Trainer::resume(dir.path(), &p).expect("resume");
+    for _ in 13..30 {
+        resumed.iterate().expect("iterate");
+    }
+    assert_eq!(straight_cars(&resumed), straight_cars(&straight));
+    assert_eq!(tensors(&resumed), tensors(&straight));
+    assert_eq!(resumed.episodes, straight.episodes);
+}
+
+/// Where each running episode parks the car.
+fn straight_cars(t: &Trainer) -> Vec<f64> {
+    t.env_states()
+        .iter()
+        .map(|s| s.car_x.expect("a drawn car"))
+        .collect()
+}

@@ -450,6 +450,11 @@ impl Trainer {
         Ok(stats)
     }
 
+    /// The running episodes' states, one per environment.
+    pub fn env_states(&self) -> &[State] {
+        &self.envs
+    }
+
     /// The deterministic policy from the fixed evaluation starts. What an
     /// episode draws besides its start (the Bypass car's distance) comes
     /// from a stream of its own, seeded by the run's seed and the
