@@ -164,17 +164,16 @@ fn critic_loss_gradient_matches_finite_differences() {
         let grads = loss.backward().expect("backward");
         let x = Tensor::cat(&[&batch.obs, &batch.act], 1).expect("cat");
         let outputs = |j: usize| -> (Vec<f64>, Vec<f64>) {
-            let o: Vec<Vec<f32>> = agent.critics.q[j]
-                .forward(&x, true)
-                .expect("fwd")
-                .to_vec2()
-                .expect("v");
-            let q = o.iter().map(|r| r[0] as f64).collect();
-            let s = o
-                .iter()
-                .map(|r| r.get(1).map_or(0.0, |&l| (l as f64).clamp(-0.1, 4.0).exp()))
-                .collect();
-            (q, s)
+            let (q, s) = agent.critics.eval(j, false, &x, true).expect("eval");
+            let q: Vec<f32> = q.to_vec1().expect("v");
+            let s: Vec<f32> = match s {
+                Some(s) => s.to_vec1().expect("v"),
+                None => vec![0.0; q.len()],
+            };
+            (
+                q.iter().map(|&v| v as f64).collect(),
+                s.iter().map(|&v| v as f64).collect(),
+            )
         };
         // the objective whose gradient DSAC-T's surrogate is, with the
         // detached quantities frozen at the current parameters
@@ -184,7 +183,8 @@ fn critic_loss_gradient_matches_finite_differences() {
             for (j, (q0, s0)) in frozen.iter().enumerate() {
                 let (q, s) = outputs(j);
                 if algo == Algo::Sac {
-                    total += 0.5 * (0..n).map(|i| (q[i] - t.y[i]).powi(2)).sum::<f64>() / n as f64;
+                    let w = if agent.hyper.sac_half_mse { 0.5 } else { 1.0 };
+                    total += w * (0..n).map(|i| (q[i] - t.y[i]).powi(2)).sum::<f64>() / n as f64;
                     continue;
                 }
                 let m = ms[j].expect("running std");
@@ -200,16 +200,24 @@ fn critic_loss_gradient_matches_finite_differences() {
             total
         };
         for j in 0..2 {
-            for (li, idx) in [(0usize, 1usize), (1, 5), (2, 2)] {
-                let var = agent.critics.q[j].layers[li].weight.clone();
-                let num = fd(&var, idx, 1e-2, &|| objective(&t));
-                close(
-                    grad_at(&grads, &var, idx),
-                    num,
-                    &format!("{} critic {j} layer {li}[{idx}]", algo.name()),
-                );
+            let mut nets = vec![("mean", &agent.critics.q[j])];
+            if let Some(l) = &agent.critics.log_std {
+                nets.push(("log std", &l[j]));
+            }
+            for (what, net) in nets {
+                for (li, idx) in [(0usize, 1usize), (1, 5), (2, 0)] {
+                    let var = net.layers[li].weight.clone();
+                    let num = fd(&var, idx, 1e-2, &|| objective(&t));
+                    close(
+                        grad_at(&grads, &var, idx),
+                        num,
+                        &format!("{} critic {j} {what} layer {li}[{idx}]", algo.name()),
+                    );
+                }
             }
         }
+        // the paper preset's distributional critics are split in two networks
+        assert_eq!(agent.critics.log_std.is_some(), algo != Algo::Sac);
     }
 }
 
@@ -248,6 +256,8 @@ fn ring_trainer() -> Trainer {
         eval_every: 1000,
         eval_starts: 3,
         checkpoint_every: 1000,
+        // syncs of the behaviour policy at 7, 14 (saved), 21, 28, 35
+        sync_every: 7,
         ..Hyper::preset(Preset::Paper)
     };
     Trainer::new(&p, Algo::Mupo, hyper, 7, 1, "test", None).expect("trainer")
@@ -290,6 +300,17 @@ fn resume_continues_exactly_where_the_run_stopped() {
     assert_eq!(resumed.agent.log_alpha, straight.agent.log_alpha);
     assert_eq!(resumed.env_steps, straight.env_steps);
     assert_eq!(tensors(&resumed), tensors(&straight));
+    let behaviour = |t: &Trainer| -> (Vec<(String, Vec<f32>)>, u64) {
+        let (b, at) = t.behaviour.as_ref().expect("behaviour policy");
+        let named = b
+            .named("b")
+            .into_iter()
+            .map(|(k, v)| (k, v.flatten_all().expect("f").to_vec1().expect("v")))
+            .collect();
+        (named, *at)
+    };
+    assert_eq!(behaviour(&resumed), behaviour(&straight));
+    assert_eq!(behaviour(&straight).1, 35);
     // a different spec is refused
     let other =
         topocert::spec::load(Path::new("specs/bypass.toml"), &Default::default()).expect("spec");
@@ -346,4 +367,82 @@ fn component_spread_starts_the_mixture_components_apart() {
             assert!((m1[i + 1] - m0[i + 1]).abs() < 1e-5, "{row} {c}");
         }
     }
+}
+
+/// The Bypass with short episodes (5 steps), so cars are drawn mid-run.
+fn bypass_problem() -> topocert::spec::Problem {
+    let mut p =
+        topocert::spec::load(Path::new("specs/bypass.toml"), &Default::default()).expect("spec");
+    p.train
+        .as_mut()
+        .expect("train")
+        .ints
+        .push(("episode_steps".into(), 5));
+    p
+}
+
+fn bypass_trainer(p: &topocert::spec::Problem) -> Trainer {
+    let hyper = Hyper {
+        iterations: 30,
+        envs: 3,
+        batch: 8,
+        buffer: 200,
+        warmup: 24,
+        hidden: 8,
+        layers: 1,
+        eval_every: 1000,
+        eval_starts: 4,
+        checkpoint_every: 1000,
+        sync_every: 7,
+        ..Hyper::preset(Preset::Paper)
+    };
+    Trainer::new(p, Algo::Mupo, hyper, 3, 1, "test", None).expect("trainer")
+}
+
+#[test]
+fn bypass_car_draws_are_deterministic_and_survive_resume() {
+    let p = bypass_problem();
+    let mut straight = bypass_trainer(&p);
+    let mut cars = Vec::new();
+    for _ in 0..30 {
+        straight.iterate().expect("iterate");
+        cars.extend(straight_cars(&straight));
+    }
+    // drawn per episode in [10, 25] ahead of the start at x = 0
+    assert!(straight.episodes >= 15);
+    assert!(cars.iter().all(|c| (10.0..=25.0).contains(c)), "{cars:?}");
+    let distinct = {
+        let mut c = cars.clone();
+        c.sort_by(f64::total_cmp);
+        c.dedup();
+        c.len()
+    };
+    assert!(distinct >= 10, "{distinct}");
+    // evaluation draws from its own stream: the same summary twice, and
+    // the training stream does not move
+    let e1 = straight.evaluate().expect("eval");
+    let e2 = straight.evaluate().expect("eval");
+    assert_eq!(e1, e2);
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut first = bypass_trainer(&p);
+    for _ in 0..13 {
+        first.iterate().expect("iterate");
+    }
+    first.evaluate().expect("eval");
+    first.save(dir.path()).expect("save");
+    let mut resumed = Trainer::resume(dir.path(), &p).expect("resume");
+    for _ in 13..30 {
+        resumed.iterate().expect("iterate");
+    }
+    assert_eq!(straight_cars(&resumed), straight_cars(&straight));
+    assert_eq!(tensors(&resumed), tensors(&straight));
+    assert_eq!(resumed.episodes, straight.episodes);
+}
+
+/// Where each running episode parks the car.
+fn straight_cars(t: &Trainer) -> Vec<f64> {
+    t.env_states()
+        .iter()
+        .map(|s| s.car_x.expect("a drawn car"))
+        .collect()
 }

@@ -222,7 +222,8 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
     ]);
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("no checkpoint"), "{}", r.stderr);
-    // a spec for another simulator is refused
+    // another spec is refused; with --other-spec, one for another
+    // simulator still is (its observations differ)
     let r = topocert(&[
         "act",
         out_s,
@@ -230,6 +231,17 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
         "specs/bypass.toml",
         "--start",
         "0,0",
+    ]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("trained on another spec"), "{}", r.stderr);
+    let r = topocert(&[
+        "act",
+        out_s,
+        "--spec",
+        "specs/bypass.toml",
+        "--start",
+        "0,0",
+        "--other-spec",
     ]);
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("trained on point-mass"), "{}", r.stderr);

@@ -2,6 +2,9 @@
 //! the `quick` preset, and overrides from `[train]` and the command line.
 
 use crate::spec::Train;
+
+/// Lower clamp of the policy's log std.
+pub const LOG_STD_MIN: f64 = -20.0;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,7 +62,8 @@ pub enum Preset {
 /// Every hyper-parameter of a run. Defaults are the paper's; where the
 /// paper's table and the published implementation differ, the
 /// implementation's value is used (Lipschitz bound 2.0, initial log alpha 1,
-/// alpha learning rate 2e-4) and the paper's Adam betas (0.99, 0.999).
+/// alpha learning rate 2e-4, Adam betas (0.9, 0.999); REFERENCE.md,
+/// "Corrections").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hyper {
     pub iterations: u64,
@@ -67,8 +71,18 @@ pub struct Hyper {
     pub envs: usize,
     pub batch: usize,
     pub buffer: usize,
-    /// Transitions collected with uniform random actions before updates start.
+    /// Transitions collected before updates start (uniform random actions,
+    /// or the initial policy's with `warmup_policy`).
     pub warmup: usize,
+    /// The warm-up samples the initial policy (the published sampler) rather
+    /// than uniform random actions.
+    #[serde(default)]
+    pub warmup_policy: bool,
+    /// The environments act with a copy of the policy refreshed every
+    /// `sync_every` iterations (the published sampler's 100); 1: always the
+    /// current policy.
+    #[serde(default = "one")]
+    pub sync_every: u64,
     pub hidden: usize,
     pub layers: usize,
     /// Mixture components (MUPO; 1 for SAC and DSAC).
@@ -77,13 +91,70 @@ pub struct Hyper {
     pub tau: f64,
     pub lr: f64,
     pub lr_final: f64,
+    /// SAC's and DSAC's final learning rate where it differs from
+    /// `lr_final` (the published baselines decay by 0.01, MUPO by 0.05).
+    #[serde(default)]
+    pub lr_final_baseline: Option<f64>,
     pub alpha_lr: f64,
+    /// The temperature's learning rate decays with the others (false: it
+    /// stays `alpha_lr`, as in the published code).
+    #[serde(default = "yes")]
+    pub alpha_lr_decays: bool,
     pub init_alpha: f64,
     pub beta1: f64,
     pub beta2: f64,
+    /// Upper clamp of the policy's log std (the published code: 1; lower
+    /// clamp -20).
+    #[serde(default = "two")]
+    pub log_std_max: f64,
+    /// The entropy in the actor and temperature losses uses the mixture's
+    /// log-density at each component's sample, log sum_j g_j pi_j(a_i), as
+    /// the published code does (false: the component's own log pi_i(a_i)).
+    #[serde(default)]
+    pub mixture_entropy: bool,
+    /// The deterministic action near gate ties (the published `mode()`):
+    /// with the top two components' squashed means `[lo, hi]` apart
+    /// (normalized by the action box's width, `|tanh mu_1 - tanh mu_2| / 2`),
+    /// below `lo` the gate-weighted blend `p_1 a_1 + (1 - p_1) a_2`, above `hi`
+    /// the argmax component's `a_1`, linear in between. None: always `a_1`.
+    #[serde(default)]
+    pub mode_blend: Option<[f64; 2]>,
+    /// Distributional critics with separate networks for the mean and the
+    /// log std, the log std soft-bounded into [-0.1, 4] by tanh (the
+    /// published ActionValueDistri); false: one network with two outputs,
+    /// the log std clamped.
+    #[serde(default)]
+    pub critic_split: bool,
+    /// On policy iterations, the actor's gradient is taken from the critics
+    /// before their step (the published update computes every gradient,
+    /// then steps); false: after it.
+    #[serde(default)]
+    pub actor_first: bool,
+    /// SAC's critic loss is half the squared error per critic (false: the
+    /// full squared error, as the published sac.py).
+    #[serde(default = "yes")]
+    pub sac_half_mse: bool,
+    /// The critics see physical actions (the simulator's action box) and
+    /// log-probabilities are densities of the physical action, with the
+    /// box's scale term `-sum_j log((hi_j - lo_j) / 2)`, as in the published
+    /// code; false: actions in [-1, 1] and their densities.
+    #[serde(default)]
+    pub physical_actions: bool,
     /// Policy, gate, alpha and targets update every `delay` iterations.
     pub delay: u64,
     pub lipschitz: f64,
+    /// Factor on DSAC's policy mean outputs: the published dsac2 scripts
+    /// set policy_Lipschitz_constant 5.0 without spectral normalization,
+    /// which StochaPolicy applies as a plain factor on the mean.
+    #[serde(default = "one_f")]
+    pub dsac_mean_scale: f64,
+    /// How MUPO's sub-policy meets `lipschitz`: true (the published code):
+    /// every layer spectrally normalized to 1 and only the mean outputs
+    /// scaled by `lipschitz`, three power-iteration steps per update (one
+    /// per training forward pass of the published update); false: every
+    /// layer to `lipschitz^(1/layers)`, means and log stds alike, one step.
+    #[serde(default)]
+    pub lipschitz_mean_only: bool,
     /// Initial forward-KL weight (decays linearly to 0).
     pub fwd_kl: f64,
     pub fwd_kl_method: FwdKl,
@@ -99,6 +170,22 @@ pub struct Hyper {
     pub checkpoint_every: u64,
 }
 
+fn yes() -> bool {
+    true
+}
+
+fn one() -> u64 {
+    1
+}
+
+fn one_f() -> f64 {
+    1.0
+}
+
+fn two() -> f64 {
+    2.0
+}
+
 impl Hyper {
     pub fn preset(p: Preset) -> Hyper {
         let paper = Hyper {
@@ -107,6 +194,8 @@ impl Hyper {
             batch: 256,
             buffer: 100_000,
             warmup: 1_000,
+            warmup_policy: true,
+            sync_every: 100,
             hidden: 256,
             layers: 3,
             components: 2,
@@ -114,12 +203,25 @@ impl Hyper {
             tau: 0.05,
             lr: 1e-3,
             lr_final: 5e-5,
+            lr_final_baseline: Some(1e-5),
             alpha_lr: 2e-4,
+            alpha_lr_decays: false,
             init_alpha: std::f64::consts::E,
-            beta1: 0.99,
+            // the published code uses PyTorch's default Adam (0.9, 0.999);
+            // the paper's table lists 0.99
+            beta1: 0.9,
             beta2: 0.999,
+            log_std_max: 1.0,
+            mixture_entropy: true,
+            mode_blend: Some([0.2, 0.3]),
+            critic_split: true,
+            actor_first: true,
+            sac_half_mse: false,
+            physical_actions: true,
             delay: 2,
             lipschitz: 2.0,
+            lipschitz_mean_only: true,
+            dsac_mean_scale: 5.0,
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
             component_spread: 0.0,
@@ -136,13 +238,25 @@ impl Hyper {
                 batch: 128,
                 buffer: 50_000,
                 warmup: 2_000,
+                warmup_policy: false,
+                sync_every: 1,
                 hidden: 64,
                 layers: 2,
                 lr: 3e-3,
                 lr_final: 3e-4,
+                lr_final_baseline: None,
                 alpha_lr: 3e-3,
+                alpha_lr_decays: true,
+                log_std_max: 2.0,
+                mixture_entropy: false,
+                mode_blend: None,
+                critic_split: false,
+                actor_first: false,
+                sac_half_mse: true,
+                physical_actions: false,
+                lipschitz_mean_only: false,
+                dsac_mean_scale: 1.0,
                 init_alpha: 0.2,
-                beta1: 0.9,
                 eval_every: 500,
                 checkpoint_every: 1_000,
                 // measured on specs/pillar-point.toml (16,000 iterations):
@@ -188,6 +302,10 @@ impl Hyper {
         }
         if let Some(v) = u("checkpoint_every") {
             self.checkpoint_every = v;
+        }
+        if t.float("lr_final").is_some() {
+            // one final rate for every algorithm
+            self.lr_final_baseline = None;
         }
         let f = |k: &str| t.float(k);
         for (k, slot) in [
@@ -257,10 +375,28 @@ impl Hyper {
             ("alpha_lr", self.alpha_lr),
             ("init_alpha", self.init_alpha),
             ("lipschitz", self.lipschitz),
+            ("dsac_mean_scale", self.dsac_mean_scale),
+            (
+                "lr_final_baseline",
+                self.lr_final_baseline.unwrap_or(self.lr_final),
+            ),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 p.push(format!("{k} must be a positive number, got {v}"));
             }
+        }
+        if !(self.log_std_max.is_finite() && self.log_std_max > LOG_STD_MIN) {
+            p.push(format!(
+                "log_std_max must be a number above {LOG_STD_MIN}, got {}",
+                self.log_std_max
+            ));
+        }
+        if let Some([lo, hi]) = self.mode_blend
+            && !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi)
+        {
+            p.push(format!(
+                "mode_blend must be two numbers 0 <= lo < hi, got [{lo}, {hi}]"
+            ));
         }
         if !(0.0..1.0).contains(&self.gamma) {
             p.push(format!("gamma must be in [0, 1), got {}", self.gamma));
@@ -268,8 +404,12 @@ impl Hyper {
         if !(self.tau > 0.0 && self.tau <= 1.0) {
             p.push(format!("tau must be in (0, 1], got {}", self.tau));
         }
-        if self.delay == 0 || self.eval_every == 0 || self.checkpoint_every == 0 {
-            p.push("delay, eval_every and checkpoint_every must be positive".into());
+        if self.delay == 0
+            || self.eval_every == 0
+            || self.checkpoint_every == 0
+            || self.sync_every == 0
+        {
+            p.push("delay, eval_every, checkpoint_every and sync_every must be positive".into());
         }
         if p.is_empty() {
             Ok(())
@@ -283,6 +423,28 @@ impl Hyper {
     pub fn lr_factor(&self, it: u64) -> f64 {
         let f = (it as f64 / self.iterations as f64).min(1.0);
         (self.lr_final / self.lr).powf(f)
+    }
+
+    /// Learning-rate factor of `algo` at iteration `it`: as
+    /// [`Hyper::lr_factor`], toward `lr_final_baseline` for SAC and DSAC
+    /// where it is set.
+    pub fn lr_factor_for(&self, algo: Algo, it: u64) -> f64 {
+        match self.lr_final_baseline {
+            Some(last) if algo != Algo::Mupo => {
+                let f = (it as f64 / self.iterations as f64).min(1.0);
+                (last / self.lr).powf(f)
+            }
+            _ => self.lr_factor(it),
+        }
+    }
+
+    /// The temperature's learning rate at iteration `it`.
+    pub fn alpha_lr_at(&self, it: u64) -> f64 {
+        if self.alpha_lr_decays {
+            self.alpha_lr * self.lr_factor(it)
+        } else {
+            self.alpha_lr
+        }
     }
 
     /// Forward-KL weight at iteration `it`: linear from `fwd_kl` to 0.
@@ -306,6 +468,26 @@ mod tests {
         assert!((h.lr * h.lr_factor(60_000) - 5e-5).abs() < 1e-12);
         assert!((h.fwd_kl_weight(30_000) - 0.5).abs() < 1e-12);
         assert!(h.check().is_ok());
+        // the published code's Adam: PyTorch's defaults, in both presets
+        assert_eq!((h.beta1, h.beta2), (0.9, 0.999));
+        let q = Hyper::preset(Preset::Quick);
+        assert_eq!((q.beta1, q.beta2), (0.9, 0.999));
+        // the temperature's rate stays 2e-4 while the others decay 20x
+        for it in [0, 1_000, 30_000, 60_000] {
+            assert_eq!(h.alpha_lr_at(it), 2e-4);
+        }
+        assert!((h.lr * h.lr_factor(30_000) - 1e-3 * 0.05f64.sqrt()).abs() < 1e-12);
+        // the published baselines decay by 0.01, MUPO by 0.05
+        let end = |a: Algo, h: &Hyper| h.lr * h.lr_factor_for(a, h.iterations);
+        assert!((end(Algo::Mupo, &h) - 5e-5).abs() < 1e-15);
+        assert!((end(Algo::Sac, &h) - 1e-5).abs() < 1e-15);
+        assert!((end(Algo::Dsac, &h) - 1e-5).abs() < 1e-15);
+        assert!((h.lr * h.lr_factor_for(Algo::Sac, 30_000) - 1e-4).abs() < 1e-15);
+        // quick: one schedule for all
+        assert_eq!(end(Algo::Sac, &q), end(Algo::Mupo, &q));
+        // the quick preset keeps its decaying temperature rate
+        assert!((q.alpha_lr_at(3_000) - 3e-4).abs() < 1e-12);
+        assert_eq!(q.alpha_lr_at(0), 3e-3);
         let bad = Hyper {
             batch: 0,
             gamma: 1.5,

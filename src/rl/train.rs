@@ -1,7 +1,7 @@
 //! The training loop: vector environments, warm-up, updates, evaluation on
 //! fixed starts, CSV logs, checkpoints and resume.
 
-use super::agent::{Agent, Losses};
+use super::agent::{Agent, Losses, Policy};
 use super::buffer::Replay;
 use super::config::{Algo, Hyper};
 use crate::geometry::Pt;
@@ -122,6 +122,10 @@ pub struct Progress {
     pub critic_adam_step: u64,
     pub mean_std: [Option<f64>; 2],
     pub last_eval: Option<EvalSummary>,
+    /// The iteration the behaviour policy was last synced at
+    /// (`Hyper::sync_every`).
+    #[serde(default)]
+    pub behaviour_synced: u64,
 }
 
 /// `checkpoint/run.json`.
@@ -256,16 +260,29 @@ impl Controller for Agent {
     }
 }
 
-/// Rolls a deterministic controller out from every start, in lockstep.
+/// Rolls a deterministic controller out from every start, in lockstep,
+/// with the spec's own obstacles.
 pub fn rollouts(
     sim: &Sim,
     agent: &dyn Controller,
     starts: &[Pt],
     trace: bool,
 ) -> Result<Vec<Rollout>, TrainError> {
+    let states: Vec<State> = starts.iter().map(|&s| sim.reset(s)).collect();
+    rollouts_from(sim, agent, starts, states, trace)
+}
+
+/// As [`rollouts`], from given initial states (`states[i]` the reset of
+/// `starts[i]`).
+pub fn rollouts_from(
+    sim: &Sim,
+    agent: &dyn Controller,
+    starts: &[Pt],
+    mut states: Vec<State>,
+    trace: bool,
+) -> Result<Vec<Rollout>, TrainError> {
     let n = starts.len();
     let od = sim.obs_dim();
-    let mut states: Vec<State> = starts.iter().map(|&s| sim.reset(s)).collect();
     let mut out: Vec<Rollout> = starts
         .iter()
         .map(|&s| Rollout {
@@ -346,6 +363,9 @@ pub struct Trainer {
     pub recent: VecDeque<(f64, f64)>,
     pub eval_starts: Vec<Pt>,
     pub last_eval: Option<EvalSummary>,
+    /// With `Hyper::sync_every` > 1: the copy of the policy the
+    /// environments act with, and the iteration it was taken at.
+    pub behaviour: Option<(Policy, u64)>,
 }
 
 /// What one iteration did.
@@ -369,12 +389,13 @@ impl Trainer {
         let sim = Sim::from_problem(problem)?;
         let dev = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
+        let mut agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
+        agent.set_action_box(&sim.action_box())?;
         let replay = Replay::new(hyper.buffer, sim.obs_dim(), sim.act_dim());
         let envs: Vec<State> = (0..hyper.envs)
             .map(|_| {
                 let s = sim.sample_start(&mut rng);
-                sim.reset(s)
+                sim.reset_episode(s, &mut rng)
             })
             .collect();
         let config = RunConfig {
@@ -392,7 +413,13 @@ impl Trainer {
             gate,
         };
         let eval_starts = sim::even_starts(sim.init(), hyper.eval_starts);
+        let behaviour = if hyper.sync_every > 1 {
+            Some((agent.policy.duplicate()?, 0))
+        } else {
+            None
+        };
         Ok(Trainer {
+            behaviour,
             config,
             env_return: vec![0.0; envs.len()],
             env_worst_h: vec![f64::NEG_INFINITY; envs.len()],
@@ -410,9 +437,10 @@ impl Trainer {
         })
     }
 
-    /// One iteration: each environment steps once (uniform random actions
-    /// during warm-up, then samples of the policy), then one update once the
-    /// buffer holds `warmup` transitions.
+    /// One iteration: each environment steps once (during warm-up uniform
+    /// random actions or, with `warmup_policy`, the initial policy's
+    /// samples; then samples of the behaviour policy), then one update once
+    /// the buffer holds `warmup` transitions.
     pub fn iterate(&mut self) -> Result<IterStats, TrainError> {
         let od = self.sim.obs_dim();
         let ad = self.sim.act_dim();
@@ -421,14 +449,26 @@ impl Trainer {
         for (i, s) in self.envs.iter().enumerate() {
             self.sim.observe(s, &mut obs[i * od..(i + 1) * od]);
         }
-        let acts: Vec<f32> = if self.replay.len < self.config.hyper.warmup {
-            (0..n * ad)
-                .map(|_| self.rng.random_range(-1.0f32..1.0))
-                .collect()
-        } else {
-            let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
-            self.agent.policy.sample(&t, &mut self.rng)?.0
-        };
+        let every = self.config.hyper.sync_every;
+        if let Some((b, at)) = &mut self.behaviour
+            && self.iteration >= *at + every
+        {
+            *b = self.agent.policy.duplicate()?;
+            *at = self.iteration;
+        }
+        let acts: Vec<f32> =
+            if self.replay.len < self.config.hyper.warmup && !self.config.hyper.warmup_policy {
+                (0..n * ad)
+                    .map(|_| self.rng.random_range(-1.0f32..1.0))
+                    .collect()
+            } else {
+                let t = Tensor::from_slice(&obs, (n, od), self.agent.device())?;
+                let policy = match &self.behaviour {
+                    Some((b, _)) => b,
+                    None => &self.agent.policy,
+                };
+                policy.sample(&t, &mut self.rng)?.0
+            };
         let mut next = vec![0f32; n * od];
         let steps = sim::step_all(&self.sim, &mut self.envs, &acts, Mode::Train, &mut next);
         for (i, st) in steps.iter().enumerate() {
@@ -450,7 +490,7 @@ impl Trainer {
                 }
                 self.episodes += 1;
                 let s = self.sim.sample_start(&mut self.rng);
-                self.envs[i] = self.sim.reset(s);
+                self.envs[i] = self.sim.reset_episode(s, &mut self.rng);
                 self.env_return[i] = 0.0;
                 self.env_worst_h[i] = f64::NEG_INFINITY;
             }
@@ -484,9 +524,24 @@ impl Trainer {
         Ok(stats)
     }
 
-    /// The deterministic policy from the fixed evaluation starts.
+    /// The running episodes' states, one per environment.
+    pub fn env_states(&self) -> &[State] {
+        &self.envs
+    }
+
+    /// The deterministic policy from the fixed evaluation starts. What an
+    /// episode draws besides its start (the Bypass car's distance) comes
+    /// from a stream of its own, seeded by the run's seed and the
+    /// iteration, so evaluating does not move the training stream.
     pub fn evaluate(&mut self) -> Result<EvalSummary, TrainError> {
-        let rs = rollouts(&self.sim, &self.agent, &self.eval_starts, false)?;
+        let mut erng = ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x65_7661_6c00);
+        erng.set_stream(self.iteration);
+        let states: Vec<State> = self
+            .eval_starts
+            .iter()
+            .map(|&s| self.sim.reset_episode(s, &mut erng))
+            .collect();
+        let rs = rollouts_from(&self.sim, &self.agent, &self.eval_starts, states, false)?;
         let n = rs.len() as f64;
         let e = EvalSummary {
             iteration: self.iteration,
@@ -525,6 +580,7 @@ impl Trainer {
             critic_adam_step: self.agent.critic_opt.step,
             mean_std: self.agent.mean_std,
             last_eval: self.last_eval.clone(),
+            behaviour_synced: self.behaviour.as_ref().map_or(0, |(_, at)| *at),
         }
     }
 
@@ -537,6 +593,10 @@ impl Trainer {
         for j in 0..2 {
             t.extend(agent.critics.q[j].named(&format!("critic{}", j + 1)));
             t.extend(agent.critics.target[j].named(&format!("critic{}_target", j + 1)));
+            if let (Some(l), Some(lt)) = (&agent.critics.log_std, &agent.critics.target_log_std) {
+                t.extend(l[j].named(&format!("critic{}_log_std", j + 1)));
+                t.extend(lt[j].named(&format!("critic{}_log_std_target", j + 1)));
+            }
         }
         t
     }
@@ -562,6 +622,9 @@ impl Trainer {
         let mut state = self.agent.policy_opt.named("adam.policy")?;
         state.extend(self.agent.critic_opt.named("adam.critic")?);
         state.extend(self.replay.named(self.agent.device())?);
+        if let Some((b, _)) = &self.behaviour {
+            state.extend(b.named("behaviour"));
+        }
         candle_core::safetensors::save(
             &state
                 .into_iter()
@@ -630,6 +693,11 @@ impl Trainer {
             .critic_opt
             .load("adam.critic", &state, p.critic_adam_step)?;
         t.replay.load(&state, p.replay_len, p.replay_pos)?;
+        if let Some((b, at)) = &mut t.behaviour {
+            b.load("behaviour", &state)
+                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
+            *at = p.behaviour_synced;
+        }
         if p.envs.len() != t.envs.len() {
             return Err(TrainError::Checkpoint("environment count differs".into()));
         }
@@ -695,6 +763,14 @@ fn load_networks(agent: &mut Agent, ck: &Path, run: &RunFile) -> Result<(), Trai
         agent.critics.target[j]
             .load(&format!("critic{}_target", j + 1), &nets)
             .map_err(wrap)?;
+        if let Some(l) = &mut agent.critics.log_std {
+            l[j].load(&format!("critic{}_log_std", j + 1), &nets)
+                .map_err(wrap)?;
+        }
+        if let Some(l) = &mut agent.critics.target_log_std {
+            l[j].load(&format!("critic{}_log_std_target", j + 1), &nets)
+                .map_err(wrap)?;
+        }
     }
     Ok(())
 }
@@ -753,6 +829,89 @@ pub fn load_policy_on(
         &mut rng,
         &Device::Cpu,
     )?;
+    agent.set_action_box(&sim.action_box())?;
     load_networks(&mut agent, &ck, &run)?;
     Ok(Loaded { run, sim, agent })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::config::Preset;
+
+    fn ring(edit: impl FnOnce(&mut Hyper)) -> Trainer {
+        let p = crate::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+        let mut h = Hyper {
+            iterations: 40,
+            envs: 4,
+            batch: 16,
+            buffer: 500,
+            warmup: 48,
+            hidden: 16,
+            layers: 1,
+            eval_every: 1000,
+            eval_starts: 3,
+            checkpoint_every: 1000,
+            ..Hyper::preset(Preset::Paper)
+        };
+        edit(&mut h);
+        Trainer::new(&p, Algo::Mupo, h, 7, 1, "test", None).expect("trainer")
+    }
+
+    fn policy_numbers(p: &Policy) -> Vec<f32> {
+        p.named("p")
+            .iter()
+            .flat_map(|(_, t)| t.flatten_all().expect("f").to_vec1::<f32>().expect("v"))
+            .collect()
+    }
+
+    fn replay_actions(t: &Trainer) -> Vec<f32> {
+        let named = t.replay.named(t.agent.device()).expect("named");
+        let (_, a) = named.iter().find(|(k, _)| k == "replay.act").expect("act");
+        a.flatten_all().expect("f").to_vec1().expect("v")
+    }
+
+    #[test]
+    fn the_behaviour_policy_is_synced_every_n_iterations_and_runs_the_warm_up() {
+        assert_eq!(Hyper::preset(Preset::Paper).sync_every, 100);
+        assert!(Hyper::preset(Preset::Paper).warmup_policy);
+        assert_eq!(Hyper::preset(Preset::Quick).sync_every, 1);
+        let mut t = ring(|h| h.sync_every = 7);
+        let initial = policy_numbers(&t.agent.policy);
+        // the warm-up acts with the initial policy: the first step's actions
+        // are its samples from the trainer's stream
+        let mut rng = t.rng.clone();
+        let od = t.sim.obs_dim();
+        let mut obs = vec![0f32; 4 * od];
+        for (i, s) in t.envs.iter().enumerate() {
+            t.sim.observe(s, &mut obs[i * od..(i + 1) * od]);
+        }
+        let o = Tensor::from_slice(&obs, (4, od), t.agent.device()).expect("obs");
+        let (want, _) = t.agent.policy.sample(&o, &mut rng).expect("sample");
+        t.iterate().expect("iterate");
+        assert_eq!(replay_actions(&t), want);
+        let mut synced = Vec::new();
+        for it in 1..30 {
+            t.iterate().expect("iterate");
+            let (b, at) = t.behaviour.as_ref().expect("behaviour");
+            synced.push(*at);
+            if it < 7 {
+                assert_eq!(policy_numbers(b), initial);
+            }
+        }
+        // synced at 7, 14, 21, 28 (the iteration each sync ran in)
+        assert_eq!(synced[5..8], [0, 7, 7]);
+        assert_eq!(*synced.last().expect("last"), 28);
+        assert!(t.agent.updates > 0);
+        // between syncs the behaviour lags the learner
+        let (b, _) = t.behaviour.as_ref().expect("behaviour");
+        assert_ne!(policy_numbers(b), policy_numbers(&t.agent.policy));
+        // uniform random warm-up without the option: other actions
+        let mut u = ring(|h| {
+            h.sync_every = 7;
+            h.warmup_policy = false;
+        });
+        u.iterate().expect("iterate");
+        assert_ne!(replay_actions(&u), want);
+    }
 }

@@ -27,12 +27,18 @@ pub struct State {
     pub t: u32,
     /// Where the reference (vehicle) starts along its road.
     pub anchor: f64,
+    /// Where this episode parks the Bypass car along the road (drawn by
+    /// [`Sim::reset_episode`]); None: the spec's own obstacle.
+    #[serde(default)]
+    pub car_x: Option<f64>,
 }
 
 /// What one step returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
-    /// Reward including the constraint penalty.
+    /// Reward including the constraint penalty (the vehicle judges the
+    /// state before the step, as the published code does; the point mass
+    /// whole motion of the step).
     pub reward: f64,
     /// Constraint value after the step: > 0 is a violation.
     pub h: f64,
@@ -126,6 +132,18 @@ impl Sim {
         2
     }
 
+    /// The physical range `[lo, hi]` each action in `[-1, 1]` maps to
+    /// (affinely), per action dimension.
+    pub fn action_box(&self) -> [[f64; 2]; 2] {
+        match self {
+            Sim::PointMass(s) => s.action_box(),
+            Sim::Vehicle(_) => [
+                [-vehicle::MAX_STEER, vehicle::MAX_STEER],
+                [-vehicle::MAX_ACCEL, vehicle::MAX_ACCEL],
+            ],
+        }
+    }
+
     /// Steps per episode.
     pub fn max_steps(&self) -> u32 {
         match self {
@@ -150,11 +168,24 @@ impl Sim {
         }
     }
 
-    /// A state at the given start point (a point of the spec's plane).
+    /// A state at the given start point (a point of the spec's plane), with
+    /// the spec's own obstacles (what the sweeps and the verifier judge).
     pub fn reset(&self, start: Pt) -> State {
         match self {
             Sim::PointMass(s) => s.reset(start),
             Sim::Vehicle(s) => s.reset(start),
+        }
+    }
+
+    /// A state at the given start point for a training or evaluation
+    /// episode: as [`Sim::reset`], and on the vehicle's Bypass the parked
+    /// car at a distance drawn from `[train] car_distance_min` ..
+    /// `car_distance_max` (the published 10 to 25 m by default). Draws
+    /// nothing from `rng` where nothing is random.
+    pub fn reset_episode<R: Rng>(&self, start: Pt, rng: &mut R) -> State {
+        match self {
+            Sim::PointMass(s) => s.reset(start),
+            Sim::Vehicle(s) => s.reset_episode(start, rng),
         }
     }
 

@@ -112,6 +112,7 @@ impl PointMass {
             x: [start[0], start[1], self.v0[0], self.v0[1], 0.0, 0.0],
             t: 0,
             anchor: 0.0,
+            car_x: None,
         }
     }
 
@@ -178,6 +179,16 @@ impl PointMass {
             h = h.max(self.cell);
         }
         h
+    }
+
+    /// The physical range of each action: the control axis's acceleration
+    /// bounds with `[dynamics]` (the second action unused, kept at [-1, 1]),
+    /// else +-max_accel on both axes.
+    pub fn action_box(&self) -> [[f64; 2]; 2] {
+        match &self.follow {
+            Some(d) => [d.accel_bounds, [-1.0, 1.0]],
+            None => [[-self.max_accel, self.max_accel]; 2],
+        }
     }
 
     /// The acceleration an action asks for, and the step without speed limits.
