@@ -946,7 +946,7 @@ fn class_stage(
     // the homotopy classes: source-to-sink paths of the interval graph
     let t = std::time::Instant::now();
     let blocked = crate::topology::blocked_labels(g);
-    let graph = match classes::dag::IntervalDag::build(d, g, &blocked, &pts) {
+    let graph = match classes::dag::IntervalDag::build(d, g, blocked, &pts) {
         None => None,
         Some(dag) => match dag.classes(p, d, g, opts.max_classes) {
             Ok(c) => Some(Box::new(dag.summary(c, t.elapsed().as_secs_f64() * 1e3))),

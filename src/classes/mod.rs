@@ -172,7 +172,7 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
         pa: d.progress_axis,
     };
     let n = steps(d);
-    let blocked: Labels = crate::topology::blocked_labels(g);
+    let blocked: &Labels = crate::topology::blocked_labels(g);
     let mut walls: Vec<Wall> = Vec::new();
     let mut holes: Vec<u32> = Vec::new();
     let mut wall_obstacle: Vec<String> = Vec::new();
@@ -872,14 +872,14 @@ pub fn sweep(
     let count = AtomicUsize::new(0);
     let sh = Shared {
         g,
-        blocked: &blocked,
+        blocked,
         piece,
         slack,
         count: &count,
     };
     let prep: Vec<Option<Prepared>> = sides
         .iter()
-        .map(|s| prepare(p, d, g, &cl, &blocked, s, cl.p0))
+        .map(|s| prepare(p, d, g, &cl, blocked, s, cl.p0))
         .collect();
     let n = coarse.max(2);
     let starts: Vec<f64> = if hi > lo {

@@ -39,6 +39,9 @@ pub struct Grid {
     pub origin: Pt,
     pub h: f64,
     cells: Vec<u8>,
+    /// The Blocked cells' components, labeled once on first use (the
+    /// cells never change after rasterizing).
+    blocked: std::sync::OnceLock<crate::kernel::label::Labels>,
 }
 
 /// Number of cells along an extent, tolerant of rounding (10.0 / 0.1 = 100).
@@ -53,6 +56,22 @@ pub fn cells_along(extent: f64, h: f64) -> usize {
 }
 
 impl Grid {
+    /// Labels of the Blocked cells (4-adjacency) over the whole grid, computed
+    /// once: topology, walls, the sweep and the interval graph share them.
+    pub fn blocked_labels(&self) -> &crate::kernel::label::Labels {
+        self.blocked.get_or_init(|| {
+            let w = crate::kernel::label::Window {
+                x0: 0,
+                y0: 0,
+                w: self.nx,
+                h: self.ny,
+            };
+            crate::kernel::label::label(w, false, |i, j| {
+                self.cstr(i as usize, j as usize) == Cstr::Blocked
+            })
+        })
+    }
+
     pub fn cell_box(&self, i: usize, j: usize) -> Aabb {
         let lo = [
             self.origin[0] + i as f64 * self.h,
@@ -152,6 +171,7 @@ pub fn rasterize(p: &Problem) -> Grid {
         origin: p.bounds.lo,
         h,
         cells: vec![0u8; nx * ny],
+        blocked: std::sync::OnceLock::new(),
     };
     let tol = p.tolerance();
     let r = p.footprint_radius;

@@ -35,17 +35,9 @@ pub fn free_labels(g: &Grid) -> Labels {
 }
 
 /// Labels of the Blocked cells (4-adjacency) over the whole grid: the
-/// bounded components are the holes of the free set.
-pub fn blocked_labels(g: &Grid) -> Labels {
-    let w = Window {
-        x0: 0,
-        y0: 0,
-        w: g.nx,
-        h: g.ny,
-    };
-    label(w, false, |i, j| {
-        g.cstr(i as usize, j as usize) == Cstr::Blocked
-    })
+/// bounded components are the holes of the free set (computed once per grid).
+pub fn blocked_labels(g: &Grid) -> &Labels {
+    g.blocked_labels()
 }
 
 /// b0, b1 of the closed non-Blocked cells: components, and bounded
