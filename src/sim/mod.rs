@@ -144,14 +144,6 @@ impl Sim {
         }
     }
 
-    /// Steps per episode.
-    pub fn max_steps(&self) -> u32 {
-        match self {
-            Sim::PointMass(s) => s.steps,
-            Sim::Vehicle(s) => s.steps(),
-        }
-    }
-
     /// Seconds per step.
     pub fn dt(&self) -> f64 {
         match self {
