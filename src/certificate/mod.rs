@@ -334,18 +334,31 @@ fn proven(
                 _ => None,
             })
             .collect();
-        let covers = |same_start: Option<&Pt>| {
-            (0..1u64 << m).all(|bits| {
-                let want: Vec<bool> = (0..m).map(|j| bits >> j & 1 == 1).collect();
-                claims
-                    .iter()
-                    .any(|(s, st)| **s == want && same_start.is_none_or(|f| *st == f))
+        // the classes (bit j = side of chain j) claimed infeasible, in all
+        // and per start: one pass, so a hostile certificate costs linear time
+        let class_of = |sides: &[bool]| {
+            (sides.len() == m).then(|| {
+                (0..m)
+                    .filter(|&j| sides[j])
+                    .fold(0u64, |acc, j| acc | 1 << j)
             })
         };
-        if claims.iter().any(|(_, st)| covers(Some(st))) {
+        let all = 1usize << m;
+        let mut any_start = std::collections::HashSet::new();
+        let mut by_start: std::collections::HashMap<[u64; 2], std::collections::HashSet<u64>> =
+            Default::default();
+        for (sides, st) in &claims {
+            if let Some(c) = class_of(sides) {
+                any_start.insert(c);
+                // +0.0 makes -0.0 and 0.0 the same start, as == does
+                let key = [(st[0] + 0.0).to_bits(), (st[1] + 0.0).to_bits()];
+                by_start.entry(key).or_default().insert(c);
+            }
+        }
+        if by_start.values().any(|c| c.len() == all) {
             infeasible.push("no-class-feasible");
         }
-        if covers(None) {
+        if any_start.len() == all {
             match starts_joined(pc, &claims) {
                 Ok(()) => continuous.push("class-disjoint"),
                 Err(why) => notes.push(why),
