@@ -50,12 +50,7 @@ fn main() {
             let a = verify(&p);
             total.push(a.report.timings_ms.get("total").copied().unwrap_or(0.0));
             classes.push(a.report.timings_ms.get("classes").copied().unwrap_or(0.0));
-            solves = a
-                .report
-                .class_stats
-                .as_ref()
-                .and_then(|s| s["solves"].as_u64())
-                .unwrap_or(0);
+            solves = a.report.class_stats.as_ref().map_or(0, |s| s.solves as u64);
         }
         total.sort_by(f64::total_cmp);
         classes.sort_by(f64::total_cmp);

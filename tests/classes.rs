@@ -1,6 +1,7 @@
 //! The class analysis on double-integrator cases with closed-form answers.
 
 use std::path::Path;
+use topocert::analysis::ReasonKind;
 use topocert::analysis::{Verdict, verify};
 use topocert::classes::{Status, check_trajectory, simulate};
 use topocert::spec::{LoadOptions, load_bytes};
@@ -121,8 +122,8 @@ fn mirroring_the_spec_mirrors_the_classes() {
     let count = |r: &topocert::analysis::Report, side: bool| {
         r.classes
             .iter()
-            .find(|c| c["sides"][0] == side)
-            .map(|c| (c["feasible"].clone(), c["infeasible"].clone()))
+            .find(|c| c.sides[0] == side)
+            .map(|c| (c.feasible, c.infeasible))
     };
     assert_eq!(count(&a.report, false), count(&b.report, true));
     assert_eq!(count(&a.report, true), count(&b.report, false));
@@ -139,7 +140,7 @@ fn an_unavoidable_wall_is_infeasible_from_every_class() {
         "{:?}",
         a.report.reasons
     );
-    assert_eq!(a.report.reasons[0].kind, "no-class-feasible");
+    assert_eq!(a.report.reasons[0].kind, ReasonKind::NoClassFeasible);
     assert_eq!(
         topocert::certificate::check(&p, &a.certificate),
         topocert::certificate::CheckOutcome::Valid {
@@ -356,7 +357,7 @@ fn checks(p: &topocert::spec::Problem, cert: &topocert::certificate::Certificate
 fn assert_decided_on_the_near_slice(
     a: &topocert::analysis::Analysis,
     verdict: Verdict,
-    kind: &str,
+    kind: ReasonKind,
 ) {
     assert_eq!(a.report.verdict, verdict, "{:?}", a.report.reasons);
     let r = &a.report.reasons[0];
@@ -372,7 +373,7 @@ fn a_region_whose_far_end_cannot_reach_the_goal_in_time_is_infeasible() {
     let narrow = gate_region(-1.0, 6.0).replace("size = [1.0, 19.0]", "size = [0.4, 19.0]");
     let p = load("gate-late.toml", &narrow);
     let a = verify(&p);
-    assert_decided_on_the_near_slice(&a, Verdict::Infeasible, "no-class-feasible");
+    assert_decided_on_the_near_slice(&a, Verdict::Infeasible, ReasonKind::NoClassFeasible);
     assert!(checks(&p, &a.certificate));
     // the same certificate against the widened goal no longer checks: the
     // rays relied on the goal being out of reach
@@ -387,7 +388,7 @@ fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
     // y0 < 2.65^2 / 2 = 3.51 and passing above y0 > 5 - 3.51 = 1.49
     let p = load("gate-region.toml", &gate_region(-1.0, 6.0));
     let a = verify(&p);
-    assert_decided_on_the_near_slice(&a, Verdict::ContinuousInfeasible, "class-disjoint");
+    assert_decided_on_the_near_slice(&a, Verdict::ContinuousInfeasible, ReasonKind::ClassDisjoint);
     assert_eq!(a.report.required_modes, Some(2));
     let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
     let x0 = a.report.critical_states[0][0];
@@ -428,7 +429,7 @@ fn a_region_without_obstruction_on_its_slices_is_inconclusive_not_cleared() {
     assert_eq!(a.report.verdict, Verdict::Inconclusive);
     assert_eq!(a.report.required_modes, None);
     let r = a.report.reasons.last().expect("reason");
-    assert_eq!(r.kind, "region-slices");
+    assert_eq!(r.kind, ReasonKind::RegionSlices);
     assert!(
         r.detail.contains("x0 = 0.350") && r.detail.contains("x0 = 0.150"),
         "{}",
@@ -727,7 +728,7 @@ reference = 0.0
         a.report.reasons
     );
     let r = &a.report.reasons[0];
-    assert_eq!(r.kind, "no-class-feasible");
+    assert_eq!(r.kind, ReasonKind::NoClassFeasible);
     assert!(r.detail.contains("x0 = 3.150"), "{}", r.detail);
     let starts = infeasible_starts(&a.certificate);
     assert_eq!(starts.len(), 2, "both classes from one start");
@@ -773,7 +774,7 @@ fn a_union_of_starts_is_decided_on_one_member() {
         a.report.reasons
     );
     let r = &a.report.reasons[0];
-    assert_eq!(r.kind, "class-disjoint");
+    assert_eq!(r.kind, ReasonKind::ClassDisjoint);
     assert!(r.detail.contains("member 1 (a segment)"), "{}", r.detail);
     let member = a.certificate.claims.iter().find_map(|c| match c {
         topocert::certificate::Claim::Walls { member, .. } => Some(*member),
@@ -802,7 +803,7 @@ fn a_union_of_starts_is_decided_on_one_member() {
     let b = verify(&load("gate-far.toml", &far));
     assert_eq!(b.report.verdict, Verdict::Inconclusive);
     let r = b.report.reasons.last().expect("reason");
-    assert_eq!(r.kind, "union-members", "{:?}", b.report.reasons);
+    assert_eq!(r.kind, ReasonKind::UnionMembers, "{:?}", b.report.reasons);
     assert!(
         r.detail.contains("member 0 (a segment)") && r.detail.contains("member 1 (a segment)"),
         "{}",

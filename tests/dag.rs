@@ -2,6 +2,7 @@
 //! map onto the classes the convex programs decide, and the limits.
 
 use std::path::Path;
+use topocert::analysis::ReasonKind;
 use topocert::analysis::{ClassOutcome, Options, Verdict, verify, verify_with};
 use topocert::spec::{LoadOptions, load_bytes};
 
@@ -89,14 +90,11 @@ fn separate_obstacles_give_two_to_the_k_classes_each_matching_one_side_vector() 
     assert_eq!(hit.len(), 8, "a bijection");
     // the labels agree with the walls' labels
     for (row, _) in a.report.classes.iter().zip(&cl.sides) {
-        let hc = row["homotopy_classes"]
-            .as_array()
-            .expect("homotopy_classes");
-        assert_eq!(hc.len(), 1);
-        assert_eq!(hc[0], row["label"], "{row}");
+        let hc = row.homotopy_classes.as_ref().expect("homotopy_classes");
+        assert_eq!(hc.as_slice(), std::slice::from_ref(&row.label), "{row:?}");
     }
     let st = a.report.class_stats.as_ref().expect("class_stats");
-    assert_eq!(st["graph"]["homotopy_classes"], 8);
+    assert_eq!(st.graph.as_ref().map(|g| g.homotopy_classes), Some(8));
 }
 
 #[test]
@@ -154,7 +152,7 @@ fn an_obstacle_between_time_steps_is_not_called_unobstructed() {
     assert_eq!(gr.classes.unseen(&cl.classes), ["post"]);
     assert_eq!(coarse.report.verdict, Verdict::Inconclusive);
     let r = &coarse.report.reasons[0];
-    assert_eq!(r.kind, "classes-merged", "{r:?}");
+    assert_eq!(r.kind, ReasonKind::ClassesMerged, "{r:?}");
     assert!(
         r.detail.contains("post") && r.detail.contains("dt"),
         "{}",
@@ -170,7 +168,7 @@ fn an_obstacle_between_time_steps_is_not_called_unobstructed() {
         fine.report
             .reasons
             .iter()
-            .all(|r| r.kind != "classes-merged")
+            .all(|r| r.kind != ReasonKind::ClassesMerged)
     );
     assert_ne!(
         fine.report.verdict,
@@ -190,7 +188,7 @@ fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
     let a = verify_with(&p, &opts);
     assert_eq!(a.report.verdict, Verdict::Inconclusive);
     let r = &a.report.reasons[0];
-    assert_eq!(r.kind, "classes-not-analyzed");
+    assert_eq!(r.kind, ReasonKind::ClassesNotAnalyzed);
     assert!(
         r.detail
             .contains("8 homotopy classes (8 source-to-sink paths)")

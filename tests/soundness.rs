@@ -204,6 +204,9 @@ fn check_rejects_an_obstruction_the_claims_do_not_prove() {
         ("inconclusive", "init-undecided", serde_json::json!(1)),
         ("invalid-spec", "overlap", serde_json::json!(null)),
         ("banana", "no-obstruction", serde_json::json!(1)),
+        // a reason the tool never gives, or none
+        ("no-obstruction", "banana", serde_json::json!(1)),
+        ("no-obstruction", "", serde_json::json!(1)),
     ] {
         let mut v = original.clone();
         v["verdict"] = serde_json::json!(verdict);
@@ -223,6 +226,18 @@ fn check_rejects_an_obstruction_the_claims_do_not_prove() {
     v["reason"] = serde_json::json!("init-undecided");
     v["required_modes"] = serde_json::json!(null);
     assert_eq!(check_value(dir.path(), &v).code, 0);
+    // a claim about a set or by a method the format does not have is not a certificate
+    for (key, value) in [("set", "banana"), ("method", "guess")] {
+        let mut v = original.clone();
+        let claim = v["claims"]
+            .as_array_mut()
+            .and_then(|c| c.iter_mut().find(|c| c.get(key).is_some()))
+            .expect("a claim with the key");
+        claim[key] = serde_json::json!(value);
+        let r = check_value(dir.path(), &v);
+        assert_eq!(r.code, 2, "{key} = {value}: {}", r.stdout);
+        assert!(r.stderr.contains("unknown variant"), "{}", r.stderr);
+    }
     // walled-garden proves infeasible: continuous-infeasible understates it
     let (dir, original) = shipped("walled-garden");
     let mut v = original.clone();

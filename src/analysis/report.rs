@@ -5,12 +5,74 @@ use crate::spec::Problem;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-pub use crate::certificate::Verdict;
+pub use crate::certificate::{Method, ReasonKind, Verdict};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reason {
-    pub kind: String,
+    pub kind: ReasonKind,
     pub detail: String,
+}
+
+impl Reason {
+    pub fn new(kind: ReasonKind, detail: impl Into<String>) -> Reason {
+        Reason {
+            kind,
+            detail: detail.into(),
+        }
+    }
+}
+
+/// One analyzed class of trajectories: how many sampled starts it is
+/// feasible, infeasible, undecided and optimal from. (Fields in the JSON's
+/// key order.)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassRow {
+    pub feasible: usize,
+    /// The interval graph's homotopy classes it stands for, where the graph
+    /// was built.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub homotopy_classes: Option<Vec<String>>,
+    pub id: usize,
+    pub infeasible: usize,
+    pub label: String,
+    pub optimal: usize,
+    /// The side of each chain of walls.
+    pub sides: Vec<bool>,
+    pub undecided: usize,
+}
+
+/// With `continuous-suboptimal`: what the best single class gives up
+/// against the per-start optimum (upper-bound costs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Gap {
+    pub class: usize,
+    pub mean: f64,
+    pub worst: f64,
+}
+
+/// The size of the class analysis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassStats {
+    pub classes: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph: Option<GraphStats>,
+    pub solves: usize,
+    pub solves_per_s: f64,
+    pub starts: usize,
+}
+
+/// The interval graph whose source-to-sink paths give the homotopy classes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraphStats {
+    pub columns: usize,
+    pub edges: usize,
+    pub homotopy_classes: usize,
+    pub intervals: usize,
+    pub ms: f64,
+    /// Source-to-sink paths (saturating).
+    pub paths: u64,
+    pub sinks: usize,
+    pub sources: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -40,9 +102,9 @@ pub struct WitnessReport {
 pub struct SetReport {
     pub contractible: Option<bool>,
     pub witness: Option<WitnessReport>,
-    /// How contractibility was proved (`open-curve`, `loop-winds-zero`, `rectangles`).
+    /// How contractibility was proved.
     #[serde(default)]
-    pub proof: Option<String>,
+    pub proof: Option<Method>,
     /// What is undecided, when `contractible` is null.
     #[serde(default)]
     pub undecided: Option<String>,
@@ -58,16 +120,16 @@ pub struct Report {
     pub topology: TopologyReport,
     pub init: SetReport,
     pub goal: SetReport,
-    pub classes: Vec<serde_json::Value>,
+    pub classes: Vec<ClassRow>,
     pub critical_states: Vec<Pt>,
     pub required_modes: Option<u32>,
     pub certificate: Option<String>,
     /// With `continuous-suboptimal`: the cost a continuous policy gives up.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gap: Option<serde_json::Value>,
+    pub gap: Option<Gap>,
     /// With [dynamics]: starts swept, classes, convex programs solved, solves per second.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub class_stats: Option<serde_json::Value>,
+    pub class_stats: Option<ClassStats>,
     pub tolerance: f64,
     pub timings_ms: BTreeMap<String, f64>,
 }
@@ -96,52 +158,14 @@ impl Report {
 
     /// A summary for people, in the spec's units.
     pub fn human(&self, p: &Problem) -> String {
-        let mut s = String::new();
-        let fmt_pt = |q: &Pt| {
-            format!(
-                "({}, {}) = ({:.3}, {:.3})",
-                p.axes[0], p.axes[1], q[0], q[1]
-            )
-        };
-        s.push_str(&format!("{}: {}\n", self.spec, self.verdict.as_str()));
+        let mut s = format!("{}: {}\n", self.spec, self.verdict.as_str());
         for r in &self.reasons {
             s.push_str(&format!("  {} - {}\n", r.kind, r.detail));
         }
         if self.verdict != Verdict::InvalidSpec {
-            let t = &self.topology;
-            s.push_str(&format!(
-                "grid: {} x {} cells of {} ({} free, {} mixed, {} blocked); free space: {} component{}, {} hole{}\n",
-                t.cells[0],
-                t.cells[1],
-                t.cell,
-                t.free_cells,
-                t.mixed_cells,
-                t.blocked_cells,
-                t.components,
-                if t.components == 1 { "" } else { "s" },
-                t.holes,
-                if t.holes == 1 { "" } else { "s" }
-            ));
+            s.push_str(&self.topology.human());
             for (name, set) in [("X_init", &self.init), ("X_goal", &self.goal)] {
-                let what = match set.contractible {
-                    Some(true) => format!(
-                        "contractible (proof: {})",
-                        set.proof.as_deref().unwrap_or("?")
-                    ),
-                    Some(false) => match &set.witness {
-                        Some(w) => format!(
-                            "NOT contractible: a loop of {} vertices inside it winds {} time{} around {} in obstacle `{}`",
-                            w.loop_pts.len(),
-                            w.winding,
-                            if w.winding.abs() == 1 { "" } else { "s" },
-                            fmt_pt(&w.point),
-                            w.obstacle
-                        ),
-                        None => "NOT contractible".into(),
-                    },
-                    None => format!("undecided: {}", set.undecided.as_deref().unwrap_or("")),
-                };
-                s.push_str(&format!("{name}: {what}\n"));
+                s.push_str(&format!("{name}: {}\n", set.human(p)));
             }
         }
         match self.required_modes {
@@ -157,15 +181,17 @@ impl Report {
         if let Some(c) = &self.certificate {
             s.push_str(&format!("certificate: {c}\n"));
         }
+        s.push_str(&self.classes_human());
+        s.push_str(&self.timings_human());
+        s
+    }
+
+    fn classes_human(&self) -> String {
+        let mut s = String::new();
         for c in &self.classes {
             s.push_str(&format!(
                 "class {}: `{}`: feasible from {}, impossible from {}, undecided at {}, optimal at {} of the sampled starts\n",
-                c["id"],
-                c["label"].as_str().unwrap_or(""),
-                c["feasible"],
-                c["infeasible"],
-                c["undecided"],
-                c["optimal"]
+                c.id, c.label, c.feasible, c.infeasible, c.undecided, c.optimal
             ));
         }
         if !self.critical_states.is_empty() {
@@ -182,17 +208,19 @@ impl Report {
         if let Some(st) = &self.class_stats {
             s.push_str(&format!(
                 "class analysis: {} starts, {} convex programs, {:.0} solves/s\n",
-                st["starts"],
-                st["solves"],
-                st["solves_per_s"].as_f64().unwrap_or(0.0)
+                st.starts, st.solves, st.solves_per_s
             ));
-            if let Some(gr) = st.get("graph") {
+            if let Some(gr) = &st.graph {
                 s.push_str(&format!(
                     "interval graph: {} columns, {} intervals, {} source-to-sink paths, {} homotopy classes\n",
-                    gr["columns"], gr["intervals"], gr["paths"], gr["homotopy_classes"]
+                    gr.columns, gr.intervals, gr.paths, gr.homotopy_classes
                 ));
             }
         }
+        s
+    }
+
+    fn timings_human(&self) -> String {
         let order = [
             "membership",
             "rasterize",
@@ -205,11 +233,55 @@ impl Report {
             .iter()
             .filter_map(|k| self.timings_ms.get(*k).map(|v| format!("{k} {v:.1}")))
             .collect();
-        s.push_str(&format!(
+        format!(
             "time: {:.1} ms ({})\n",
             self.timings_ms.get("total").copied().unwrap_or(0.0),
             parts.join(", ")
-        ));
-        s
+        )
+    }
+}
+
+impl TopologyReport {
+    fn human(&self) -> String {
+        let plural = |n: usize| if n == 1 { "" } else { "s" };
+        format!(
+            "grid: {} x {} cells of {} ({} free, {} mixed, {} blocked); free space: {} component{}, {} hole{}\n",
+            self.cells[0],
+            self.cells[1],
+            self.cell,
+            self.free_cells,
+            self.mixed_cells,
+            self.blocked_cells,
+            self.components,
+            plural(self.components),
+            self.holes,
+            plural(self.holes)
+        )
+    }
+}
+
+impl SetReport {
+    fn human(&self, p: &Problem) -> String {
+        match self.contractible {
+            Some(true) => format!(
+                "contractible (proof: {})",
+                self.proof.map_or("?", |m| m.as_str())
+            ),
+            Some(false) => match &self.witness {
+                Some(w) => format!(
+                    "NOT contractible: a loop of {} vertices inside it winds {} time{} around ({}, {}) = ({:.3}, {:.3}) in obstacle `{}`",
+                    w.loop_pts.len(),
+                    w.winding,
+                    if w.winding.abs() == 1 { "" } else { "s" },
+                    p.axes[0],
+                    p.axes[1],
+                    w.point[0],
+                    w.point[1],
+                    w.obstacle
+                ),
+                None => "NOT contractible".into(),
+            },
+            None => format!("undecided: {}", self.undecided.as_deref().unwrap_or("")),
+        }
     }
 }

@@ -162,9 +162,9 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
 #[derive(Debug, Clone, PartialEq)]
 enum Proven {
     /// No policy of any kind succeeds.
-    Infeasible(Vec<&'static str>),
+    Infeasible(Vec<ReasonKind>),
     /// Every continuous policy fails from some start.
-    ContinuousInfeasible(Vec<&'static str>),
+    ContinuousInfeasible(Vec<ReasonKind>),
     /// No obstruction is proved.
     Nothing,
 }
@@ -195,56 +195,50 @@ fn check_verdict(
     let Some(verdict) = Verdict::parse(&cert.verdict) else {
         return fail("verdict", format!("unknown verdict {:?}", cert.verdict));
     };
+    let reason = match cert.reason.as_deref().map(|r| (r, ReasonKind::parse(r))) {
+        None => None,
+        Some((_, Some(r))) => Some(r),
+        Some((r, None)) => return fail("verdict", format!("unknown reason {r:?}")),
+    };
     let (proven, notes) = match proven(pc, cert, chains) {
         Ok(x) => x,
         Err(why) => return fail("verdict", why),
     };
-    let reason = cert.reason.as_deref().unwrap_or("");
-    let (want, reasons): (Verdict, &[&str]) = match &proven {
+    let (want, reasons) = match proven {
         Proven::Infeasible(r) => (Verdict::Infeasible, r),
         Proven::ContinuousInfeasible(r) => (Verdict::ContinuousInfeasible, r),
-        Proven::Nothing => match verdict {
-            Verdict::InvalidSpec => return check_invalid_spec(p, cert),
-            Verdict::Infeasible | Verdict::ContinuousInfeasible => {
-                return fail(
-                    "verdict",
-                    format!(
-                        "the claims do not prove {} (reason {reason:?}){}",
-                        verdict.as_str(),
-                        notes.iter().map(|n| format!(": {n}")).collect::<String>()
-                    ),
-                );
-            }
-            _ if PROOF_REASONS.contains(&reason) || reason.is_empty() => {
-                return fail(
-                    "verdict",
-                    format!(
-                        "verdict {} with reason {reason:?}, which the claims do not prove",
-                        verdict.as_str()
-                    ),
-                );
-            }
-            _ => (verdict, &[]),
+        Proven::Nothing if verdict == Verdict::InvalidSpec => return check_invalid_spec(p, cert),
+        Proven::Nothing => match unproved(verdict, reason, &notes) {
+            Ok(()) => (verdict, vec![]),
+            Err(why) => return fail("verdict", why),
         },
     };
+    let names = || {
+        reasons
+            .iter()
+            .map(|r| r.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let shown = reason.map_or("none", ReasonKind::as_str);
     if verdict != want {
         return fail(
             "verdict",
             format!(
                 "the claims prove {} ({}), not {:?}",
                 want.as_str(),
-                reasons.join(", "),
+                names(),
                 cert.verdict
             ),
         );
     }
-    if !reasons.is_empty() && !reasons.contains(&reason) {
+    if !reasons.is_empty() && !reason.is_some_and(|r| reasons.contains(&r)) {
         return fail(
             "verdict",
             format!(
-                "the claims prove {} by {}, not by reason {reason:?}",
+                "the claims prove {} by {}, not by reason {shown:?}",
                 want.as_str(),
-                reasons.join(", ")
+                names()
             ),
         );
     }
@@ -264,25 +258,29 @@ fn check_verdict(
     }
 }
 
-/// The reasons that are proof claims.
-const PROOF_REASONS: [&str; 4] = [
-    "theorem-2",
-    "goal-unreachable",
-    "class-disjoint",
-    "no-class-feasible",
-];
+/// A verdict stated when the claims prove nothing: a report (not a proof
+/// verdict), with a reason that is not a proof's.
+fn unproved(verdict: Verdict, reason: Option<ReasonKind>, notes: &[String]) -> Result<(), String> {
+    let shown = reason.map_or("none", ReasonKind::as_str);
+    match (verdict, reason) {
+        (Verdict::Infeasible | Verdict::ContinuousInfeasible, _) => Err(format!(
+            "the claims do not prove {} (reason {shown:?}){}",
+            verdict.as_str(),
+            notes.iter().map(|n| format!(": {n}")).collect::<String>()
+        )),
+        (_, None) => Err(format!("verdict {} without a reason", verdict.as_str())),
+        (_, Some(r)) if ReasonKind::PROOFS.contains(&r) => Err(format!(
+            "verdict {} with reason {shown:?}, which the claims do not prove",
+            verdict.as_str()
+        )),
+        _ => Ok(()),
+    }
+}
 
 /// `invalid-spec` says X_init or X_goal is not inside X_cstr: re-checked,
 /// and nothing else may be claimed.
 fn check_invalid_spec(p: &Problem, cert: &Certificate) -> CheckOutcome {
-    let outside = ["init", "goal"].iter().any(|set| {
-        let c = Claim::InsideCstr {
-            id: String::new(),
-            set: (*set).into(),
-        };
-        check_claim(p, &c).is_err()
-    });
-    if !outside {
+    if Set::BOTH.iter().all(|&set| check_inside(p, set).is_ok()) {
         return fail(
             "verdict",
             "invalid-spec, but X_init and X_goal both lie inside X_cstr",
@@ -308,18 +306,18 @@ fn proven(
 ) -> Result<(Proven, Vec<String>), String> {
     let mut notes = Vec::new();
     let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
-    let inside = |s: &str| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if set == s));
-    let both_inside = inside("init") && inside("goal");
+    let inside = |s: Set| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if *set == s));
+    let both_inside = inside(Set::Init) && inside(Set::Goal);
     let mut infeasible = Vec::new();
     let mut continuous = Vec::new();
     if both_inside && has(&|c| matches!(c, Claim::Unreachable { .. })) {
-        infeasible.push("goal-unreachable");
+        infeasible.push(ReasonKind::GoalUnreachable);
     }
     if both_inside
-        && has(&|c| matches!(c, Claim::Noncontractible { set, .. } if set == "init"))
-        && has(&|c| matches!(c, Claim::Contractible { set, .. } if set == "goal"))
+        && has(&|c| matches!(c, Claim::Noncontractible { set: Set::Init, .. }))
+        && has(&|c| matches!(c, Claim::Contractible { set: Set::Goal, .. }))
     {
-        continuous.push("theorem-2");
+        continuous.push(ReasonKind::Theorem2);
     }
     if let Some(chains) = chains {
         let m = chains.len();
@@ -356,11 +354,11 @@ fn proven(
             }
         }
         if by_start.values().any(|c| c.len() == all) {
-            infeasible.push("no-class-feasible");
+            infeasible.push(ReasonKind::NoClassFeasible);
         }
         if any_start.len() == all {
             match starts_joined(pc, &claims) {
-                Ok(()) => continuous.push("class-disjoint"),
+                Ok(()) => continuous.push(ReasonKind::ClassDisjoint),
                 Err(why) => notes.push(why),
             }
         }
@@ -399,11 +397,10 @@ fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String
     Ok(())
 }
 
-fn set_shape<'a>(p: &'a Problem, set: &str) -> Result<&'a Shape, String> {
+fn set_shape(p: &Problem, set: Set) -> &Shape {
     match set {
-        "init" => Ok(&p.init),
-        "goal" => Ok(&p.goal),
-        other => Err(format!("unknown set {other:?}")),
+        Set::Init => &p.init,
+        Set::Goal => &p.goal,
     }
 }
 
@@ -423,102 +420,18 @@ fn finite_pts(pts: &[Pt]) -> bool {
 
 /// Checks one claim with exact geometry. `Err` says why it fails.
 pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
-    let tol = p.tolerance();
     match c {
-        Claim::InsideCstr { set, .. } => {
-            let s = set_shape(p, set)?;
-            if !p.bounds.contains_box(&s.bbox()) {
-                return Err(format!("X_{set} is not inside space.bounds"));
-            }
-            let over = p.overlaps(s);
-            if !over.is_empty() {
-                return Err(format!("X_{set} meets {}", over.join(", ")));
-            }
-            Ok(())
-        }
+        Claim::InsideCstr { set, .. } => check_inside(p, *set),
         Claim::Noncontractible {
             set,
             loop_pts,
             point,
             winding,
             ..
-        } => {
-            let s = set_shape(p, set)?;
-            if loop_pts.len() < 3 || !finite_pts(loop_pts) || !finite_pts(&[*point]) {
-                return Err("the loop needs at least 3 finite vertices".into());
-            }
-            match s {
-                Shape::Loop(pts) => {
-                    if !cyclic_equal(loop_pts, pts) {
-                        return Err(format!("the loop is not the X_{set} loop of the spec"));
-                    }
-                }
-                _ => {
-                    for k in 0..loop_pts.len() {
-                        let (a, b) = (loop_pts[k], loop_pts[(k + 1) % loop_pts.len()]);
-                        if !s.contains_segment(a, b, tol) {
-                            return Err(format!(
-                                "loop edge {k} from {a:?} to {b:?} leaves X_{set}"
-                            ));
-                        }
-                    }
-                }
-            }
-            if p.violation_at(*point).is_none() {
-                return Err(format!("point {point:?} is not certainly in X_viol"));
-            }
-            match winding_number(loop_pts, *point) {
-                Winding::OnCurve => Err("the point lies on the loop".into()),
-                Winding::Number(w) if w != *winding => {
-                    Err(format!("winding number is {w}, not {winding}"))
-                }
-                Winding::Number(0) => Err("winding number is 0".into()),
-                Winding::Number(_) => Ok(()),
-            }
-        }
+        } => check_noncontractible(p, *set, loop_pts, *point, *winding),
         Claim::Contractible {
             set, method, rects, ..
-        } => {
-            let s = set_shape(p, set)?;
-            match method.as_str() {
-                "open-curve" => match s {
-                    Shape::Point(_) | Shape::Segment(..) | Shape::Polyline(_) => Ok(()),
-                    _ => Err(format!("X_{set} is a {}, not an open curve", s.kind())),
-                },
-                "loop-winds-zero" => {
-                    let Shape::Loop(pts) = s else {
-                        return Err(format!("X_{set} is a {}, not a loop", s.kind()));
-                    };
-                    loop_winds_zero(p, pts)
-                }
-                "rectangles" => {
-                    if rects.is_empty() {
-                        return Err("no rectangles".into());
-                    }
-                    let boxes: Vec<Aabb> = rects.iter().map(arr_rect).collect();
-                    for (k, b) in boxes.iter().enumerate() {
-                        if !(b.is_finite() && b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
-                            return Err(format!("rectangle {k} is empty or not finite"));
-                        }
-                        if !p.box_is_free(b) {
-                            return Err(format!(
-                                "rectangle {k} {:?} is not inside X_cstr",
-                                rect_arr(b)
-                            ));
-                        }
-                    }
-                    let comp = Compressed::new(&boxes, &[s.bbox().inflate(2.0 * tol)]);
-                    if comp.union_has_hole() {
-                        return Err("the union of the rectangles has a hole".into());
-                    }
-                    if !comp.covers_shape(s, tol) {
-                        return Err(format!("the rectangles do not cover X_{set}"));
-                    }
-                    Ok(())
-                }
-                other => Err(format!("unknown method {other:?}")),
-            }
-        }
+        } => check_contractible(p, *set, *method, rects),
         Claim::Unreachable {
             start,
             region,
@@ -532,6 +445,107 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
             Err("a class claim is checked with its walls".into())
         }
     }
+}
+
+/// The set lies inside the box and meets no obstacle.
+fn check_inside(p: &Problem, set: Set) -> Result<(), String> {
+    let s = set_shape(p, set);
+    if !p.bounds.contains_box(&s.bbox()) {
+        return Err(format!("X_{set} is not inside space.bounds"));
+    }
+    let over = p.overlaps(s);
+    if !over.is_empty() {
+        return Err(format!("X_{set} meets {}", over.join(", ")));
+    }
+    Ok(())
+}
+
+/// The loop lies in the set (or is the set's loop) and winds `winding` != 0
+/// times around `point`, which lies in X_viol.
+fn check_noncontractible(
+    p: &Problem,
+    set: Set,
+    loop_pts: &[Pt],
+    point: Pt,
+    winding: i64,
+) -> Result<(), String> {
+    let s = set_shape(p, set);
+    if loop_pts.len() < 3 || !finite_pts(loop_pts) || !finite_pts(&[point]) {
+        return Err("the loop needs at least 3 finite vertices".into());
+    }
+    match s {
+        Shape::Loop(pts) => {
+            if !cyclic_equal(loop_pts, pts) {
+                return Err(format!("the loop is not the X_{set} loop of the spec"));
+            }
+        }
+        _ => {
+            for k in 0..loop_pts.len() {
+                let (a, b) = (loop_pts[k], loop_pts[(k + 1) % loop_pts.len()]);
+                if !s.contains_segment(a, b, p.tolerance()) {
+                    return Err(format!("loop edge {k} from {a:?} to {b:?} leaves X_{set}"));
+                }
+            }
+        }
+    }
+    if p.violation_at(point).is_none() {
+        return Err(format!("point {point:?} is not certainly in X_viol"));
+    }
+    match winding_number(loop_pts, point) {
+        Winding::OnCurve => Err("the point lies on the loop".into()),
+        Winding::Number(w) if w != winding => Err(format!("winding number is {w}, not {winding}")),
+        Winding::Number(0) => Err("winding number is 0".into()),
+        Winding::Number(_) => Ok(()),
+    }
+}
+
+fn check_contractible(
+    p: &Problem,
+    set: Set,
+    method: Method,
+    rects: &[RectArr],
+) -> Result<(), String> {
+    let s = set_shape(p, set);
+    match method {
+        Method::OpenCurve => match s {
+            Shape::Point(_) | Shape::Segment(..) | Shape::Polyline(_) => Ok(()),
+            _ => Err(format!("X_{set} is a {}, not an open curve", s.kind())),
+        },
+        Method::LoopWindsZero => {
+            let Shape::Loop(pts) = s else {
+                return Err(format!("X_{set} is a {}, not a loop", s.kind()));
+            };
+            loop_winds_zero(p, pts)
+        }
+        Method::Rectangles => check_rectangles(p, set, s, rects),
+    }
+}
+
+/// Closed rectangles inside X_cstr whose union has no hole and covers the set.
+fn check_rectangles(p: &Problem, set: Set, s: &Shape, rects: &[RectArr]) -> Result<(), String> {
+    if rects.is_empty() {
+        return Err("no rectangles".into());
+    }
+    let boxes: Vec<Aabb> = rects.iter().map(arr_rect).collect();
+    for (k, b) in boxes.iter().enumerate() {
+        if !(b.is_finite() && b.lo[0] < b.hi[0] && b.lo[1] < b.hi[1]) {
+            return Err(format!("rectangle {k} is empty or not finite"));
+        }
+        if !p.box_is_free(b) {
+            return Err(format!(
+                "rectangle {k} {:?} is not inside X_cstr",
+                rect_arr(b)
+            ));
+        }
+    }
+    let comp = Compressed::new(&boxes, &[s.bbox().inflate(2.0 * p.tolerance())]);
+    if comp.union_has_hole() {
+        return Err("the union of the rectangles has a hole".into());
+    }
+    if !comp.covers_shape(s, p.tolerance()) {
+        return Err(format!("the rectangles do not cover X_{set}"));
+    }
+    Ok(())
 }
 
 fn to_walls(p: &Problem, p0: f64, walls: &[[f64; 4]]) -> Result<Vec<Wall>, String> {

@@ -43,6 +43,140 @@ impl Verdict {
     }
 }
 
+/// The two sets a claim can be about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Set {
+    Init,
+    Goal,
+}
+
+impl Set {
+    pub const BOTH: [Set; 2] = [Set::Init, Set::Goal];
+    /// `init` or `goal`, as in `X_init`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Set::Init => "init",
+            Set::Goal => "goal",
+        }
+    }
+}
+
+impl std::fmt::Display for Set {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// How a set is proved contractible.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// A point, segment or polyline: contractible in itself.
+    OpenCurve,
+    /// A loop that winds zero times around every part of X_viol.
+    LoopWindsZero,
+    /// Closed rectangles inside X_cstr whose union has no hole and covers the set.
+    Rectangles,
+}
+
+impl Method {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::OpenCurve => "open-curve",
+            Method::LoopWindsZero => "loop-winds-zero",
+            Method::Rectangles => "rectangles",
+        }
+    }
+}
+
+/// Why a verdict was given: the first reason names the certificate's `reason`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReasonKind {
+    /// X_init or X_goal is not inside X_cstr (`invalid-spec`).
+    Overlap,
+    /// A start lies where X_goal cannot be reached (proof: `unreachable`).
+    GoalUnreachable,
+    /// X_init noncontractible, X_goal contractible (proof: Theorem 2).
+    #[serde(rename = "theorem-2")]
+    Theorem2,
+    /// From one start every class is infeasible (proof: the class claims).
+    NoClassFeasible,
+    /// Every class is infeasible from some start (proof: the class claims).
+    ClassDisjoint,
+    /// Every start has a feasible class, but the optimal one changes.
+    ClassSwitch,
+    NoObstruction,
+    GoalUndecided,
+    InitUndecided,
+    ReachabilityUndecided,
+    ClassesNotAnalyzed,
+    ClassesUndecided,
+    ClassesMerged,
+    UnionMembers,
+    RegionSlices,
+    SelfCheckFailed,
+}
+
+impl ReasonKind {
+    pub const ALL: [ReasonKind; 16] = [
+        ReasonKind::Overlap,
+        ReasonKind::GoalUnreachable,
+        ReasonKind::Theorem2,
+        ReasonKind::NoClassFeasible,
+        ReasonKind::ClassDisjoint,
+        ReasonKind::ClassSwitch,
+        ReasonKind::NoObstruction,
+        ReasonKind::GoalUndecided,
+        ReasonKind::InitUndecided,
+        ReasonKind::ReachabilityUndecided,
+        ReasonKind::ClassesNotAnalyzed,
+        ReasonKind::ClassesUndecided,
+        ReasonKind::ClassesMerged,
+        ReasonKind::UnionMembers,
+        ReasonKind::RegionSlices,
+        ReasonKind::SelfCheckFailed,
+    ];
+    /// The reasons that are proofs (a verdict that `check` derives from claims).
+    pub const PROOFS: [ReasonKind; 4] = [
+        ReasonKind::Theorem2,
+        ReasonKind::GoalUnreachable,
+        ReasonKind::ClassDisjoint,
+        ReasonKind::NoClassFeasible,
+    ];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ReasonKind::Overlap => "overlap",
+            ReasonKind::GoalUnreachable => "goal-unreachable",
+            ReasonKind::Theorem2 => "theorem-2",
+            ReasonKind::NoClassFeasible => "no-class-feasible",
+            ReasonKind::ClassDisjoint => "class-disjoint",
+            ReasonKind::ClassSwitch => "class-switch",
+            ReasonKind::NoObstruction => "no-obstruction",
+            ReasonKind::GoalUndecided => "goal-undecided",
+            ReasonKind::InitUndecided => "init-undecided",
+            ReasonKind::ReachabilityUndecided => "reachability-undecided",
+            ReasonKind::ClassesNotAnalyzed => "classes-not-analyzed",
+            ReasonKind::ClassesUndecided => "classes-undecided",
+            ReasonKind::ClassesMerged => "classes-merged",
+            ReasonKind::UnionMembers => "union-members",
+            ReasonKind::RegionSlices => "region-slices",
+            ReasonKind::SelfCheckFailed => "self-check-failed",
+        }
+    }
+    /// The reason a string names, if any.
+    pub fn parse(s: &str) -> Option<ReasonKind> {
+        ReasonKind::ALL.into_iter().find(|r| r.as_str() == s)
+    }
+}
+
+impl std::fmt::Display for ReasonKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 pub const SCHEMA: &str = "topocert-certificate";
 pub const SCHEMA_VERSION: u32 = 1;
 
@@ -71,12 +205,12 @@ pub fn arr_rect(r: &RectArr) -> Aabb {
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Claim {
     /// X_init / X_goal lies in X_cstr: meets no (inflated) obstacle or map obstacle.
-    InsideCstr { id: String, set: String },
+    InsideCstr { id: String, set: Set },
     /// The set is noncontractible in X_cstr: `loop` lies in the set and winds
     /// `winding` != 0 times around `point`, which lies in X_viol (`obstacle`).
     Noncontractible {
         id: String,
-        set: String,
+        set: Set,
         #[serde(rename = "loop")]
         loop_pts: Vec<Pt>,
         point: Pt,
@@ -88,8 +222,8 @@ pub enum Claim {
     /// whose union has no hole and covers the set).
     Contractible {
         id: String,
-        set: String,
-        method: String,
+        set: Set,
+        method: Method,
         #[serde(default)]
         rects: Vec<RectArr>,
     },
@@ -183,4 +317,44 @@ pub fn relative_path(target: &Path, base: &Path) -> String {
         out.push(c);
     }
     out.to_string_lossy().replace('\\', "/")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names the code matches on are the names the wire format writes.
+    #[test]
+    fn names_are_the_wire_names() {
+        let wire = |v: serde_json::Value| v.as_str().map(String::from);
+        for r in ReasonKind::ALL {
+            let w = wire(serde_json::to_value(r).expect("ser"));
+            assert_eq!(w.as_deref(), Some(r.as_str()));
+            assert_eq!(ReasonKind::parse(r.as_str()), Some(r));
+        }
+        for v in Verdict::ALL {
+            assert_eq!(
+                wire(serde_json::to_value(v).expect("ser")).as_deref(),
+                Some(v.as_str())
+            );
+        }
+        for s in Set::BOTH {
+            assert_eq!(
+                wire(serde_json::to_value(s).expect("ser")).as_deref(),
+                Some(s.as_str())
+            );
+        }
+        for m in [Method::OpenCurve, Method::LoopWindsZero, Method::Rectangles] {
+            assert_eq!(
+                wire(serde_json::to_value(m).expect("ser")).as_deref(),
+                Some(m.as_str())
+            );
+        }
+        assert!(
+            ReasonKind::PROOFS
+                .iter()
+                .all(|r| ReasonKind::ALL.contains(r))
+        );
+        assert_eq!(ReasonKind::parse("banana"), None);
+    }
 }

@@ -172,7 +172,7 @@ pub fn build_until(p: &Problem, d: &Dynamics, g: &Grid, p0: f64, behind: Option<
         pa: d.progress_axis,
     };
     let n = steps(d);
-    let blocked: &Labels = crate::topology::blocked_labels(g);
+    let blocked: &Labels = g.blocked_labels();
     let mut walls: Vec<Wall> = Vec::new();
     let mut holes: Vec<u32> = Vec::new();
     let mut wall_obstacle: Vec<String> = Vec::new();
@@ -868,7 +868,7 @@ pub fn sweep(
     let (lo, hi) = piece.range();
     let u = |s: &Sample| piece.param(s.p0, s.c0);
     let sides = all_classes(&cl);
-    let blocked = crate::topology::blocked_labels(g);
+    let blocked = g.blocked_labels();
     let count = AtomicUsize::new(0);
     let sh = Shared {
         g,

@@ -147,17 +147,9 @@ pub fn run(a: Args) -> u8 {
 
     if verdict == Verdict::InvalidSpec {
         let located: Vec<(&str, String)> = analysis
-            .report
-            .reasons
+            .outside
             .iter()
-            .map(|r| {
-                let set = if r.detail.starts_with("X_goal") {
-                    "goal"
-                } else {
-                    "init"
-                };
-                (set, r.detail.clone())
-            })
+            .map(|(set, why)| (set.as_str(), why.clone()))
             .collect();
         report_diag(problem.set_error(&located));
         if json_stdout(&a) {

@@ -34,41 +34,23 @@ pub fn free_labels(g: &Grid) -> Labels {
     })
 }
 
-/// Labels of the Blocked cells (4-adjacency) over the whole grid: the
-/// bounded components are the holes of the free set (computed once per grid).
-pub fn blocked_labels(g: &Grid) -> &Labels {
-    g.blocked_labels()
-}
-
 /// b0, b1 of the closed non-Blocked cells: components, and bounded
 /// 4-components of the Blocked cells (those not touching the grid border,
 /// beyond which lies the unbounded outside).
 pub fn betti(g: &Grid, free: &Labels) -> Betti {
     Betti {
         components: free.count,
-        holes: blocked_labels(g).bounded_count(),
+        holes: g.blocked_labels().bounded_count(),
     }
 }
 
-/// Which of the two sets.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Which {
-    Init,
-    Goal,
-}
+pub use crate::certificate::Set;
 
-impl Which {
-    pub fn name(self) -> &'static str {
-        match self {
-            Which::Init => "init",
-            Which::Goal => "goal",
-        }
-    }
-    fn member(self, g: &Grid, i: usize, j: usize) -> Member {
-        match self {
-            Which::Init => g.init(i, j),
-            Which::Goal => g.goal(i, j),
-        }
+/// The membership of cell (i, j) in the set.
+fn member(which: Set, g: &Grid, i: usize, j: usize) -> Member {
+    match which {
+        Set::Init => g.init(i, j),
+        Set::Goal => g.goal(i, j),
     }
 }
 
@@ -153,21 +135,21 @@ fn violation_candidates(p: &Problem, g: &Grid, win: &Window) -> Vec<(Pt, String)
 }
 
 /// Contractibility of a region-shaped (or union) X_init / X_goal from the grid.
-pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractibility {
+pub fn region_contractibility(p: &Problem, g: &Grid, which: Set) -> Contractibility {
     let tol = p.tolerance();
     let shape = match which {
-        Which::Init => &p.init,
-        Which::Goal => &p.goal,
+        Set::Init => &p.init,
+        Set::Goal => &p.goal,
     };
     let is_in = |i: i64, j: i64| {
         i >= 0
             && j >= 0
             && (i as usize) < g.nx
             && (j as usize) < g.ny
-            && which.member(g, i as usize, j as usize) == Member::In
+            && member(which, g, i as usize, j as usize) == Member::In
     };
     // (a) a hole of the inner approximation that contains a point of X_viol
-    if let Some(win) = bbox_window(g, |i, j| which.member(g, i, j) == Member::In) {
+    if let Some(win) = bbox_window(g, |i, j| member(which, g, i, j) == Member::In) {
         let comp = label(win, false, |i, j| !is_in(i, j));
         if comp.bounded_count() > 0 {
             let mut found: Option<(u32, Pt, String)> = None;
@@ -218,10 +200,10 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
             && j >= 0
             && (i as usize) < g.nx
             && (j as usize) < g.ny
-            && which.member(g, i as usize, j as usize) != Member::Out
+            && member(which, g, i as usize, j as usize) != Member::Out
     };
-    let Some(win) = bbox_window(g, |i, j| which.member(g, i, j) != Member::Out) else {
-        return Contractibility::Undecided(format!("X_{} meets no grid cell", which.name()));
+    let Some(win) = bbox_window(g, |i, j| member(which, g, i, j) != Member::Out) else {
+        return Contractibility::Undecided(format!("X_{} meets no grid cell", which.as_str()));
     };
     let comp = label(win, false, |i, j| !maybe(i, j));
     let filled = |i: i64, j: i64| {
@@ -254,7 +236,7 @@ pub fn region_contractibility(p: &Problem, g: &Grid, which: Which) -> Contractib
     if bad > 0 {
         return Contractibility::Undecided(format!(
             "{bad} cells that X_{} may meet (or that its holes enclose) are not certainly free",
-            which.name()
+            which.as_str()
         ));
     }
     Contractibility::Contractible(Proof::Rects(merge_runs(g, &rows)))
