@@ -168,6 +168,11 @@ pub struct Hyper {
     pub eval_every: u64,
     pub eval_starts: usize,
     pub checkpoint_every: u64,
+    /// Flush subnormal floats to zero while training and evaluating
+    /// ([`super::fpu`]): the same learning at a steady update time. Runs
+    /// saved before the option read false.
+    #[serde(default)]
+    pub flush_denormals: bool,
 }
 
 fn yes() -> bool {
@@ -228,6 +233,7 @@ impl Hyper {
             eval_every: 2_000,
             eval_starts: 10,
             checkpoint_every: 5_000,
+            flush_denormals: true,
         };
         match p {
             Preset::Paper => paper,
@@ -456,6 +462,18 @@ impl Hyper {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn new_runs_flush_denormals_and_old_run_files_do_not() {
+        for p in [Preset::Paper, Preset::Quick] {
+            assert!(Hyper::preset(p).flush_denormals);
+        }
+        // a run file written before the option has no key: it resumes as it ran
+        let mut v = serde_json::to_value(Hyper::preset(Preset::Paper)).expect("ser");
+        v.as_object_mut().expect("object").remove("flush_denormals");
+        let old: Hyper = serde_json::from_value(v).expect("an old run's hyper reads");
+        assert!(!old.flush_denormals);
+    }
 
     #[test]
     fn paper_defaults_and_schedules() {

@@ -8,6 +8,7 @@
 pub mod agent;
 pub mod buffer;
 pub mod config;
+pub mod fpu;
 pub mod nn;
 pub mod train;
 

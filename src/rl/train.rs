@@ -4,6 +4,7 @@
 use super::agent::{Agent, Losses, Policy};
 use super::buffer::Replay;
 use super::config::{Algo, Hyper};
+use super::fpu::Flush;
 use crate::geometry::Pt;
 use crate::sim::{self, Mode, Sim, State};
 use crate::spec::Problem;
@@ -254,6 +255,8 @@ pub trait Controller {
 
 impl Controller for Agent {
     fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        // in the floating-point mode it was trained in
+        let _mode = Flush::here(self.hyper.flush_denormals);
         let t = Tensor::from_slice(obs, (n, obs.len() / n.max(1)), self.device())?;
         let (acts, modes) = self.policy.act(&t)?;
         Ok((acts.iter().map(|a| [a[0], a[1]]).collect(), modes))
@@ -442,6 +445,7 @@ impl Trainer {
     /// samples; then samples of the behaviour policy), then one update once
     /// the buffer holds `warmup` transitions.
     pub fn iterate(&mut self) -> Result<IterStats, TrainError> {
+        let _mode = Flush::everywhere(self.config.hyper.flush_denormals);
         let od = self.sim.obs_dim();
         let ad = self.sim.act_dim();
         let n = self.envs.len();
@@ -534,6 +538,7 @@ impl Trainer {
     /// from a stream of its own, seeded by the run's seed and the
     /// iteration, so evaluating does not move the training stream.
     pub fn evaluate(&mut self) -> Result<EvalSummary, TrainError> {
+        let _mode = Flush::everywhere(self.config.hyper.flush_denormals);
         let mut erng = ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x65_7661_6c00);
         erng.set_stream(self.iteration);
         let states: Vec<State> = self
