@@ -40,16 +40,9 @@ fn loop_witness(p: &Problem, pts: &[[f64; 2]]) -> Contractibility {
     if let Some(m) = &p.map {
         let mut bb = Aabb::empty();
         pts.iter().for_each(|q| bb.add(*q));
-        if let (Some((c0, c1)), Some((r0, r1))) = (
-            m.closed_range(0, bb.lo[0], bb.hi[0]),
-            m.closed_range(1, bb.lo[1], bb.hi[1]),
-        ) {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    if m.is_obstacle(c, r) {
-                        cands.push((m.pixel_center(c, r), "map".into()));
-                    }
-                }
+        for (c, r) in m.closed_pixels(&bb).into_iter().flatten() {
+            if m.is_obstacle(c, r) {
+                cands.push((m.pixel_center(c, r), "map".into()));
             }
         }
     }

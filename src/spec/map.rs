@@ -68,6 +68,20 @@ impl OccupancyMap {
         let b = ((hi - self.origin[axis]) / self.resolution - 1e-9).ceil() - 1.0;
         clip(a, b, n)
     }
+    /// The pixels (column, row) whose closed extent meets the closed box `b`,
+    /// row by row; `None` when none does. The one scan behind every map
+    /// predicate, so they agree on which pixels a box touches.
+    pub fn closed_pixels(&self, b: &Aabb) -> Option<impl Iterator<Item = (usize, usize)>> {
+        let (c0, c1) = self.closed_range(0, b.lo[0], b.hi[0])?;
+        let (r0, r1) = self.closed_range(1, b.lo[1], b.hi[1])?;
+        Some((r0..=r1).flat_map(move |r| (c0..=c1).map(move |c| (c, r))))
+    }
+    /// The pixels whose interior meets the open box `b`; `None` when none does.
+    pub fn open_pixels(&self, b: &Aabb) -> Option<impl Iterator<Item = (usize, usize)>> {
+        let (c0, c1) = self.open_range(0, b.lo[0], b.hi[0])?;
+        let (r0, r1) = self.open_range(1, b.lo[1], b.hi[1])?;
+        Some((r0..=r1).flat_map(move |r| (c0..=c1).map(move |c| (c, r))))
+    }
     /// The pixel containing `p`, if `p` is at least `tol` inside it.
     pub fn pixel_at(&self, p: [f64; 2], tol: f64) -> Option<(usize, usize)> {
         let fx = (p[0] - self.origin[0]) / self.resolution;

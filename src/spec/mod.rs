@@ -297,18 +297,12 @@ impl Problem {
         if let Some(m) = &self.map {
             let seg = Shape::Segment(a, b);
             let bb = seg.bbox();
-            if m.extent().contains_box(&bb)
-                && let (Some((c0, c1)), Some((r0, r1))) = (
-                    m.closed_range(0, bb.lo[0], bb.hi[0]),
-                    m.closed_range(1, bb.lo[1], bb.hi[1]),
-                )
-            {
-                let all = (r0..=r1).all(|r| {
-                    (c0..=c1).all(|c| m.is_obstacle(c, r) || seg.dist_box(&m.pixel_box(c, r)) > tol)
+            let covered = m.extent().contains_box(&bb)
+                && m.closed_pixels(&bb).is_some_and(|mut px| {
+                    px.all(|(c, r)| m.is_obstacle(c, r) || seg.dist_box(&m.pixel_box(c, r)) > tol)
                 });
-                if all {
-                    return Some("map".into());
-                }
+            if covered {
+                return Some("map".into());
             }
         }
         if depth < 8 {
@@ -335,20 +329,13 @@ impl Problem {
             }
         }
         if let Some(m) = &self.map {
-            let q = bb.inflate(r + tol);
-            if let (Some((c0, c1)), Some((r0, r1))) = (
-                m.closed_range(0, q.lo[0], q.hi[0]),
-                m.closed_range(1, q.lo[1], q.hi[1]),
-            ) {
-                'o: for row in r0..=r1 {
-                    for col in c0..=c1 {
-                        if m.is_obstacle(col, row) && s.dist_box(&m.pixel_box(col, row)) <= r + tol
-                        {
-                            out.push("map".into());
-                            break 'o;
-                        }
-                    }
-                }
+            let near = m.closed_pixels(&bb.inflate(r + tol)).is_some_and(|mut px| {
+                px.any(|(c, row)| {
+                    m.is_obstacle(c, row) && s.dist_box(&m.pixel_box(c, row)) <= r + tol
+                })
+            });
+            if near {
+                out.push("map".into());
             }
         }
         out
@@ -358,30 +345,12 @@ impl Problem {
 /// What the map says about a closed box: (meets an obstacle pixel within
 /// `r`, lies inside obstacle pixels).
 pub fn map_box(m: &OccupancyMap, b: &Aabb, r: f64) -> (bool, bool) {
-    let mut meets = false;
-    if let (Some((c0, c1)), Some((r0, r1))) = (
-        m.closed_range(0, b.lo[0] - r, b.hi[0] + r),
-        m.closed_range(1, b.lo[1] - r, b.hi[1] + r),
-    ) {
-        'o: for row in r0..=r1 {
-            for col in c0..=c1 {
-                if m.is_obstacle(col, row) {
-                    meets = true;
-                    break 'o;
-                }
-            }
-        }
-    }
-    let inside = meets && m.extent().contains_box(b) && {
-        match (
-            m.open_range(0, b.lo[0], b.hi[0]),
-            m.open_range(1, b.lo[1], b.hi[1]),
-        ) {
-            (Some((c0, c1)), Some((r0, r1))) => {
-                (r0..=r1).all(|row| (c0..=c1).all(|col| m.is_obstacle(col, row)))
-            }
-            _ => false,
-        }
-    };
+    let meets = m
+        .closed_pixels(&b.inflate(r))
+        .is_some_and(|mut px| px.any(|(c, row)| m.is_obstacle(c, row)));
+    let inside = meets
+        && m.extent().contains_box(b)
+        && m.open_pixels(b)
+            .is_some_and(|mut px| px.all(|(c, row)| m.is_obstacle(c, row)));
     (meets, inside)
 }

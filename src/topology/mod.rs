@@ -118,16 +118,9 @@ fn violation_candidates(p: &Problem, g: &Grid, win: &Window) -> Vec<(Pt, String)
             g.origin[1] + win.y0 as f64 * g.h,
         ];
         let hi = [lo[0] + win.w as f64 * g.h, lo[1] + win.h as f64 * g.h];
-        if let (Some((c0, c1)), Some((r0, r1))) = (
-            m.closed_range(0, lo[0], hi[0]),
-            m.closed_range(1, lo[1], hi[1]),
-        ) {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    if m.is_obstacle(c, r) {
-                        out.push((m.pixel_center(c, r), "map".into()));
-                    }
-                }
+        for (c, r) in m.closed_pixels(&Aabb::new(lo, hi)).into_iter().flatten() {
+            if m.is_obstacle(c, r) {
+                out.push((m.pixel_center(c, r), "map".into()));
             }
         }
     }
