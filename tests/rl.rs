@@ -446,3 +446,57 @@ fn straight_cars(t: &Trainer) -> Vec<f64> {
         .map(|s| s.car_x.expect("a drawn car"))
         .collect()
 }
+
+#[test]
+fn a_run_logs_evaluates_and_checkpoints_on_its_schedule() {
+    use topocert::rl::run::{EVAL_HEADER, Progress, TRAIN_HEADER, run};
+    let mut t = ring_trainer();
+    t.config.hyper.iterations = 250;
+    t.config.hyper.eval_every = 120;
+    t.config.hyper.checkpoint_every = 200;
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut logs, mut evals) = (Vec::new(), Vec::new());
+    let summary = run(&mut t, dir.path(), &mut |p| match p {
+        Progress::Log {
+            iteration,
+            ms_per_update,
+            ..
+        } => logs.push((iteration, ms_per_update)),
+        Progress::Eval { iteration, .. } => evals.push(iteration),
+    })
+    .expect("run");
+    let its: Vec<u64> = logs.iter().map(|l| l.0).collect();
+    assert_eq!(its, [100, 200, 250], "every 100 iterations and at the end");
+    assert!(logs.iter().all(|l| l.1 > 0.0), "update times measured");
+    assert_eq!(evals, [120, 240, 250]);
+    assert_eq!(summary.iterations, 250);
+    assert_eq!(summary.env_steps, 250 * 4);
+    assert!(summary.median_ms_per_update > 0.0);
+    // the logs on disk: a header, then the rows (eval.csv starts at 0)
+    let rows = |name: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.path().join(name))
+            .expect("csv")
+            .lines()
+            .map(String::from)
+            .collect()
+    };
+    let train = rows("train.csv");
+    assert_eq!(train[0], TRAIN_HEADER);
+    let first: Vec<&str> = train[1..]
+        .iter()
+        .map(|l| &l[..l.find(',').unwrap_or(0)])
+        .collect();
+    assert_eq!(first, ["100", "200", "250"]);
+    let eval = rows("eval.csv");
+    assert_eq!(eval[0], EVAL_HEADER);
+    let first: Vec<&str> = eval[1..]
+        .iter()
+        .map(|l| &l[..l.find(',').unwrap_or(0)])
+        .collect();
+    assert_eq!(first, ["0", "120", "240", "250"]);
+    // the last checkpoint is the end
+    let run_json =
+        std::fs::read_to_string(dir.path().join("checkpoint/run.json")).expect("run.json");
+    let v: serde_json::Value = serde_json::from_str(&run_json).expect("json");
+    assert_eq!(v["progress"]["iteration"], 250, "{}", v["progress"]);
+}

@@ -4,10 +4,9 @@ use super::verify::{Policy, ruled_out};
 use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, report_diag};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 use topocert::analysis::{self, Verdict};
+use topocert::rl::run::Progress;
 use topocert::rl::train::{GateRecord, TrainError};
 use topocert::rl::{Algo, FwdKl, Hyper, Preset, Trainer};
 use topocert::spec::{self, LoadOptions, Problem};
@@ -279,65 +278,7 @@ pub fn run(a: Args) -> u8 {
     }
 }
 
-/// Appends `line` to a CSV, writing `header` first when the file is new.
-fn append(path: &Path, header: &str, line: &str) -> Result<(), TrainError> {
-    let new = !path.exists();
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(|source| TrainError::Io {
-            path: path.into(),
-            source,
-        })?;
-    let text = if new {
-        format!("{header}\n{line}\n")
-    } else {
-        format!("{line}\n")
-    };
-    f.write_all(text.as_bytes())
-        .map_err(|source| TrainError::Io {
-            path: path.into(),
-            source,
-        })
-}
-
-/// Drops CSV rows past `iteration` (left by a run interrupted after its
-/// last checkpoint), so a resumed log has each iteration once.
-fn truncate_csv(path: &Path, iteration: u64) -> Result<(), TrainError> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(());
-    };
-    let kept: Vec<&str> = text
-        .lines()
-        .enumerate()
-        .filter(|(i, l)| {
-            *i == 0
-                || l.split(',')
-                    .next()
-                    .and_then(|x| x.parse::<u64>().ok())
-                    .is_some_and(|it| it <= iteration)
-        })
-        .map(|(_, l)| l)
-        .collect();
-    std::fs::write(path, kept.join("\n") + "\n").map_err(|source| TrainError::Io {
-        path: path.into(),
-        source,
-    })
-}
-
-const TRAIN_HEADER: &str = "iteration,env_steps,episodes,episode_return,episode_worst_h,critic_loss,actor_loss,alpha,ms_per_update";
-const EVAL_HEADER: &str = "iteration,mean_return,worst_h,goal_rate,safe_rate";
-
 fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError> {
-    std::fs::create_dir_all(dir).map_err(|source| TrainError::Io {
-        path: dir.into(),
-        source,
-    })?;
-    let train_csv = dir.join("train.csv");
-    let eval_csv = dir.join("eval.csv");
-    truncate_csv(&train_csv, t.iteration)?;
-    truncate_csv(&eval_csv, t.iteration)?;
     let h = t.config.hyper.clone();
     let total = h.iterations;
     let bar = if quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
@@ -371,68 +312,37 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
         t.config.threads,
         dir.display()
     );
-    let start = Instant::now();
-    if t.iteration == 0 {
-        // the untrained policy, so the log shows what training gained
-        let e = t.evaluate()?;
-        append(
-            &eval_csv,
-            EVAL_HEADER,
-            &format!(
-                "0,{:.4},{:.4},{:.3},{:.3}",
-                e.mean_return, e.worst_h, e.goal_rate, e.safe_rate
-            ),
-        )?;
-    }
-    let mut last_saved = t.iteration;
-    let (mut ms_sum, mut ms_n) = (0.0, 0u64);
-    let mut last = None;
-    let mut update_ms = Vec::new();
-    while t.iteration < total {
-        let stats = t.iterate().map_err(|e| match e {
-            TrainError::NotFinite {
-                iteration, what, ..
-            } => TrainError::NotFinite {
-                iteration,
-                what,
-                kept: last_saved,
-            },
-            e => e,
-        })?;
-        if let Some(l) = stats.losses {
-            ms_sum += stats.update_ms;
-            ms_n += 1;
-            update_ms.push(stats.update_ms);
-            if l.actor.is_none()
-                && let Some(prev) = last
-            {
-                let prev: topocert::rl::agent::Losses = prev;
-                last = Some(topocert::rl::agent::Losses {
-                    actor: prev.actor,
-                    fwd_kl: prev.fwd_kl,
-                    ..l
-                });
-            } else {
-                last = Some(l);
-            }
-        }
-        let it = t.iteration;
-        if it.is_multiple_of(100) || it == total {
-            let (ret, worst) = recent(t);
-            let l = last.unwrap_or_default();
-            let line = format!(
-                "{it},{},{},{ret:.4},{worst:.4},{:.6},{},{:.6},{:.3}",
-                t.env_steps,
-                t.episodes,
-                l.critic,
-                l.actor.map(|x| format!("{x:.6}")).unwrap_or_default(),
-                l.alpha,
-                if ms_n > 0 { ms_sum / ms_n as f64 } else { 0.0 }
-            );
-            append(&train_csv, TRAIN_HEADER, &line)?;
-            let eval = t
-                .last_eval
-                .as_ref()
+    let summary = topocert::rl::run::run(t, dir, &mut |p| show(&bar, p))?;
+    bar.finish_and_clear();
+    let json = serde_json::json!({
+        "run": dir.display().to_string(),
+        "algo": t.config.algo.name(),
+        "iterations": summary.iterations,
+        "env_steps": summary.env_steps,
+        "wall_s": summary.wall_s,
+        "median_ms_per_update": summary.median_ms_per_update,
+        "eval": summary.eval,
+        "gate": t.config.gate,
+    });
+    out(&format!(
+        "{}\n",
+        serde_json::to_string_pretty(&json).unwrap_or_default()
+    ));
+    Ok(())
+}
+
+/// Progress on the bar, or one line per evaluation without one.
+fn show(bar: &ProgressBar, p: Progress) {
+    match p {
+        Progress::Log {
+            iteration,
+            recent_return: ret,
+            recent_worst_h: worst,
+            ms_per_update,
+            last_eval,
+            ..
+        } => {
+            let eval = last_eval
                 .map(|e| {
                     format!(
                         "eval return {:.1}, worst h {:+.3}",
@@ -441,30 +351,22 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
                 })
                 .unwrap_or_else(|| "no eval yet".into());
             bar.set_message(format!(
-                "return {ret:.1}, worst h {worst:+.3} · {eval} · {:.1} ms/update",
-                if ms_n > 0 { ms_sum / ms_n as f64 } else { 0.0 }
+                "return {ret:.1}, worst h {worst:+.3} · {eval} · {ms_per_update:.1} ms/update"
             ));
-            bar.set_position(it);
-            ms_sum = 0.0;
-            ms_n = 0;
+            bar.set_position(iteration);
         }
-        if it.is_multiple_of(h.eval_every) || it == total {
-            let e = t.evaluate()?;
-            append(
-                &eval_csv,
-                EVAL_HEADER,
-                &format!(
-                    "{it},{:.4},{:.4},{:.3},{:.3}",
-                    e.mean_return, e.worst_h, e.goal_rate, e.safe_rate
-                ),
-            )?;
+        Progress::Eval {
+            iteration,
+            total,
+            eval: e,
+            elapsed_s,
+        } => {
             let msg = format!(
-                "iteration {it}/{total}: eval return {:.2}, worst h {:+.3}, goal {:.0}%, safe {:.0}% ({:.0} s)",
+                "iteration {iteration}/{total}: eval return {:.2}, worst h {:+.3}, goal {:.0}%, safe {:.0}% ({elapsed_s:.0} s)",
                 e.mean_return,
                 e.worst_h,
                 100.0 * e.goal_rate,
                 100.0 * e.safe_rate,
-                start.elapsed().as_secs_f64()
             );
             if bar.is_hidden() {
                 eprintln!("{msg}");
@@ -472,42 +374,5 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
                 bar.println(msg);
             }
         }
-        if it.is_multiple_of(h.checkpoint_every) || it == total {
-            t.save(dir)?;
-            last_saved = it;
-        }
     }
-    bar.finish_and_clear();
-    update_ms.sort_by(f64::total_cmp);
-    let median = update_ms.get(update_ms.len() / 2).copied().unwrap_or(0.0);
-    let e = t.last_eval.clone();
-    let summary = serde_json::json!({
-        "run": dir.display().to_string(),
-        "algo": t.config.algo.name(),
-        "iterations": t.iteration,
-        "env_steps": t.env_steps,
-        "wall_s": start.elapsed().as_secs_f64(),
-        "median_ms_per_update": median,
-        "eval": e,
-        "gate": t.config.gate,
-    });
-    out(&format!(
-        "{}\n",
-        serde_json::to_string_pretty(&summary).unwrap_or_default()
-    ));
-    Ok(())
-}
-
-fn recent(t: &Trainer) -> (f64, f64) {
-    if t.recent.is_empty() {
-        return (0.0, 0.0);
-    }
-    let n = t.recent.len() as f64;
-    (
-        t.recent.iter().map(|r| r.0).sum::<f64>() / n,
-        t.recent
-            .iter()
-            .map(|r| r.1)
-            .fold(f64::NEG_INFINITY, f64::max),
-    )
 }

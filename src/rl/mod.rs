@@ -10,6 +10,7 @@ pub mod buffer;
 pub mod config;
 pub mod fpu;
 pub mod nn;
+pub mod run;
 pub mod train;
 
 pub use agent::Agent;

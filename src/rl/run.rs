@@ -1,0 +1,251 @@
+//! A training run on disk: the loop of iterations with its CSV logs
+//! (`train.csv` every 100 iterations, `eval.csv` at every evaluation),
+//! checkpoints, and progress reported through a callback, so that the
+//! command line only prints.
+
+use super::train::{EvalSummary, TrainError, Trainer};
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// What a run reports as it goes.
+#[derive(Debug, Clone, Copy)]
+pub enum Progress<'a> {
+    /// Every 100 iterations (and at the end): the mean return and worst
+    /// constraint value of the last 50 training episodes, and the mean
+    /// update time since the last report.
+    Log {
+        iteration: u64,
+        total: u64,
+        recent_return: f64,
+        recent_worst_h: f64,
+        ms_per_update: f64,
+        last_eval: Option<&'a EvalSummary>,
+    },
+    /// An evaluation on the fixed starts.
+    Eval {
+        iteration: u64,
+        total: u64,
+        eval: &'a EvalSummary,
+        elapsed_s: f64,
+    },
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub iterations: u64,
+    pub env_steps: u64,
+    pub wall_s: f64,
+    pub median_ms_per_update: f64,
+    pub eval: Option<EvalSummary>,
+}
+
+pub const TRAIN_HEADER: &str = "iteration,env_steps,episodes,episode_return,episode_worst_h,critic_loss,actor_loss,alpha,ms_per_update";
+pub const EVAL_HEADER: &str = "iteration,mean_return,worst_h,goal_rate,safe_rate";
+
+fn eval_row(it: u64, e: &EvalSummary) -> String {
+    format!(
+        "{it},{:.4},{:.4},{:.3},{:.3}",
+        e.mean_return, e.worst_h, e.goal_rate, e.safe_rate
+    )
+}
+
+/// Trains `t` to its iteration total in `dir`: logs, evaluations and
+/// checkpoints (every `checkpoint_every` iterations and at the end). A
+/// resumed run first drops the log rows past its checkpoint. A non-finite
+/// loss stops it with [`TrainError::NotFinite`] naming the last checkpoint.
+pub fn run(
+    t: &mut Trainer,
+    dir: &Path,
+    on: &mut dyn FnMut(Progress),
+) -> Result<RunSummary, TrainError> {
+    std::fs::create_dir_all(dir).map_err(|source| TrainError::Io {
+        path: dir.into(),
+        source,
+    })?;
+    let train_csv = dir.join("train.csv");
+    let eval_csv = dir.join("eval.csv");
+    truncate_csv(&train_csv, t.iteration)?;
+    truncate_csv(&eval_csv, t.iteration)?;
+    let h = t.config.hyper.clone();
+    let total = h.iterations;
+    let start = Instant::now();
+    if t.iteration == 0 {
+        // the untrained policy, so the log shows what training gained
+        let e = t.evaluate()?;
+        append(&eval_csv, EVAL_HEADER, &eval_row(0, &e))?;
+    }
+    let mut last_saved = t.iteration;
+    let mut log = Log::default();
+    while t.iteration < total {
+        let stats = t.iterate().map_err(|e| match e {
+            TrainError::NotFinite {
+                iteration, what, ..
+            } => TrainError::NotFinite {
+                iteration,
+                what,
+                kept: last_saved,
+            },
+            e => e,
+        })?;
+        log.add(&stats);
+        let it = t.iteration;
+        if it.is_multiple_of(100) || it == total {
+            log.write(t, &train_csv, total, on)?;
+        }
+        if it.is_multiple_of(h.eval_every) || it == total {
+            let e = t.evaluate()?;
+            append(&eval_csv, EVAL_HEADER, &eval_row(it, &e))?;
+            on(Progress::Eval {
+                iteration: it,
+                total,
+                eval: &e,
+                elapsed_s: start.elapsed().as_secs_f64(),
+            });
+        }
+        if it.is_multiple_of(h.checkpoint_every) || it == total {
+            t.save(dir)?;
+            last_saved = it;
+        }
+    }
+    log.update_ms.sort_by(f64::total_cmp);
+    Ok(RunSummary {
+        iterations: t.iteration,
+        env_steps: t.env_steps,
+        wall_s: start.elapsed().as_secs_f64(),
+        median_ms_per_update: log
+            .update_ms
+            .get(log.update_ms.len() / 2)
+            .copied()
+            .unwrap_or(0.0),
+        eval: t.last_eval.clone(),
+    })
+}
+
+/// The training log between two rows: update times and the last losses
+/// (the actor's from the last update that had one: it is delayed).
+#[derive(Default)]
+struct Log {
+    ms_sum: f64,
+    ms_n: u64,
+    last: Option<super::agent::Losses>,
+    update_ms: Vec<f64>,
+}
+
+impl Log {
+    fn add(&mut self, stats: &super::train::IterStats) {
+        let Some(l) = stats.losses else {
+            return;
+        };
+        self.ms_sum += stats.update_ms;
+        self.ms_n += 1;
+        self.update_ms.push(stats.update_ms);
+        self.last = match self.last {
+            Some(prev) if l.actor.is_none() => Some(super::agent::Losses {
+                actor: prev.actor,
+                fwd_kl: prev.fwd_kl,
+                ..l
+            }),
+            _ => Some(l),
+        };
+    }
+
+    fn write(
+        &mut self,
+        t: &Trainer,
+        csv: &Path,
+        total: u64,
+        on: &mut dyn FnMut(Progress),
+    ) -> Result<(), TrainError> {
+        let (ret, worst) = recent(t);
+        let l = self.last.unwrap_or_default();
+        let ms = if self.ms_n > 0 {
+            self.ms_sum / self.ms_n as f64
+        } else {
+            0.0
+        };
+        let line = format!(
+            "{},{},{},{ret:.4},{worst:.4},{:.6},{},{:.6},{ms:.3}",
+            t.iteration,
+            t.env_steps,
+            t.episodes,
+            l.critic,
+            l.actor.map(|x| format!("{x:.6}")).unwrap_or_default(),
+            l.alpha,
+        );
+        append(csv, TRAIN_HEADER, &line)?;
+        on(Progress::Log {
+            iteration: t.iteration,
+            total,
+            recent_return: ret,
+            recent_worst_h: worst,
+            ms_per_update: ms,
+            last_eval: t.last_eval.as_ref(),
+        });
+        self.ms_sum = 0.0;
+        self.ms_n = 0;
+        Ok(())
+    }
+}
+
+/// Appends `line` to a CSV, writing `header` first when the file is new.
+fn append(path: &Path, header: &str, line: &str) -> Result<(), TrainError> {
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|source| TrainError::Io {
+            path: path.into(),
+            source,
+        })?;
+    let text = if new {
+        format!("{header}\n{line}\n")
+    } else {
+        format!("{line}\n")
+    };
+    f.write_all(text.as_bytes())
+        .map_err(|source| TrainError::Io {
+            path: path.into(),
+            source,
+        })
+}
+
+/// Drops CSV rows past `iteration` (left by a run interrupted after its
+/// last checkpoint), so a resumed log has each iteration once.
+fn truncate_csv(path: &Path, iteration: u64) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| {
+            *i == 0
+                || l.split(',')
+                    .next()
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .is_some_and(|it| it <= iteration)
+        })
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(path, kept.join("\n") + "\n").map_err(|source| TrainError::Io {
+        path: path.into(),
+        source,
+    })
+}
+
+fn recent(t: &Trainer) -> (f64, f64) {
+    if t.recent.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = t.recent.len() as f64;
+    (
+        t.recent.iter().map(|r| r.0).sum::<f64>() / n,
+        t.recent
+            .iter()
+            .map(|r| r.1)
+            .fold(f64::NEG_INFINITY, f64::max),
+    )
+}
