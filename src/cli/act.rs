@@ -1,7 +1,7 @@
 //! `topocert act`: one closed-loop rollout of a trained policy.
 
 use super::train::{load_spec, set_threads};
-use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, write_atomic};
+use super::{ActExit, out, write_atomic};
 use clap::Parser;
 use std::path::PathBuf;
 use topocert::rl::rollouts;
@@ -45,22 +45,22 @@ fn parse_point(s: &str) -> Result<[f64; 2], String> {
     Ok(p)
 }
 
-pub fn run(a: Args) -> u8 {
+pub fn run(a: Args) -> ActExit {
     set_threads(1);
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-")
         && let Err(e) = super::check_outputs(&[("--json", std::path::Path::new(j))])
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return ActExit::BadInput;
     }
     let Some(problem) = load_spec(&a.spec) else {
-        return EXIT_BAD_INPUT;
+        return ActExit::BadInput;
     };
     let loaded = match load_policy_on(&a.checkpoint, &problem, a.other_spec) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return ActExit::BadInput;
         }
     };
     if !problem.bounds.contains(a.start) {
@@ -68,13 +68,13 @@ pub fn run(a: Args) -> u8 {
             "error: start {:?} lies outside the space {:?}..{:?}",
             a.start, problem.bounds.lo, problem.bounds.hi
         );
-        return EXIT_BAD_INPUT;
+        return ActExit::BadInput;
     }
     let r = match rollouts(&loaded.sim, &loaded.agent, &[a.start], true) {
         Ok(mut v) => v.remove(0),
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return ActExit::BadInput;
         }
     };
     if problem.init.dist_point(a.start) > problem.tolerance() {
@@ -107,7 +107,7 @@ pub fn run(a: Args) -> u8 {
                 && let Err(e) = write_atomic(std::path::Path::new(path), text.as_bytes())
             {
                 eprintln!("error: {path}: {e}");
-                return EXIT_BAD_INPUT;
+                return ActExit::BadInput;
             }
             let mut s = format!(
                 "{} policy (iteration {}) from {:?}: {}, {}; worst h {:+.4}, return {:.2}, {} steps, mode {} at t = 0\n",
@@ -157,8 +157,8 @@ pub fn run(a: Args) -> u8 {
         }
     }
     if r.safe && r.reached_goal {
-        EXIT_OK
+        ActExit::Safe
     } else {
-        EXIT_RULED_OUT
+        ActExit::Failed
     }
 }

@@ -1,6 +1,6 @@
 //! `topocert check CERT`
 
-use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out};
+use super::{CheckExit, out};
 use std::path::PathBuf;
 use topocert::certificate::{CheckOutcome, check_file};
 
@@ -14,25 +14,25 @@ pub struct Args {
     cert: PathBuf,
 }
 
-pub fn run(a: Args) -> u8 {
+pub fn run(a: Args) -> CheckExit {
     match check_file(&a.cert) {
         Ok(CheckOutcome::Valid { claims }) => {
             out(&format!(
                 "{}: valid ({claims} claims re-verified)\n",
                 a.cert.display()
             ));
-            EXIT_OK
+            CheckExit::Valid
         }
         Ok(CheckOutcome::Invalid { claim, why }) => {
             out(&format!(
                 "{}: INVALID: claim `{claim}` fails: {why}\n",
                 a.cert.display()
             ));
-            EXIT_RULED_OUT
+            CheckExit::Invalid
         }
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_BAD_INPUT
+            CheckExit::Unreadable
         }
     }
 }

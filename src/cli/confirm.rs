@@ -3,7 +3,7 @@
 //! check the certified prediction).
 
 use super::train::{self, load_spec, set_threads};
-use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, write_atomic};
+use super::{ConfirmExit, FalsifyExit, TrainExit, out, write_atomic};
 use clap::Parser;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -254,19 +254,20 @@ fn summary_lines(name: &str, r: &PolicyResult) -> String {
     s
 }
 
-fn verify_and_pieces(p: &Problem) -> Result<(Analysis, Vec<Piece>), u8> {
+/// `Err` after reporting bad input.
+fn verify_and_pieces(p: &Problem) -> Result<(Analysis, Vec<Piece>), ()> {
     let a = analysis::verify(p);
     if a.report.verdict == Verdict::InvalidSpec {
         for r in &a.report.reasons {
             eprintln!("error: {}", r.detail);
         }
-        return Err(EXIT_BAD_INPUT);
+        return Err(());
     }
     match falsify::pieces(p, &a.report) {
         Ok(v) => Ok((a, v)),
         Err(e) => {
             eprintln!("error: {e}");
-            Err(EXIT_BAD_INPUT)
+            Err(())
         }
     }
 }
@@ -352,30 +353,30 @@ fn pictures(
     Ok(written)
 }
 
-pub fn run_falsify(a: FalsifyArgs) -> u8 {
+pub fn run_falsify(a: FalsifyArgs) -> FalsifyExit {
     set_threads(1);
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-")
         && let Err(e) = super::check_outputs(&[("--json", Path::new(j))])
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return FalsifyExit::BadInput;
     }
     let Some(p) = load_spec(&a.spec) else {
-        return EXIT_BAD_INPUT;
+        return FalsifyExit::BadInput;
     };
     if !(a.tol > 0.0 && a.tol < 1.0) {
         eprintln!("error: --tol must be in (0, 1), got {}", a.tol);
-        return EXIT_BAD_INPUT;
+        return FalsifyExit::BadInput;
     }
     let (analysis, pieces) = match verify_and_pieces(&p) {
         Ok(x) => x,
-        Err(c) => return c,
+        Err(()) => return FalsifyExit::BadInput,
     };
     let l = match load_policy_on(&a.policy, &p, a.other_spec) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return FalsifyExit::BadInput;
         }
     };
     let t0 = Instant::now();
@@ -383,7 +384,7 @@ pub fn run_falsify(a: FalsifyArgs) -> u8 {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return FalsifyExit::BadInput;
         }
     };
     if let Some(dir) = &a.out
@@ -392,7 +393,7 @@ pub fn run_falsify(a: FalsifyArgs) -> u8 {
             .and_then(|_| pictures(&p, &pieces, &[(l.run.config.algo.name(), &l, &r)], dir))
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return FalsifyExit::BadInput;
     }
     let wall = t0.elapsed().as_secs_f64();
     let text = summary_lines("policy", &r);
@@ -412,16 +413,16 @@ pub fn run_falsify(a: FalsifyArgs) -> u8 {
         Some(path) => {
             if let Err(e) = write_atomic(Path::new(path), js.as_bytes()) {
                 eprintln!("error: {path}: {e}");
-                return EXIT_BAD_INPUT;
+                return FalsifyExit::BadInput;
             }
             out(&text);
         }
         None => out(&text),
     }
     if r.failures() > 0 {
-        EXIT_OK
+        FalsifyExit::Found
     } else {
-        EXIT_RULED_OUT
+        FalsifyExit::NoneFound
     }
 }
 
@@ -438,30 +439,30 @@ fn eval_curve(dir: &Path) -> Vec<[f64; 3]> {
         .collect()
 }
 
-pub fn run_confirm(a: ConfirmArgs) -> u8 {
+pub fn run_confirm(a: ConfirmArgs) -> ConfirmExit {
     set_threads(a.threads);
     let t0 = Instant::now();
     let Some(p) = load_spec(&a.spec) else {
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     };
     let Some(base_algo) = Algo::parse(&a.baseline_algo).filter(|x| *x != Algo::Mupo) else {
         eprintln!(
             "error: --baseline-algo must be sac or dsac, got {:?}",
             a.baseline_algo
         );
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     };
     let preset = match a.preset.as_str() {
         "paper" => Preset::Paper,
         "quick" => Preset::Quick,
         other => {
             eprintln!("error: --preset must be paper or quick, got {other:?}");
-            return EXIT_BAD_INPUT;
+            return ConfirmExit::BadInput;
         }
     };
     let (analysis, pieces) = match verify_and_pieces(&p) {
         Ok(x) => x,
-        Err(c) => return c,
+        Err(()) => return ConfirmExit::BadInput,
     };
     let r = &analysis.report;
     eprintln!(
@@ -482,10 +483,10 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         .unwrap_or_else(|| PathBuf::from(format!("runs/confirm-{}", p.name)));
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("error: {}: {e}", dir.display());
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     }
     let mut trained = Vec::new();
-    let mut get = |given: &Option<PathBuf>, algo: Algo| -> Result<PathBuf, u8> {
+    let mut get = |given: &Option<PathBuf>, algo: Algo| -> Result<PathBuf, ConfirmExit> {
         if let Some(d) = given {
             return Ok(d.clone());
         }
@@ -508,8 +509,11 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
             threads: a.threads,
             quiet: true,
         });
-        if code != EXIT_OK {
-            return Err(code);
+        match code {
+            TrainExit::Trained => {}
+            // training said why; a diverged run is a result, not bad input
+            TrainExit::Diverged => return Err(ConfirmExit::NotConfirmed),
+            TrainExit::Refused | TrainExit::BadInput => return Err(ConfirmExit::BadInput),
         }
         trained.push((algo.name().to_string(), run_dir.clone()));
         Ok(run_dir)
@@ -524,7 +528,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
     };
     let load = |d: &Path| load_policy(d, &p).map_err(|e| eprintln!("error: {e}"));
     let (Ok(mupo), Ok(base)) = (load(&mupo_dir), load(&base_dir)) else {
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     };
     if mupo.agent.policy.k < 2 {
         eprintln!(
@@ -532,7 +536,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
             mupo_dir.display(),
             mupo.run.config.algo.name()
         );
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     }
     let t_sweep = Instant::now();
     let tol = 1e-9;
@@ -543,7 +547,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         Ok(x) => x,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return ConfirmExit::BadInput;
         }
     };
     let sweep_s = t_sweep.elapsed().as_secs_f64();
@@ -561,7 +565,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         Ok(v) => v,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return ConfirmExit::BadInput;
         }
     };
     let curves: Vec<(String, Vec<[f64; 3]>)> = [
@@ -576,7 +580,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         && let Err(e) = training_picture(&curves, &dir.join("training.svg"))
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return ConfirmExit::BadInput;
     }
     let wall = t0.elapsed().as_secs_f64();
     // the command as a user types it, whatever path the binary ran from
@@ -645,7 +649,7 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
     for (name, text) in [("report.json", js.as_str()), ("report.md", md.as_str())] {
         if let Err(e) = write_atomic(&dir.join(name), text.as_bytes()) {
             eprintln!("error: {}: {e}", dir.join(name).display());
-            return EXIT_BAD_INPUT;
+            return ConfirmExit::BadInput;
         }
     }
     out(&format!(
@@ -660,5 +664,9 @@ pub fn run_confirm(a: ConfirmArgs) -> u8 {
         },
         dir.display()
     ));
-    if confirmed { EXIT_OK } else { EXIT_RULED_OUT }
+    if confirmed {
+        ConfirmExit::Confirmed
+    } else {
+        ConfirmExit::NotConfirmed
+    }
 }

@@ -88,39 +88,108 @@ impl Budgets {
     }
 }
 
-/// Exit codes of DESIGN.md.
-pub const EXIT_OK: u8 = 0;
-pub const EXIT_RULED_OUT: u8 = 1;
-pub const EXIT_BAD_INPUT: u8 = 2;
-pub const EXIT_INCONCLUSIVE: u8 = 3;
+/// A subcommand family's exit statuses (DESIGN.md), one enum each, so a
+/// subcommand can only return what its `--help` lists.
+macro_rules! exit_status {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $v:ident = $n:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum $name {
+            $($(#[$vm])* $v = $n),+
+        }
+        impl From<$name> for ExitCode {
+            fn from(e: $name) -> ExitCode {
+                ExitCode::from(e as u8)
+            }
+        }
+    };
+}
+
+exit_status!(
+    /// `verify`.
+    VerifyExit {
+        /// A verdict (and `--policy` not ruled out).
+        Verdict = 0,
+        /// `--policy` is ruled out.
+        RuledOut = 1,
+        /// Bad input or `invalid-spec`.
+        BadInput = 2,
+        /// Inconclusive at this resolution.
+        Inconclusive = 3,
+    }
+);
+exit_status!(
+    /// `check`.
+    CheckExit {
+        Valid = 0,
+        /// A claim or the verdict does not check (named).
+        Invalid = 1,
+        /// The certificate or its spec cannot be read.
+        Unreadable = 2,
+    }
+);
+exit_status!(
+    /// `render`.
+    RenderExit { Written = 0, BadInput = 2 }
+);
+exit_status!(
+    /// `train`.
+    TrainExit {
+        Trained = 0,
+        /// Refused by the verifier's gate.
+        Refused = 1,
+        BadInput = 2,
+        /// A loss became non-finite.
+        Diverged = 3,
+    }
+);
+exit_status!(
+    /// `act`.
+    ActExit {
+        /// Safe and at the goal.
+        Safe = 0,
+        /// Violated a constraint or missed the goal.
+        Failed = 1,
+        BadInput = 2,
+    }
+);
+exit_status!(
+    /// `falsify`.
+    FalsifyExit {
+        /// A failing start was found.
+        Found = 0,
+        NoneFound = 1,
+        BadInput = 2,
+    }
+);
+exit_status!(
+    /// `confirm`.
+    ConfirmExit { Confirmed = 0, NotConfirmed = 1, BadInput = 2 }
+);
 
 pub fn run() -> ExitCode {
     install_signal_cleanup();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
-            let code = if e.use_stderr() {
-                EXIT_BAD_INPUT
-            } else {
-                EXIT_OK
-            };
             let _ = e.print();
-            return ExitCode::from(code);
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    let code = match cli.cmd {
-        Cmd::Verify(a) => verify::run(a),
-        Cmd::Check(a) => check::run(a),
-        Cmd::Render(a) => render::run(a),
-        Cmd::Train(a) => train::run(a),
-        Cmd::Act(a) => act::run(a),
-        Cmd::Falsify(a) => confirm::run_falsify(a),
-        Cmd::Confirm(a) => confirm::run_confirm(a),
+    let code: ExitCode = match cli.cmd {
+        Cmd::Verify(a) => verify::run(a).into(),
+        Cmd::Check(a) => check::run(a).into(),
+        Cmd::Render(a) => render::run(a).into(),
+        Cmd::Train(a) => train::run(a).into(),
+        Cmd::Act(a) => act::run(a).into(),
+        Cmd::Falsify(a) => confirm::run_falsify(a).into(),
+        Cmd::Confirm(a) => confirm::run_confirm(a).into(),
     };
     if STDOUT_FAILED.load(std::sync::atomic::Ordering::SeqCst) {
-        return ExitCode::from(EXIT_BAD_INPUT);
+        // every family's bad-input status
+        return ExitCode::from(2);
     }
-    ExitCode::from(code)
+    code
 }
 
 /// Set when stdout could not be written (other than a closed pipe).

@@ -1,6 +1,6 @@
 //! `topocert render SPEC -o PATH`
 
-use super::{EXIT_BAD_INPUT, EXIT_OK, render_atomic, report_diag};
+use super::{RenderExit, render_atomic, report_diag};
 use std::path::PathBuf;
 use topocert::spec;
 
@@ -22,29 +22,29 @@ pub struct Args {
     budgets: super::Budgets,
 }
 
-pub fn run(a: Args) -> u8 {
+pub fn run(a: Args) -> RenderExit {
     if let Err(e) = super::check_outputs(&[("--output", &a.output)])
         .and_then(|_| super::check_picture("--output", &a.output))
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return RenderExit::BadInput;
     }
     let problem = match spec::load(&a.spec, &a.budgets.load_options(a.cell)) {
         Ok(p) => p,
         Err(e) => {
             report_diag(e);
-            return EXIT_BAD_INPUT;
+            return RenderExit::BadInput;
         }
     };
     let analysis = topocert::analysis::verify(&problem);
     match render_atomic(&problem, &analysis, &a.output) {
         Ok(()) => {
             eprintln!("wrote {}", a.output.display());
-            EXIT_OK
+            RenderExit::Written
         }
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_BAD_INPUT
+            RenderExit::BadInput
         }
     }
 }

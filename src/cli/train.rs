@@ -1,7 +1,7 @@
 //! `topocert train`: the verifier as a gate, then MUPO / SAC / DSAC.
 
 use super::verify::{Policy, ruled_out};
-use super::{EXIT_BAD_INPUT, EXIT_OK, EXIT_RULED_OUT, out, report_diag};
+use super::{TrainExit, out, report_diag};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -10,9 +10,6 @@ use topocert::rl::run::Progress;
 use topocert::rl::train::{GateRecord, TrainError};
 use topocert::rl::{Algo, FwdKl, Hyper, Preset, Trainer};
 use topocert::spec::{self, LoadOptions, Problem};
-
-/// Exit code when training diverged (non-finite loss).
-pub const EXIT_DIVERGED: u8 = 3;
 
 #[derive(Parser)]
 #[command(
@@ -114,7 +111,7 @@ pub fn load_spec(path: &Path) -> Option<Problem> {
 }
 
 /// Runs the verifier and decides whether this policy may be trained.
-fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateRecord, u8> {
+fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateRecord, TrainExit> {
     let a = analysis::verify(problem);
     let r = &a.report;
     let policy = match algo {
@@ -136,7 +133,7 @@ fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateReco
             for x in &r.reasons {
                 eprintln!("error: {}", x.detail);
             }
-            return Err(EXIT_BAD_INPUT);
+            return Err(TrainExit::BadInput);
         }
         Verdict::Inconclusive => eprintln!(
             "warning: the verifier is inconclusive on this spec; training without a certified verdict"
@@ -158,7 +155,7 @@ fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateReco
                 algo.name(),
                 r.required_modes.unwrap_or(2).max(2)
             );
-            return Err(EXIT_RULED_OUT);
+            return Err(TrainExit::Refused);
         }
         eprintln!(
             "warning: --force: training {what} ({}) although the verifier certifies `{}`{modes}; recorded in the run",
@@ -170,10 +167,10 @@ fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateReco
     Ok(record)
 }
 
-pub fn run(a: Args) -> u8 {
+pub fn run(a: Args) -> TrainExit {
     set_threads(a.threads);
     let Some(problem) = load_spec(&a.spec) else {
-        return EXIT_BAD_INPUT;
+        return TrainExit::BadInput;
     };
     let (mut trainer, dir) = match &a.resume {
         Some(dir) => match Trainer::resume(dir, &problem) {
@@ -190,7 +187,7 @@ pub fn run(a: Args) -> u8 {
                         t.config.hyper.iterations,
                         t.iteration
                     );
-                    return EXIT_BAD_INPUT;
+                    return TrainExit::BadInput;
                 }
                 eprintln!(
                     "resuming {} at iteration {} of {}",
@@ -202,7 +199,7 @@ pub fn run(a: Args) -> u8 {
             }
             Err(e) => {
                 eprintln!("error: {e}");
-                return EXIT_BAD_INPUT;
+                return TrainExit::BadInput;
             }
         },
         None => {
@@ -221,7 +218,7 @@ pub fn run(a: Args) -> u8 {
             }
             if let Err(e) = hyper.check() {
                 eprintln!("error: bad hyper-parameters: {e}");
-                return EXIT_BAD_INPUT;
+                return TrainExit::BadInput;
             }
             let seed = a.seed.or(train.int("seed").map(|s| s as u64)).unwrap_or(0);
             let k = if algo == Algo::Mupo {
@@ -246,19 +243,19 @@ pub fn run(a: Args) -> u8 {
                     dir.display(),
                     dir.display()
                 );
-                return EXIT_BAD_INPUT;
+                return TrainExit::BadInput;
             }
             match Trainer::new(&problem, algo, hyper, seed, a.threads, preset, Some(record)) {
                 Ok(t) => (t, dir),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return EXIT_BAD_INPUT;
+                    return TrainExit::BadInput;
                 }
             }
         }
     };
     match train_loop(&mut trainer, &dir, a.quiet) {
-        Ok(()) => EXIT_OK,
+        Ok(()) => TrainExit::Trained,
         Err(TrainError::NotFinite {
             iteration,
             what,
@@ -269,11 +266,11 @@ pub fn run(a: Args) -> u8 {
                  the last good checkpoint (iteration {kept}) is kept in {}",
                 dir.display()
             );
-            EXIT_DIVERGED
+            TrainExit::Diverged
         }
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_BAD_INPUT
+            TrainExit::BadInput
         }
     }
 }

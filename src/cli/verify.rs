@@ -1,9 +1,6 @@
 //! `topocert verify SPEC`
 
-use super::{
-    EXIT_BAD_INPUT, EXIT_INCONCLUSIVE, EXIT_OK, EXIT_RULED_OUT, out, render_atomic, report_diag,
-    write_atomic,
-};
+use super::{VerifyExit, out, render_atomic, report_diag, write_atomic};
 use std::path::PathBuf;
 use topocert::analysis::{self, Verdict};
 use topocert::spec;
@@ -99,7 +96,7 @@ fn spec_error_json(path: &std::path::Path, e: &spec::SpecError) -> String {
     format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
 }
 
-pub fn run(a: Args) -> u8 {
+pub fn run(a: Args) -> VerifyExit {
     let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {
         outputs.push(("--json", std::path::Path::new(j)));
@@ -116,7 +113,7 @@ pub fn run(a: Args) -> u8 {
             .map_or(Ok(()), |r| super::check_picture("--render", r))
     }) {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return VerifyExit::BadInput;
     }
     let opts = a.budgets.load_options(a.cell);
     let problem = match spec::load(&a.spec, &opts) {
@@ -126,7 +123,7 @@ pub fn run(a: Args) -> u8 {
                 out(&spec_error_json(&a.spec, &e));
             }
             report_diag(e);
-            return EXIT_BAD_INPUT;
+            return VerifyExit::BadInput;
         }
     };
     if let Some(t) = &problem.train {
@@ -155,7 +152,7 @@ pub fn run(a: Args) -> u8 {
         if json_stdout(&a) {
             out(&to_json(&analysis.report));
         }
-        return EXIT_BAD_INPUT;
+        return VerifyExit::BadInput;
     }
 
     if let Some(cert_path) = &a.cert {
@@ -168,12 +165,12 @@ pub fn run(a: Args) -> u8 {
             Ok(t) => t + "\n",
             Err(e) => {
                 eprintln!("error: cannot serialize the certificate: {e}");
-                return EXIT_BAD_INPUT;
+                return VerifyExit::BadInput;
             }
         };
         if let Err(e) = write_atomic(cert_path, text.as_bytes()) {
             eprintln!("error: cannot write {}: {e}", cert_path.display());
-            return EXIT_BAD_INPUT;
+            return VerifyExit::BadInput;
         }
         analysis.report.certificate = Some(cert_path.display().to_string());
     }
@@ -181,7 +178,7 @@ pub fn run(a: Args) -> u8 {
         && let Err(e) = render_atomic(&problem, &analysis, pic)
     {
         eprintln!("error: {e}");
-        return EXIT_BAD_INPUT;
+        return VerifyExit::BadInput;
     }
     match a.json.as_deref() {
         Some("-") => out(&to_json(&analysis.report)),
@@ -191,14 +188,14 @@ pub fn run(a: Args) -> u8 {
                 to_json(&analysis.report).as_bytes(),
             ) {
                 eprintln!("error: cannot write {path}: {e}");
-                return EXIT_BAD_INPUT;
+                return VerifyExit::BadInput;
             }
             out(&analysis.report.human(&problem));
         }
         None => out(&analysis.report.human(&problem)),
     }
     if verdict == Verdict::Inconclusive {
-        return EXIT_INCONCLUSIVE;
+        return VerifyExit::Inconclusive;
     }
     match a.policy {
         Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
@@ -208,9 +205,9 @@ pub fn run(a: Args) -> u8 {
                     verdict.as_str()
                 );
             }
-            EXIT_RULED_OUT
+            VerifyExit::RuledOut
         }
-        _ => EXIT_OK,
+        _ => VerifyExit::Verdict,
     }
 }
 
