@@ -465,6 +465,15 @@ fn a_run_logs_evaluates_and_checkpoints_on_its_schedule() {
         Progress::Eval { iteration, .. } => evals.push(iteration),
     })
     .expect("run");
+    // training flushed subnormals; what runs after it (the verifier, the
+    // checker) does not, here or on the pool's threads
+    assert!(t.config.hyper.flush_denormals);
+    assert!(!topocert::rl::fpu::flushing_denormals());
+    assert!(
+        rayon::broadcast(|_| topocert::rl::fpu::flushing_denormals())
+            .iter()
+            .all(|&f| !f)
+    );
     let its: Vec<u64> = logs.iter().map(|l| l.0).collect();
     assert_eq!(its, [100, 200, 250], "every 100 iterations and at the end");
     assert!(logs.iter().all(|l| l.1 > 0.0), "update times measured");
