@@ -5,28 +5,7 @@ mod common;
 use common::*;
 use std::path::Path;
 
-const BASE: &str = r#"version = 1
-name = "bad"
-
-[space]
-axes = ["x", "y"]
-bounds = [[0.0, 10.0], [0.0, 10.0]]
-cell = 0.1
-
-[[obstacles]]
-name = "block"
-kind = "rect"
-center = [5.0, 5.0]
-size = [1.0, 1.0]
-
-[init]
-kind = "point"
-at = [1.0, 1.0]
-
-[goal]
-kind = "point"
-at = [9.0, 9.0]
-"#;
+const BASE: &str = SMALL_SPEC;
 
 /// Runs topocert in `dir`.
 fn run_in(dir: &Path, args: &[&str]) -> Run {

@@ -96,9 +96,15 @@ struct Part {
 /// on X_init is one on the part, so an obstruction on a part holds for
 /// X_init: the strongest one decides (no policy at all, then no continuous
 /// one, then no optimal continuous one; the first part on ties), with its
-/// reasons set in context. `Err` when no part has one: the parts' names
-/// and the last outcome.
-fn strongest_part(parts: Vec<Part>) -> Result<(Decision, ClassOutcome), NoPartDecides> {
+/// reasons set in context. When no part has one the verdict is
+/// `inconclusive` for `kind`, with the detail `why` gives from the parts'
+/// names, and the last part's outcome (`none` says why there is none).
+fn strongest_part(
+    parts: Vec<Part>,
+    kind: ReasonKind,
+    why: impl FnOnce(&[String]) -> String,
+    none: impl FnOnce() -> String,
+) -> (Decision, ClassOutcome) {
     let mut best: Option<(u8, Part)> = None;
     let mut names = Vec::new();
     let mut last = None;
@@ -111,21 +117,17 @@ fn strongest_part(parts: Vec<Part>) -> Result<(Decision, ClassOutcome), NoPartDe
         names.push(part.name);
         last = Some(part.outcome);
     }
-    match best {
-        Some((_, mut part)) => {
-            for reason in part.decision.reasons.iter_mut() {
-                reason.detail = format!("{}: {}", part.context, reason.detail);
-            }
-            Ok((part.decision, part.outcome))
+    if let Some((_, mut part)) = best {
+        for reason in part.decision.reasons.iter_mut() {
+            reason.detail = format!("{}: {}", part.context, reason.detail);
         }
-        None => Err(NoPartDecides { names, last }),
+        return (part.decision, part.outcome);
     }
-}
-
-/// No part had an obstruction: the parts' names and the last outcome.
-struct NoPartDecides {
-    names: Vec<String>,
-    last: Option<ClassOutcome>,
+    let reason = Reason::new(kind, why(&names));
+    (
+        Decision::new(Verdict::Inconclusive, None, reason, vec![]),
+        last.unwrap_or_else(|| ClassOutcome::Skipped(none())),
+    )
 }
 
 /// The class analysis of a union X_init, member by member
@@ -167,22 +169,16 @@ fn union_classes(
             }
         })
         .collect();
-    let NoPartDecides { names, last } = match strongest_part(parts) {
-        Ok(x) => return x,
-        Err(e) => e,
-    };
-    let detail = format!(
-        "no obstruction on any member of the union X_init analyzed alone ({}); members that meet may together force one, which this version does not analyze",
-        names.join("; ")
-    );
-    (
-        Decision::new(
-            Verdict::Inconclusive,
-            None,
-            Reason::new(ReasonKind::UnionMembers, detail),
-            vec![],
-        ),
-        last.unwrap_or_else(|| ClassOutcome::Skipped("the union X_init has no members".into())),
+    strongest_part(
+        parts,
+        ReasonKind::UnionMembers,
+        |names| {
+            format!(
+                "no obstruction on any member of the union X_init analyzed alone ({}); members that meet may together force one, which this version does not analyze",
+                names.join("; ")
+            )
+        },
+        || "the union X_init has no members".into(),
     )
 }
 
@@ -220,30 +216,22 @@ fn region_classes(
             }
         })
         .collect();
-    let NoPartDecides { names, last } = match strongest_part(parts) {
-        Ok(x) => return x,
-        Err(e) => e,
-    };
-    let detail = if names.is_empty() {
-        format!("no slice across the control axis fits inside the X_init {kind} with margin")
-    } else {
-        format!(
-            "no obstruction on the slices of the X_init {kind} analyzed ({}); a region is decided here only by an obstruction on one of its slices",
-            names.join("; ")
-        )
-    };
-    (
-        Decision::new(
-            Verdict::Inconclusive,
-            None,
-            Reason::new(ReasonKind::RegionSlices, detail),
-            vec![],
-        ),
-        last.unwrap_or_else(|| {
-            ClassOutcome::Skipped(format!(
-                "no slice across the control axis fits inside the X_init {kind}"
-            ))
-        }),
+    strongest_part(
+        parts,
+        ReasonKind::RegionSlices,
+        |names| {
+            if names.is_empty() {
+                format!(
+                    "no slice across the control axis fits inside the X_init {kind} with margin"
+                )
+            } else {
+                format!(
+                    "no obstruction on the slices of the X_init {kind} analyzed ({}); a region is decided here only by an obstruction on one of its slices",
+                    names.join("; ")
+                )
+            }
+        },
+        || format!("no slice across the control axis fits inside the X_init {kind}"),
     )
 }
 

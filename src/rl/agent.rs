@@ -1209,13 +1209,7 @@ mod tests {
             assert!((n - 1.0).abs() < 1e-3, "layer norm {n}");
         }
         let o = obs(4, 7);
-        let raw: Vec<Vec<f32>> = a
-            .policy
-            .sub
-            .forward(&o, true)
-            .expect("f")
-            .to_vec2()
-            .expect("v");
+        let raw = sub_outputs(&a, &o);
         let (_, m, s) = a.policy.numbers(&o).expect("numbers");
         let d = 2;
         for (i, row) in raw.iter().enumerate() {
@@ -1240,18 +1234,22 @@ mod tests {
         assert!(!b.policy.sub.is_normalized() && b.policy.mean_scale == 1.0);
     }
 
+    /// The sub-policy network's raw outputs (before scaling and clamping).
+    fn sub_outputs(a: &Agent, o: &Tensor) -> Vec<Vec<f32>> {
+        a.policy
+            .sub
+            .forward(o, true)
+            .expect("f")
+            .to_vec2()
+            .expect("v")
+    }
+
     #[test]
     fn dsac_policy_mean_is_scaled_by_five_as_published() {
         let a = tiny(Algo::Dsac, |_| {});
         assert!(!a.policy.sub.is_normalized());
         let o = obs(3, 8);
-        let raw: Vec<Vec<f32>> = a
-            .policy
-            .sub
-            .forward(&o, true)
-            .expect("f")
-            .to_vec2()
-            .expect("v");
+        let raw = sub_outputs(&a, &o);
         let (_, m, s) = a.policy.numbers(&o).expect("numbers");
         for (i, row) in raw.iter().enumerate() {
             for j in 0..2 {

@@ -117,3 +117,28 @@ pub fn assert_tampering_caught(dir: &Path, original: &serde_json::Value, cases: 
         );
     }
 }
+
+/// A small valid spec (a box, one block, point X_init and X_goal) that the
+/// bad-input tests break one line at a time.
+pub const SMALL_SPEC: &str = r#"version = 1
+name = "bad"
+
+[space]
+axes = ["x", "y"]
+bounds = [[0.0, 10.0], [0.0, 10.0]]
+cell = 0.1
+
+[[obstacles]]
+name = "block"
+kind = "rect"
+center = [5.0, 5.0]
+size = [1.0, 1.0]
+
+[init]
+kind = "point"
+at = [1.0, 1.0]
+
+[goal]
+kind = "point"
+at = [9.0, 9.0]
+"#;
