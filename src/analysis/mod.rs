@@ -18,7 +18,7 @@ pub use report::{
     Verdict, WitnessReport,
 };
 pub use sets::{TopologyDecision, contractibility, decide_topology};
-pub use stage::{Slice, init_slices, is_sliced_region};
+pub use stage::{Slice, init_slices};
 
 use crate::certificate::{self, Certificate, Claim, Set, SpecRef};
 use crate::classes;

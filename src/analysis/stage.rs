@@ -9,36 +9,46 @@ use crate::certificate::Claim;
 use crate::classes;
 use crate::geometry::Shape;
 use crate::grid::Grid;
+use crate::kernel::starts::StartSet;
 use crate::spec::{Dynamics, Problem};
 use std::time::Instant;
 
 /// The class analysis of X_init: by member of a union, by slice of a
 /// region, or of the point or curve itself.
 pub fn decide(p: &Problem, d: &Dynamics, g: &Grid, opts: &Options) -> (Decision, ClassOutcome) {
-    match &p.init {
-        Shape::Union(parts) => union_classes(p, d, g, opts, parts),
-        _ => set_classes(p, d, g, opts),
+    set_classes(p, d, g, opts, &StartSet::new(&p.init, Some(d)))
+}
+
+/// The class analysis of `set`, X_init of `p` taken apart.
+fn set_classes(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    opts: &Options,
+    set: &StartSet,
+) -> (Decision, ClassOutcome) {
+    match (set, &p.init) {
+        (StartSet::Union(members), Shape::Union(shapes)) => {
+            union_classes(p, d, g, opts, members, shapes)
+        }
+        (StartSet::Region(region), _) => {
+            region_classes(p, d, g, opts, &region_slices(p, d, region, g.h))
+        }
+        _ => decided(p, d, g, opts, set),
     }
 }
 
-/// The class analysis of a point, curve or region X_init (by slices).
-fn set_classes(p: &Problem, d: &Dynamics, g: &Grid, opts: &Options) -> (Decision, ClassOutcome) {
-    match init_slices(p, d, g.h) {
-        None => decided(p, d, g, opts, None),
-        Some(slices) => region_classes(p, d, g, opts, &slices),
-    }
-}
-
-/// Runs the class stage (on `slice` of a region X_init, if given) and decides.
+/// Runs the class stage on the starts of `set` (a point or curve of X_init,
+/// or a slice of a region) and decides.
 fn decided(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
     opts: &Options,
-    slice: Option<Slice>,
+    set: &StartSet,
 ) -> (Decision, ClassOutcome) {
     let t = Instant::now();
-    let outcome = class_stage(p, d, g, opts, slice);
+    let outcome = class_stage(p, d, g, opts, set);
     let class_ms = ms(t);
     let dec = match &outcome {
         ClassOutcome::Skipped(why) => not_analyzed(why),
@@ -140,17 +150,19 @@ fn union_classes(
     d: &Dynamics,
     g: &Grid,
     opts: &Options,
-    members: &[Shape],
+    members: &[StartSet],
+    shapes: &[Shape],
 ) -> (Decision, ClassOutcome) {
     let parts = members
         .iter()
+        .zip(shapes)
         .enumerate()
-        .map(|(j, shape)| {
+        .map(|(j, (set, shape))| {
             let member = Problem {
                 init: shape.clone(),
                 ..p.clone()
             };
-            let (mut decision, outcome) = set_classes(&member, d, g, opts);
+            let (mut decision, outcome) = set_classes(&member, d, g, opts, set);
             for c in decision.claims.iter_mut() {
                 if let Claim::Walls { member, .. } = c {
                     *member = Some(j);
@@ -200,7 +212,13 @@ fn region_classes(
     let parts = slices
         .iter()
         .map(|&(p0, lo, hi)| {
-            let (decision, outcome) = decided(p, d, g, opts, Some((p0, lo, hi)));
+            let slice = StartSet::Across {
+                p0,
+                lo,
+                hi,
+                points: vec![classes::pt(d, p0, lo), classes::pt(d, p0, hi)],
+            };
+            let (decision, outcome) = decided(p, d, g, opts, &slice);
             let slice = format!(
                 "{}0 = {p0:.3}, {} in [{lo:.3}, {hi:.3}]",
                 axis(pa),
@@ -235,37 +253,25 @@ fn region_classes(
     )
 }
 
-/// The starts the class stage analyzes: `slice` of a region X_init, or the
-/// point or curve X_init itself.
-fn start_points(p: &Problem, d: &Dynamics, slice: Option<Slice>) -> Result<Vec<[f64; 2]>, String> {
-    Ok(match (&p.init, slice) {
-        (_, Some((p0, lo, hi))) => vec![classes::pt(d, p0, lo), classes::pt(d, p0, hi)],
-        (Shape::Point(q), None) => vec![*q],
-        (Shape::Segment(a, b), None) => vec![*a, *b],
-        (Shape::Polyline(v), None) => v.clone(),
-        (other, None) => {
-            return Err(format!(
-                "the class analysis in this version needs X_init to be a point, segment or polyline, or a rect, polygon, disc or annulus, not a {}",
-                other.kind()
-            ));
-        }
-    })
-}
-
-/// Runs the class analysis when X_init is a point, a segment or polyline
-/// (across the control axis or slanted), or, given `slice`, on that slice
-/// of a region X_init.
+/// Runs the class analysis on starts across the control axis (a point, a
+/// segment or polyline of X_init, a slice of a region) or on a slanted
+/// segment or polyline.
 fn class_stage(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
     opts: &Options,
-    slice: Option<Slice>,
+    set: &StartSet,
 ) -> ClassOutcome {
-    let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    let pts = match start_points(p, d, slice) {
-        Ok(pts) => pts,
-        Err(why) => return ClassOutcome::Skipped(why),
+    let pa = d.progress_axis;
+    let pts = match set {
+        StartSet::Across { points, .. } | StartSet::Slanted(points) => points.clone(),
+        _ => {
+            return ClassOutcome::Skipped(format!(
+                "the class analysis in this version needs X_init to be a point, segment or polyline, or a rect, polygon, disc or annulus, not a {}",
+                p.init.kind()
+            ));
+        }
     };
     let n = classes::steps(d);
     for q in &pts {
@@ -276,10 +282,7 @@ fn class_stage(
             ));
         }
     }
-    let p0 = pts[0][pa];
-    let (cl, pieces, slack) = if pts.iter().all(|q| q[pa] == p0) {
-        let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
-        let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
+    let (cl, pieces, slack) = if let StartSet::Across { p0, lo, hi, .. } = *set {
         (
             classes::build(p, d, g, p0),
             vec![classes::StartPiece::across(p0, lo, hi)],
@@ -366,20 +369,11 @@ fn limit_classes(
 /// A segment of X_init across the control axis: (progress p0, lo, hi).
 pub type Slice = (f64, f64, f64);
 
-pub use crate::kernel::starts::is_sliced_region;
-
-/// For a region X_init (rect, polygon, disc, annulus) with `[dynamics]`: the slices
-/// the class analysis looks at, nearest the obstacles first (the end of the
-/// region the progress runs toward), then the middle, then the far end; at
-/// each, the longest piece of the line `progress = p0` inside the region,
-/// pulled in from the region's boundary so that it lies inside with margin
-/// (the certificate checker tests exactly that). `None` when X_init is not a
-/// region; an empty list when no slice fits.
-/// The chords of X_init along the line `progress = p0`, as (lo, hi) along
-/// the control axis.
-fn chords(p: &Problem, d: &Dynamics, p0: f64) -> Vec<(f64, f64)> {
+/// The chords of a region along the line `progress = p0`, as (lo, hi)
+/// along the control axis.
+fn chords(region: &Shape, d: &Dynamics, p0: f64) -> Vec<(f64, f64)> {
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    match &p.init {
+    match region {
         Shape::Rect { region, .. } | Shape::Polygon(region) => {
             let mut xs: Vec<f64> = region
                 .edges()
@@ -422,12 +416,23 @@ fn chords(p: &Problem, d: &Dynamics, p0: f64) -> Vec<(f64, f64)> {
     }
 }
 
+/// For a region X_init (rect, polygon, disc, annulus) with `[dynamics]`:
+/// the slices the class analysis looks at ([`region_slices`]). `None` when
+/// X_init is not a region.
 pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
+    let set = StartSet::new(&p.init, Some(d));
+    Some(region_slices(p, d, set.region()?, cell))
+}
+
+/// The slices of a region of X_init the class analysis looks at, nearest
+/// the obstacles first (the end of the region the progress runs toward),
+/// then the middle, then the far end; at each, the longest piece of the
+/// line `progress = p0` inside the region, pulled in from the region's
+/// boundary so that it lies inside with margin (the certificate checker
+/// tests exactly that). An empty list when no slice fits.
+fn region_slices(p: &Problem, d: &Dynamics, region: &Shape, cell: f64) -> Vec<Slice> {
     let pa = d.progress_axis;
-    if !is_sliced_region(&p.init) {
-        return None;
-    }
-    let b = p.init.bbox();
+    let b = region.bbox();
     let (lo, hi) = (b.lo[pa], b.hi[pa]);
     let inset = cell.min(0.25 * (hi - lo));
     let (near, far) = if d.progress_rate >= 0.0 {
@@ -446,10 +451,9 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
         // chord near a curved or slanted boundary needs more than the margin
         // along itself: double the pull up to a quarter of its length)
         let inside = |a: f64, b: f64| {
-            p.init
-                .contains_segment(classes::pt(d, p0, a), classes::pt(d, p0, b), tol)
+            region.contains_segment(classes::pt(d, p0, a), classes::pt(d, p0, b), tol)
         };
-        let best = chords(p, d, p0)
+        let best = chords(region, d, p0)
             .into_iter()
             .filter(|(a, b)| b - a > 2.0 * margin)
             .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)))
@@ -467,7 +471,7 @@ pub fn init_slices(p: &Problem, d: &Dynamics, cell: f64) -> Option<Vec<Slice>> {
             out.push((p0, a, b));
         }
     }
-    Some(out)
+    out
 }
 
 /// A segment or polyline X_init whose points lie at different progress:

@@ -8,8 +8,9 @@ pub mod wire;
 pub use wire::*;
 
 use crate::geometry::{Aabb, Pt, Shape, Winding, winding_number};
+use crate::kernel::starts::StartSet;
 use crate::kernel::walls::{self, Wall};
-use crate::kernel::{exact, model, rows, starts};
+use crate::kernel::{exact, model, rows};
 use crate::spec::{self, LoadOptions, Problem};
 use rects::Compressed;
 use std::path::{Path, PathBuf};
@@ -381,13 +382,14 @@ fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String
     let Some(d) = &p.dynamics else {
         return Err("class claims need [dynamics]".into());
     };
-    if !starts::is_sliced_region(&p.init) {
+    let set = StartSet::new(&p.init, Some(d));
+    let Some(region) = set.region() else {
         return Ok(());
-    }
+    };
     let ca = 1 - d.progress_axis;
     let by_c = |a: &&(&Vec<bool>, &Pt), b: &&(&Vec<bool>, &Pt)| a.1[ca].total_cmp(&b.1[ca]);
     if let (Some(lo), Some(hi)) = (claims.iter().min_by(by_c), claims.iter().max_by(by_c))
-        && !p.init.contains_segment(*lo.1, *hi.1, p.tolerance())
+        && !region.contains_segment(*lo.1, *hi.1, p.tolerance())
     {
         return Err(format!(
             "the segment from {:?} to {:?} joining the starts leaves X_init",
@@ -642,62 +644,52 @@ fn check_walls(
 pub fn start_on_init(p: &Problem, p0: f64, start: Pt) -> Result<f64, String> {
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (pa, ca) = (d.progress_axis, 1 - d.progress_axis);
-    if let Some(pts) = slanted_init(p) {
-        let e = model::slant_slack(p);
-        let near = pts
-            .windows(2)
-            .any(|w| crate::geometry::dist_point_segment(start, w[0], w[1]) <= 0.5 * e);
-        if !finite_pts(&[start]) || !near {
-            return Err(format!(
-                "start {start:?} is not within {:e} of the slanted X_init",
-                0.5 * e
-            ));
+    match StartSet::new(&p.init, Some(d)) {
+        StartSet::Slanted(pts) => {
+            let e = model::slant_slack(p);
+            let near = pts
+                .windows(2)
+                .any(|w| crate::geometry::dist_point_segment(start, w[0], w[1]) <= 0.5 * e);
+            if !finite_pts(&[start]) || !near {
+                return Err(format!(
+                    "start {start:?} is not within {:e} of the slanted X_init",
+                    0.5 * e
+                ));
+            }
+            Ok(e)
         }
-        return Ok(e);
-    }
-    let pts: Vec<Pt> = match &p.init {
-        Shape::Point(q) => vec![*q],
-        Shape::Segment(a, b) => vec![*a, *b],
-        Shape::Polyline(v) => v.clone(),
-        s if starts::is_sliced_region(s) => {
+        StartSet::Region(region) => {
             // a region: the start lies on the slice at p0, inside with margin
             if start[pa] != p0 || !finite_pts(&[start]) {
                 return Err("the start must lie at progress p0 exactly".into());
             }
-            if !p.init.contains_point(start, 0.0, p.tolerance()) {
+            if !region.contains_point(start, 0.0, p.tolerance()) {
                 return Err(format!("start {start:?} is not inside X_init"));
             }
-            return Ok(0.0);
+            Ok(0.0)
         }
-        other => {
-            return Err(format!(
-                "class claims need a point, segment, polyline, rect, polygon, disc or annulus X_init, not a {}",
-                other.kind()
-            ));
+        StartSet::Across { p0: at, lo, hi, .. } => {
+            if at != p0 || start[pa] != p0 {
+                return Err("X_init and the start must lie at progress p0 exactly".into());
+            }
+            if !(start[ca] >= lo && start[ca] <= hi) {
+                return Err(format!("start {start:?} is not on X_init"));
+            }
+            Ok(0.0)
         }
-    };
-    if pts.iter().any(|q| q[pa] != p0) || start[pa] != p0 {
-        return Err("X_init and the start must lie at progress p0 exactly".into());
+        _ => Err(format!(
+            "class claims need a point, segment, polyline, rect, polygon, disc or annulus X_init, not a {}",
+            p.init.kind()
+        )),
     }
-    let lo = pts.iter().map(|q| q[ca]).fold(f64::INFINITY, f64::min);
-    let hi = pts.iter().map(|q| q[ca]).fold(f64::NEG_INFINITY, f64::max);
-    if !(start[ca] >= lo && start[ca] <= hi) {
-        return Err(format!("start {start:?} is not on X_init"));
-    }
-    Ok(0.0)
 }
 
 /// The points of X_init when it is a segment or polyline whose points lie
 /// at different progress (with `[dynamics]`): a slanted X_init.
 pub fn slanted_init(p: &Problem) -> Option<Vec<Pt>> {
-    let d = p.dynamics.as_ref()?;
-    let pts = match &p.init {
-        Shape::Segment(a, b) => vec![*a, *b],
-        Shape::Polyline(v) => v.clone(),
-        _ => return None,
-    };
-    let pa = d.progress_axis;
-    pts.iter().any(|q| q[pa] != pts[0][pa]).then_some(pts)
+    StartSet::new(&p.init, p.dynamics.as_ref())
+        .slanted()
+        .map(<[Pt]>::to_vec)
 }
 
 type WallsData = (f64, Vec<[f64; 4]>, Vec<Vec<usize>>);

@@ -13,7 +13,8 @@
 
 use crate::analysis::Report;
 use crate::classes::side_word;
-use crate::geometry::{Pt, Shape, dist};
+use crate::geometry::{Pt, dist};
+use crate::kernel::starts::StartSet;
 use crate::rl::train::{Controller, Rollout, TraceStep, TrainError, rollouts};
 use crate::sim::Sim;
 use crate::spec::Problem;
@@ -55,29 +56,15 @@ impl Piece {
 /// else (a region with `[dynamics]`) its slices across the control axis,
 /// the one its class analysis used first.
 pub fn pieces(p: &Problem, report: &Report) -> Result<Vec<Piece>, String> {
-    fn of(shape: &Shape) -> Option<Vec<Piece>> {
-        let piece = |points: Vec<Pt>, closed| Piece {
-            points,
-            closed,
-            source: "init".into(),
-        };
-        match shape {
-            Shape::Point(q) => Some(vec![piece(vec![*q], false)]),
-            Shape::Segment(a, b) => Some(vec![piece(vec![*a, *b], false)]),
-            Shape::Polyline(v) => Some(vec![piece(v.clone(), false)]),
-            Shape::Loop(v) => Some(vec![piece(v.clone(), true)]),
-            Shape::Union(parts) => {
-                let mut out = Vec::new();
-                for part in parts {
-                    out.extend(of(part)?);
-                }
-                Some(out)
-            }
-            _ => None,
-        }
-    }
-    if let Some(v) = of(&p.init) {
-        return Ok(v);
+    if let Some(curves) = StartSet::new(&p.init, p.dynamics.as_ref()).curves() {
+        return Ok(curves
+            .into_iter()
+            .map(|(points, closed)| Piece {
+                points,
+                closed,
+                source: "init".into(),
+            })
+            .collect());
     }
     if let Some(w) = &report.init.witness {
         return Ok(vec![Piece {

@@ -3,9 +3,11 @@
 //! solver: the dynamics model ([`model`]), walls and sides ([`walls`]), the
 //! outer LP as exact data ([`rows`]), the Farkas-ray verification in exact
 //! rational arithmetic ([`exact`]), the connected-component labeling that
-//! decides whether a union of rectangles has a hole ([`label`]) and how X_init is taken apart
-//! ([`starts`]). The class analysis builds its programs from the same
-//! functions, so producer and checker cannot disagree on the model.
+//! decides whether a union of rectangles has a hole ([`label`]), and
+//! X_init taken apart into points, segments across the control axis,
+//! slanted curves, regions and union members ([`starts::StartSet`], also
+//! what the falsifier sweeps). The class analysis builds its programs from
+//! the same functions, so producer and checker cannot disagree on the model.
 
 pub mod exact;
 pub mod label;
