@@ -10,6 +10,7 @@
 pub mod analysis;
 pub mod certificate;
 pub mod classes;
+pub mod confirm;
 pub mod falsify;
 pub mod files;
 pub mod geometry;

@@ -1,5 +1,7 @@
 //! The class analysis on double-integrator cases with closed-form answers.
 
+mod common;
+use common::{Expect, assert_decides};
 use std::path::Path;
 use topocert::analysis::ReasonKind;
 use topocert::analysis::{Verdict, verify};
@@ -70,13 +72,13 @@ fn certified_boundaries_bracket_the_closed_form_threshold() {
             .all(|s| matches!(s.status[above], Status::Feasible(_)))
     );
     // one class everywhere, the optimal one switches: suboptimal, not infeasible
-    assert_eq!(
-        a.report.verdict,
-        Verdict::ContinuousSuboptimal,
-        "{:?}",
-        a.report.reasons
-    );
-    assert_eq!(a.report.required_modes, Some(1));
+    let e = Expect {
+        verdict: Verdict::ContinuousSuboptimal,
+        modes: Some(1),
+        kind: ReasonKind::ClassSwitch,
+        detail: &[],
+    };
+    assert_decides(&p, &a, &e);
 }
 
 #[test]
@@ -133,20 +135,13 @@ fn mirroring_the_spec_mirrors_the_classes() {
 fn an_unavoidable_wall_is_infeasible_from_every_class() {
     // the gate spans the whole reachable band: y0 in [0.5, 1] cannot go around
     let p = load("w.toml", &gate(3.0, -8.5, 8.5, 0.5, 1.0, 0.0, false));
-    let a = verify(&p);
-    assert_eq!(
-        a.report.verdict,
-        Verdict::Infeasible,
-        "{:?}",
-        a.report.reasons
-    );
-    assert_eq!(a.report.reasons[0].kind, ReasonKind::NoClassFeasible);
-    assert_eq!(
-        topocert::certificate::check(&p, &a.certificate),
-        topocert::certificate::CheckOutcome::Valid {
-            claims: a.certificate.claims.len()
-        }
-    );
+    let e = Expect {
+        verdict: Verdict::Infeasible,
+        modes: None,
+        kind: ReasonKind::NoClassFeasible,
+        detail: &[],
+    };
+    assert_decides(&p, &verify(&p), &e);
 }
 
 /// A gate over x in [x0, x0 + 1], y in [y_lo, y_hi], starts y0 in [s_lo, s_hi];
@@ -352,17 +347,15 @@ fn checks(p: &topocert::spec::Problem, cert: &topocert::certificate::Certificate
     )
 }
 
-/// The verdict of a region spec, decided with reason `kind` on the slice
-/// nearest the gate (x0 = 0.35).
-fn assert_decided_on_the_near_slice(
-    a: &topocert::analysis::Analysis,
-    verdict: Verdict,
-    kind: ReasonKind,
-) {
-    assert_eq!(a.report.verdict, verdict, "{:?}", a.report.reasons);
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, kind);
-    assert!(r.detail.contains("on the slice x0 = 0.350"), "{}", r.detail);
+/// A region spec decided with reason `kind` on the slice nearest the
+/// gate (x0 = 0.35).
+fn on_the_near_slice(verdict: Verdict, modes: Option<u32>, kind: ReasonKind) -> Expect<'static> {
+    Expect {
+        verdict,
+        modes,
+        kind,
+        detail: &["on the slice x0 = 0.350"],
+    }
 }
 
 #[test]
@@ -373,8 +366,8 @@ fn a_region_whose_far_end_cannot_reach_the_goal_in_time_is_infeasible() {
     let narrow = gate_region(-1.0, 6.0).replace("size = [1.0, 19.0]", "size = [0.4, 19.0]");
     let p = load("gate-late.toml", &narrow);
     let a = verify(&p);
-    assert_decided_on_the_near_slice(&a, Verdict::Infeasible, ReasonKind::NoClassFeasible);
-    assert!(checks(&p, &a.certificate));
+    let e = on_the_near_slice(Verdict::Infeasible, None, ReasonKind::NoClassFeasible);
+    assert_decides(&p, &a, &e);
     // the same certificate against the widened goal no longer checks: the
     // rays relied on the goal being out of reach
     let wide = load("gate-region.toml", &gate_region(-1.0, 6.0));
@@ -388,8 +381,12 @@ fn a_region_of_starts_is_certified_on_a_slice_across_the_control_axis() {
     // y0 < 2.65^2 / 2 = 3.51 and passing above y0 > 5 - 3.51 = 1.49
     let p = load("gate-region.toml", &gate_region(-1.0, 6.0));
     let a = verify(&p);
-    assert_decided_on_the_near_slice(&a, Verdict::ContinuousInfeasible, ReasonKind::ClassDisjoint);
-    assert_eq!(a.report.required_modes, Some(2));
+    let e = on_the_near_slice(
+        Verdict::ContinuousInfeasible,
+        Some(2),
+        ReasonKind::ClassDisjoint,
+    );
+    assert_decides(&p, &a, &e);
     let crit: Vec<f64> = a.report.critical_states.iter().map(|q| q[1]).collect();
     let x0 = a.report.critical_states[0][0];
     assert!((x0 - 0.35).abs() < 1e-9, "slice at {x0}");
@@ -425,16 +422,13 @@ fn a_region_without_obstruction_on_its_slices_is_inconclusive_not_cleared() {
     let seg = load("gate.toml", &gate(3.0, 0.0, 5.0, -3.0, -2.0, 0.0, false));
     assert_eq!(verify(&seg).report.verdict, Verdict::NoObstruction);
     let p = load("gate-region.toml", &gate_region(-3.0, -2.0));
-    let a = verify(&p);
-    assert_eq!(a.report.verdict, Verdict::Inconclusive);
-    assert_eq!(a.report.required_modes, None);
-    let r = a.report.reasons.last().expect("reason");
-    assert_eq!(r.kind, ReasonKind::RegionSlices);
-    assert!(
-        r.detail.contains("x0 = 0.350") && r.detail.contains("x0 = 0.150"),
-        "{}",
-        r.detail
-    );
+    let e = Expect {
+        verdict: Verdict::Inconclusive,
+        modes: None,
+        kind: ReasonKind::RegionSlices,
+        detail: &["x0 = 0.350", "x0 = 0.150"],
+    };
+    assert_decides(&p, &verify(&p), &e);
 }
 
 #[test]
@@ -721,15 +715,13 @@ reference = 0.0
 "#;
     let p = load("gate-annulus.toml", text);
     let a = verify(&p);
-    assert_eq!(
-        a.report.verdict,
-        Verdict::Infeasible,
-        "{:?}",
-        a.report.reasons
-    );
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, ReasonKind::NoClassFeasible);
-    assert!(r.detail.contains("x0 = 3.150"), "{}", r.detail);
+    let e = Expect {
+        verdict: Verdict::Infeasible,
+        modes: None,
+        kind: ReasonKind::NoClassFeasible,
+        detail: &["x0 = 3.150"],
+    };
+    assert_decides(&p, &a, &e);
     let starts = infeasible_starts(&a.certificate);
     assert_eq!(starts.len(), 2, "both classes from one start");
     let reach = 0.5 * 1.85f64.powi(2);
@@ -767,15 +759,13 @@ fn a_union_of_starts_is_decided_on_one_member() {
     assert!(text.contains("union"), "{text}");
     let p = load("gate-union.toml", &text);
     let a = verify(&p);
-    assert_eq!(
-        a.report.verdict,
-        Verdict::ContinuousInfeasible,
-        "{:?}",
-        a.report.reasons
-    );
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, ReasonKind::ClassDisjoint);
-    assert!(r.detail.contains("member 1 (a segment)"), "{}", r.detail);
+    let e = Expect {
+        verdict: Verdict::ContinuousInfeasible,
+        modes: Some(2),
+        kind: ReasonKind::ClassDisjoint,
+        detail: &["member 1 (a segment)"],
+    };
+    assert_decides(&p, &a, &e);
     let member = a.certificate.claims.iter().find_map(|c| match c {
         topocert::certificate::Claim::Walls { member, .. } => Some(*member),
         _ => None,
@@ -800,13 +790,12 @@ fn a_union_of_starts_is_decided_on_one_member() {
         "{ kind = \"segment\", from = [0.025, -4.3], to = [0.025, -3.7] }",
     );
     assert!(far.contains("-4.3"), "{far}");
-    let b = verify(&load("gate-far.toml", &far));
-    assert_eq!(b.report.verdict, Verdict::Inconclusive);
-    let r = b.report.reasons.last().expect("reason");
-    assert_eq!(r.kind, ReasonKind::UnionMembers, "{:?}", b.report.reasons);
-    assert!(
-        r.detail.contains("member 0 (a segment)") && r.detail.contains("member 1 (a segment)"),
-        "{}",
-        r.detail
-    );
+    let far = load("gate-far.toml", &far);
+    let e = Expect {
+        verdict: Verdict::Inconclusive,
+        modes: None,
+        kind: ReasonKind::UnionMembers,
+        detail: &["member 0 (a segment)", "member 1 (a segment)"],
+    };
+    assert_decides(&far, &verify(&far), &e);
 }

@@ -1,6 +1,8 @@
 //! The interval DAG over the progress axis: its homotopy classes, how they
 //! map onto the classes the convex programs decide, and the limits.
 
+mod common;
+use common::{Expect, assert_decides};
 use std::path::Path;
 use topocert::analysis::ReasonKind;
 use topocert::analysis::{ClassOutcome, Options, Verdict, verify, verify_with};
@@ -144,20 +146,20 @@ fn a_dead_end_pocket_adds_no_class() {
 fn an_obstacle_between_time_steps_is_not_called_unobstructed() {
     // x in [2.15, 2.35]: between the steps at x = 2.0 and 2.5 of dt = 0.5
     let obs = rect("post", 2.25, 0.0, 0.2, 0.6);
-    let coarse = verify(&load("post.toml", &spec(&obs, 0.5)));
+    let coarse_spec = load("post.toml", &spec(&obs, 0.5));
+    let coarse = verify(&coarse_spec);
     let cl = analysis(&coarse);
     assert!(cl.classes.chains.is_empty(), "no wall meets the post");
     let gr = cl.graph.as_ref().expect("interval graph");
     assert_eq!(gr.classes.classes.len(), 2);
     assert_eq!(gr.classes.unseen(&cl.classes), ["post"]);
-    assert_eq!(coarse.report.verdict, Verdict::Inconclusive);
-    let r = &coarse.report.reasons[0];
-    assert_eq!(r.kind, ReasonKind::ClassesMerged, "{r:?}");
-    assert!(
-        r.detail.contains("post") && r.detail.contains("dt"),
-        "{}",
-        r.detail
-    );
+    let e = Expect {
+        verdict: Verdict::Inconclusive,
+        modes: None,
+        kind: ReasonKind::ClassesMerged,
+        detail: &["post", "dt"],
+    };
+    assert_decides(&coarse_spec, &coarse, &e);
     // with dt = 0.1 the walls see it, and each side is its own class
     let fine = verify(&load("post.toml", &spec(&obs, 0.1)));
     let cl = analysis(&fine);
@@ -185,17 +187,16 @@ fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
         max_classes: 4,
         ..Options::default()
     };
-    let a = verify_with(&p, &opts);
-    assert_eq!(a.report.verdict, Verdict::Inconclusive);
-    let r = &a.report.reasons[0];
-    assert_eq!(r.kind, ReasonKind::ClassesNotAnalyzed);
-    assert!(
-        r.detail
-            .contains("8 homotopy classes (8 source-to-sink paths)")
-            && r.detail.contains("--max-classes 4"),
-        "{}",
-        r.detail
-    );
+    let e = Expect {
+        verdict: Verdict::Inconclusive,
+        modes: None,
+        kind: ReasonKind::ClassesNotAnalyzed,
+        detail: &[
+            "8 homotopy classes (8 source-to-sink paths)",
+            "--max-classes 4",
+        ],
+    };
+    assert_decides(&p, &verify_with(&p, &opts), &e);
 }
 
 #[test]

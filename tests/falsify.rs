@@ -3,14 +3,42 @@
 //! failing between its two classes; a discontinuous one switches safely.
 
 use std::path::Path;
+use topocert::confirm::{Examined, Finding, examine};
 use topocert::falsify::{self, Piece};
 use topocert::rl::train::{Controller, TrainError};
 use topocert::sim::Sim;
 
-/// Steers toward the lane y* = 2 side(y) and holds 1 m/s along x; `side` is
-/// `clamp(y / eps, -1, 1)` (continuous) or the sign of y (bifurcated).
+/// Steers toward the lane y* = 2 side(y) and holds 1 m/s along x.
 struct Lane {
-    eps: Option<f64>,
+    side: Side,
+}
+
+/// How a [`Lane`] picks its side from y.
+enum Side {
+    /// `clamp(y / eps, -1, 1)`: continuous.
+    Steep(f64),
+    /// The sign of y: bifurcated.
+    Sign,
+    /// Holds y until x = 3, then this side: one mode, and too late to
+    /// clear the pillar from below.
+    Late(f64),
+    /// The sign of y beyond `band`, the opposite sign within it: its gate
+    /// changes mode back and forth along y = 0 (a sliding mode into the
+    /// pillar) from every start inside the band.
+    Chatter(f64),
+}
+
+impl Side {
+    fn of(&self, y: f64) -> f64 {
+        let sign = if y >= 0.0 { 1.0 } else { -1.0 };
+        match *self {
+            Side::Steep(e) => (y / e).clamp(-1.0, 1.0),
+            Side::Sign => sign,
+            Side::Late(s) => s,
+            Side::Chatter(band) if y.abs() < band => -sign,
+            Side::Chatter(_) => sign,
+        }
+    }
 }
 
 impl Controller for Lane {
@@ -22,12 +50,12 @@ impl Controller for Lane {
             // (centre (6, 0), half extents (8, 4)) and the speed limit 2
             let (x, y) = (6.0 + 8.0 * o[0] as f64, 4.0 * o[1] as f64);
             let (vx, vy) = (2.0 * o[2] as f64, 2.0 * o[3] as f64);
-            let side = match self.eps {
-                Some(e) => (y / e).clamp(-1.0, 1.0),
-                None if y >= 0.0 => 1.0,
-                None => -1.0,
+            let side = self.side.of(y);
+            let target = match self.side {
+                Side::Late(_) if x < 3.0 => y,
+                _ if x < 6.5 => 2.0 * side,
+                _ => 0.0,
             };
-            let target = if x < 6.5 { 2.0 * side } else { 0.0 };
             let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
             let ax = (1.0 - vx) * 2.0 / 2.0;
             acts.push([ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]);
@@ -55,7 +83,9 @@ fn setup() -> (topocert::spec::Problem, Sim, Piece) {
 #[test]
 fn bisection_finds_the_failing_start_of_a_steep_continuous_controller() {
     let (p, sim, piece) = setup();
-    let ctrl = Lane { eps: Some(0.02) };
+    let ctrl = Lane {
+        side: Side::Steep(0.02),
+    };
     // 100 starts: none at y = 0, none inside the narrow failing interval
     let sweep = falsify::sweep(&p, &sim, &ctrl, &piece, 100).expect("sweep");
     assert!(sweep.iter().all(|o| o.ok()), "every swept start succeeds");
@@ -80,7 +110,7 @@ fn bisection_finds_the_failing_start_of_a_steep_continuous_controller() {
 #[test]
 fn a_bifurcated_controller_switches_modes_safely_at_the_known_start() {
     let (p, sim, piece) = setup();
-    let ctrl = Lane { eps: None };
+    let ctrl = Lane { side: Side::Sign };
     let sweep = falsify::sweep(&p, &sim, &ctrl, &piece, 100).expect("sweep");
     assert!(sweep.iter().all(|o| o.ok()));
     let f = falsify::falsify(&p, &sim, &ctrl, &piece, &sweep, 1e-9).expect("falsify");
@@ -142,5 +172,85 @@ fn a_region_of_starts_is_swept_along_its_slices_the_certified_one_first() {
         piece.source.contains("slice x0 = -0.050"),
         "{}",
         piece.source
+    );
+}
+
+/// Examines a hand-written controller on the pillar's segment of starts.
+fn examined(ctrl: &Lane, modes: usize) -> topocert::confirm::PolicyResult {
+    let (p, sim, piece) = setup();
+    let policy = Examined {
+        ctrl,
+        modes,
+        run: Path::new("hand-written"),
+        algo: "lane",
+        iteration: 0,
+    };
+    examine(&p, &sim, &[], &[piece], &policy, 100, 1e-9).expect("examine")
+}
+
+#[test]
+fn a_confirmation_names_each_way_it_can_fail() {
+    let bifurcated = examined(&Lane { side: Side::Sign }, 2);
+    let continuous = examined(
+        &Lane {
+            side: Side::Steep(0.02),
+        },
+        1,
+    );
+    assert!(bifurcated.all_ok() && bifurcated.failures() == 0);
+    assert_eq!(continuous.failures(), 1);
+    let must_fail = |m, b| Finding::of(true, "continuous-infeasible", m, b);
+    assert_eq!(must_fail(&bifurcated, &continuous), Finding::Confirmed);
+    assert_eq!(
+        Finding::of(false, "no-obstruction", &bifurcated, &continuous),
+        Finding::NotCertified {
+            verdict: "no-obstruction".into()
+        }
+    );
+    // a continuous policy that never fails contradicts the certificate:
+    // the bifurcated controller as the "baseline" jumps once, at y = 0
+    let loud = must_fail(&bifurcated, &bifurcated);
+    assert_eq!(loud, Finding::BaselineNeverFails { jumps: 1 });
+    assert!(
+        loud.words()
+            .starts_with("POSSIBLE VERIFIER OR SIMULATOR MISMATCH")
+    );
+    // a gate that slides along y = 0 into the pillar: the mode switch at
+    // y = 0 fails, and its trajectory changes mode on the way
+    let chatter = examined(
+        &Lane {
+            side: Side::Chatter(0.5),
+        },
+        2,
+    );
+    let Finding::SwitchFails { gate } = must_fail(&chatter, &continuous) else {
+        panic!("{:?}", must_fail(&chatter, &continuous));
+    };
+    assert!(!gate.safe && gate.start[1].abs() < 1e-6, "{:?}", gate.start);
+    assert!(gate.changes.len() >= 2, "{:?}", gate.changes);
+    let first = &gate.changes[0];
+    assert!(first.t > 0.0 && first.position[0] < 4.0, "{first:?}");
+    assert_ne!(first.from, first.to);
+    // a mixture that keeps one mode from every start, and passes above
+    // from where it does not hit the pillar
+    let one = examined(
+        &Lane {
+            side: Side::Late(1.0),
+        },
+        2,
+    );
+    let (ok, n) = (one.pieces[0].ok, one.pieces[0].starts);
+    assert!(ok > 0 && ok < n, "{ok}/{n}");
+    let above = one.pieces[0]
+        .sweep
+        .iter()
+        .find(|o| o.ok())
+        .expect("a success");
+    assert_eq!(
+        must_fail(&one, &continuous),
+        Finding::OneClass {
+            mode: 0,
+            class: Some(above.class.clone())
+        }
     );
 }

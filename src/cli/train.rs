@@ -82,8 +82,10 @@ pub fn set_threads(n: usize) {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let n = n.clamp(1, super::MAX_THREADS as usize);
-        // SAFETY: the first call runs before any other thread is started
-        // (the subcommands call this before any work).
+        // candle's CPU kernels size their work by RAYON_NUM_THREADS
+        // (`candle_core::utils::get_num_threads`), not by rayon's pool, so
+        // both are set, once. SAFETY: the first call runs before any other
+        // thread is started (the subcommands call this before any work).
         unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(n)

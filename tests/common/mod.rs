@@ -142,3 +142,40 @@ at = [1.0, 1.0]
 kind = "point"
 at = [9.0, 9.0]
 "#;
+
+/// What the analysis of a spec must decide: the data-driven form of the
+/// verdict tests ([`assert_decides`]).
+pub struct Expect<'a> {
+    pub verdict: topocert::analysis::Verdict,
+    pub modes: Option<u32>,
+    /// A reason of this kind is given ...
+    pub kind: topocert::analysis::ReasonKind,
+    /// ... and its detail contains each of these.
+    pub detail: &'a [&'a str],
+}
+
+/// Asserts that `a`, the analysis of `p`, decides what `e` says, and that
+/// `check` accepts its certificate from the spec alone.
+pub fn assert_decides(p: &topocert::spec::Problem, a: &topocert::analysis::Analysis, e: &Expect) {
+    let r = &a.report;
+    assert_eq!(r.verdict, e.verdict, "{:?}", r.reasons);
+    assert_eq!(r.required_modes, e.modes, "{:?}", r.reasons);
+    let reason = r
+        .reasons
+        .iter()
+        .find(|x| x.kind == e.kind)
+        .unwrap_or_else(|| panic!("no {} reason in {:?}", e.kind, r.reasons));
+    for part in e.detail {
+        assert!(
+            reason.detail.contains(part),
+            "{part:?} not in {}",
+            reason.detail
+        );
+    }
+    assert_eq!(
+        topocert::certificate::check(p, &a.certificate),
+        topocert::certificate::CheckOutcome::Valid {
+            claims: a.certificate.claims.len()
+        }
+    );
+}
