@@ -199,10 +199,10 @@ fn a_confirmation_names_each_way_it_can_fail() {
     );
     assert!(bifurcated.all_ok() && bifurcated.failures() == 0);
     assert_eq!(continuous.failures(), 1);
-    let must_fail = |m, b| Finding::of(true, "continuous-infeasible", m, b);
+    let must_fail = |m, b| Finding::of(true, "continuous-infeasible", m, b, None);
     assert_eq!(must_fail(&bifurcated, &continuous), Finding::Confirmed);
     assert_eq!(
-        Finding::of(false, "no-obstruction", &bifurcated, &continuous),
+        Finding::of(false, "no-obstruction", &bifurcated, &continuous, None),
         Finding::NotCertified {
             verdict: "no-obstruction".into()
         }
@@ -231,6 +231,25 @@ fn a_confirmation_names_each_way_it_can_fail() {
     let first = &gate.changes[0];
     assert!(first.t > 0.0 && first.position[0] < 4.0, "{first:?}");
     assert_ne!(first.from, first.to);
+    // the same failures from a mixture whose training had not converged by
+    // its rule: the budget ran out, with an estimate from its curve
+    let ev = |iteration, goal_rate| topocert::rl::train::EvalSummary {
+        iteration,
+        mean_return: 0.0,
+        worst_h: 0.0,
+        goal_rate,
+        safe_rate: 1.0,
+    };
+    let short = topocert::rl::run::convergence(&[ev(500, 0.5), ev(1000, 1.0)], 3, 500);
+    let f = Finding::of(
+        true,
+        "continuous-infeasible",
+        &chatter,
+        &continuous,
+        Some(&short),
+    );
+    assert_eq!(f, Finding::BudgetRanOut { training: short });
+    assert!(f.words().contains("about 2000 iterations"), "{}", f.words());
     // a mixture that keeps one mode from every start, and passes above
     // from where it does not hit the pillar
     let one = examined(

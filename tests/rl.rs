@@ -509,3 +509,128 @@ fn a_run_logs_evaluates_and_checkpoints_on_its_schedule() {
     let v: serde_json::Value = serde_json::from_str(&run_json).expect("json");
     assert_eq!(v["progress"]["iteration"], 250, "{}", v["progress"]);
 }
+
+/// A trainer on the pillar spec whose goal strip covers the starts: every
+/// evaluation of every policy is safe and at the goal.
+fn converging_trainer(hyper: Hyper) -> (Trainer, topocert::spec::Problem) {
+    let text = std::fs::read_to_string("tests/data/pass-pillar.toml").expect("spec");
+    let at_starts = text.replace("center = [12.0, 0.0]", "center = [0.0, 0.0]");
+    assert_ne!(text, at_starts);
+    let p = topocert::spec::load_bytes(
+        Path::new("tests/data/goal-at-starts.toml"),
+        at_starts.as_bytes(),
+        &Default::default(),
+    )
+    .expect("spec");
+    let t = Trainer::new(&p, Algo::Mupo, hyper, 3, 1, "test", None).expect("trainer");
+    (t, p)
+}
+
+fn small(iterations: u64, eval_every: u64) -> Hyper {
+    Hyper {
+        iterations,
+        envs: 4,
+        batch: 16,
+        buffer: 500,
+        warmup: 48,
+        hidden: 16,
+        layers: 1,
+        eval_every,
+        eval_starts: 3,
+        checkpoint_every: 1000,
+        ..Hyper::preset(Preset::Quick)
+    }
+}
+
+#[test]
+fn a_run_stops_once_its_evaluations_converge_and_resumes_stopped() {
+    use topocert::rl::run::{read_evals, run};
+    let hyper = Hyper {
+        stop_after_ok_evals: 3,
+        ..small(1000, 50)
+    };
+    let (mut t, p) = converging_trainer(hyper);
+    let dir = tempfile::tempdir().expect("tmp");
+    let summary = run(&mut t, dir.path(), &mut |_| {}).expect("run");
+    // evaluations at 0, 50 and 100 are all safe and at the goal: the third
+    // one stops the run, which checkpoints where it stopped
+    assert!(summary.converged);
+    assert_eq!(summary.iterations, 100);
+    let its: Vec<u64> = read_evals(dir.path()).iter().map(|e| e.iteration).collect();
+    assert_eq!(its, [0, 50, 100]);
+    let mut again = Trainer::resume(dir.path(), &p).expect("resume");
+    assert_eq!(again.iteration, 100);
+    let resumed = run(&mut again, dir.path(), &mut |_| {}).expect("run");
+    assert!(resumed.converged);
+    assert_eq!(resumed.iterations, 100, "a converged run trains no further");
+    assert_eq!(read_evals(dir.path()).len(), 3);
+}
+
+#[test]
+fn a_run_keeps_its_best_policy_by_evaluation() {
+    use topocert::rl::run::{better, read_evals, run};
+    use topocert::rl::train::read_run;
+    // the ring at 250 iterations: evaluations at 60, 120, ..., 240 and 250
+    // that differ; best/ holds the best of them by `better`
+    let mut t = ring_trainer();
+    t.config.hyper.iterations = 250;
+    t.config.hyper.eval_every = 60;
+    t.config.hyper.keep_best = true;
+    let dir = tempfile::tempdir().expect("tmp");
+    let summary = run(&mut t, dir.path(), &mut |_| {}).expect("run");
+    assert!(!summary.converged, "no stopping rule");
+    let evals = read_evals(dir.path());
+    assert_eq!(evals.len(), 6);
+    let mut want = evals[1].clone();
+    for e in &evals[2..] {
+        if better(e, &want) {
+            want = e.clone();
+        }
+    }
+    let kept = read_run(&dir.path().join("best")).expect("best/run.json");
+    let got = kept.progress.last_eval.expect("best eval");
+    assert_eq!(got.iteration, want.iteration);
+    assert_eq!(kept.progress.iteration, want.iteration);
+    assert!(
+        (got.mean_return - want.mean_return).abs() < 1e-4,
+        "{got:?} {want:?}"
+    );
+    assert_eq!(summary.best.map(|b| b.iteration), Some(want.iteration));
+    // the returns differ, so the choice is a real one
+    assert!(evals[1..].iter().any(|e| e.mean_return != want.mean_return));
+    // and the kept policy loads and acts
+    let p = topocert::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+    let l = topocert::rl::train::load_policy(&dir.path().join("best"), &p).expect("load");
+    assert_eq!(l.run.progress.iteration, want.iteration);
+}
+
+#[test]
+fn convergence_estimates_the_budget_from_the_curve() {
+    use topocert::rl::run::convergence;
+    use topocert::rl::train::EvalSummary;
+    let e = |iteration, goal_rate, safe_rate| EvalSummary {
+        iteration,
+        mean_return: 0.0,
+        worst_h: 0.0,
+        goal_rate,
+        safe_rate,
+    };
+    // two ok evaluations of five: three more, 100 apart
+    let ok = [e(800, 0.5, 1.0), e(900, 1.0, 1.0), e(1000, 1.0, 1.0)];
+    let c = convergence(&ok, 5, 100);
+    assert_eq!((c.streak, c.needed, c.converged), (2, 5, false));
+    assert_eq!(c.estimate, Some(1300));
+    assert!(convergence(&ok, 2, 100).converged);
+    // never ok, the score rising 0.1 per 100 iterations over the last
+    // half: from 0.6 at 1000 it reaches 1 at 1400, then 3 more evaluations
+    let rising: Vec<EvalSummary> = (0..=10u64)
+        .map(|i| e(100 * i, (0.1 * i as f64 - 0.4).max(0.0), 1.0))
+        .collect();
+    let c = convergence(&rising, 3, 100);
+    assert_eq!(c.streak, 0);
+    let est = c.estimate.expect("an estimate");
+    assert!((1700..=1701).contains(&est), "{est}");
+    // a flat curve gives no estimate
+    let flat: Vec<EvalSummary> = (0..10).map(|i| e(100 * i, 0.3, 1.0)).collect();
+    assert_eq!(convergence(&flat, 3, 100).estimate, None);
+}

@@ -11,6 +11,7 @@ use topocert::analysis::{self, Analysis, Verdict};
 use topocert::confirm::report::{ConfirmReport, Drawn, pictures, training_curves, verdict_line};
 use topocert::confirm::{Examined, Finding, PolicyResult, examine, summary_lines};
 use topocert::falsify::{self, Piece};
+use topocert::rl::run::{Convergence, convergence, read_evals};
 use topocert::rl::train::{Loaded, load_policy, load_policy_on};
 use topocert::rl::{Algo, Preset};
 use topocert::spec::Problem;
@@ -45,7 +46,8 @@ pub struct FalsifyArgs {
 #[derive(Parser)]
 #[command(
     about = "Confirm the verifier's prediction: the bifurcated policy succeeds where a continuous one must fail",
-    after_help = "Examples:\n  topocert confirm specs/bypass.toml --preset quick\n  topocert confirm specs/ring.toml --preset quick --out proofs/experiments/ring\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0\n\nVerifies the spec; trains (or loads) MUPO and a continuous baseline (SAC by default); sweeps\nX_init densely with both in closed loop; bisects to the failing start of the continuous\npolicy and to MUPO's mode switch. Writes DIR/report.json, DIR/report.md, DIR/sweep.svg|png\nand DIR/training.svg. Exit codes: 0 confirmed (MUPO safe and at the goal from every swept\nstart, a failing start of the continuous policy found, as certified), 1 not confirmed,\n2 bad input."
+    after_help = "Examples:\n  topocert confirm specs/bypass.toml --preset quick\n  topocert confirm specs/ring.toml --preset quick --out proofs/experiments/ring\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0\n\nVerifies the spec; trains (or loads) MUPO and a continuous baseline (SAC by default), each
+until its evaluation converges or the budget runs out, and keeps its best policy; sweeps\nX_init densely with both in closed loop; bisects to the failing start of the continuous\npolicy and to MUPO's mode switch. Writes DIR/report.json, DIR/report.md, DIR/sweep.svg|png\nand DIR/training.svg. Exit codes: 0 confirmed (MUPO safe and at the goal from every swept\nstart, a failing start of the continuous policy found, as certified), 1 not confirmed,\n2 bad input."
 )]
 pub struct ConfirmArgs {
     pub spec: PathBuf,
@@ -61,9 +63,15 @@ pub struct ConfirmArgs {
     /// Preset for the runs trained here: paper or quick.
     #[arg(long, default_value = "paper")]
     pub preset: String,
-    /// Iterations of the runs trained here.
+    /// Iteration budget of the runs trained here; each stops early once
+    /// its evaluation has converged (--stop-after-ok-evals) [default: 60,000].
     #[arg(long)]
     pub iterations: Option<u64>,
+    /// The runs trained here stop once K consecutive evaluations were safe
+    /// and at the goal from every fixed start; a run given with --mupo or
+    /// --baseline is judged converged by the same rule.
+    #[arg(long, value_name = "K", default_value_t = 10, value_parser = super::count_in::<1, 1000>)]
+    pub stop_after_ok_evals: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Starts per piece of X_init (2 to 100,000).
@@ -226,6 +234,32 @@ fn parse_choices(a: &ConfirmArgs) -> Result<(Algo, Preset), ConfirmExit> {
     Ok((base_algo, preset))
 }
 
+/// The iteration budget of a run trained by `confirm`.
+const DEFAULT_BUDGET: u64 = 60_000;
+
+/// A run's best policy by evaluation when it kept one, else its checkpoint.
+fn load_best(dir: &Path, p: &Problem) -> Result<Loaded, String> {
+    let best = dir.join("best");
+    let from = if best.join("run.json").is_file() {
+        best
+    } else {
+        dir.to_path_buf()
+    };
+    load_policy(&from, p).map_err(|e| e.to_string())
+}
+
+/// Where a run's evaluation stands against its stopping rule (the
+/// confirm's `k` when the run had none).
+fn training_of(dir: &Path, l: &Loaded, k: usize) -> Convergence {
+    let h = &l.run.config.hyper;
+    let needed = if h.stop_after_ok_evals > 0 {
+        h.stop_after_ok_evals
+    } else {
+        k as u32
+    };
+    convergence(&read_evals(dir), needed, h.eval_every)
+}
+
 /// The run of `algo` to confirm with: the one given, the one already in
 /// `dir`, or one trained there now (pushed to `trained`).
 fn run_dir(
@@ -247,7 +281,7 @@ fn run_dir(
     let code = train::run(train::Args {
         spec: a.spec.clone(),
         algo: Some(algo),
-        iterations: a.iterations,
+        iterations: Some(a.iterations.unwrap_or(DEFAULT_BUDGET)),
         seed: Some(a.seed),
         out: Some(run_dir.clone()),
         resume: None,
@@ -255,6 +289,8 @@ fn run_dir(
         components: None,
         fwd_kl: None,
         force: algo != Algo::Mupo,
+        stop_after_ok_evals: Some(a.stop_after_ok_evals as u32),
+        keep_best: true,
         threads: a.threads,
         quiet: true,
     });
@@ -294,8 +330,13 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     let mut trained = Vec::new();
     let mupo_dir = run_dir(a, preset, &dir, &a.mupo, Algo::Mupo, &mut trained)?;
     let base_dir = run_dir(a, preset, &dir, &a.baseline, base_algo, &mut trained)?;
-    let load = |d: &Path| load_policy(d, &p).map_err(|e| bad(e.to_string()));
+    let load = |d: &Path| load_best(d, &p).map_err(bad);
     let (mupo, base) = (load(&mupo_dir)?, load(&base_dir)?);
+    let k = a.stop_after_ok_evals;
+    let (mupo_training, base_training) = (
+        training_of(&mupo_dir, &mupo, k),
+        training_of(&base_dir, &base, k),
+    );
     if mupo.agent.policy.k < 2 {
         return Err(bad(format!(
             "{} is not a mixture policy (algo {})",
@@ -315,6 +356,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         r.verdict.as_str(),
         &mres,
         &bres,
+        Some(&mupo_training),
     );
     let base_name = base.run.config.algo.name();
     let pics = pictures(
@@ -345,6 +387,8 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         baseline: &bres,
         confirmed: finding.confirmed(),
         finding: &finding,
+        mupo_training: &mupo_training,
+        baseline_training: &base_training,
         trained_here: trained,
         pictures: pics,
         sweep_s,

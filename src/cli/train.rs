@@ -14,7 +14,9 @@ use topocert::spec::{self, LoadOptions, Problem};
 #[derive(Parser)]
 #[command(
     about = "Train a policy on the spec's simulator (MUPO, or the SAC / DSAC baselines)",
-    after_help = "Examples:\n  topocert train specs/bypass.toml --algo mupo\n  topocert train specs/ring.toml --algo mupo --preset quick --out runs/ring\n  topocert train specs/bypass.toml --algo sac --force          # a baseline the verifier rules out\n  topocert train specs/bypass.toml --resume runs/bypass-mupo-s0  # go on after an interruption\n\nBefore training, the verifier runs as a gate: a continuous policy (sac, dsac) on a spec\ncertified continuous-infeasible, or a mixture with fewer components than required_modes,\nis refused unless --force (recorded in the run).\n\nWrites DIR/train.csv, DIR/eval.csv and DIR/checkpoint/ (run.json, policy.safetensors,\nstate.safetensors; the networks open in PyTorch with safetensors.torch.load_file).\n\nExit codes: 0 trained, 1 refused by the gate, 2 bad input, 3 training diverged."
+    after_help = "Examples:\n  topocert train specs/bypass.toml --algo mupo\n  topocert train specs/ring.toml --algo mupo --preset quick --out runs/ring\n  topocert train specs/bypass.toml --algo sac --force          # a baseline the verifier rules out\n  topocert train specs/bypass.toml --resume runs/bypass-mupo-s0  # go on after an interruption\n\nBefore training, the verifier runs as a gate: a continuous policy (sac, dsac) on a spec\ncertified continuous-infeasible, or a mixture with fewer components than required_modes,\nis refused unless --force (recorded in the run).\n\nWrites DIR/train.csv, DIR/eval.csv and DIR/checkpoint/ (run.json, policy.safetensors,\nstate.safetensors; the networks open in PyTorch with safetensors.torch.load_file), and with
+--keep-best DIR/best/ (the best policy by evaluation). --stop-after-ok-evals K ends the run
+early once K evaluations in a row were safe and at the goal from every fixed start.\n\nExit codes: 0 trained, 1 refused by the gate, 2 bad input, 3 training diverged."
 )]
 pub struct Args {
     /// The spec (TOML) with a [train] section.
@@ -47,6 +49,13 @@ pub struct Args {
     /// Train even when the verifier rules this policy class out.
     #[arg(long)]
     pub force: bool,
+    /// Stop once K consecutive evaluations were safe and at the goal from
+    /// every fixed start (0: run every iteration) [default: 0, or [train] stop_after_ok_evals].
+    #[arg(long, value_name = "K")]
+    pub stop_after_ok_evals: Option<u32>,
+    /// Keep the best policy by evaluation in DIR/best/.
+    #[arg(long)]
+    pub keep_best: bool,
     /// Threads for the tensor kernels, 1 to 256 (1 is fastest when other work shares the cores).
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
@@ -218,6 +227,10 @@ pub fn run(a: Args) -> TrainExit {
             if let Some(f) = a.fwd_kl {
                 hyper.fwd_kl_method = f;
             }
+            if let Some(k) = a.stop_after_ok_evals {
+                hyper.stop_after_ok_evals = k;
+            }
+            hyper.keep_best |= a.keep_best;
             if let Err(e) = hyper.check() {
                 eprintln!("error: bad hyper-parameters: {e}");
                 return TrainExit::BadInput;
@@ -321,6 +334,8 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
         "wall_s": summary.wall_s,
         "median_ms_per_update": summary.median_ms_per_update,
         "eval": summary.eval,
+        "converged": summary.converged,
+        "best": summary.best,
         "gate": t.config.gate,
     });
     out(&format!(

@@ -9,6 +9,7 @@ pub mod report;
 
 use crate::falsify::{self, Falsified, Outcome, Piece, Switch};
 use crate::geometry::{Pt, dist, dist_point_segment};
+use crate::rl::run::Convergence;
 use crate::rl::train::{Controller, TraceStep, TrainError, rollouts};
 use crate::sim::Sim;
 use crate::spec::Problem;
@@ -239,6 +240,9 @@ pub enum Finding {
     Confirmed,
     /// The verdict does not say that a continuous policy must fail.
     NotCertified { verdict: String },
+    /// The mixture fails somewhere, and its training ran out of budget
+    /// before its evaluation converged (by the run's stopping rule).
+    BudgetRanOut { training: Convergence },
     /// The mixture fails on a side of a mode switch; `gate` is that side's
     /// trajectory, with where the gate changes along it.
     SwitchFails { gate: Box<GateTrace> },
@@ -256,12 +260,15 @@ pub enum Finding {
 }
 
 impl Finding {
-    /// Decides from the verdict's obstruction and the two examinations.
+    /// Decides from the verdict's obstruction, the two examinations and,
+    /// when the mixture was trained to a stopping rule, where its training
+    /// stands against it.
     pub fn of(
         continuous_must_fail: bool,
         verdict: &str,
         mupo: &PolicyResult,
         base: &PolicyResult,
+        mupo_training: Option<&Convergence>,
     ) -> Finding {
         if !continuous_must_fail {
             return Finding::NotCertified {
@@ -269,6 +276,11 @@ impl Finding {
             };
         }
         if !mupo.all_ok() {
+            if let Some(c) = mupo_training.filter(|c| c.needed > 0 && !c.converged) {
+                return Finding::BudgetRanOut {
+                    training: c.clone(),
+                };
+            }
             let gate = mupo.pieces.iter().flat_map(|pc| &pc.switch_failures).next();
             if let Some(g) = gate {
                 return Finding::SwitchFails {
@@ -302,6 +314,18 @@ impl Finding {
         match self {
             Finding::Confirmed => "the bifurcated policy is safe and reaches the goal from every swept start; the continuous policy fails from a start found automatically, as the verifier certifies it must.".into(),
             Finding::NotCertified { verdict } => format!("the verifier does not certify that a continuous policy must fail on this spec (verdict {verdict})."),
+            Finding::BudgetRanOut { training: c } => format!(
+                "the bifurcated policy's training ran out of budget at iteration {} before its evaluation converged ({} of {} consecutive evaluations safe and at the goal; last goal rate {:.2}, safe rate {:.2}); {}.",
+                c.iteration,
+                c.streak,
+                c.needed,
+                c.goal_rate,
+                c.safe_rate,
+                match c.estimate {
+                    Some(n) => format!("by its evaluation curve it needs about {n} iterations (--iterations {n})"),
+                    None => "its evaluation curve is not rising, so a larger budget alone may not help".into(),
+                }
+            ),
             Finding::SwitchFails { gate } => {
                 let at = gate
                     .changes

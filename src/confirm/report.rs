@@ -7,6 +7,7 @@ use crate::analysis::{Reason, Report};
 use crate::falsify::{Piece, Switch};
 use crate::geometry::Pt;
 use crate::render::sweep::{PolicyView, sweep_picture, training_picture};
+use crate::rl::run::Convergence;
 use crate::rl::train::{Controller, rollouts};
 use crate::sim::Sim;
 use crate::spec::Problem;
@@ -114,15 +115,9 @@ pub fn pictures(
 /// A run's evaluation curve (iteration, return, worst h) from its
 /// `eval.csv`; empty when it has none.
 pub fn eval_curve(dir: &Path) -> Vec<[f64; 3]> {
-    let Ok(text) = std::fs::read_to_string(dir.join("eval.csv")) else {
-        return Vec::new();
-    };
-    text.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
-            (v.len() >= 3).then(|| [v[0], v[1], v[2]])
-        })
+    crate::rl::run::read_evals(dir)
+        .iter()
+        .map(|e| [e.iteration as f64, e.mean_return, e.worst_h])
         .collect()
 }
 
@@ -159,6 +154,9 @@ pub struct ConfirmReport<'a> {
     pub baseline: &'a PolicyResult,
     pub confirmed: bool,
     pub finding: &'a Finding,
+    /// Where each run's evaluation stood against the stopping rule.
+    pub mupo_training: &'a Convergence,
+    pub baseline_training: &'a Convergence,
     /// (algorithm, run directory) of the runs this command trained.
     pub trained_here: Vec<(String, String)>,
     pub pictures: Vec<String>,

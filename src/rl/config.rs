@@ -173,6 +173,14 @@ pub struct Hyper {
     /// saved before the option read false.
     #[serde(default)]
     pub flush_denormals: bool,
+    /// Stop once this many consecutive evaluations were safe and at the
+    /// goal from every fixed start (0: run to `iterations`).
+    #[serde(default)]
+    pub stop_after_ok_evals: u32,
+    /// Keep the best policy by evaluation in `best/` (safe and at the goal
+    /// from every start first, then the higher mean return).
+    #[serde(default)]
+    pub keep_best: bool,
 }
 
 fn yes() -> bool {
@@ -234,6 +242,8 @@ impl Hyper {
             eval_starts: 10,
             checkpoint_every: 5_000,
             flush_denormals: true,
+            stop_after_ok_evals: 0,
+            keep_best: false,
         };
         match p {
             Preset::Paper => paper,
@@ -308,6 +318,9 @@ impl Hyper {
         }
         if let Some(v) = u("checkpoint_every") {
             self.checkpoint_every = v;
+        }
+        if let Some(v) = u("stop_after_ok_evals") {
+            self.stop_after_ok_evals = u32::try_from(v).unwrap_or(u32::MAX);
         }
         if t.float("lr_final").is_some() {
             // one final rate for every algorithm

@@ -39,6 +39,102 @@ pub struct RunSummary {
     pub wall_s: f64,
     pub median_ms_per_update: f64,
     pub eval: Option<EvalSummary>,
+    /// Stopped before its iteration total: the last
+    /// `stop_after_ok_evals` evaluations were safe and at the goal.
+    pub converged: bool,
+    /// With `keep_best`: the evaluation of the policy in `best/`.
+    pub best: Option<EvalSummary>,
+}
+
+/// Safe and at the goal from every fixed evaluation start.
+pub fn eval_ok(e: &EvalSummary) -> bool {
+    e.goal_rate >= 1.0 && e.safe_rate >= 1.0
+}
+
+/// Is evaluation `a` better than `b`: safe and at the goal everywhere
+/// first, then the higher mean return (the earlier one on ties).
+pub fn better(a: &EvalSummary, b: &EvalSummary) -> bool {
+    (eval_ok(a), a.mean_return) > (eval_ok(b), b.mean_return)
+}
+
+/// The evaluations in a run's `eval.csv`, in order (none when it has none).
+pub fn read_evals(dir: &Path) -> Vec<EvalSummary> {
+    let Ok(text) = std::fs::read_to_string(dir.join("eval.csv")) else {
+        return Vec::new();
+    };
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+            (v.len() == 5).then(|| EvalSummary {
+                iteration: v[0] as u64,
+                mean_return: v[1],
+                worst_h: v[2],
+                goal_rate: v[3],
+                safe_rate: v[4],
+            })
+        })
+        .collect()
+}
+
+/// How many evaluations at the end of `evals` were safe and at the goal.
+pub fn ok_streak(evals: &[EvalSummary]) -> u32 {
+    evals.iter().rev().take_while(|e| eval_ok(e)).count() as u32
+}
+
+/// Where a run's evaluation stands against its stopping rule.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Convergence {
+    pub iteration: u64,
+    /// Consecutive evaluations at the end that were safe and at the goal,
+    /// and how many the rule asks for.
+    pub streak: u32,
+    pub needed: u32,
+    pub converged: bool,
+    /// The last evaluation's goal and safe rates.
+    pub goal_rate: f64,
+    pub safe_rate: f64,
+    /// An estimate of the iterations the rule would need, from the curve:
+    /// the missing streak after the last evaluation when it was already
+    /// safe and at the goal, else the trend of goal rate x safe rate over
+    /// the last half of the curve; `None` when that trend is not rising.
+    pub estimate: Option<u64>,
+}
+
+/// [`Convergence`] of evaluations taken every `every` iterations against a
+/// rule of `needed` consecutive successes.
+pub fn convergence(evals: &[EvalSummary], needed: u32, every: u64) -> Convergence {
+    let streak = ok_streak(evals);
+    let last = evals.last();
+    let iteration = last.map_or(0, |e| e.iteration);
+    let score = |e: &EvalSummary| e.goal_rate * e.safe_rate;
+    let estimate = if streak > 0 || needed == 0 {
+        Some(iteration + u64::from(needed.saturating_sub(streak)) * every)
+    } else {
+        // the least-squares slope of the score over the last half
+        let tail = &evals[evals.len() / 2..];
+        let n = tail.len() as f64;
+        let mx = tail.iter().map(|e| e.iteration as f64).sum::<f64>() / n;
+        let my = tail.iter().map(score).sum::<f64>() / n;
+        let sxy: f64 = tail
+            .iter()
+            .map(|e| (e.iteration as f64 - mx) * (score(e) - my))
+            .sum();
+        let sxx: f64 = tail.iter().map(|e| (e.iteration as f64 - mx).powi(2)).sum();
+        let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+        let now = last.map_or(0.0, score);
+        (slope > 0.0)
+            .then(|| iteration + ((1.0 - now) / slope).ceil() as u64 + u64::from(needed) * every)
+    };
+    Convergence {
+        iteration,
+        streak,
+        needed,
+        converged: needed > 0 && streak >= needed,
+        goal_rate: last.map_or(0.0, |e| e.goal_rate),
+        safe_rate: last.map_or(0.0, |e| e.safe_rate),
+        estimate,
+    }
 }
 
 pub const TRAIN_HEADER: &str = "iteration,env_steps,episodes,episode_return,episode_worst_h,critic_loss,actor_loss,alpha,ms_per_update";
@@ -52,8 +148,12 @@ fn eval_row(it: u64, e: &EvalSummary) -> String {
 }
 
 /// Trains `t` to its iteration total in `dir`: logs, evaluations and
-/// checkpoints (every `checkpoint_every` iterations and at the end). A
-/// resumed run first drops the log rows past its checkpoint. A non-finite
+/// checkpoints (every `checkpoint_every` iterations and at the end). With
+/// `stop_after_ok_evals` it stops (and checkpoints) as soon as that many
+/// consecutive evaluations were safe and at the goal; with `keep_best` each
+/// evaluation better than the best so far ([`better`]) saves the run to
+/// `best/`. A resumed run first drops the log rows past its checkpoint and
+/// takes its streak from `eval.csv` and its best from `best/`. A non-finite
 /// loss stops it with [`TrainError::NotFinite`] naming the last checkpoint.
 pub fn run(
     t: &mut Trainer,
@@ -76,9 +176,13 @@ pub fn run(
         let e = t.evaluate()?;
         append(&eval_csv, EVAL_HEADER, &eval_row(0, &e))?;
     }
+    let needed = h.stop_after_ok_evals;
+    let mut streak = ok_streak(&read_evals(dir));
+    let mut best = if h.keep_best { best_so_far(dir) } else { None };
     let mut last_saved = t.iteration;
     let mut log = Log::default();
-    while t.iteration < total {
+    let converged = |streak: u32| needed > 0 && streak >= needed;
+    while t.iteration < total && !converged(streak) {
         let stats = t.iterate().map_err(|e| match e {
             TrainError::NotFinite {
                 iteration, what, ..
@@ -97,6 +201,11 @@ pub fn run(
         if it.is_multiple_of(h.eval_every) || it == total {
             let e = t.evaluate()?;
             append(&eval_csv, EVAL_HEADER, &eval_row(it, &e))?;
+            streak = if eval_ok(&e) { streak + 1 } else { 0 };
+            if h.keep_best && best.as_ref().is_none_or(|b| better(&e, b)) {
+                t.save_as(dir, "best")?;
+                best = Some(e.clone());
+            }
             on(Progress::Eval {
                 iteration: it,
                 total,
@@ -104,7 +213,7 @@ pub fn run(
                 elapsed_s: start.elapsed().as_secs_f64(),
             });
         }
-        if it.is_multiple_of(h.checkpoint_every) || it == total {
+        if it.is_multiple_of(h.checkpoint_every) || it == total || converged(streak) {
             t.save(dir)?;
             last_saved = it;
         }
@@ -120,7 +229,15 @@ pub fn run(
             .copied()
             .unwrap_or(0.0),
         eval: t.last_eval.clone(),
+        converged: converged(streak),
+        best,
     })
+}
+
+/// The evaluation of the policy a run kept in `best/`, if any.
+fn best_so_far(dir: &Path) -> Option<EvalSummary> {
+    let ck = dir.join("best");
+    super::train::read_run(&ck).ok()?.progress.last_eval
 }
 
 /// The training log between two rows: update times and the last losses

@@ -609,10 +609,16 @@ impl Trainer {
     /// Writes `dir/checkpoint/` atomically: the new checkpoint is complete in
     /// `checkpoint.new/` before it replaces the old one.
     pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        self.save_as(dir, "checkpoint")
+    }
+
+    /// [`Trainer::save`] into `dir/name` (`best` keeps the best policy by
+    /// evaluation, loadable and resumable like a checkpoint).
+    pub fn save_as(&self, dir: &Path, name: &str) -> Result<(), TrainError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let new = dir.join("checkpoint.new");
-        let cur = dir.join("checkpoint");
-        let old = dir.join("checkpoint.old");
+        let new = dir.join(format!("{name}.new"));
+        let cur = dir.join(name);
+        let old = dir.join(format!("{name}.old"));
         if new.exists() {
             std::fs::remove_dir_all(&new).map_err(io(&new))?;
         }

@@ -964,7 +964,7 @@ fn dynamics(
 }
 
 /// Trainer keys this version knows, with their kind (integer or number).
-pub const TRAIN_INT_KEYS: [&str; 13] = [
+pub const TRAIN_INT_KEYS: [&str; 14] = [
     "seed",
     "iterations",
     "components",
@@ -977,6 +977,7 @@ pub const TRAIN_INT_KEYS: [&str; 13] = [
     "eval_every",
     "eval_starts",
     "checkpoint_every",
+    "stop_after_ok_evals",
     "episode_steps",
 ];
 pub const TRAIN_FLOAT_KEYS: [&str; 16] = [
