@@ -1,0 +1,212 @@
+//! `topocert._native`: the narrow calls the Python package makes into the
+//! library. Each takes plain values and returns JSON text or a tagged
+//! error, so the Python side (`topocert/__init__.py`) owns the Python
+//! types and the library can change behind these few functions. Long work
+//! runs with the GIL released.
+
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use topocert::analysis::{self, Verdict};
+use topocert::certificate::{self, CheckError, CheckOutcome};
+use topocert::spec::{self, LoadOptions, Problem, SpecError};
+
+/// Where a spec comes from: a file, or TOML text named as if from `path`.
+fn load(path: &Path, text: Option<&str>, opts: &LoadOptions) -> Result<Problem, SpecError> {
+    match text {
+        Some(t) => spec::load_bytes(path, t.as_bytes(), opts),
+        None => spec::load(path, opts),
+    }
+}
+
+fn options(
+    cell: Option<f64>,
+    max_cells: Option<u64>,
+    max_vertices: Option<u64>,
+    max_steps: Option<u64>,
+) -> LoadOptions {
+    let d = LoadOptions::default();
+    LoadOptions {
+        cell,
+        cell_budget: max_cells.unwrap_or(d.cell_budget),
+        vertex_budget: max_vertices.unwrap_or(d.vertex_budget),
+        step_budget: max_steps.unwrap_or(d.step_budget),
+    }
+}
+
+/// A spec error as JSON: the message and every problem with its file, line
+/// and key (the CLI's messages).
+fn spec_error(path: &Path, e: &SpecError) -> String {
+    let problems: Vec<_> = e
+        .problems()
+        .iter()
+        .map(|p| {
+            json!({
+                "file": path.display().to_string(),
+                "line": p.line,
+                "key": p.key,
+                "message": p.message,
+                "help": p.help,
+                "text": p.to_string(),
+            })
+        })
+        .collect();
+    json!({"message": e.to_string(), "problems": problems}).to_string()
+}
+
+/// Where X_init or X_goal leaves X_cstr, as the located problems of
+/// `topocert verify` (an `invalid-spec` verdict).
+fn invalid_spec(p: &Problem, a: &analysis::Analysis) -> String {
+    let located: Vec<(&str, String)> = a
+        .outside
+        .iter()
+        .map(|(set, why)| (set.as_str(), why.clone()))
+        .collect();
+    spec_error(&p.source.path, &p.set_error(&located))
+}
+
+/// A spec's summary, or `(False, error)`.
+#[pyfunction]
+#[pyo3(signature = (path, text=None, cell=None, max_cells=None, max_vertices=None, max_steps=None))]
+fn load_spec(
+    py: Python<'_>,
+    path: PathBuf,
+    text: Option<String>,
+    cell: Option<f64>,
+    max_cells: Option<u64>,
+    max_vertices: Option<u64>,
+    max_steps: Option<u64>,
+) -> (bool, String) {
+    let opts = options(cell, max_cells, max_vertices, max_steps);
+    py.detach(|| match load(&path, text.as_deref(), &opts) {
+        Err(e) => (false, spec_error(&path, &e)),
+        Ok(p) => {
+            let obstacles: Vec<_> = p
+                .obstacles
+                .iter()
+                .map(|o| json!({"name": o.name, "kind": o.shape.kind()}))
+                .collect();
+            let summary = json!({
+                "name": p.name,
+                "description": p.description,
+                "path": p.source.path.display().to_string(),
+                "sha256": p.source.sha256,
+                "axes": p.axes,
+                "bounds": [[p.bounds.lo[0], p.bounds.hi[0]], [p.bounds.lo[1], p.bounds.hi[1]]],
+                "cell": p.cell,
+                "footprint_radius": p.footprint_radius,
+                "obstacles": obstacles,
+                "map": p.source.map_path.as_ref().map(|m| m.display().to_string()),
+                "init": p.init.kind(),
+                "goal": p.goal.kind(),
+                "dynamics": p.dynamics.is_some(),
+                "train": p.train.is_some(),
+                "unknown_train_keys": p.train.as_ref().map(|t| t.unknown.clone()).unwrap_or_default(),
+            });
+            (true, summary.to_string())
+        }
+    })
+}
+
+/// The JSON report of `topocert verify --json`, or `(False, error)` for a
+/// spec that does not load or is `invalid-spec`. With `cert`, the
+/// certificate is written there (its spec path relative to it).
+#[pyfunction]
+#[pyo3(signature = (path, text=None, cell=None, max_cells=None, max_vertices=None, max_steps=None, max_classes=64, starts=21, cert=None))]
+#[allow(clippy::too_many_arguments)]
+fn verify(
+    py: Python<'_>,
+    path: PathBuf,
+    text: Option<String>,
+    cell: Option<f64>,
+    max_cells: Option<u64>,
+    max_vertices: Option<u64>,
+    max_steps: Option<u64>,
+    max_classes: usize,
+    starts: usize,
+    cert: Option<PathBuf>,
+) -> PyResult<(bool, String)> {
+    if !(1..=65_536).contains(&max_classes) {
+        return Err(PyValueError::new_err(format!(
+            "max_classes must be in 1..=65536, got {max_classes}"
+        )));
+    }
+    if !(2..=10_000).contains(&starts) {
+        return Err(PyValueError::new_err(format!(
+            "starts must be in 2..=10000, got {starts}"
+        )));
+    }
+    let opts = options(cell, max_cells, max_vertices, max_steps);
+    py.detach(|| {
+        let p = match load(&path, text.as_deref(), &opts) {
+            Ok(p) => p,
+            Err(e) => return Ok((false, spec_error(&path, &e))),
+        };
+        let opts = analysis::Options {
+            max_classes,
+            coarse_starts: starts,
+            ..Default::default()
+        };
+        let mut a = analysis::verify_with(&p, &opts);
+        if a.report.verdict == Verdict::InvalidSpec {
+            return Ok((false, invalid_spec(&p, &a)));
+        }
+        if let Some(c) = &cert {
+            write_certificate(&p, &mut a, c)?;
+        }
+        let report = serde_json::to_string(&a.report)
+            .map_err(|e| PyValueError::new_err(format!("cannot serialize the report: {e}")))?;
+        Ok((true, report))
+    })
+}
+
+/// Writes the certificate next to nothing half-written (a temporary file,
+/// then a rename) and records its path in the report.
+fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> PyResult<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    a.certificate.spec.path = certificate::relative_path(&p.source.path, dir);
+    let text = serde_json::to_string_pretty(&a.certificate)
+        .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
+        + "\n";
+    let name = path
+        .file_name()
+        .ok_or_else(|| PyValueError::new_err(format!("{}: not a file name", path.display())))?;
+    let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            PyOSError::new_err(format!("cannot write {}: {e}", path.display()))
+        })?;
+    a.report.certificate = Some(path.display().to_string());
+    Ok(())
+}
+
+/// `topocert check`: `{"valid": true, "claims": n}` or `{"valid": false,
+/// "claim": id, "why": ...}`; an unreadable certificate or spec raises.
+#[pyfunction]
+fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
+    py.detach(|| match certificate::check_file(&cert) {
+        Ok(CheckOutcome::Valid { claims }) => {
+            Ok(json!({"valid": true, "claims": claims}).to_string())
+        }
+        Ok(CheckOutcome::Invalid { claim, why }) => {
+            Ok(json!({"valid": false, "claim": claim, "why": why}).to_string())
+        }
+        Err(e @ CheckError::Io { .. }) => Err(PyOSError::new_err(e.to_string())),
+        Err(e) => Err(PyValueError::new_err(e.to_string())),
+    })
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(load_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

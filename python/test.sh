@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Builds the Python package into a venv (python/.venv) and runs its tests
+# against the CLI binary that `cargo test --release` built.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=python/.venv
+export PATH="$PWD/$venv/bin:$PATH"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/pip" install -q --disable-pip-version-check "maturin>=1.9,<2" "pytest>=7"
+# no build isolation: the maturin just installed builds it, into target/
+"$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
+test -x target/release/topocert || cargo build --release
+cd python/tests && "../../$venv/bin/python" -m pytest -q .

@@ -1,0 +1,99 @@
+"""topocert from Python: decide before training whether a continuous policy
+can solve a constrained control task, and check the certificate.
+
+    >>> import topocert
+    >>> topocert.verify("specs/ring.toml")["verdict"]
+    'continuous-infeasible'
+
+``spec`` arguments are a path (``str`` or ``os.PathLike``) or TOML text (a
+``str`` with a newline in it; paths have none). Text specs resolve relative
+paths (a ``[map] image``) against the current directory.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, List, Optional, Union
+
+from . import _native
+
+__version__ = _native.__version__
+__all__ = ["SpecError", "verify", "check", "load_spec", "__version__"]
+
+Spec = Union[str, "os.PathLike[str]"]
+
+
+class SpecError(ValueError):
+    """A spec that cannot be analyzed: it does not load, or X_init or X_goal
+    leaves the constraint set (verdict ``invalid-spec``).
+
+    ``problems`` lists every problem found, each a dict with ``file``,
+    ``line``, ``key``, ``message``, ``help`` and ``text`` (the CLI's line).
+    """
+
+    def __init__(self, message: str, problems: List[Dict[str, Any]]):
+        super().__init__(message)
+        self.problems = problems
+
+
+def _source(spec: Spec):
+    """(path, text): a file, or TOML text named ``<text>``."""
+    if isinstance(spec, str) and "\n" in spec:
+        return "<text>.toml", spec
+    return os.fspath(spec), None
+
+
+def _result(ok: bool, payload: str) -> Dict[str, Any]:
+    data = json.loads(payload)
+    if not ok:
+        raise SpecError(data["message"], data["problems"])
+    return data
+
+
+def load_spec(
+    spec: Spec,
+    *,
+    cell: Optional[float] = None,
+    max_cells: Optional[int] = None,
+    max_vertices: Optional[int] = None,
+    max_steps: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Loads and validates a spec; returns its summary (name, axes, bounds,
+    obstacles, the kinds of X_init and X_goal, whether it has ``[dynamics]``
+    and ``[train]``, its sha256). Raises :class:`SpecError`."""
+    path, text = _source(spec)
+    return _result(*_native.load_spec(path, text, cell, max_cells, max_vertices, max_steps))
+
+
+def verify(
+    spec: Spec,
+    *,
+    cert: Optional[Union[str, "os.PathLike[str]"]] = None,
+    cell: Optional[float] = None,
+    max_cells: Optional[int] = None,
+    max_vertices: Optional[int] = None,
+    max_steps: Optional[int] = None,
+    max_classes: int = 64,
+    starts: int = 21,
+) -> Dict[str, Any]:
+    """Verifies a spec, as ``topocert verify --json`` does; returns the report
+    (DESIGN.md's JSON contract) as a dict. With ``cert``, writes the
+    certificate there. Raises :class:`SpecError` for a spec that does not
+    load or is ``invalid-spec``."""
+    path, text = _source(spec)
+    cert_path = None if cert is None else os.fspath(cert)
+    return _result(
+        *_native.verify(
+            path, text, cell, max_cells, max_vertices, max_steps, max_classes, starts, cert_path
+        )
+    )
+
+
+def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
+    """Re-verifies a certificate file from its spec with exact geometry, as
+    ``topocert check`` does: ``{"valid": True, "claims": n}`` or
+    ``{"valid": False, "claim": id, "why": reason}``. Raises ``OSError`` when
+    the certificate or its spec cannot be read, ``ValueError`` when it is not
+    a certificate this version reads."""
+    return json.loads(_native.check(os.fspath(cert)))
