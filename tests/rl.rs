@@ -456,21 +456,30 @@ fn a_run_logs_evaluates_and_checkpoints_on_its_schedule() {
     t.config.hyper.checkpoint_every = 200;
     let dir = tempfile::tempdir().expect("tmp");
     let (mut logs, mut evals) = (Vec::new(), Vec::new());
-    let summary = run(&mut t, dir.path(), &mut |p| match p {
-        Progress::Log {
-            iteration,
-            ms_per_update,
-            ..
-        } => logs.push((iteration, ms_per_update)),
-        Progress::Eval { iteration, .. } => evals.push(iteration),
-    })
-    .expect("run");
+    // on a pool of its own: the other tests of this binary train on the
+    // global pool at the same time, and flush there while they do
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
+    let summary = pool
+        .install(|| {
+            run(&mut t, dir.path(), &mut |p| match p {
+                Progress::Log {
+                    iteration,
+                    ms_per_update,
+                    ..
+                } => logs.push((iteration, ms_per_update)),
+                Progress::Eval { iteration, .. } => evals.push(iteration),
+            })
+        })
+        .expect("run");
     // training flushed subnormals; what runs after it (the verifier, the
     // checker) does not, here or on the pool's threads
     assert!(t.config.hyper.flush_denormals);
     assert!(!topocert::rl::fpu::flushing_denormals());
     assert!(
-        rayon::broadcast(|_| topocert::rl::fpu::flushing_denormals())
+        pool.broadcast(|_| topocert::rl::fpu::flushing_denormals())
             .iter()
             .all(|&f| !f)
     );

@@ -4,6 +4,12 @@
 //! types and the library can change behind these few functions. Long work
 //! runs with the GIL released.
 
+mod env;
+
+mod shipped {
+    include!(concat!(env!("OUT_DIR"), "/shipped.rs"));
+}
+
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use serde_json::json;
@@ -202,11 +208,52 @@ fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
     })
 }
 
+/// The scene of a spec and a trajectory as an `h` x `w` x 3 uint8 array.
+#[pyfunction]
+#[pyo3(signature = (path, text, trail, w=480, h=360))]
+fn scene_rgb<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    text: Option<String>,
+    trail: numpy::PyReadonlyArray2<'py, f64>,
+    w: u32,
+    h: u32,
+) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+    use numpy::PyArrayMethods;
+    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+        return Err(PyValueError::new_err(format!(
+            "frame size {w} x {h} is outside 16..=4096"
+        )));
+    }
+    let p = load(&path, text.as_deref(), &LoadOptions::default())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let pts: Vec<[f64; 2]> = trail
+        .as_array()
+        .rows()
+        .into_iter()
+        .filter(|r| r.len() == 2)
+        .map(|r| [r[0], r[1]])
+        .collect();
+    let rgb = py
+        .detach(|| topocert::render::sweep::scene_rgb(&p, &pts, w, h))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    numpy::PyArray1::from_vec(py, rgb).reshape([h as usize, w as usize, 3])
+}
+
+/// The specs shipped with this version, as (path, TOML text).
+#[pyfunction]
+fn shipped_specs() -> Vec<(&'static str, &'static str)> {
+    shipped::SHIPPED.to_vec()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_spec, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_class::<env::VecSim>()?;
+    m.add_function(wrap_pyfunction!(scene_rgb, m)?)?;
+    m.add_function(wrap_pyfunction!(shipped_specs, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

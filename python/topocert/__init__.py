@@ -19,7 +19,16 @@ from typing import Any, Dict, List, Optional, Union
 from . import _native
 
 __version__ = _native.__version__
-__all__ = ["SpecError", "verify", "check", "load_spec", "__version__"]
+__all__ = [
+    "SpecError",
+    "verify",
+    "check",
+    "load_spec",
+    "make_env",
+    "make_vec_env",
+    "shipped_specs",
+    "__version__",
+]
 
 Spec = Union[str, "os.PathLike[str]"]
 
@@ -97,3 +106,45 @@ def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     the certificate or its spec cannot be read, ``ValueError`` when it is not
     a certificate this version reads."""
     return json.loads(_native.check(os.fspath(cert)))
+
+
+def make_env(spec: Spec, render_mode: Optional[str] = None, reward_mode: str = "train"):
+    """A ``gymnasium.Env`` from a spec with a ``[train]`` section
+    (:mod:`topocert.envs`; needs ``gymnasium``)."""
+    from .envs import make_env as make
+
+    return make(spec, render_mode=render_mode, reward_mode=reward_mode)
+
+
+def make_vec_env(spec: Spec, num_envs: int, reward_mode: str = "train"):
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` environments of a spec,
+    stepped together in Rust (:mod:`topocert.envs`; needs ``gymnasium``)."""
+    from .envs import make_vec_env as make
+
+    return make(spec, num_envs, reward_mode=reward_mode)
+
+
+def shipped_specs() -> Dict[str, str]:
+    """The specs shipped with this version (the repository's ``specs/``,
+    embedded in the extension): ``{"specs/bypass.toml": toml_text, ...}``.
+    Each can be given to :func:`verify` or :func:`make_env` as text."""
+    return dict(_native.shipped_specs())
+
+
+def _register_shipped() -> None:
+    """``gymnasium.make("topocert/Bypass-v0")`` and the like for every
+    shipped spec with a ``[train]`` section."""
+    try:
+        import gymnasium
+    except ImportError:
+        return
+    for path, text in _native.shipped_specs():
+        if "\n[train]" not in text:
+            continue
+        stem = os.path.basename(path)[: -len(".toml")]
+        env_id = "topocert/" + "".join(w.capitalize() for w in stem.split("-")) + "-v0"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="topocert.envs:TopocertEnv", kwargs={"spec": text})
+
+
+_register_shipped()

@@ -8,6 +8,7 @@ use crate::falsify::Outcome;
 use crate::geometry::Pt;
 use crate::spec::Problem;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -70,29 +71,10 @@ fn sweep_body<DB: DrawingBackend>(
     actions(p, views, &bottom)
 }
 
-fn plane<DB: DrawingBackend>(
-    p: &Problem,
-    views: &[PolicyView],
-    area: &DrawingArea<DB, Shift>,
-) -> Result<(), RenderError> {
-    let b = p.bounds;
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "closed-loop trajectories around the critical start",
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc(p.axes[0].as_str())
-        .y_desc(p.axes[1].as_str())
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(draw_err)?;
+type Plane<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The obstacles (filled), X_init and X_goal (outlined) on a chart of the plane.
+fn scene<DB: DrawingBackend>(chart: &mut Plane<'_, DB>, p: &Problem) -> Result<(), RenderError> {
     for o in &p.obstacles {
         for (pts, filled) in outlines(&o.shape) {
             let poly: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
@@ -124,6 +106,69 @@ fn plane<DB: DrawingBackend>(
                 .map_err(draw_err)?;
         }
     }
+    Ok(())
+}
+
+/// The scene with a trajectory (`trail`, ending at the robot's position)
+/// as RGB pixels, `w` x `h`, rows top to bottom: the `rgb_array` frame of
+/// the Gymnasium environments.
+pub fn scene_rgb(p: &Problem, trail: &[Pt], w: u32, h: u32) -> Result<Vec<u8>, RenderError> {
+    crate::render::register_font();
+    let mut buf = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let b = p.bounds;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(8)
+            .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
+            .map_err(draw_err)?;
+        scene(&mut chart, p)?;
+        let line: Vec<(f64, f64)> = trail.iter().map(|q| (q[0], q[1])).collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                line,
+                COLORS[0].stroke_width(2),
+            )))
+            .map_err(draw_err)?;
+        if let Some(q) = trail.last() {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (q[0], q[1]),
+                    5,
+                    COLORS[0].filled(),
+                )))
+                .map_err(draw_err)?;
+        }
+        root.present().map_err(draw_err)?;
+    }
+    Ok(buf)
+}
+
+fn plane<DB: DrawingBackend>(
+    p: &Problem,
+    views: &[PolicyView],
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    let b = p.bounds;
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "closed-loop trajectories around the critical start",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(p.axes[0].as_str())
+        .y_desc(p.axes[1].as_str())
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    scene(&mut chart, p)?;
     for (i, v) in views.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         for (j, (label, pts, ok)) in v.trajectories.iter().enumerate() {

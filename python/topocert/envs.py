@@ -1,0 +1,151 @@
+"""Gymnasium environments from any spec with a ``[train]`` section, stepped
+by topocert's own simulator (the one its trainer, evaluation and falsifier
+use), so what a policy learns here is what ``topocert`` judges.
+
+Observation: the simulator's (``float32``, ``obs_dim`` numbers; DESIGN.md
+and the README give the layout per ``[train] env``). Action: ``act_dim``
+numbers in [-1, 1]. Reward: the simulator's, with the constraint penalty
+from h > -0.1 (``reward_mode="train"``, as topocert trains) or from h > 0
+(``"eval"``). ``info["cost"]`` is Safety-Gymnasium's non-negative per-step
+cost (1.0 where the constraint is violated, h > 0, else 0.0) and
+``info["h"]`` the raw constraint value. ``terminated``: the episode ended by
+failure or by reaching a goal that ends it (nothing to bootstrap past);
+``truncated``: it ran out of steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from . import _native, _source, load_spec
+
+
+def _spaces(sim) -> Tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, (sim.obs_dim,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (sim.act_dim,), np.float32)
+    return obs, act
+
+
+def _start(options: Optional[Dict[str, Any]]):
+    if not options or options.get("start") is None:
+        return None
+    s = [float(v) for v in options["start"]]
+    if len(s) != 2:
+        raise ValueError(f"options['start'] must be a point [x, y], got {options['start']!r}")
+    return s
+
+
+class TopocertEnv(gym.Env):
+    """One environment of a spec. ``reset(seed=..., options={"start": [x, y]})``
+    starts exactly at a point of the plane; without a start, one is drawn
+    from X_init."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, spec, render_mode: Optional[str] = None, reward_mode: str = "train"):
+        self.spec_summary = load_spec(spec)  # raises SpecError with every problem
+        if not self.spec_summary["train"]:
+            raise ValueError(f"{self.spec_summary['path']}: the spec has no [train] section")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        path, text = _source(spec)
+        self._path, self._text = path, text
+        self._sim = _native.VecSim(path, text, 1, reward_mode)
+        self.observation_space, self.action_space = _spaces(self._sim)
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=max(1, round(1.0 / self._sim.dt)))
+        self._trail = []
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        obs = self._sim.reset(0, seed, _start(options))[0]
+        self._trail = [self.position]
+        return obs, {"position": self.position}
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(1, self._sim.act_dim)
+        obs, reward, term, trunc, h, goal, _ = self._sim.step(a, False)
+        self._trail.append(self.position)
+        info = {
+            "cost": float(h[0] > 0.0),
+            "h": float(h[0]),
+            "in_goal": bool(goal[0]),
+            "position": self.position,
+        }
+        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
+
+    @property
+    def position(self) -> np.ndarray:
+        """Where the robot is, in the spec's plane."""
+        return self._sim.positions()[0]
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        trail = np.asarray(self._trail, dtype=np.float64).reshape(-1, 2)
+        return _native.scene_rgb(self._path, self._text, trail, 480, 360)
+
+
+class TopocertVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` environments of a spec, stepped together in Rust (in
+    parallel from 256 on). An environment whose episode ends starts a new
+    one in the same step (``AutoresetMode.SAME_STEP``): its last
+    observation is in ``info["final_obs"]`` where ``info["_final_obs"]``."""
+
+    def __init__(self, spec, num_envs: int, reward_mode: str = "train"):
+        summary = load_spec(spec)
+        if not summary["train"]:
+            raise ValueError(f"{summary['path']}: the spec has no [train] section")
+        path, text = _source(spec)
+        self._sim = _native.VecSim(path, text, int(num_envs), reward_mode)
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(self._sim)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+        self.spec_summary = summary
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        """``seed``: environment j takes stream j of it. ``options["start"]``:
+        one point for every environment, or one per environment."""
+        if seed is not None:
+            self._np_random, _ = gym.utils.seeding.np_random(seed)
+        starts = None if not options else options.get("start")
+        if starts is None:
+            obs = self._sim.reset(None, seed, None)
+        else:
+            pts = np.asarray(starts, dtype=np.float64)
+            if pts.shape == (2,):
+                pts = np.tile(pts, (self.num_envs, 1))
+            if pts.shape != (self.num_envs, 2):
+                raise ValueError(f"options['start'] must be [x, y] or {self.num_envs} of them, got shape {pts.shape}")
+            obs = np.concatenate([self._sim.reset(j, seed, list(pts[j])) for j in range(self.num_envs)])
+        return obs, {}
+
+    def step(self, actions):
+        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, self._sim.act_dim)
+        obs, reward, term, trunc, h, goal, final = self._sim.step(a, True)
+        info: Dict[str, Any] = {"cost": (h > 0.0).astype(np.float64), "h": h, "in_goal": goal}
+        done = term | trunc
+        if done.any():
+            fo = np.empty(self.num_envs, dtype=object)
+            for j in np.flatnonzero(done):
+                fo[j] = final[j]
+            info["final_obs"] = fo
+            info["_final_obs"] = done
+        return obs, reward, term, trunc, info
+
+
+def make_env(spec, render_mode: Optional[str] = None, reward_mode: str = "train") -> TopocertEnv:
+    """A ``gymnasium.Env`` for a spec with a ``[train]`` section."""
+    return TopocertEnv(spec, render_mode=render_mode, reward_mode=reward_mode)
+
+
+def make_vec_env(spec, num_envs: int, reward_mode: str = "train") -> TopocertVectorEnv:
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` environments."""
+    return TopocertVectorEnv(spec, num_envs, reward_mode=reward_mode)
