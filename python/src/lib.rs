@@ -5,6 +5,7 @@
 //! runs with the GIL released.
 
 mod env;
+mod falsify;
 
 mod shipped {
     include!(concat!(env!("OUT_DIR"), "/shipped.rs"));
@@ -254,6 +255,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::VecSim>()?;
     m.add_function(wrap_pyfunction!(scene_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_specs, m)?)?;
+    m.add_function(wrap_pyfunction!(falsify::falsify, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -24,6 +24,7 @@ __all__ = [
     "verify",
     "check",
     "load_spec",
+    "falsify",
     "make_env",
     "make_vec_env",
     "shipped_specs",
@@ -106,6 +107,24 @@ def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     the certificate or its spec cannot be read, ``ValueError`` when it is not
     a certificate this version reads."""
     return json.loads(_native.check(os.fspath(cert)))
+
+
+def falsify(spec: Spec, policy, *, starts: int = 1001, tol: float = 1e-9, modes: int = 1) -> Dict[str, Any]:
+    """Sweeps X_init with a policy trained anywhere and bisects to the starts
+    where it fails, as ``topocert falsify --json`` does.
+
+    ``policy(obs)`` takes an ``n x obs_dim`` float32 array (the observation
+    layout of :func:`make_env`) and returns ``n x 2`` actions in [-1, 1], or
+    ``(actions, modes)`` with one integer mode per row for a bifurcated
+    policy (then pass ``modes`` >= 2 to locate its mode switches). Returns
+    ``{"verdict", "critical_states", "policy": {"pieces": [...]}, ...}``:
+    per piece of X_init the swept starts, the failing starts found (start,
+    time and place of the violation, trajectory, how it was found), the jumps
+    between classes and the mode switches. The verifier runs first, so
+    ``verdict`` says whether a failure must exist (``continuous-infeasible``
+    for a continuous policy)."""
+    path, text = _source(spec)
+    return _result(*_native.falsify(path, text, policy, starts, tol, modes))
 
 
 def make_env(spec: Spec, render_mode: Optional[str] = None, reward_mode: str = "train"):

@@ -31,6 +31,10 @@ pub enum TrainError {
     Checkpoint(String),
     #[error("bad hyper-parameters: {0}")]
     Hyper(String),
+    /// A controller given from outside (a Python callable, an ONNX file)
+    /// failed or answered in the wrong shape.
+    #[error("the policy failed: {0}")]
+    Policy(String),
     #[error(
         "training diverged at iteration {iteration}: {what} is not finite; the last good checkpoint (iteration {kept}) is kept"
     )]

@@ -1,0 +1,143 @@
+//! `topocert._native.falsify`: the falsifier of `topocert falsify` on a
+//! policy given as a Python callable (batched observations in, actions out,
+//! numpy both ways), so a policy trained anywhere can be swept.
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use std::path::{Path, PathBuf};
+use topocert::analysis::{self, Verdict};
+use topocert::confirm::{Examined, examine};
+use topocert::rl::train::{Controller, TrainError};
+use topocert::sim::Sim;
+
+/// A batched Python policy: `policy(obs)` with `obs` an `n x obs_dim`
+/// float32 array returns `n x 2` actions, or `(actions, modes)` with one
+/// integer mode per row (a mixture's gate).
+struct PyPolicy {
+    f: Py<PyAny>,
+    obs_dim: usize,
+}
+
+impl PyPolicy {
+    fn call(&self, obs: &[f32], n: usize) -> PyResult<(Vec<[f64; 2]>, Vec<usize>)> {
+        Python::attach(|py| {
+            let arr = PyArray1::from_slice(py, obs).reshape([n, self.obs_dim])?;
+            let out = self.f.call1(py, (arr,))?;
+            let out = out.bind(py);
+            let (acts, modes) = match out.extract::<(Bound<'_, PyAny>, Bound<'_, PyAny>)>() {
+                Ok((a, m)) => (a, Some(m)),
+                Err(_) => (out.clone(), None),
+            };
+            let np = py.import("numpy")?;
+            let acts = np.call_method1("asarray", (acts, "float64"))?;
+            let acts: PyReadonlyArray2<'_, f64> = acts.extract().map_err(|_| {
+                PyValueError::new_err(format!("the policy must return an array of shape ({n}, 2)"))
+            })?;
+            let view = acts.as_array();
+            if view.shape() != [n, 2] {
+                return Err(PyValueError::new_err(format!(
+                    "the policy returned actions of shape {:?} for {n} observations; expected ({n}, 2)",
+                    view.shape()
+                )));
+            }
+            let a: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
+            if a.iter().flatten().any(|x| !x.is_finite()) {
+                return Err(PyValueError::new_err(
+                    "the policy returned a non-finite action",
+                ));
+            }
+            let modes = match modes {
+                None => vec![0; n],
+                Some(m) => {
+                    let m = np.call_method1("asarray", (m, "int64"))?;
+                    let m: PyReadonlyArray1<'_, i64> = m.extract()?;
+                    let m: Vec<i64> = m.as_array().iter().copied().collect();
+                    if m.len() != n || m.iter().any(|&k| k < 0) {
+                        return Err(PyValueError::new_err(format!(
+                            "the policy must return {n} non-negative modes"
+                        )));
+                    }
+                    m.into_iter().map(|k| k as usize).collect()
+                }
+            };
+            Ok((a, modes))
+        })
+    }
+}
+
+impl Controller for PyPolicy {
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        self.call(obs, n)
+            .map_err(|e| TrainError::Policy(e.to_string()))
+    }
+}
+
+/// Verifies the spec, sweeps `starts` starts of every piece of X_init (and
+/// the critical states) with the policy, bisects between classes to `tol`,
+/// and for `modes` > 1 locates the mode switches. Returns the JSON of
+/// `topocert falsify --json`, or `(False, error)` for a bad spec.
+#[pyfunction]
+#[pyo3(signature = (path, text, policy, starts=1001, tol=1e-9, modes=1))]
+pub fn falsify(
+    py: Python<'_>,
+    path: PathBuf,
+    text: Option<String>,
+    policy: Py<PyAny>,
+    starts: usize,
+    tol: f64,
+    modes: usize,
+) -> PyResult<(bool, String)> {
+    if !(2..=100_000).contains(&starts) {
+        return Err(PyValueError::new_err(format!(
+            "starts must be in 2..=100000, got {starts}"
+        )));
+    }
+    if !(tol > 0.0 && tol < 1.0) {
+        return Err(PyValueError::new_err(format!(
+            "tol must be in (0, 1), got {tol}"
+        )));
+    }
+    let p = match crate::load(&path, text.as_deref(), &Default::default()) {
+        Ok(p) => p,
+        Err(e) => return Ok((false, crate::spec_error(&path, &e))),
+    };
+    let sim = Sim::from_problem(&p).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let ctrl = PyPolicy {
+        f: policy,
+        obs_dim: sim.obs_dim(),
+    };
+    py.detach(|| {
+        let t0 = std::time::Instant::now();
+        let a = analysis::verify(&p);
+        if a.report.verdict == Verdict::InvalidSpec {
+            return Ok((false, crate::invalid_spec(&p, &a)));
+        }
+        let pieces = topocert::falsify::pieces(&p, &a.report).map_err(PyValueError::new_err)?;
+        let who = Examined {
+            ctrl: &ctrl,
+            modes,
+            run: Path::new("python callable"),
+            algo: "python",
+            iteration: 0,
+        };
+        let r = examine(
+            &p,
+            &sim,
+            &a.report.critical_states,
+            &pieces,
+            &who,
+            starts,
+            tol,
+        )
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let doc = serde_json::json!({
+            "spec": path.display().to_string(),
+            "verdict": a.report.verdict.as_str(),
+            "critical_states": a.report.critical_states,
+            "policy": r,
+            "wall_s": t0.elapsed().as_secs_f64(),
+        });
+        Ok((true, doc.to_string()))
+    })
+}
