@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use topocert::geometry::Pt;
-use topocert::sim::{Mode, Sim, State};
+use topocert::sim::{Mode, Sim, State, step_all};
 
 /// What one step of every environment gives.
 type StepArrays<'py> = (
@@ -43,41 +43,6 @@ impl VecSim {
         let rng = &mut self.rngs[i];
         let s = start.unwrap_or_else(|| self.sim.sample_start(rng));
         self.states[i] = self.sim.reset_episode(s, rng);
-    }
-}
-
-/// Steps every environment once with f64 actions (what the library's
-/// rollouts give the simulator, so a replay matches them bit for bit), in
-/// parallel from 256 environments on, in the same order either way.
-fn step_f64(
-    sim: &Sim,
-    states: &mut [State],
-    actions: &[f64],
-    mode: Mode,
-    obs: &mut [f32],
-) -> Vec<topocert::sim::Step> {
-    use rayon::prelude::*;
-    let (od, ad) = (sim.obs_dim(), sim.act_dim());
-    let one = |(i, (s, o)): (usize, (&mut State, &mut [f32]))| {
-        let st = sim.step(s, [actions[i * ad], actions[i * ad + 1]], mode);
-        sim.observe(s, o);
-        st
-    };
-    if states.len() >= 256 {
-        states
-            .par_iter_mut()
-            .zip(obs.par_chunks_mut(od))
-            .enumerate()
-            .with_min_len(64)
-            .map(one)
-            .collect()
-    } else {
-        states
-            .iter_mut()
-            .zip(obs.chunks_mut(od))
-            .enumerate()
-            .map(one)
-            .collect()
     }
 }
 
@@ -219,7 +184,7 @@ impl VecSim {
         let mut obs = vec![0.0f32; n * od];
         let (sim, mode) = (&self.sim, self.mode);
         let states = &mut self.states;
-        let steps = py.detach(|| step_f64(sim, states, &acts, mode, &mut obs));
+        let steps = py.detach(|| step_all(sim, states, &acts, mode, &mut obs));
         let final_obs = obs.clone();
         if autoreset {
             for (i, st) in steps.iter().enumerate() {

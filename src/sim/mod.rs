@@ -213,20 +213,21 @@ impl Sim {
 }
 
 /// Steps every environment once (`actions` row-major, `act_dim` per
-/// environment) and writes each one's next observation; in parallel over
-/// rayon's threads when there are many, with the same results in the same
-/// order either way.
-pub fn step_all(
+/// environment: the trainer's f32, or f64 as the rollouts and the Python
+/// environments give them) and writes each one's next observation; in
+/// parallel over rayon's threads when there are many, with the same
+/// results in the same order either way.
+pub fn step_all<A: Copy + Into<f64> + Sync>(
     sim: &Sim,
     states: &mut [State],
-    actions: &[f32],
+    actions: &[A],
     mode: Mode,
     next_obs: &mut [f32],
 ) -> Vec<Step> {
     use rayon::prelude::*;
     let (od, ad) = (sim.obs_dim(), sim.act_dim());
     let one = |(i, (s, o)): (usize, (&mut State, &mut [f32]))| {
-        let a = [actions[i * ad] as f64, actions[i * ad + 1] as f64];
+        let a = [actions[i * ad].into(), actions[i * ad + 1].into()];
         let st = sim.step(s, a, mode);
         sim.observe(s, o);
         st
