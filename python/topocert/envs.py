@@ -64,18 +64,20 @@ class TopocertEnv(gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         super().reset(seed=seed)
         obs = self._sim.reset(0, seed, _start(options))[0]
-        self._trail = [self.position]
-        return obs, {"position": self.position}
+        position = self.position
+        self._trail = [position]
+        return obs, {"position": position}
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(1, self._sim.act_dim)
         obs, reward, term, trunc, h, goal, _ = self._sim.step(a, False)
-        self._trail.append(self.position)
+        position = self.position
+        self._trail.append(position)
         info = {
             "cost": float(h[0] > 0.0),
             "h": float(h[0]),
             "in_goal": bool(goal[0]),
-            "position": self.position,
+            "position": position,
         }
         return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
 
