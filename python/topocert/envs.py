@@ -86,6 +86,13 @@ class TopocertEnv(gym.Env):
         """Where the robot is, in the spec's plane."""
         return self._sim.positions()[0]
 
+    @property
+    def spec_source(self) -> str:
+        """The spec this environment was made from (its TOML text, or its
+        path), as :func:`topocert.falsify` and :func:`topocert.verify` take
+        it: ``topocert.falsify(env.unwrapped.spec_source, policy)``."""
+        return self._text if self._text is not None else self._path
+
     def render(self):
         if self.render_mode != "rgb_array":
             return None

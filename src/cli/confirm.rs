@@ -10,22 +10,31 @@ use std::time::Instant;
 use topocert::analysis::{self, Analysis, Verdict};
 use topocert::confirm::report::{ConfirmReport, Drawn, pictures, training_curves, verdict_line};
 use topocert::confirm::{Examined, Finding, PolicyResult, examine, summary_lines};
+#[cfg(feature = "onnx")]
+use topocert::falsify::onnx::OnnxPolicy;
 use topocert::falsify::{self, Piece};
 use topocert::rl::run::{Convergence, convergence, read_evals};
-use topocert::rl::train::{Loaded, load_policy, load_policy_on};
+use topocert::rl::train::{Controller, Loaded, load_policy, load_policy_on};
 use topocert::rl::{Algo, Preset};
+use topocert::sim::Sim;
 use topocert::spec::Problem;
 
 #[derive(Parser)]
 #[command(
     about = "Sweep X_init with a trained policy and bisect to the starts where it fails",
-    after_help = "Examples:\n  topocert falsify specs/bypass.toml --policy runs/bypass-sac-s0\n  topocert falsify specs/ring.toml --policy runs/ring-mupo-s0 --starts 2001 --json -\n\nAlong each piece of X_init (the curve itself, or the verifier's witness loop inside a\nregion), N starts are rolled out in closed loop; between neighbouring starts whose\ntrajectories pass an obstacle on different sides, bisection (to 1e-9 of the piece's\nlength) finds a start from which the policy violates a constraint or misses the goal.\nThe verifier's critical states are swept too. Exit codes: 0 a failing start was found,\n1 none was found, 2 bad input."
+    after_help = "Examples:\n  topocert falsify specs/bypass.toml --policy runs/bypass-sac-s0\n  topocert falsify specs/ring.toml --policy runs/ring-mupo-s0 --starts 2001 --json -\n  topocert falsify specs/pillar-point.toml --policy policy.onnx\n\nAlong each piece of X_init (the curve itself, or the verifier's witness loop inside a\nregion), N starts are rolled out in closed loop; between neighbouring starts whose\ntrajectories pass an obstacle on different sides, bisection (to 1e-9 of the piece's\nlength) finds a start from which the policy violates a constraint or misses the goal.\nThe verifier's critical states are swept too. An ONNX policy sees the observation of the\nspec's Gymnasium environment (python/README.md, \"ONNX policies\"). Exit codes: 0 a failing start was found,\n1 none was found, 2 bad input."
 )]
 pub struct FalsifyArgs {
     pub spec: PathBuf,
-    /// Run directory of the policy (or its checkpoint/ folder).
+    /// The policy: a run directory (or its checkpoint/ folder), or an ONNX
+    /// file (`*.onnx`, e.g. from `torch.onnx.export`) that maps an
+    /// `n x obs_dim` float32 observation to `n x 2` actions in [-1, 1],
+    /// optionally with a second output of `n` modes.
     #[arg(long)]
     pub policy: PathBuf,
+    /// Modes of an ONNX policy that has a mode output [default: 2].
+    #[arg(long, value_parser = super::count_in::<1, 64>)]
+    pub modes: Option<usize>,
     /// Starts per piece of X_init (2 to 100,000).
     #[arg(long, default_value_t = 1001, value_parser = super::count_in::<2, 100_000>)]
     pub starts: usize,
@@ -95,23 +104,102 @@ fn examine_loaded(
     n: usize,
     tol: f64,
 ) -> Result<PolicyResult, String> {
-    let policy = Examined {
-        ctrl: &l.agent,
-        modes: l.agent.policy.k,
-        run,
-        algo: l.run.config.algo.name(),
-        iteration: l.run.progress.iteration,
-    };
-    examine(
-        p,
-        &l.sim,
-        &a.report.critical_states,
-        pieces,
-        &policy,
-        n,
-        tol,
-    )
-    .map_err(|e| e.to_string())
+    Swept::Run(l).examine(p, a, pieces, run, n, tol)
+}
+
+/// The policy `falsify` sweeps: a trained run, or an ONNX file.
+enum Swept<'a> {
+    Run(&'a Loaded),
+    #[cfg(feature = "onnx")]
+    Onnx(Box<(Sim, OnnxPolicy, usize)>),
+}
+
+impl Swept<'_> {
+    fn sim(&self) -> &Sim {
+        match self {
+            Swept::Run(l) => &l.sim,
+            #[cfg(feature = "onnx")]
+            Swept::Onnx(o) => &o.0,
+        }
+    }
+
+    fn ctrl(&self) -> &dyn Controller {
+        match self {
+            Swept::Run(l) => &l.agent,
+            #[cfg(feature = "onnx")]
+            Swept::Onnx(o) => &o.1,
+        }
+    }
+
+    fn name(&self) -> &str {
+        match self {
+            Swept::Run(l) => l.run.config.algo.name(),
+            #[cfg(feature = "onnx")]
+            Swept::Onnx(..) => "onnx",
+        }
+    }
+
+    fn examine(
+        &self,
+        p: &Problem,
+        a: &Analysis,
+        pieces: &[Piece],
+        run: &Path,
+        n: usize,
+        tol: f64,
+    ) -> Result<PolicyResult, String> {
+        let (modes, iteration) = match self {
+            Swept::Run(l) => (l.agent.policy.k, l.run.progress.iteration),
+            #[cfg(feature = "onnx")]
+            Swept::Onnx(o) => (o.2, 0),
+        };
+        let policy = Examined {
+            ctrl: self.ctrl(),
+            modes,
+            run,
+            algo: self.name(),
+            iteration,
+        };
+        let critical = &a.report.critical_states;
+        examine(p, self.sim(), critical, pieces, &policy, n, tol).map_err(|e| e.to_string())
+    }
+}
+
+/// The policy of `falsify --policy`: an ONNX file by its extension, else a run.
+fn load_swept<'a>(
+    a: &FalsifyArgs,
+    p: &Problem,
+    run: &'a mut Option<Loaded>,
+) -> Result<Swept<'a>, String> {
+    let onnx = a
+        .policy
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("onnx"));
+    if onnx {
+        #[cfg(feature = "onnx")]
+        {
+            let sim = Sim::from_problem(p).map_err(|e| e.to_string())?;
+            let pol = OnnxPolicy::load(&a.policy, sim.obs_dim(), sim.act_dim())?;
+            let modes = match (pol.has_modes(), a.modes) {
+                (true, m) => m.unwrap_or(2),
+                (false, None | Some(1)) => 1,
+                (false, Some(m)) => {
+                    return Err(format!(
+                        "--modes {m}: {} has no mode output (a second output of n modes)",
+                        a.policy.display()
+                    ));
+                }
+            };
+            return Ok(Swept::Onnx(Box::new((sim, pol, modes))));
+        }
+        #[cfg(not(feature = "onnx"))]
+        return Err("this topocert was built without the \"onnx\" feature".into());
+    }
+    if a.modes.is_some() {
+        return Err("--modes applies to an ONNX policy only; a run knows its modes".into());
+    }
+    let l = load_policy_on(&a.policy, p, a.other_spec).map_err(|e| e.to_string())?;
+    Ok(Swept::Run(run.insert(l)))
 }
 
 fn drawn<'a>(name: &'a str, l: &'a Loaded, result: &'a PolicyResult) -> Drawn<'a> {
@@ -160,25 +248,32 @@ pub fn run_falsify(a: FalsifyArgs) -> FalsifyExit {
         Ok(x) => x,
         Err(()) => return FalsifyExit::BadInput,
     };
-    let l = match load_policy_on(&a.policy, &p, a.other_spec) {
-        Ok(l) => l,
+    let mut run = None;
+    let swept = match load_swept(&a, &p, &mut run) {
+        Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
             return FalsifyExit::BadInput;
         }
     };
     let t0 = Instant::now();
-    let r = match examine_loaded(&p, &analysis, &pieces, &l, &a.policy, a.starts, a.tol) {
+    let r = match swept.examine(&p, &analysis, &pieces, &a.policy, a.starts, a.tol) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
             return FalsifyExit::BadInput;
         }
     };
+    let drawn = Drawn {
+        name: swept.name(),
+        sim: swept.sim(),
+        ctrl: swept.ctrl(),
+        result: &r,
+    };
     if let Some(dir) = &a.out
         && let Err(e) = std::fs::create_dir_all(dir)
             .map_err(|e| e.to_string())
-            .and_then(|_| pictures(&p, &pieces, &[drawn(l.run.config.algo.name(), &l, &r)], dir))
+            .and_then(|_| pictures(&p, &pieces, &[drawn], dir))
     {
         eprintln!("error: {e}");
         return FalsifyExit::BadInput;

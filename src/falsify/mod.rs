@@ -11,6 +11,9 @@
 //! trajectories the angles vary continuously, so such a pair brackets a
 //! start whose trajectory is unsafe, misses the goal, or jumps.
 
+#[cfg(feature = "onnx")]
+pub mod onnx;
+
 use crate::analysis::Report;
 use crate::classes::side_word;
 use crate::geometry::{Pt, dist};
