@@ -6,6 +6,8 @@
 //! 4-connected (open cells that meet only at a corner do not touch, because
 //! the corner belongs to the closed set). `label` does the counting.
 
+pub mod cubical3;
+
 pub use crate::kernel::label;
 
 use crate::geometry::{Aabb, Pt, Winding, winding_number};
