@@ -2,7 +2,7 @@
 """Betti numbers of the bitmaps written by `cargo bench --bench cubical3`,
 computed by GUDHI's cubical complex, timed, and checked against topocert's.
 
-usage: benches/.venv-gudhi/bin/python benches/cubical3_gudhi.py OUTDIR SIZE [REPS] [--topocert JSONL]
+usage: benches/.venv-gudhi/bin/python benches/cubical3_gudhi.py OUTDIR SIZE [REPS] [--topocert JSONL] [--maps NAME...]
 (create the venv: python3 -m venv benches/.venv-gudhi && benches/.venv-gudhi/bin/pip install gudhi numpy)
 
 GUDHI's CubicalComplex takes the bitmap as top-dimensional cells with
@@ -36,6 +36,7 @@ def main():
     ap.add_argument("size", type=int)
     ap.add_argument("reps", type=int, nargs="?", default=3)
     ap.add_argument("--topocert", type=Path, help="the JSON lines of cargo bench --bench cubical3")
+    ap.add_argument("--maps", nargs="+", default=["rooms", "foam", "noise"], help="which bitmaps")
     a = ap.parse_args()
     ours = {}
     if a.topocert:
@@ -44,7 +45,7 @@ def main():
                 d = json.loads(line)
                 ours[d["map"]] = d
     n = a.size
-    for name in ("rooms", "foam", "noise"):
+    for name in a.maps:
         raw = np.fromfile(a.outdir / f"{name}_{n}.u8", dtype=np.uint8)
         # x fastest in the file: numpy's C order puts the last index fastest
         bits = raw.reshape(n, n, n).astype(bool)
