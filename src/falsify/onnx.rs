@@ -2,7 +2,7 @@
 //! [`Controller`], run by tract, so that `topocert falsify --policy
 //! model.onnx` can sweep a policy trained anywhere without Python.
 //!
-//! The contract (python/README.md, "ONNX policies"):
+//! The contract (python/README.md, "ONNX policies on the CLI"):
 //! - one input, `n x obs_dim` float32: the observation of the spec's
 //!   environment, the same as the Gymnasium environment's;
 //! - the first output, `n x act_dim` (float32 or float64): the action in
