@@ -10,6 +10,7 @@
 mod decide;
 mod report;
 mod sets;
+pub mod space3;
 mod stage;
 
 pub use decide::decide_classes;

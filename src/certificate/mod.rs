@@ -3,6 +3,7 @@
 //! spec with exact geometry, never rasterizing it.
 
 pub mod rects;
+pub mod space3;
 pub mod wire;
 
 pub use wire::*;
@@ -57,21 +58,29 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
             source: e,
         }
     })?;
-    let cert: Certificate = serde_json::from_slice(&bytes).map_err(|e| CheckError::Format {
+    /// What every certificate starts with: enough to find its spec.
+    #[derive(serde::Deserialize)]
+    struct Envelope {
+        schema: String,
+        schema_version: u32,
+        spec: SpecRef,
+    }
+    let format = |e: serde_json::Error| CheckError::Format {
         path: path.to_path_buf(),
         why: e.to_string(),
-    })?;
-    if cert.schema != SCHEMA || cert.schema_version != SCHEMA_VERSION {
+    };
+    let env: Envelope = serde_json::from_slice(&bytes).map_err(format)?;
+    if env.schema != SCHEMA || env.schema_version != SCHEMA_VERSION {
         return Err(CheckError::Format {
             path: path.to_path_buf(),
             why: format!(
                 "schema {:?} version {} (this checker reads {SCHEMA:?} version {SCHEMA_VERSION})",
-                cert.schema, cert.schema_version
+                env.schema, env.schema_version
             ),
         });
     }
     let base = path.parent().unwrap_or(Path::new("."));
-    let spec_path = base.join(&cert.spec.path);
+    let spec_path = base.join(&env.spec.path);
     let spec_bytes =
         crate::files::read_bounded(&spec_path, crate::files::MAX_SPEC_BYTES).map_err(|e| {
             CheckError::Io {
@@ -79,7 +88,7 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
                 source: e,
             }
         })?;
-    if spec::sha256_hex(&spec_bytes) != cert.spec.sha256 {
+    if spec::sha256_hex(&spec_bytes) != env.spec.sha256 {
         return Ok(fail(
             "spec",
             format!(
@@ -88,8 +97,16 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
             ),
         ));
     }
-    let problem = spec::load_bytes(&spec_path, &spec_bytes, &LoadOptions::for_check())
+    let problem = spec::load_bytes_any(&spec_path, &spec_bytes, &LoadOptions::for_check())
         .map_err(|e| CheckError::Spec(Box::new(e)))?;
+    let problem = match problem {
+        spec::AnyProblem::Space(p3) => {
+            let cert: space3::Certificate3 = serde_json::from_slice(&bytes).map_err(format)?;
+            return Ok(space3::check3(&p3, &cert));
+        }
+        spec::AnyProblem::Plane(p) => *p,
+    };
+    let cert: Certificate = serde_json::from_slice(&bytes).map_err(format)?;
     if problem.source.map_sha256 != cert.spec.map_sha256 {
         return Ok(fail(
             "spec",

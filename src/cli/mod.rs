@@ -359,3 +359,15 @@ pub fn render_atomic(
     tmp.persist(path)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
+
+/// Draws a three-axis analysis to `path` through a temporary file beside it.
+pub fn render3_atomic(
+    p: &topocert::spec::Problem3,
+    a: &topocert::analysis::space3::Analysis3,
+    path: &Path,
+) -> Result<(), String> {
+    let tmp = Temp::beside(path);
+    topocert::render::slices::render3(p, a, &tmp.0).map_err(|e| e.to_string())?;
+    tmp.persist(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}

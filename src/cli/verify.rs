@@ -116,8 +116,9 @@ pub fn run(a: Args) -> VerifyExit {
         return VerifyExit::BadInput;
     }
     let opts = a.budgets.load_options(a.cell);
-    let problem = match spec::load(&a.spec, &opts) {
-        Ok(p) => p,
+    let problem = match spec::load_any(&a.spec, &opts) {
+        Ok(spec::AnyProblem::Plane(p)) => *p,
+        Ok(spec::AnyProblem::Space(p3)) => return run3(&a, &p3),
         Err(e) => {
             if json_stdout(&a) {
                 out(&spec_error_json(&a.spec, &e));
@@ -215,5 +216,84 @@ fn to_json(r: &analysis::Report) -> String {
     match serde_json::to_string_pretty(r) {
         Ok(s) => s + "\n",
         Err(e) => format!("{{\"error\": \"cannot serialize report: {e}\"}}\n"),
+    }
+}
+
+/// `verify` of a three-axis spec: the same outputs and exit codes.
+fn run3(a: &Args, p: &spec::Problem3) -> VerifyExit {
+    for w in &p.warnings {
+        eprintln!("warning: {}: {w}", a.spec.display());
+    }
+    let mut analysis = analysis::space3::verify3(p);
+    let verdict = analysis.report.verdict;
+    let to_json3 = |r: &analysis::space3::Report3| match serde_json::to_string_pretty(r) {
+        Ok(s) => s + "\n",
+        Err(e) => format!("{{\"error\": \"cannot serialize report: {e}\"}}\n"),
+    };
+    if verdict == Verdict::InvalidSpec {
+        for (set, why) in &analysis.outside {
+            eprintln!(
+                "error: {}: X_{set} is not inside X_cstr: {why}",
+                a.spec.display()
+            );
+        }
+        if json_stdout(a) {
+            out(&to_json3(&analysis.report));
+        }
+        return VerifyExit::BadInput;
+    }
+    if let Some(cert_path) = &a.cert {
+        let dir = cert_path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        analysis.certificate.spec.path = topocert::certificate::relative_path(&a.spec, dir);
+        let text = match serde_json::to_string_pretty(&analysis.certificate) {
+            Ok(t) => t + "\n",
+            Err(e) => {
+                eprintln!("error: cannot serialize the certificate: {e}");
+                return VerifyExit::BadInput;
+            }
+        };
+        if let Err(e) = write_atomic(cert_path, text.as_bytes()) {
+            eprintln!("error: cannot write {}: {e}", cert_path.display());
+            return VerifyExit::BadInput;
+        }
+        analysis.report.certificate = Some(cert_path.display().to_string());
+    }
+    if let Some(pic) = &a.render
+        && let Err(e) = super::render3_atomic(p, &analysis, pic)
+    {
+        eprintln!("error: {e}");
+        return VerifyExit::BadInput;
+    }
+    match a.json.as_deref() {
+        Some("-") => out(&to_json3(&analysis.report)),
+        Some(path) => {
+            if let Err(e) = write_atomic(
+                std::path::Path::new(path),
+                to_json3(&analysis.report).as_bytes(),
+            ) {
+                eprintln!("error: cannot write {path}: {e}");
+                return VerifyExit::BadInput;
+            }
+            out(&analysis.report.human());
+        }
+        None => out(&analysis.report.human()),
+    }
+    if verdict == Verdict::Inconclusive {
+        return VerifyExit::Inconclusive;
+    }
+    match a.policy {
+        Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
+            if !json_stdout(a) {
+                eprintln!(
+                    "policy {pol:?} is ruled out by the verdict {}",
+                    verdict.as_str()
+                );
+            }
+            VerifyExit::RuledOut
+        }
+        _ => VerifyExit::Verdict,
     }
 }

@@ -750,6 +750,49 @@ fn atom_dist(x: &Atom, y: &Atom) -> f64 {
     }
 }
 
+impl Shape {
+    /// The shape moved by `d`.
+    pub fn translated(&self, d: Pt) -> Shape {
+        let mv = |p: &Pt| [p[0] + d[0], p[1] + d[1]];
+        let mvs = |v: &[Pt]| v.iter().map(mv).collect::<Vec<Pt>>();
+        match self {
+            Shape::Point(p) => Shape::Point(mv(p)),
+            Shape::Segment(a, b) => Shape::Segment(mv(a), mv(b)),
+            Shape::Polyline(v) => Shape::Polyline(mvs(v)),
+            Shape::Loop(v) => Shape::Loop(mvs(v)),
+            Shape::Rect {
+                center,
+                size,
+                angle,
+                ..
+            } => Shape::rect(mv(center), *size, *angle),
+            Shape::Disc { center, radius } => Shape::Disc {
+                center: mv(center),
+                radius: *radius,
+            },
+            Shape::Capsule { a, b, radius } => Shape::Capsule {
+                a: mv(a),
+                b: mv(b),
+                radius: *radius,
+            },
+            Shape::Polygon(r) => Shape::Polygon(Region::new(
+                mvs(&r.outer),
+                r.holes.iter().map(|h| mvs(h)).collect(),
+            )),
+            Shape::Annulus {
+                center,
+                inner,
+                outer,
+            } => Shape::Annulus {
+                center: mv(center),
+                inner: *inner,
+                outer: *outer,
+            },
+            Shape::Union(parts) => Shape::Union(parts.iter().map(|s| s.translated(d)).collect()),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,8 @@
 use crate::geometry::{Aabb, Pt, Shape};
 use crate::spec::{OccupancyMap, Problem};
 
+pub mod grid3;
+
 use rayon::prelude::*;
 
 /// A cell's relation to X_cstr.

@@ -13,5 +13,6 @@ pub mod exact;
 pub mod label;
 pub mod model;
 pub mod rows;
+pub mod space3;
 pub mod starts;
 pub mod walls;

@@ -31,9 +31,9 @@ pub(crate) fn draw_err<E: std::fmt::Debug>(e: E) -> RenderError {
 pub(crate) const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
 pub(crate) const INIT: RGBColor = RGBColor(33, 102, 172);
 pub(crate) const GOAL: RGBColor = RGBColor(27, 158, 119);
-const WITNESS: RGBColor = RGBColor(215, 48, 39);
-const MIXED: RGBColor = RGBColor(222, 222, 222);
-const BLOCKED: RGBColor = RGBColor(160, 160, 160);
+pub(crate) const WITNESS: RGBColor = RGBColor(215, 48, 39);
+pub(crate) const MIXED: RGBColor = RGBColor(222, 222, 222);
+pub(crate) const BLOCKED: RGBColor = RGBColor(160, 160, 160);
 
 /// Outline of a shape as closed polygons (regions) or polylines (curves).
 pub(crate) fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
@@ -89,6 +89,7 @@ pub(crate) fn outlines(s: &Shape) -> Vec<(Vec<Pt>, bool)> {
     }
 }
 
+pub mod slices;
 pub mod sweep;
 
 /// Registers the embedded font once.

@@ -5,7 +5,9 @@
 mod error;
 mod map;
 mod raw;
+mod space3;
 mod validate;
+pub use space3::{Extent, Footprint3, Motion, Obstacle3, Problem3, Set3, Source3, Third};
 pub use validate::whole_steps;
 
 pub use error::{SpecError, SpecProblem};
@@ -175,15 +177,53 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     s
 }
 
-/// Reads and validates a spec file.
+/// A validated spec of either kind.
+#[derive(Debug, Clone)]
+pub enum AnyProblem {
+    /// Two axes: everything topocert does.
+    Plane(Box<Problem>),
+    /// Three axes (SPEC-FORMAT.md, "Three axes"): `verify`, `check` and `render`.
+    Space(Box<Problem3>),
+}
+
+/// Reads and validates a two-axis spec file; a three-axis spec is a located
+/// error naming the commands that read it.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Problem, SpecError> {
     let bytes = crate::files::read_bounded(path, crate::files::MAX_SPEC_BYTES)
         .map_err(|e| SpecError::io(path, e))?;
     load_bytes(path, &bytes, opts)
 }
 
-/// Validates spec bytes as if read from `path` (maps resolve relative to it).
+/// Validates two-axis spec bytes as if read from `path` (maps resolve relative to it).
 pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Problem, SpecError> {
+    match load_bytes_any(path, bytes, opts)? {
+        AnyProblem::Plane(p) => Ok(*p),
+        AnyProblem::Space(p) => {
+            let mut probs = error::Problems::new(path, &p.source.text);
+            probs.push(
+                p.source.axes_span.clone(),
+                "space.axes",
+                "this command reads two-axis specs; this spec has three axes",
+                Some("`topocert verify`, `check` and `render` read three-axis specs".into()),
+            );
+            Err(probs.into_error(path))
+        }
+    }
+}
+
+/// Reads and validates a spec file with two or three axes.
+pub fn load_any(path: &Path, opts: &LoadOptions) -> Result<AnyProblem, SpecError> {
+    let bytes = crate::files::read_bounded(path, crate::files::MAX_SPEC_BYTES)
+        .map_err(|e| SpecError::io(path, e))?;
+    load_bytes_any(path, &bytes, opts)
+}
+
+/// Validates spec bytes with two or three axes as if read from `path`.
+pub fn load_bytes_any(
+    path: &Path,
+    bytes: &[u8],
+    opts: &LoadOptions,
+) -> Result<AnyProblem, SpecError> {
     let text = match std::str::from_utf8(bytes) {
         Ok(t) => t.to_string(),
         Err(e) => return Err(SpecError::not_utf8(path, bytes, e.valid_up_to())),

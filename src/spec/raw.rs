@@ -58,8 +58,42 @@ pub struct RawSpec {
 #[serde(deny_unknown_fields)]
 pub struct RawSpace {
     pub axes: Spanned<Vec<Spanned<String>>>,
-    pub bounds: Spanned<Arr<Arr<f64, 2>, 2>>,
-    pub cell: Spanned<f64>,
+    /// Two entries in the plane, three with a third axis (`validate` checks
+    /// that the count matches `axes`).
+    pub bounds: Spanned<Vec<Arr<f64, 2>>>,
+    pub cell: Spanned<RawCell>,
+    /// Three-axis specs: which axis wraps around (at most one).
+    #[serde(default)]
+    pub periodic: Option<Spanned<Vec<bool>>>,
+    /// Three-axis specs: the name of the axis that is time.
+    #[serde(default)]
+    pub time_axis: Option<Spanned<String>>,
+}
+
+/// `space.cell`: one edge for every axis, or one per axis.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum RawCell {
+    One(f64),
+    PerAxis(Vec<f64>),
+}
+
+/// `motion` of an obstacle on a time axis.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMotion {
+    #[serde(default)]
+    pub velocity: Option<P>,
+    #[serde(default)]
+    pub waypoints: Option<Spanned<Vec<Arr<f64, 3>>>>,
+}
+
+/// `heading` of X_init / X_goal on a heading axis: `"any"` or `[lo, hi]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum RawHeading {
+    Word(String),
+    Interval(Arr<f64, 2>),
 }
 
 #[derive(Debug, Deserialize)]
@@ -68,6 +102,12 @@ pub struct RawFootprint {
     pub kind: Spanned<String>,
     #[serde(default)]
     pub radius: Option<Spanned<f64>>,
+    /// `rect`: its size at heading 0, centred on the reference point.
+    #[serde(default)]
+    pub size: Option<P>,
+    /// `polygon`: its vertices at heading 0 about the reference point.
+    #[serde(default)]
+    pub points: Option<Spanned<Vec<Arr<f64, 2>>>>,
 }
 
 /// An obstacle: an optional name plus the keys of a shape.
@@ -101,6 +141,12 @@ pub struct RawObstacle {
     pub outer: Option<Spanned<f64>>,
     #[serde(default)]
     pub parts: Option<Spanned<Vec<Spanned<RawShape>>>>,
+    /// Time axis only: how the obstacle moves.
+    #[serde(default)]
+    pub motion: Option<Spanned<RawMotion>>,
+    /// Time axis only: the closed interval of times the obstacle exists.
+    #[serde(default)]
+    pub exists: Option<Spanned<Arr<f64, 2>>>,
 }
 
 /// A shape: one struct with every shape key optional; validation checks
@@ -133,10 +179,17 @@ pub struct RawShape {
     pub outer: Option<Spanned<f64>>,
     #[serde(default)]
     pub parts: Option<Spanned<Vec<Spanned<RawShape>>>>,
+    /// `[init]` / `[goal]` on a time axis: the slice the set lies in.
+    #[serde(default)]
+    pub at_time: Option<Spanned<f64>>,
+    /// `[init]` / `[goal]` on a heading axis: `"any"` or `[lo, hi]`.
+    #[serde(default)]
+    pub heading: Option<Spanned<RawHeading>>,
 }
 
 impl RawObstacle {
-    /// The shape keys of an obstacle, without its name.
+    /// The shape keys of an obstacle, without its name (and without its
+    /// motion, which the three-axis validation takes first).
     pub fn into_shape(self) -> (Option<Spanned<String>>, RawShape) {
         (
             self.name,
@@ -154,6 +207,8 @@ impl RawObstacle {
                 inner: self.inner,
                 outer: self.outer,
                 parts: self.parts,
+                at_time: None,
+                heading: None,
             },
         )
     }

@@ -3,8 +3,10 @@
 
 use super::error::Problems;
 use super::map::{OccupancyMap, classify, decode_pgm};
-use super::raw::{Arr, P, RawShape, RawSpec};
-use super::{Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv};
+use super::raw::{Arr, P, RawCell, RawShape, RawSpec};
+use super::{
+    AnyProblem, Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv,
+};
 use crate::geometry::{Aabb, Pt, Region, Shape};
 use geo::Validation;
 use std::path::Path;
@@ -15,7 +17,7 @@ pub(super) fn validate(
     text: String,
     sha256: String,
     opts: &LoadOptions,
-) -> Result<Problem, SpecError> {
+) -> Result<AnyProblem, SpecError> {
     let mut probs = Problems::new(path, &text);
     let raw: RawSpec = match toml::from_str(&text) {
         Ok(r) => r,
@@ -55,6 +57,12 @@ pub(super) fn validate(
         );
     }
 
+    if raw.space.get_ref().axes.get_ref().len() == 3 {
+        return super::space3::validate3(path, text, sha256, opts, raw, probs)
+            .map(|p| AnyProblem::Space(Box::new(p)));
+    }
+    plane_only_keys(&raw, &mut probs);
+
     // [space]
     let space = raw.space.get_ref();
     let axes: Vec<String> = space
@@ -67,7 +75,7 @@ pub(super) fn validate(
         probs.add(
             space.axes.span(),
             "space.axes",
-            "axes must be exactly two distinct, non-empty names",
+            "axes must be two (or three) distinct, non-empty names",
         );
     }
     let axes2 = [
@@ -75,7 +83,17 @@ pub(super) fn validate(
         axes.get(1).cloned().unwrap_or_else(|| "a1".into()),
     ];
     let bb = space.bounds.get_ref();
-    let mut bounds_ok = true;
+    let mut bounds_ok = bb.len() == 2;
+    if !bounds_ok {
+        probs.add(
+            space.bounds.span(),
+            "space.bounds",
+            format!(
+                "bounds must have one [min, max] per axis: 2 for a two-axis space, got {}",
+                bb.len()
+            ),
+        );
+    }
     for (k, r) in bb.iter().enumerate() {
         if !(r[0].is_finite() && r[1].is_finite()) || r[0] >= r[1] {
             probs.add(
@@ -89,8 +107,23 @@ pub(super) fn validate(
             bounds_ok = false;
         }
     }
-    let bounds = Aabb::new([bb[0][0], bb[1][0]], [bb[0][1], bb[1][1]]);
-    let cell = opts.cell.unwrap_or(*space.cell.get_ref());
+    let bounds = if bounds_ok {
+        Aabb::new([bb[0][0], bb[1][0]], [bb[0][1], bb[1][1]])
+    } else {
+        Aabb::new([0.0, 0.0], [1.0, 1.0])
+    };
+    let cell = match (opts.cell, space.cell.get_ref()) {
+        (Some(c), _) => c,
+        (None, RawCell::One(c)) => *c,
+        (None, RawCell::PerAxis(_)) => {
+            probs.add(
+                space.cell.span(),
+                "space.cell",
+                "a two-axis space takes one cell edge (a list of edges is for three axes)",
+            );
+            1.0
+        }
+    };
     if !(cell.is_finite() && cell > 0.0) {
         probs.add(
             space.cell.span(),
@@ -372,7 +405,7 @@ pub(super) fn validate(
     let (Some(init), Some(goal)) = (init, goal) else {
         return Err(probs.into_error(path));
     };
-    Ok(Problem {
+    Ok(AnyProblem::Plane(Box::new(Problem {
         name,
         description: raw.description.map(|d| d.into_inner()),
         axes: axes2,
@@ -396,7 +429,85 @@ pub(super) fn validate(
             obstacle_spans,
             cell_span: space.cell.span(),
         },
-    })
+    })))
+}
+
+/// The keys of a three-axis spec, each a located error in a two-axis one.
+fn plane_only_keys(raw: &RawSpec, probs: &mut Problems) {
+    let help = || Some("these keys need three axes: SPEC-FORMAT.md, \"Three axes\"".to_string());
+    let space = raw.space.get_ref();
+    if let Some(p) = &space.periodic {
+        probs.push(
+            p.span(),
+            "space.periodic",
+            "`periodic` needs a three-axis space",
+            help(),
+        );
+    }
+    if let Some(t) = &space.time_axis {
+        probs.push(
+            t.span(),
+            "space.time_axis",
+            "`time_axis` needs a three-axis space",
+            help(),
+        );
+    }
+    for (i, ob) in raw.obstacles.iter().enumerate() {
+        let ob = ob.get_ref();
+        if let Some(m) = &ob.motion {
+            probs.push(
+                m.span(),
+                &format!("obstacles[{i}].motion"),
+                "`motion` needs a time axis",
+                help(),
+            );
+        }
+        if let Some(e) = &ob.exists {
+            probs.push(
+                e.span(),
+                &format!("obstacles[{i}].exists"),
+                "`exists` needs a time axis",
+                help(),
+            );
+        }
+    }
+    for (key, set) in [("init", raw.init.get_ref()), ("goal", raw.goal.get_ref())] {
+        if let Some(t) = &set.at_time {
+            probs.push(
+                t.span(),
+                &format!("{key}.at_time"),
+                "`at_time` needs a time axis",
+                help(),
+            );
+        }
+        if let Some(h) = &set.heading {
+            probs.push(
+                h.span(),
+                &format!("{key}.heading"),
+                "`heading` needs a heading axis",
+                help(),
+            );
+        }
+    }
+    if let Some(fp) = &raw.footprint {
+        let fp = fp.get_ref();
+        if let Some(s) = &fp.size {
+            probs.push(
+                s.span(),
+                "footprint.size",
+                "a rect footprint needs a three-axis space",
+                help(),
+            );
+        }
+        if let Some(s) = &fp.points {
+            probs.push(
+                s.span(),
+                "footprint.points",
+                "a polygon footprint needs a three-axis space",
+                help(),
+            );
+        }
+    }
 }
 
 /// The key a TOML/serde error is about: the path of the innermost value
@@ -509,7 +620,7 @@ fn present_keys(r: &RawShape) -> Vec<(&'static str, std::ops::Range<usize>)> {
     v
 }
 
-fn finite_pt(p: &P, key: &str, probs: &mut Problems) -> Option<Pt> {
+pub(super) fn finite_pt(p: &P, key: &str, probs: &mut Problems) -> Option<Pt> {
     let v = p.get_ref().0;
     if v.iter().all(|x| x.is_finite()) {
         Some(v)
@@ -526,7 +637,7 @@ fn finite_pt(p: &P, key: &str, probs: &mut Problems) -> Option<Pt> {
     }
 }
 
-fn finite_pts(
+pub(super) fn finite_pts(
     p: &Spanned<Vec<Arr<f64, 2>>>,
     key: &str,
     min: usize,
@@ -552,7 +663,7 @@ fn finite_pts(
     Some(v.clone())
 }
 
-fn positive(v: &Spanned<f64>, key: &str, probs: &mut Problems) -> Option<f64> {
+pub(super) fn positive(v: &Spanned<f64>, key: &str, probs: &mut Problems) -> Option<f64> {
     let x = *v.get_ref();
     if x.is_finite() && x > 0.0 {
         Some(x)
@@ -752,6 +863,19 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             let mut out = Vec::new();
             let mut all = true;
             for (i, p) in parts.get_ref().iter().enumerate() {
+                let part = p.get_ref();
+                for (k2, sp) in [
+                    ("at_time", part.at_time.as_ref().map(|t| t.span())),
+                    ("heading", part.heading.as_ref().map(|h| h.span())),
+                ] {
+                    if let Some(sp) = sp {
+                        probs.add(
+                            sp,
+                            &format!("{key}.parts[{i}].{k2}"),
+                            format!("`{k2}` belongs on the [init] / [goal] table, not on a part"),
+                        );
+                    }
+                }
                 match shape(p.get_ref(), &format!("{key}.parts[{i}]"), probs) {
                     Some(s) => out.push(s),
                     None => all = false,
@@ -1088,7 +1212,7 @@ fn fmt_num(x: f64) -> String {
 type RawPoints = Option<Spanned<Vec<Arr<f64, 2>>>>;
 
 /// Vertices of a raw shape: its points, its holes' points, its parts'.
-fn vertices(
+pub(super) fn vertices(
     points: &RawPoints,
     holes: &Option<Spanned<Vec<Vec<Arr<f64, 2>>>>>,
     parts: &Option<Spanned<Vec<Spanned<RawShape>>>>,

@@ -1,0 +1,236 @@
+//! Certificates of three-axis specs: the same envelope as the plane's
+//! (schema, spec by path and sha256, verdict, reason, required_modes,
+//! tolerance), with the claims of THEOREMS.md §8. [`check3`] re-verifies
+//! each claim with the kernel's exact predicates (`kernel::space3`), never
+//! a grid, and ties the verdict to what the claims prove.
+
+use super::{CheckOutcome, ReasonKind, Set, SpecRef, Verdict, fail, modes_of, unproved};
+use crate::kernel::space3::{self as k3, P3};
+use crate::spec::{Extent, Problem3};
+use serde::{Deserialize, Serialize};
+
+/// One claim about a three-axis spec and the data that proves it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Claim3 {
+    /// X_init / X_goal (its shape times its extent of the third axis) lies
+    /// certainly in X_cstr: re-checked by a box cover.
+    InsideCstr { id: String, set: Set },
+    /// X_init is noncontractible in X_cstr: `loop` (vertices `[x, y,
+    /// heading]`, closed) lies in X_init and X_cstr and has heading degree
+    /// `degree` != 0 around the circle.
+    HeadingLoop {
+        id: String,
+        #[serde(rename = "loop")]
+        loop_pts: Vec<P3>,
+        degree: i64,
+    },
+    /// X_init is noncontractible in X_cstr: `loop` in the slice
+    /// `t = at_time` lies in X_init and X_cstr and winds `winding` != 0
+    /// times around `point`; `sigma` (vertices `[x, y, t]`) rises strictly
+    /// in time through (point, at_time), lies in X_viol and starts and ends
+    /// outside the open box, so it links the loop.
+    LinkingLoop {
+        id: String,
+        #[serde(rename = "loop")]
+        loop_pts: Vec<[f64; 2]>,
+        at_time: f64,
+        point: [f64; 2],
+        winding: i64,
+        sigma: Vec<P3>,
+    },
+    /// The set is convex in (x, y, third) (a convex shape times a slice, a
+    /// heading interval or the whole time axis) and so contractible; with
+    /// its `inside-cstr` claim, contractible in X_cstr.
+    Convex { id: String, set: Set },
+    /// X_init (a time slice) is contractible in X_cstr: its tube up to
+    /// `lift_time` and a convex cover of it at `lift_time` lie in X_cstr.
+    Lifted {
+        id: String,
+        set: Set,
+        lift_time: f64,
+    },
+}
+
+impl Claim3 {
+    pub fn id(&self) -> &str {
+        match self {
+            Claim3::InsideCstr { id, .. }
+            | Claim3::HeadingLoop { id, .. }
+            | Claim3::LinkingLoop { id, .. }
+            | Claim3::Convex { id, .. }
+            | Claim3::Lifted { id, .. } => id,
+        }
+    }
+}
+
+/// A three-axis certificate: the envelope of [`super::Certificate`] with
+/// [`Claim3`] claims and `axes = 3`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Certificate3 {
+    pub schema: String,
+    pub schema_version: u32,
+    pub tool_version: String,
+    /// Always 3: says which claims a reader should expect.
+    pub axes: u32,
+    pub spec: SpecRef,
+    pub verdict: String,
+    pub reason: Option<String>,
+    pub required_modes: Option<u32>,
+    pub tolerance: f64,
+    pub claims: Vec<Claim3>,
+}
+
+/// Checks one claim from the spec. `Err` says why it fails.
+pub fn check_claim3(p: &Problem3, c: &Claim3) -> Result<(), String> {
+    match c {
+        Claim3::InsideCstr { set, .. } => {
+            let s = p.set(*set);
+            k3::set_inside(p, &s.shape, s.extent).map_err(|e| format!("X_{set}: {e}"))
+        }
+        Claim3::HeadingLoop {
+            loop_pts, degree, ..
+        } => {
+            let d = k3::check_heading_loop(p, loop_pts)?;
+            if d != *degree {
+                return Err(format!("the loop has heading degree {d}, not {degree}"));
+            }
+            Ok(())
+        }
+        Claim3::LinkingLoop {
+            loop_pts,
+            at_time,
+            point,
+            winding,
+            sigma,
+            ..
+        } => k3::check_linking(p, loop_pts, *at_time, *point, *winding, sigma),
+        Claim3::Convex { set, .. } => {
+            let s = p.set(*set);
+            if k3::set_is_convex(p, &s.shape, s.extent) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "X_{set} (a {} times {}) is not convex in the chart",
+                    s.shape.kind(),
+                    extent_words(s.extent)
+                ))
+            }
+        }
+        Claim3::Lifted { set, lift_time, .. } => {
+            if *set != Set::Init {
+                return Err("only X_init is lifted".into());
+            }
+            k3::check_lift(p, *lift_time)
+        }
+    }
+}
+
+fn extent_words(e: Extent) -> String {
+    match e {
+        Extent::Whole => "the whole third axis".into(),
+        Extent::At(t) => format!("the slice {t}"),
+        Extent::Interval([a, b]) => format!("[{a}, {b}]"),
+    }
+}
+
+/// What the checked claims of a three-axis certificate prove.
+fn proven3(cert: &Certificate3) -> Option<ReasonKind> {
+    let has = |f: &dyn Fn(&Claim3) -> bool| cert.claims.iter().any(f);
+    let inside = |s: Set| has(&|c| matches!(c, Claim3::InsideCstr { set, .. } if *set == s));
+    let init_noncontractible =
+        has(&|c| matches!(c, Claim3::HeadingLoop { .. } | Claim3::LinkingLoop { .. }));
+    let goal_contractible = has(&|c| matches!(c, Claim3::Convex { set: Set::Goal, .. }));
+    (inside(Set::Init) && inside(Set::Goal) && init_noncontractible && goal_contractible)
+        .then_some(ReasonKind::Theorem2)
+}
+
+/// Checks every claim of `cert` against `p`, and that the verdict, reason
+/// and `required_modes` are exactly what the claims prove.
+pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
+    if cert.axes != 3 {
+        return fail(
+            "axes",
+            format!("a three-axis spec, but axes = {}", cert.axes),
+        );
+    }
+    if !(cert.tolerance.is_finite() && cert.tolerance >= p.tolerance() * (1.0 - 1e-12)) {
+        return fail(
+            "tolerance",
+            format!(
+                "tolerance {} is below this spec's {}",
+                cert.tolerance,
+                p.tolerance()
+            ),
+        );
+    }
+    for c in &cert.claims {
+        if let Err(why) = check_claim3(p, c) {
+            return fail(c.id(), why);
+        }
+    }
+    let Some(verdict) = Verdict::parse(&cert.verdict) else {
+        return fail("verdict", format!("unknown verdict {:?}", cert.verdict));
+    };
+    let reason = match cert.reason.as_deref().map(|r| (r, ReasonKind::parse(r))) {
+        None => None,
+        Some((_, Some(r))) => Some(r),
+        Some((r, None)) => return fail("verdict", format!("unknown reason {r:?}")),
+    };
+    let want = match proven3(cert) {
+        Some(r) => {
+            if verdict != Verdict::ContinuousInfeasible || reason != Some(r) {
+                return fail(
+                    "verdict",
+                    format!(
+                        "the claims prove continuous-infeasible (theorem-2), not {:?} with reason {:?}",
+                        cert.verdict, cert.reason
+                    ),
+                );
+            }
+            verdict
+        }
+        None if verdict == Verdict::InvalidSpec => {
+            let outside = [Set::Init, Set::Goal].iter().any(|&s| {
+                let set = p.set(s);
+                k3::set_inside(p, &set.shape, set.extent).is_err()
+            });
+            if !outside {
+                return fail(
+                    "verdict",
+                    "invalid-spec, but X_init and X_goal both lie inside X_cstr",
+                );
+            }
+            if cert.required_modes.is_some() || reason != Some(ReasonKind::Overlap) {
+                return fail(
+                    "verdict",
+                    "invalid-spec has reason \"overlap\" and no required_modes",
+                );
+            }
+            return CheckOutcome::Valid {
+                claims: cert.claims.len(),
+            };
+        }
+        None => {
+            if let Err(why) = unproved(verdict, reason, &[]) {
+                return fail("verdict", why);
+            }
+            verdict
+        }
+    };
+    if cert.required_modes != modes_of(want) {
+        return fail(
+            "verdict",
+            format!(
+                "{} implies required_modes {:?}, not {:?}",
+                want.as_str(),
+                modes_of(want),
+                cert.required_modes
+            ),
+        );
+    }
+    CheckOutcome::Valid {
+        claims: cert.claims.len(),
+    }
+}

@@ -1,0 +1,106 @@
+//! The three-axis grid: every closed cell of (x, y, third) is `Free`,
+//! `Blocked` or `Mixed`, decided by the kernel's conservative sweeps
+//! (`kernel::space3`): a moving obstacle over the cell's time interval, a
+//! rotating footprint over its heading interval. The cells tile the box
+//! exactly (edges are the extent over the count), so a periodic heading
+//! axis closes up; its Betti numbers come from `topology::cubical3`.
+
+use super::{Cstr, cells_along};
+use crate::kernel::space3::{Box3, box_is_free, box_violation};
+use crate::spec::{Problem3, Third};
+use crate::topology::cubical3::{Betti3, Bitmap3, betti3};
+use rayon::prelude::*;
+
+/// A three-valued grid over a three-axis box, x fastest.
+#[derive(Debug, Clone)]
+pub struct Grid3 {
+    pub n: [usize; 3],
+    pub lo: [f64; 3],
+    /// Cell edges: the extent of each axis over its cell count.
+    pub h: [f64; 3],
+    pub periodic: bool,
+    cells: Vec<Cstr>,
+}
+
+impl Grid3 {
+    /// The closed box of cell (i, j, k).
+    pub fn cell_box(&self, i: usize, j: usize, k: usize) -> Box3 {
+        let idx = [i, j, k];
+        Box3::new(
+            std::array::from_fn(|a| self.lo[a] + idx[a] as f64 * self.h[a]),
+            std::array::from_fn(|a| self.lo[a] + (idx[a] + 1) as f64 * self.h[a]),
+        )
+    }
+
+    pub fn cstr(&self, i: usize, j: usize, k: usize) -> Cstr {
+        self.cells[i + self.n[0] * (j + self.n[1] * k)]
+    }
+
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Cells [free, mixed, blocked].
+    pub fn counts(&self) -> [usize; 3] {
+        let mut c = [0; 3];
+        for v in &self.cells {
+            c[*v as usize] += 1;
+        }
+        c
+    }
+
+    /// b0, b1, b2 of the union of the closed non-`Blocked` cells: the outer
+    /// approximation of X_cstr, as in the plane.
+    pub fn betti(&self) -> Betti3 {
+        let bits = self.cells.iter().map(|c| *c != Cstr::Blocked).collect();
+        match Bitmap3::new(self.n, [false, false, self.periodic], bits) {
+            Ok(m) => betti3(&m),
+            // the budget and the period's cell count keep this unreachable;
+            // report an empty set rather than panic
+            Err(_) => Betti3 {
+                b0: 0,
+                b1: 0,
+                b2: 0,
+            },
+        }
+    }
+}
+
+/// Rasterizes the problem: in parallel over cells, each one decided by
+/// [`box_is_free`] and [`box_violation`].
+pub fn rasterize3(p: &Problem3) -> Grid3 {
+    let mut n: [usize; 3] = std::array::from_fn(|a| cells_along(p.hi[a] - p.lo[a], p.cell[a]));
+    let periodic = p.third == Third::Heading;
+    if periodic {
+        // a circle of fewer than 3 cells wraps onto itself
+        n[2] = n[2].max(3);
+    }
+    let h: [f64; 3] = std::array::from_fn(|a| (p.hi[a] - p.lo[a]) / n[a] as f64);
+    let mut g = Grid3 {
+        n,
+        lo: p.lo,
+        h,
+        periodic,
+        cells: Vec::new(),
+    };
+    let total = n[0] * n[1] * n[2];
+    g.cells = (0..total)
+        .into_par_iter()
+        .map(|c| {
+            let (i, j, k) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
+            let b = g.cell_box(i, j, k);
+            if box_is_free(p, &b) {
+                Cstr::Free
+            } else if box_violation(p, &b).is_some() {
+                Cstr::Blocked
+            } else {
+                Cstr::Mixed
+            }
+        })
+        .collect();
+    g
+}

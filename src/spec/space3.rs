@@ -1,0 +1,801 @@
+//! Three-axis specs (SPEC-FORMAT.md, "Three axes"): the plane times a
+//! heading circle (x, y, theta) or times time (x, y, t). Obstacles stay 2-D
+//! shapes in the first two axes; on a time axis they move and may exist for
+//! an interval only, on a heading axis a rect or polygon footprint rotates
+//! with the heading. Validation collects every problem, located, as the
+//! plane's does.
+
+use super::error::Problems;
+use super::raw::{RawCell, RawHeading, RawSpec};
+use super::validate::{finite_pt, finite_pts, positive, shape, vertices};
+use super::{LoadOptions, SpecError};
+use crate::geometry::{Aabb, Pt, Region, Shape};
+use geo::Validation;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// What the third axis is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Third {
+    /// A heading on the circle: the axis is periodic with period `hi - lo`.
+    Heading,
+    /// Time: obstacles may move along it.
+    Time,
+}
+
+/// The robot's footprint at heading 0, about its reference point.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Footprint3 {
+    Point,
+    Disc(f64),
+    /// A simple polygon; `rotates` on a heading axis.
+    Polygon {
+        pts: Vec<Pt>,
+        rotates: bool,
+    },
+}
+
+impl Footprint3 {
+    /// The largest distance of a footprint point from the reference point.
+    pub fn reach(&self) -> f64 {
+        match self {
+            Footprint3::Point => 0.0,
+            Footprint3::Disc(r) => *r,
+            Footprint3::Polygon { pts, .. } => {
+                pts.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max)
+            }
+        }
+    }
+}
+
+/// How an obstacle moves along a time axis. The shape as written is its
+/// place at t = 0 (`velocity`), or at the first waypoint's time
+/// (`waypoints`, which move its reference by `w(t) - w(t_first)` and hold it
+/// still before the first and after the last waypoint).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Motion {
+    Fixed,
+    Velocity(Pt),
+    /// `[t, x, y]`, times strictly increasing.
+    Waypoints(Vec<[f64; 3]>),
+}
+
+impl Motion {
+    /// The displacement of the shape at time `t`.
+    pub fn offset(&self, t: f64) -> Pt {
+        match self {
+            Motion::Fixed => [0.0, 0.0],
+            Motion::Velocity(v) => [v[0] * t, v[1] * t],
+            Motion::Waypoints(w) => {
+                let first = w[0];
+                let at = |k: usize| [w[k][1] - first[1], w[k][2] - first[2]];
+                if t <= w[0][0] {
+                    return [0.0, 0.0];
+                }
+                let last = w.len() - 1;
+                if t >= w[last][0] {
+                    return at(last);
+                }
+                let k = w.partition_point(|q| q[0] <= t) - 1;
+                let s = (t - w[k][0]) / (w[k + 1][0] - w[k][0]);
+                let (a, b) = (at(k), at(k + 1));
+                [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]
+            }
+        }
+    }
+
+    /// The times strictly inside (a, b) where the motion changes velocity.
+    pub fn breaks(&self, a: f64, b: f64) -> Vec<f64> {
+        match self {
+            Motion::Waypoints(w) => w.iter().map(|q| q[0]).filter(|&t| a < t && t < b).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// The closed box holding every offset for t in [a, b]: the path is
+    /// piecewise linear, so its ends and breaks span it.
+    pub fn offset_box(&self, a: f64, b: f64) -> Aabb {
+        let mut bb = Aabb::empty();
+        bb.add(self.offset(a));
+        bb.add(self.offset(b));
+        for t in self.breaks(a, b) {
+            bb.add(self.offset(t));
+        }
+        bb
+    }
+}
+
+/// An obstacle of a three-axis spec.
+#[derive(Debug, Clone)]
+pub struct Obstacle3 {
+    pub name: String,
+    pub shape: Shape,
+    pub motion: Motion,
+    /// The closed interval of times it exists (time axis only); always when `None`.
+    pub exists: Option<[f64; 2]>,
+}
+
+impl Obstacle3 {
+    /// The part of [a, b] in which the obstacle exists, if any.
+    pub fn alive(&self, a: f64, b: f64) -> Option<[f64; 2]> {
+        match self.exists {
+            None => Some([a, b]),
+            Some([e0, e1]) => {
+                let (lo, hi) = (a.max(e0), b.min(e1));
+                (lo <= hi).then_some([lo, hi])
+            }
+        }
+    }
+
+    /// Does it exist for all of [a, b]?
+    pub fn alive_throughout(&self, a: f64, b: f64) -> bool {
+        self.exists.is_none_or(|[e0, e1]| e0 <= a && b <= e1)
+    }
+}
+
+/// The third-axis part of X_init or X_goal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Extent {
+    /// The whole third axis (`heading = "any"`, or no key).
+    Whole,
+    /// One time slice (`at_time`).
+    At(f64),
+    /// A closed heading interval (`heading = [lo, hi]`).
+    Interval([f64; 2]),
+}
+
+/// X_init or X_goal: a 2-D shape times an extent of the third axis.
+#[derive(Debug, Clone)]
+pub struct Set3 {
+    pub shape: Shape,
+    pub extent: Extent,
+}
+
+/// A validated three-axis problem.
+#[derive(Debug, Clone)]
+pub struct Problem3 {
+    pub name: String,
+    pub description: Option<String>,
+    pub axes: [String; 3],
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub cell: [f64; 3],
+    pub third: Third,
+    pub footprint: Footprint3,
+    pub obstacles: Vec<Obstacle3>,
+    pub init: Set3,
+    pub goal: Set3,
+    /// `[dynamics]` was given: the class analysis does not cover three axes.
+    pub has_dynamics: bool,
+    /// Things the user should know that are not errors.
+    pub warnings: Vec<String>,
+    pub source: Source3,
+}
+
+/// Where a three-axis problem came from.
+#[derive(Debug, Clone)]
+pub struct Source3 {
+    pub path: PathBuf,
+    pub text: String,
+    pub sha256: String,
+    pub init_span: Range<usize>,
+    pub goal_span: Range<usize>,
+    pub axes_span: Range<usize>,
+}
+
+impl Problem3 {
+    /// The first two axes' box.
+    pub fn plane(&self) -> Aabb {
+        Aabb::new([self.lo[0], self.lo[1]], [self.hi[0], self.hi[1]])
+    }
+
+    /// The outward tolerance of every conservative predicate: 1e-9 of the
+    /// larger plane extent, as in the plane.
+    pub fn tolerance(&self) -> f64 {
+        super::tolerance_for(&self.plane())
+    }
+
+    /// The period of a heading axis.
+    pub fn period(&self) -> Option<f64> {
+        (self.third == Third::Heading).then(|| self.hi[2] - self.lo[2])
+    }
+
+    /// Grid cells per axis at this problem's cell edges.
+    pub fn cells(&self) -> [usize; 3] {
+        std::array::from_fn(|a| crate::grid::cells_along(self.hi[a] - self.lo[a], self.cell[a]))
+    }
+
+    pub fn set(&self, which: crate::certificate::Set) -> &Set3 {
+        match which {
+            crate::certificate::Set::Init => &self.init,
+            crate::certificate::Set::Goal => &self.goal,
+        }
+    }
+
+    /// The closed third-axis interval a set spans.
+    pub fn extent_range(&self, e: Extent) -> [f64; 2] {
+        match e {
+            Extent::Whole => [self.lo[2], self.hi[2]],
+            Extent::At(t) => [t, t],
+            Extent::Interval(r) => r,
+        }
+    }
+}
+
+const TWO_PI: f64 = std::f64::consts::TAU;
+
+/// Stage two for a spec whose `space.axes` has three names.
+pub(super) fn validate3(
+    path: &Path,
+    text: String,
+    sha256: String,
+    opts: &LoadOptions,
+    raw: RawSpec,
+    mut probs: Problems,
+) -> Result<Problem3, SpecError> {
+    let name = raw.name.get_ref().clone();
+    if name.is_empty()
+        || !name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-')
+    {
+        probs.push(
+            raw.name.span(),
+            "name",
+            format!("name {name:?} must match [a-z0-9_-]+"),
+            Some("it is used for output file names".into()),
+        );
+    }
+    let space = raw.space.get_ref();
+    let axes: Vec<String> = space
+        .axes
+        .get_ref()
+        .iter()
+        .map(|a| a.get_ref().clone())
+        .collect();
+    let distinct = axes[0] != axes[1] && axes[1] != axes[2] && axes[0] != axes[2];
+    if !distinct || axes.iter().any(|a| a.is_empty()) {
+        probs.add(
+            space.axes.span(),
+            "space.axes",
+            "the three axes must be distinct, non-empty names",
+        );
+    }
+    let axes3 = [axes[0].clone(), axes[1].clone(), axes[2].clone()];
+
+    // bounds
+    let bb = space.bounds.get_ref();
+    let mut lo = [0.0, 0.0, 0.0];
+    let mut hi = [1.0, 1.0, 1.0];
+    let mut bounds_ok = bb.len() == 3;
+    if bb.len() != 3 {
+        probs.add(
+            space.bounds.span(),
+            "space.bounds",
+            format!(
+                "bounds must have one [min, max] per axis: 3 for a three-axis space, got {}",
+                bb.len()
+            ),
+        );
+    } else {
+        for (k, r) in bb.iter().enumerate() {
+            if !(r[0].is_finite() && r[1].is_finite()) || r[0] >= r[1] {
+                probs.add(
+                    space.bounds.span(),
+                    "space.bounds",
+                    format!(
+                        "bounds of axis {k} must be finite with min < max, got [{}, {}]",
+                        r[0], r[1]
+                    ),
+                );
+                bounds_ok = false;
+            } else {
+                lo[k] = r[0];
+                hi[k] = r[1];
+            }
+        }
+    }
+
+    // the third axis: a heading (periodic) or a time
+    let mut third = None;
+    if let Some(per) = &space.periodic {
+        let v = per.get_ref();
+        if v.len() != 3 {
+            probs.add(
+                per.span(),
+                "space.periodic",
+                format!("periodic needs one flag per axis (3), got {}", v.len()),
+            );
+        } else if v.iter().filter(|&&b| b).count() > 1 {
+            probs.add(
+                per.span(),
+                "space.periodic",
+                "at most one axis may be periodic",
+            );
+        } else if v[0] || v[1] {
+            probs.push(
+                per.span(),
+                "space.periodic",
+                "only the third axis may be periodic",
+                Some("obstacles are shapes in the first two axes; put the heading third".into()),
+            );
+        } else if v[2] {
+            third = Some(Third::Heading);
+            if bounds_ok && ((hi[2] - lo[2]) - TWO_PI).abs() > 1e-9 * TWO_PI {
+                probs.push(
+                    space.bounds.span(),
+                    "space.bounds",
+                    format!(
+                        "a periodic heading axis spans one period, 2 pi; got [{}, {}] (length {})",
+                        lo[2],
+                        hi[2],
+                        hi[2] - lo[2]
+                    ),
+                    Some("use [-3.141592653589793, 3.141592653589793]".into()),
+                );
+            }
+        }
+    }
+    if let Some(t) = &space.time_axis {
+        match axes.iter().position(|a| a == t.get_ref()) {
+            None => probs.add(
+                t.span(),
+                "space.time_axis",
+                format!("{:?} is not one of space.axes {:?}", t.get_ref(), axes),
+            ),
+            Some(i) if i != 2 => probs.push(
+                t.span(),
+                "space.time_axis",
+                "the time axis must be the third axis",
+                Some("obstacles are shapes in the first two axes".into()),
+            ),
+            Some(_) if third == Some(Third::Heading) => probs.push(
+                t.span(),
+                "space.time_axis",
+                "a periodic time axis: time does not wrap around, and one space has either a heading or a time",
+                Some("remove `periodic` or `time_axis`".into()),
+            ),
+            Some(_) => third = Some(Third::Time),
+        }
+    }
+    if third.is_none() && space.time_axis.is_none() && probs.is_empty() {
+        probs.push(
+            space.axes.span(),
+            "space.axes",
+            "a third axis must be a heading (`periodic = [false, false, true]`) or a time (`time_axis`)",
+            Some("SPEC-FORMAT.md, \"Three axes\"".into()),
+        );
+    }
+    let third_kind = third.unwrap_or(Third::Time);
+
+    // cells
+    let cell = match (opts.cell, space.cell.get_ref()) {
+        (Some(c), _) => Some([c; 3]),
+        (None, RawCell::One(c)) => Some([*c; 3]),
+        (None, RawCell::PerAxis(v)) if v.len() == 3 => Some([v[0], v[1], v[2]]),
+        (None, RawCell::PerAxis(v)) => {
+            probs.add(
+                space.cell.span(),
+                "space.cell",
+                format!("cell needs one edge or three, got {}", v.len()),
+            );
+            None
+        }
+    };
+    if let Some(c) = cell {
+        if !c.iter().all(|x| x.is_finite() && *x > 0.0) {
+            probs.add(
+                space.cell.span(),
+                "space.cell",
+                format!("cell edges must be finite numbers > 0, got {c:?}"),
+            );
+        } else if bounds_ok {
+            let n: Vec<f64> = (0..3).map(|a| ((hi[a] - lo[a]) / c[a]).ceil()).collect();
+            let cells = n[0] * n[1] * n[2];
+            if cells > opts.cell_budget as f64 {
+                probs.push(
+                    space.cell.span(),
+                    "space.cell",
+                    format!(
+                        "cells {c:?} make a grid of {} x {} x {} = {cells:.3e} cells, above the budget of {} cells",
+                        n[0], n[1], n[2], opts.cell_budget
+                    ),
+                    Some("use larger cells (--cell), or raise the budget with --max-cells".into()),
+                );
+            }
+        }
+    }
+
+    // the footprint
+    let mut footprint = Footprint3::Point;
+    let mut warnings = Vec::new();
+    if let Some(fp) = &raw.footprint {
+        let fp = fp.get_ref();
+        let kind = fp.kind.get_ref().as_str();
+        let stray = |probs: &mut Problems, k: &str, sp: Option<Range<usize>>| {
+            if let Some(sp) = sp {
+                probs.add(
+                    sp,
+                    &format!("footprint.{k}"),
+                    format!("a {kind} footprint takes no `{k}`"),
+                );
+            }
+        };
+        match kind {
+            "point" => {
+                stray(&mut probs, "radius", fp.radius.as_ref().map(|r| r.span()));
+                stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
+                stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
+            }
+            "disc" => {
+                stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
+                stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
+                match &fp.radius {
+                    Some(r) => {
+                        if let Some(r) = positive(r, "footprint.radius", &mut probs) {
+                            footprint = Footprint3::Disc(r);
+                        }
+                    }
+                    None => probs.add(
+                        fp.kind.span(),
+                        "footprint.radius",
+                        "a disc footprint needs `radius`",
+                    ),
+                }
+            }
+            "rect" | "polygon" => {
+                stray(&mut probs, "radius", fp.radius.as_ref().map(|r| r.span()));
+                let pts = if kind == "rect" {
+                    stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
+                    match &fp.size {
+                        None => {
+                            probs.add(
+                                fp.kind.span(),
+                                "footprint.size",
+                                "a rect footprint needs `size`",
+                            );
+                            None
+                        }
+                        Some(s) => {
+                            let v = s.get_ref().0;
+                            if v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                                let (a, b) = (0.5 * v[0], 0.5 * v[1]);
+                                Some(vec![[-a, -b], [a, -b], [a, b], [-a, b]])
+                            } else {
+                                probs.add(
+                                    s.span(),
+                                    "footprint.size",
+                                    format!("size must be finite and > 0, got {v:?}"),
+                                );
+                                None
+                            }
+                        }
+                    }
+                } else {
+                    stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
+                    match &fp.points {
+                        None => {
+                            probs.add(
+                                fp.kind.span(),
+                                "footprint.points",
+                                "a polygon footprint needs `points`",
+                            );
+                            None
+                        }
+                        Some(p) => finite_pts(p, "footprint.points", 3, &mut probs).and_then(|v| {
+                            let r = Region::new(v.clone(), vec![]);
+                            match r.geo().validation_errors().first() {
+                                Some(e) => {
+                                    probs.add(
+                                        p.span(),
+                                        "footprint.points",
+                                        format!("invalid polygon: {e}"),
+                                    );
+                                    None
+                                }
+                                None => Some(v),
+                            }
+                        }),
+                    }
+                };
+                if let Some(pts) = pts {
+                    let rotates = third_kind == Third::Heading;
+                    if !rotates {
+                        warnings.push(format!(
+                            "the {kind} footprint does not rotate: the space has no heading axis, so it keeps heading 0"
+                        ));
+                    }
+                    footprint = Footprint3::Polygon { pts, rotates };
+                }
+            }
+            other => probs.push(
+                fp.kind.span(),
+                "footprint.kind",
+                format!("unknown footprint kind {other:?}"),
+                Some("expected \"point\", \"disc\", \"rect\" or \"polygon\"".into()),
+            ),
+        }
+    }
+
+    if let Some(m) = &raw.map {
+        probs.push(
+            m.span(),
+            "map",
+            "occupancy maps are read in two-axis specs only",
+            Some("give the obstacles as shapes".into()),
+        );
+    }
+
+    // the vertex budget
+    let total: usize = raw
+        .obstacles
+        .iter()
+        .map(|o| {
+            let o = o.get_ref();
+            vertices(&o.points, &o.holes, &o.parts)
+        })
+        .sum::<usize>()
+        + [raw.init.get_ref(), raw.goal.get_ref()]
+            .iter()
+            .map(|r| vertices(&r.points, &r.holes, &r.parts))
+            .sum::<usize>();
+    if total as u64 > opts.vertex_budget {
+        probs.push(
+            raw.space.span(),
+            "obstacles",
+            format!(
+                "the shapes have {total} vertices in all, above the budget of {} vertices",
+                opts.vertex_budget
+            ),
+            Some("simplify the shapes, or raise the budget with --max-vertices".into()),
+        );
+        return Err(probs.into_error(path));
+    }
+
+    // obstacles
+    let plane = Aabb::new([lo[0], lo[1]], [hi[0], hi[1]]);
+    let mut obstacles = Vec::new();
+    let mut names: Vec<String> = Vec::new();
+    for (i, ob) in raw.obstacles.into_iter().enumerate() {
+        let span = ob.span();
+        let mut ob = ob.into_inner();
+        let key = format!("obstacles[{i}]");
+        let motion_raw = ob.motion.take();
+        let exists_raw = ob.exists.take();
+        let (oname, shape_raw) = ob.into_shape();
+        let name = match &oname {
+            Some(n) => {
+                let s = n.get_ref().clone();
+                if s.is_empty() || names.contains(&s) {
+                    probs.add(
+                        n.span(),
+                        &format!("{key}.name"),
+                        format!("obstacle name {s:?} is empty or already used"),
+                    );
+                }
+                s
+            }
+            None => format!("obstacle-{}", i + 1),
+        };
+        names.push(name.clone());
+        let motion = match &motion_raw {
+            None => Motion::Fixed,
+            Some(m) if third_kind != Third::Time => {
+                probs.push(
+                    m.span(),
+                    &format!("{key}.motion"),
+                    "`motion` needs a time axis",
+                    Some("name the time axis with space.time_axis".into()),
+                );
+                Motion::Fixed
+            }
+            Some(m) => motion(m, &key, &mut probs),
+        };
+        let exists = match &exists_raw {
+            None => None,
+            Some(e) if third_kind != Third::Time => {
+                probs.add(
+                    e.span(),
+                    &format!("{key}.exists"),
+                    "`exists` needs a time axis",
+                );
+                None
+            }
+            Some(e) => {
+                let [a, b] = e.get_ref().0;
+                if a.is_finite() && b.is_finite() && a <= b {
+                    Some([a, b])
+                } else {
+                    probs.add(
+                        e.span(),
+                        &format!("{key}.exists"),
+                        format!("exists must be finite [t0, t1] with t0 <= t1, got [{a}, {b}]"),
+                    );
+                    None
+                }
+            }
+        };
+        if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
+            let r = footprint.reach();
+            if bounds_ok && motion == Motion::Fixed && !shape.bbox().inflate(r).intersects(&plane) {
+                probs.add(span, &key, "obstacle lies entirely outside space.bounds");
+            }
+            obstacles.push(Obstacle3 {
+                name,
+                shape,
+                motion,
+                exists,
+            });
+        }
+    }
+
+    // X_init, X_goal
+    let init_span = raw.init.span();
+    let goal_span = raw.goal.span();
+    let mut sets = Vec::new();
+    for (key, r) in [("init", raw.init.get_ref()), ("goal", raw.goal.get_ref())] {
+        let s = shape(r, key, &mut probs);
+        if let Some(s) = &s
+            && bounds_ok
+            && !plane.contains_box(&s.bbox())
+        {
+            probs.push(
+                if key == "init" {
+                    init_span.clone()
+                } else {
+                    goal_span.clone()
+                },
+                key,
+                format!("[{key}] is not inside space.bounds"),
+                Some("X_init and X_goal must lie in the box".into()),
+            );
+        }
+        let mut extent = Extent::Whole;
+        if let Some(t) = &r.at_time {
+            let v = *t.get_ref();
+            if third_kind != Third::Time {
+                probs.add(
+                    t.span(),
+                    &format!("{key}.at_time"),
+                    "`at_time` needs a time axis",
+                );
+            } else if !(v.is_finite() && lo[2] <= v && v <= hi[2]) {
+                probs.add(
+                    t.span(),
+                    &format!("{key}.at_time"),
+                    format!(
+                        "at_time {v} is outside the time bounds [{}, {}]",
+                        lo[2], hi[2]
+                    ),
+                );
+            } else {
+                extent = Extent::At(v);
+            }
+        }
+        if let Some(h) = &r.heading {
+            let k = format!("{key}.heading");
+            if third_kind != Third::Heading {
+                probs.push(
+                    h.span(),
+                    &k,
+                    "`heading` needs a heading axis",
+                    Some("make the third axis periodic".into()),
+                );
+            } else {
+                match h.get_ref() {
+                    RawHeading::Word(w) if w == "any" => extent = Extent::Whole,
+                    RawHeading::Word(w) => probs.push(
+                        h.span(),
+                        &k,
+                        format!("unknown heading {w:?}"),
+                        Some("expected \"any\" or [lo, hi]".into()),
+                    ),
+                    RawHeading::Interval(iv) => {
+                        let [a, b] = iv.0;
+                        if a.is_finite() && b.is_finite() && lo[2] <= a && a < b && b <= hi[2] {
+                            extent = Extent::Interval([a, b]);
+                        } else {
+                            probs.add(
+                                h.span(),
+                                &k,
+                                format!(
+                                    "heading interval [{a}, {b}] must have lo < hi inside the axis bounds [{}, {}]",
+                                    lo[2], hi[2]
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        sets.push(s.map(|shape| Set3 { shape, extent }));
+    }
+
+    if raw.train.is_some() {
+        warnings.push("[train] is ignored: the trainers read two-axis specs only".to_string());
+    }
+    if !probs.is_empty() {
+        return Err(probs.into_error(path));
+    }
+    let goal = sets.pop().flatten();
+    let init = sets.pop().flatten();
+    let (Some(init), Some(goal)) = (init, goal) else {
+        return Err(probs.into_error(path));
+    };
+    Ok(Problem3 {
+        name,
+        description: raw.description.map(|d| d.into_inner()),
+        axes: axes3,
+        lo,
+        hi,
+        cell: cell.unwrap_or([1.0; 3]),
+        third: third_kind,
+        footprint,
+        obstacles,
+        init,
+        goal,
+        has_dynamics: raw.dynamics.is_some(),
+        warnings,
+        source: Source3 {
+            path: path.to_path_buf(),
+            text,
+            sha256,
+            init_span,
+            goal_span,
+            axes_span: space.axes.span(),
+        },
+    })
+}
+
+fn motion(m: &Spanned<super::raw::RawMotion>, key: &str, probs: &mut Problems) -> Motion {
+    let r = m.get_ref();
+    let k = format!("{key}.motion");
+    match (&r.velocity, &r.waypoints) {
+        (Some(v), None) => finite_pt(v, &format!("{k}.velocity"), probs)
+            .map(Motion::Velocity)
+            .unwrap_or(Motion::Fixed),
+        (None, Some(w)) => {
+            let pts: Vec<[f64; 3]> = w.get_ref().iter().map(|a| a.0).collect();
+            let kw = format!("{k}.waypoints");
+            if pts.len() < 2 {
+                probs.add(
+                    w.span(),
+                    &kw,
+                    "waypoints needs at least two [t, x, y] points",
+                );
+                return Motion::Fixed;
+            }
+            if !pts.iter().flatten().all(|x| x.is_finite()) {
+                probs.add(w.span(), &kw, "waypoints must be finite numbers");
+                return Motion::Fixed;
+            }
+            if let Some(i) = (1..pts.len()).find(|&i| pts[i][0] <= pts[i - 1][0]) {
+                probs.push(
+                    w.span(),
+                    &kw,
+                    format!(
+                        "waypoint times must increase: point {i} has t = {} after t = {}",
+                        pts[i][0],
+                        pts[i - 1][0]
+                    ),
+                    Some("each waypoint is [t, x, y]".into()),
+                );
+                return Motion::Fixed;
+            }
+            Motion::Waypoints(pts)
+        }
+        _ => {
+            probs.push(
+                m.span(),
+                &k,
+                "motion takes exactly one of `velocity` or `waypoints`",
+                Some(
+                    "motion = { velocity = [vx, vy] } or motion = { waypoints = [[t, x, y], ...] }"
+                        .into(),
+                ),
+            );
+            Motion::Fixed
+        }
+    }
+}
