@@ -223,6 +223,25 @@ impl Region {
             convex,
         }
     }
+    /// No holes and a convex outline (robust orientation tests).
+    pub fn is_convex(&self) -> bool {
+        self.convex
+    }
+
+    /// Convex pieces whose union is the region (no holes): the region
+    /// itself when convex, else the triangles of an ear-clipping.
+    pub fn convex_pieces(&self) -> Vec<Vec<Pt>> {
+        use geo::TriangulateEarcut;
+        if self.convex {
+            return vec![self.outer.clone()];
+        }
+        self.poly
+            .earcut_triangles()
+            .iter()
+            .map(|t| t.to_array().iter().map(|c| [c.x, c.y]).collect())
+            .collect()
+    }
+
     pub fn geo(&self) -> &Polygon<f64> {
         &self.poly
     }

@@ -139,10 +139,13 @@ pub fn box_is_free(p: &Problem3, b: &Box3) -> bool {
         let clear = match &p.footprint {
             Footprint3::Point => ob.shape.dist_box(&rel) > tol,
             Footprint3::Disc(r) => ob.shape.dist_box(&rel) > r + tol,
-            Footprint3::Polygon { pts, .. } => {
-                let mut all = Vec::with_capacity(4 * pts.len());
+            Footprint3::Polygon { pieces, .. } => pieces.iter().all(|piece| {
+                // the piece turns about the reference point: its points
+                // move by at most their distance times the half width
+                let sweep = piece.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max) * half;
+                let mut all = Vec::with_capacity(4 * piece.len());
                 for c in rel.corners() {
-                    for v in pts {
+                    for v in piece {
                         let w = rot(*v, mid);
                         all.push([c[0] + w[0], c[1] + w[1]]);
                     }
@@ -151,7 +154,7 @@ pub fn box_is_free(p: &Problem3, b: &Box3) -> bool {
                     Some(h) => ob.shape.dist_shape(&h) > sweep + tol,
                     None => false,
                 }
-            }
+            }),
         };
         if !clear {
             return false;

@@ -75,7 +75,8 @@ fn draw<DB: DrawingBackend>(
     let nk = a.grid.as_ref().map_or(PANELS, |g| g.n[2]);
     for (idx, area) in panels.iter().enumerate().take(PANELS) {
         // the layer of cells this panel shows, evenly spread over the axis
-        let k = ((idx as f64 + 0.5) / PANELS as f64 * nk as f64) as usize;
+        // from the first layer to the last (where X_init and X_goal often lie)
+        let k = (idx as f64 * (nk.saturating_sub(1)) as f64 / (PANELS - 1) as f64).round() as usize;
         let k = k.min(nk.saturating_sub(1));
         draw_panel(p, a, area, k)?;
     }
@@ -151,7 +152,11 @@ fn draw_panel<DB: DrawingBackend>(
         } else {
             [0.0, 0.0]
         };
-        for (pts, _) in outlines(&ob.shape.translated(off)) {
+        let moved = ob.shape.translated(off);
+        if !moved.bbox().intersects(&p.plane()) {
+            continue;
+        }
+        for (pts, _) in outlines(&moved) {
             let mut v: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[1])).collect();
             if let Some(f) = v.first().copied() {
                 v.push(f);
@@ -188,7 +193,9 @@ fn draw_panel<DB: DrawingBackend>(
         }
         // a rotating footprint, drawn at the layer's middle heading
         if p.third == Third::Heading
-            && let Footprint3::Polygon { pts, rotates: true } = &p.footprint
+            && let Footprint3::Polygon {
+                pts, rotates: true, ..
+            } = &p.footprint
             && let Some(c) = set.shape.defining_points().first()
         {
             let (s, co) = tm.sin_cos();

@@ -29,10 +29,12 @@ pub enum Third {
 pub enum Footprint3 {
     Point,
     Disc(f64),
-    /// A simple polygon; `rotates` on a heading axis.
+    /// A simple polygon; `rotates` on a heading axis. `pieces` are convex
+    /// polygons whose union it is (itself when convex, else triangles).
     Polygon {
         pts: Vec<Pt>,
         rotates: bool,
+        pieces: Vec<Vec<Pt>>,
     },
 }
 
@@ -199,11 +201,6 @@ impl Problem3 {
     /// The period of a heading axis.
     pub fn period(&self) -> Option<f64> {
         (self.third == Third::Heading).then(|| self.hi[2] - self.lo[2])
-    }
-
-    /// Grid cells per axis at this problem's cell edges.
-    pub fn cells(&self) -> [usize; 3] {
-        std::array::from_fn(|a| crate::grid::cells_along(self.hi[a] - self.lo[a], self.cell[a]))
     }
 
     pub fn set(&self, which: crate::certificate::Set) -> &Set3 {
@@ -506,7 +503,12 @@ pub(super) fn validate3(
                             "the {kind} footprint does not rotate: the space has no heading axis, so it keeps heading 0"
                         ));
                     }
-                    footprint = Footprint3::Polygon { pts, rotates };
+                    let pieces = Region::new(pts.clone(), vec![]).convex_pieces();
+                    footprint = Footprint3::Polygon {
+                        pts,
+                        rotates,
+                        pieces,
+                    };
                 }
             }
             other => probs.push(
