@@ -561,16 +561,30 @@ fn slice_problem(p: &Problem3, t0: f64) -> Option<Problem> {
 /// point carried along by the obstacle's motion until it leaves the box
 /// (sigma), both ways in time.
 fn linking_witness(p: &Problem3, t0: f64) -> Result<Init, String> {
-    let slice = slice_problem(p, t0)
+    let mut slice = slice_problem(p, t0)
         .ok_or("a polygon footprint does not reduce to a plane slice".to_string())?;
-    let g = crate::grid::rasterize(&slice);
-    let w = match super::contractibility(&slice, &g, Set::Init) {
-        Contractibility::Noncontractible(w) => w,
-        Contractibility::Contractible(_) => {
-            return Err(format!("X_init is contractible in the slice t = {t0}"));
+    // the plane analysis is cheap: refine its cell until it decides
+    let mut found = Err(String::new());
+    for _ in 0..3 {
+        let g = crate::grid::rasterize(&slice);
+        match super::contractibility(&slice, &g, Set::Init) {
+            Contractibility::Noncontractible(w) => {
+                found = Ok(w);
+                break;
+            }
+            Contractibility::Contractible(_) => {
+                return Err(format!("X_init is contractible in the slice t = {t0}"));
+            }
+            Contractibility::Undecided(why) => {
+                found = Err(format!(
+                    "in the slice t = {t0} at cell {}: {why}",
+                    slice.cell
+                ));
+                slice.cell /= 2.0;
+            }
         }
-        Contractibility::Undecided(why) => return Err(format!("in the slice t = {t0}: {why}")),
-    };
+    }
+    let w = found?;
     let ob = p
         .obstacles
         .iter()
