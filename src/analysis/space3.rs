@@ -372,6 +372,19 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
                 claims.push(goal_claim);
             }
         }
+        (Init::Contractible(_), _) if reachable3(p, &g).is_err() => {
+            let why = reachable3(p, &g).err().unwrap_or_default();
+            report.reasons.push(Reason::new(
+                ReasonKind::ReachabilityUndecided,
+                format!(
+                    "X_init is contractible in X_cstr, so Theorem 2 does not apply, but {why}; try a finer cell"
+                ),
+            ));
+            claims.extend(init_claim);
+            if goal_ok {
+                claims.push(goal_claim);
+            }
+        }
         (Init::Contractible(c), _) => {
             report.verdict = Verdict::NoObstruction;
             report.required_modes = Some(1);
@@ -384,7 +397,7 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
             report.reasons.push(Reason::new(
                 ReasonKind::NoObstruction,
                 format!(
-                    "{how}; Theorem 2 does not apply (reachability of X_goal is not analyzed in three axes)"
+                    "{how}, so Theorem 2 does not apply; every cell X_init or X_goal may meet is free and in one component of free cells"
                 ),
             ));
             claims.extend(init_claim);
@@ -412,6 +425,57 @@ fn extent_words(p: &Problem3, e: Extent) -> String {
         (Extent::At(t), _) => format!("the slice t = {t}"),
         (Extent::Interval([a, b]), _) => format!("headings [{a}, {b}]"),
     }
+}
+
+/// Is every start joined to the goal inside X_cstr? As in the plane: every
+/// cell that may meet X_init or X_goal is `Free`, and all of them lie in one
+/// component of `Free` cells (a path through closed free cells, not a
+/// trajectory: time need not increase along it).
+fn reachable3(p: &Problem3, g: &Grid3) -> Result<(), String> {
+    let labels = g.free_components();
+    let tol = p.tolerance();
+    let mut comp = None;
+    for set in [&p.init, &p.goal] {
+        let [a, b] = p.extent_range(set.extent);
+        let bb = set.shape.bbox();
+        let lo = |v: f64, o: f64, h: f64| ((v - o) / h).floor().max(0.0) as usize;
+        let (i0, j0) = (lo(bb.lo[0], g.lo[0], g.h[0]), lo(bb.lo[1], g.lo[1], g.h[1]));
+        let (i1, j1) = (
+            lo(bb.hi[0], g.lo[0], g.h[0]).min(g.n[0] - 1),
+            lo(bb.hi[1], g.lo[1], g.h[1]).min(g.n[1] - 1),
+        );
+        for k in 0..g.n[2] {
+            let cb = g.cell_box(0, 0, k);
+            if cb.hi[2] < a || cb.lo[2] > b {
+                continue;
+            }
+            for j in j0.saturating_sub(1)..=(j1 + 1).min(g.n[1] - 1) {
+                for i in i0.saturating_sub(1)..=(i1 + 1).min(g.n[0] - 1) {
+                    let c = g.cell_box(i, j, k);
+                    if set.shape.dist_box(&c.plane()) > tol {
+                        continue;
+                    }
+                    let l = labels[i + g.n[0] * (j + g.n[1] * k)];
+                    if l == u32::MAX {
+                        return Err(
+                            "X_init or X_goal comes too close to an obstacle to prove the goal reachable"
+                                .into(),
+                        );
+                    }
+                    match comp {
+                        None => comp = Some(l),
+                        Some(c0) if c0 != l => {
+                            return Err(
+                                "the goal could not be shown reachable from every start".into()
+                            );
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Some defining point of the set lies certainly in X_viol (at the start

@@ -70,6 +70,57 @@ impl Grid3 {
     }
 }
 
+impl Grid3 {
+    /// The components of the closed `Free` cells, 26-adjacent (closed cells
+    /// that share a corner share a point), wrapping around a periodic third
+    /// axis: one label per cell, `u32::MAX` for cells that are not `Free`.
+    pub fn free_components(&self) -> Vec<u32> {
+        let [nx, ny, nz] = self.n;
+        let mut label = vec![u32::MAX; self.cells.len()];
+        let mut next = 0u32;
+        let mut stack = Vec::new();
+        for start in 0..self.cells.len() {
+            if self.cells[start] != Cstr::Free || label[start] != u32::MAX {
+                continue;
+            }
+            label[start] = next;
+            stack.push(start);
+            while let Some(c) = stack.pop() {
+                let (i, j, k) = (c % nx, (c / nx) % ny, c / (nx * ny));
+                for dk in -1i64..=1 {
+                    let kk = k as i64 + dk;
+                    let kk = if self.periodic {
+                        kk.rem_euclid(nz as i64)
+                    } else if kk < 0 || kk >= nz as i64 {
+                        continue;
+                    } else {
+                        kk
+                    };
+                    for dj in -1i64..=1 {
+                        let jj = j as i64 + dj;
+                        if jj < 0 || jj >= ny as i64 {
+                            continue;
+                        }
+                        for di in -1i64..=1 {
+                            let ii = i as i64 + di;
+                            if ii < 0 || ii >= nx as i64 {
+                                continue;
+                            }
+                            let d = ii as usize + nx * (jj as usize + ny * kk as usize);
+                            if self.cells[d] == Cstr::Free && label[d] == u32::MAX {
+                                label[d] = next;
+                                stack.push(d);
+                            }
+                        }
+                    }
+                }
+            }
+            next += 1;
+        }
+        label
+    }
+}
+
 /// Rasterizes the problem: in parallel over cells, each one decided by
 /// [`box_is_free`] and [`box_violation`].
 pub fn rasterize3(p: &Problem3) -> Grid3 {
