@@ -829,3 +829,26 @@ proptest! {
         prop_assert_eq!(g1, g2);
     }
 }
+
+#[test]
+fn dynamics_in_three_axes_is_inconclusive_unless_theorem_2_decides() {
+    let dynamics = "\n[dynamics]\nmodel = \"double-integrator\"\nprogress_axis = \"x\"\nprogress_rate = 3.0\ncontrol_axis = \"y\"\naccel_bounds = [-1.69, 1.69]\ndt = 0.1\nhorizon = 3.3\n";
+    for (name, verdict) in [
+        ("barrier-removed.toml", Verdict::Inconclusive),
+        ("walker.toml", Verdict::ContinuousInfeasible),
+    ] {
+        let text =
+            std::fs::read_to_string(root().join("specs").join(name)).expect("spec") + dynamics;
+        let p = load3_text(&text).expect("spec");
+        assert!(p.has_dynamics);
+        let a = verify3(&p);
+        assert_eq!(a.report.verdict, verdict, "{name}: {:?}", a.report.reasons);
+        if verdict == Verdict::Inconclusive {
+            assert_eq!(a.report.reasons[0].kind, ReasonKind::ClassesNotAnalyzed);
+        }
+        assert!(matches!(
+            check3(&p, &a.certificate),
+            CheckOutcome::Valid { .. }
+        ));
+    }
+}

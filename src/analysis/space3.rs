@@ -1,6 +1,6 @@
 //! The verifier for three-axis specs (SPEC-FORMAT.md, "Three axes"): X_init
 //! and X_goal inside X_cstr (box covers), the 3-D grid and its Betti
-//! numbers, the Theorem-2 witnesses of THEOREMS.md §8 (a heading loop of
+//! numbers, the Theorem-2 witnesses of THEOREMS.md §7 (a heading loop of
 //! nonzero degree; a loop in a time slice linked by a path through moving
 //! obstacles; a lift that contracts X_init), the verdict and its
 //! certificate. Every claim goes through [`check_claim3`] before it is

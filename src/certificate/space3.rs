@@ -1,6 +1,6 @@
 //! Certificates of three-axis specs: the same envelope as the plane's
 //! (schema, spec by path and sha256, verdict, reason, required_modes,
-//! tolerance), with the claims of THEOREMS.md §8. [`check3`] re-verifies
+//! tolerance), with the claims of THEOREMS.md §7. [`check3`] re-verifies
 //! each claim with the kernel's exact predicates (`kernel::space3`), never
 //! a grid, and ties the verdict to what the claims prove.
 

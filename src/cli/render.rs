@@ -7,7 +7,7 @@ use topocert::spec;
 #[derive(clap::Args)]
 #[command(
     about = "Draw a spec: box, obstacles, X_init, X_goal, undecided cells, holes, witness loop",
-    after_help = "Examples:\n  topocert render specs/ring.toml -o ring.svg\n  topocert render specs/office.toml -o office.png --cell 0.1"
+    after_help = "Examples:\n  topocert render specs/ring.toml -o ring.svg\n  topocert render specs/office.toml -o office.png --cell 0.1\n  topocert render specs/walker.toml -o walker.png   # three axes: 8 slices of t"
 )]
 pub struct Args {
     /// The spec file.
@@ -29,15 +29,22 @@ pub fn run(a: Args) -> RenderExit {
         eprintln!("error: {e}");
         return RenderExit::BadInput;
     }
-    let problem = match spec::load(&a.spec, &a.budgets.load_options(a.cell)) {
-        Ok(p) => p,
+    let written = match spec::load_any(&a.spec, &a.budgets.load_options(a.cell)) {
+        Ok(spec::AnyProblem::Plane(problem)) => {
+            let analysis = topocert::analysis::verify(&problem);
+            render_atomic(&problem, &analysis, &a.output)
+        }
+        Ok(spec::AnyProblem::Space(problem)) => {
+            // small multiples of slices of the third axis
+            let analysis = topocert::analysis::space3::verify3(&problem);
+            super::render3_atomic(&problem, &analysis, &a.output)
+        }
         Err(e) => {
             report_diag(e);
             return RenderExit::BadInput;
         }
     };
-    let analysis = topocert::analysis::verify(&problem);
-    match render_atomic(&problem, &analysis, &a.output) {
+    match written {
         Ok(()) => {
             eprintln!("wrote {}", a.output.display());
             RenderExit::Written

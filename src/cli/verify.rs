@@ -8,7 +8,7 @@ use topocert::spec;
 #[derive(clap::Args)]
 #[command(
     about = "Verify a spec: contractibility of X_init and X_goal, verdict, certificate",
-    after_help = "Examples:\n  topocert verify specs/ring.toml\n  topocert verify specs/ring.toml --policy continuous   # exit 1: ruled out\n  topocert verify specs/ring.toml --json - | jq .verdict\n  topocert verify specs/ring.toml --cert ring.cert.json --render ring.svg\n\nExit codes: 0 verdict reached (and --policy not ruled out), 1 --policy ruled out,\n2 bad input or invalid-spec, 3 inconclusive at this resolution."
+    after_help = "Examples:\n  topocert verify specs/ring.toml\n  topocert verify specs/ring.toml --policy continuous   # exit 1: ruled out\n  topocert verify specs/ring.toml --json - | jq .verdict\n  topocert verify specs/ring.toml --cert ring.cert.json --render ring.svg\n  topocert verify specs/park-any-heading.toml   # three axes (x, y, theta): heading degree\n  topocert verify specs/walker.toml --render walker.png   # (x, y, t): linking, 8 slices\n\nExit codes: 0 verdict reached (and --policy not ruled out), 1 --policy ruled out,\n2 bad input or invalid-spec, 3 inconclusive at this resolution."
 )]
 pub struct Args {
     /// The spec file (SPEC-FORMAT.md, version 1).

@@ -1,6 +1,6 @@
 //! The trusted predicates of three-axis specs: boxes of (x, y, third) that
 //! lie certainly in X_cstr or certainly in X_viol, and the witnesses of
-//! THEOREMS.md §8 (heading degree, linking, lifting), each checked from the
+//! THEOREMS.md §7 (heading degree, linking, lifting), each checked from the
 //! spec with exact geometry. The 3-D grid, the analysis and `check` all use
 //! these functions, so the producer and the checker cannot disagree.
 //!
@@ -418,7 +418,7 @@ pub fn sigma_segment_in_viol(p: &Problem3, a: P3, b: P3) -> Result<(), String> {
 /// rises strictly in time, passes through (q, t0), starts and ends outside
 /// the open box, and lies certainly in X_viol. The closed curve sigma makes
 /// with an arc outside the box then links the loop `winding` times, so the
-/// loop does not contract in X_cstr (THEOREMS.md §8).
+/// loop does not contract in X_cstr (THEOREMS.md §7).
 pub fn check_linking(
     p: &Problem3,
     loop_pts: &[Pt],
