@@ -146,8 +146,13 @@ fn verify(
     }
     let opts = options(cell, max_cells, max_vertices, max_steps);
     py.detach(|| {
-        let p = match load(&path, text.as_deref(), &opts) {
-            Ok(p) => p,
+        let loaded = match text.as_deref() {
+            Some(t) => spec::load_bytes_any(&path, t.as_bytes(), &opts),
+            None => spec::load_any(&path, &opts),
+        };
+        let p = match loaded {
+            Ok(spec::AnyProblem::Plane(p)) => *p,
+            Ok(spec::AnyProblem::Space(p3)) => return verify3(&p3, cert.as_deref()),
             Err(e) => return Ok((false, spec_error(&path, &e))),
         };
         let opts = analysis::Options {
@@ -168,17 +173,66 @@ fn verify(
     })
 }
 
+/// `verify` of a three-axis spec: its report (`analysis::space3::Report3`),
+/// or `(False, error)` when X_init or X_goal leaves X_cstr.
+fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> {
+    let mut a = analysis::space3::verify3(p);
+    if a.report.verdict == Verdict::InvalidSpec {
+        let problems: Vec<_> = a
+            .outside
+            .iter()
+            .map(|(set, why)| {
+                json!({"file": p.source.path.display().to_string(), "line": null, "key": set.as_str(),
+                       "message": format!("X_{set} is not inside X_cstr: {why}"), "help": null,
+                       "text": format!("X_{set} is not inside X_cstr: {why}")})
+            })
+            .collect();
+        let msg = format!("{}: invalid-spec", p.source.path.display());
+        return Ok((
+            false,
+            json!({"message": msg, "problems": problems}).to_string(),
+        ));
+    }
+    if let Some(path) = cert {
+        a.certificate.spec.path = spec_path_for(&p.source.path, path);
+        let text = serde_json::to_string_pretty(&a.certificate)
+            .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
+            + "\n";
+        write_atomic(path, &text)?;
+        a.report.certificate = Some(path.display().to_string());
+    }
+    let report = serde_json::to_string(&a.report)
+        .map_err(|e| PyValueError::new_err(format!("cannot serialize the report: {e}")))?;
+    Ok((true, report))
+}
+
 /// Writes the certificate next to nothing half-written (a temporary file,
 /// then a rename) and records its path in the report.
 fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> PyResult<()> {
+    a.certificate.spec.path = spec_path_for(&p.source.path, path);
+    let text = serde_json::to_string_pretty(&a.certificate)
+        .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
+        + "\n";
+    write_atomic(path, &text)?;
+    a.report.certificate = Some(path.display().to_string());
+    Ok(())
+}
+
+/// The spec's path as a certificate at `cert` names it: relative to its folder.
+fn spec_path_for(spec: &Path, cert: &Path) -> String {
+    let dir = cert
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    certificate::relative_path(spec, dir)
+}
+
+/// Writes `text` to `path` through a temporary file beside it and a rename.
+fn write_atomic(path: &Path, text: &str) -> PyResult<()> {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    a.certificate.spec.path = certificate::relative_path(&p.source.path, dir);
-    let text = serde_json::to_string_pretty(&a.certificate)
-        .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
-        + "\n";
     let name = path
         .file_name()
         .ok_or_else(|| PyValueError::new_err(format!("{}: not a file name", path.display())))?;
@@ -189,7 +243,6 @@ fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> Py
             let _ = std::fs::remove_file(&tmp);
             PyOSError::new_err(format!("cannot write {}: {e}", path.display()))
         })?;
-    a.report.certificate = Some(path.display().to_string());
     Ok(())
 }
 

@@ -119,15 +119,8 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
 /// Checks every claim of `cert` against `problem`, and that the verdict
 /// follows from the claims.
 pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
-    if !(cert.tolerance.is_finite() && cert.tolerance >= p.tolerance() * (1.0 - 1e-12)) {
-        return fail(
-            "tolerance",
-            format!(
-                "tolerance {} is below this spec's {}",
-                cert.tolerance,
-                p.tolerance()
-            ),
-        );
+    if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
+        return bad;
     }
     let walls = cert.claims.iter().find_map(|c| match c {
         Claim::Walls {
@@ -210,13 +203,9 @@ fn check_verdict(
     cert: &Certificate,
     chains: Option<&Vec<Vec<usize>>>,
 ) -> CheckOutcome {
-    let Some(verdict) = Verdict::parse(&cert.verdict) else {
-        return fail("verdict", format!("unknown verdict {:?}", cert.verdict));
-    };
-    let reason = match cert.reason.as_deref().map(|r| (r, ReasonKind::parse(r))) {
-        None => None,
-        Some((_, Some(r))) => Some(r),
-        Some((r, None)) => return fail("verdict", format!("unknown reason {r:?}")),
+    let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
+        Ok(v) => v,
+        Err(bad) => return bad,
     };
     let (proven, notes) = match proven(pc, cert, chains) {
         Ok(x) => x,
@@ -260,20 +249,48 @@ fn check_verdict(
             ),
         );
     }
-    if cert.required_modes != modes_of(want) {
+    modes_ok(want, cert.required_modes, cert.claims.len())
+}
+
+/// The certificate's tolerance is at least the spec's.
+fn tolerance_ok(cert: f64, spec: f64) -> Result<(), CheckOutcome> {
+    if cert.is_finite() && cert >= spec * (1.0 - 1e-12) {
+        return Ok(());
+    }
+    Err(fail(
+        "tolerance",
+        format!("tolerance {cert} is below this spec's {spec}"),
+    ))
+}
+
+/// The verdict and reason a certificate names, known to this checker.
+fn parse_verdict(
+    verdict: &str,
+    reason: Option<&str>,
+) -> Result<(Verdict, Option<ReasonKind>), CheckOutcome> {
+    let Some(v) = Verdict::parse(verdict) else {
+        return Err(fail("verdict", format!("unknown verdict {verdict:?}")));
+    };
+    match reason.map(|r| (r, ReasonKind::parse(r))) {
+        None => Ok((v, None)),
+        Some((_, Some(r))) => Ok((v, Some(r))),
+        Some((r, None)) => Err(fail("verdict", format!("unknown reason {r:?}"))),
+    }
+}
+
+/// The certificate's `required_modes` is what verdict `want` implies.
+fn modes_ok(want: Verdict, modes: Option<u32>, claims: usize) -> CheckOutcome {
+    if modes != modes_of(want) {
         return fail(
             "verdict",
             format!(
-                "{} implies required_modes {:?}, not {:?}",
+                "{} implies required_modes {:?}, not {modes:?}",
                 want.as_str(),
                 modes_of(want),
-                cert.required_modes
             ),
         );
     }
-    CheckOutcome::Valid {
-        claims: cert.claims.len(),
-    }
+    CheckOutcome::Valid { claims }
 }
 
 /// A verdict stated when the claims prove nothing: a report (not a proof

@@ -4,7 +4,10 @@
 //! each claim with the kernel's exact predicates (`kernel::space3`), never
 //! a grid, and ties the verdict to what the claims prove.
 
-use super::{CheckOutcome, ReasonKind, Set, SpecRef, Verdict, fail, modes_of, unproved};
+use super::{
+    CheckOutcome, ReasonKind, Set, SpecRef, Verdict, fail, modes_ok, parse_verdict, tolerance_ok,
+    unproved,
+};
 use crate::kernel::space3::{self as k3, P3};
 use crate::spec::{Extent, Problem3};
 use serde::{Deserialize, Serialize};
@@ -155,28 +158,17 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
             format!("a three-axis spec, but axes = {}", cert.axes),
         );
     }
-    if !(cert.tolerance.is_finite() && cert.tolerance >= p.tolerance() * (1.0 - 1e-12)) {
-        return fail(
-            "tolerance",
-            format!(
-                "tolerance {} is below this spec's {}",
-                cert.tolerance,
-                p.tolerance()
-            ),
-        );
+    if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
+        return bad;
     }
     for c in &cert.claims {
         if let Err(why) = check_claim3(p, c) {
             return fail(c.id(), why);
         }
     }
-    let Some(verdict) = Verdict::parse(&cert.verdict) else {
-        return fail("verdict", format!("unknown verdict {:?}", cert.verdict));
-    };
-    let reason = match cert.reason.as_deref().map(|r| (r, ReasonKind::parse(r))) {
-        None => None,
-        Some((_, Some(r))) => Some(r),
-        Some((r, None)) => return fail("verdict", format!("unknown reason {r:?}")),
+    let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
+        Ok(v) => v,
+        Err(bad) => return bad,
     };
     let want = match proven3(cert) {
         Some(r) => {
@@ -219,18 +211,5 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
             verdict
         }
     };
-    if cert.required_modes != modes_of(want) {
-        return fail(
-            "verdict",
-            format!(
-                "{} implies required_modes {:?}, not {:?}",
-                want.as_str(),
-                modes_of(want),
-                cert.required_modes
-            ),
-        );
-    }
-    CheckOutcome::Valid {
-        claims: cert.claims.len(),
-    }
+    modes_ok(want, cert.required_modes, cert.claims.len())
 }

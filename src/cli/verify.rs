@@ -157,20 +157,9 @@ pub fn run(a: Args) -> VerifyExit {
     }
 
     if let Some(cert_path) = &a.cert {
-        let dir = cert_path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        analysis.certificate.spec.path = topocert::certificate::relative_path(&a.spec, dir);
-        let text = match serde_json::to_string_pretty(&analysis.certificate) {
-            Ok(t) => t + "\n",
-            Err(e) => {
-                eprintln!("error: cannot serialize the certificate: {e}");
-                return VerifyExit::BadInput;
-            }
-        };
-        if let Err(e) = write_atomic(cert_path, text.as_bytes()) {
-            eprintln!("error: cannot write {}: {e}", cert_path.display());
+        analysis.certificate.spec.path = spec_path_from(&a.spec, cert_path);
+        if let Err(e) = write_cert(cert_path, &analysis.certificate) {
+            eprintln!("error: {e}");
             return VerifyExit::BadInput;
         }
         analysis.report.certificate = Some(cert_path.display().to_string());
@@ -181,35 +170,13 @@ pub fn run(a: Args) -> VerifyExit {
         eprintln!("error: {e}");
         return VerifyExit::BadInput;
     }
-    match a.json.as_deref() {
-        Some("-") => out(&to_json(&analysis.report)),
-        Some(path) => {
-            if let Err(e) = write_atomic(
-                std::path::Path::new(path),
-                to_json(&analysis.report).as_bytes(),
-            ) {
-                eprintln!("error: cannot write {path}: {e}");
-                return VerifyExit::BadInput;
-            }
-            out(&analysis.report.human(&problem));
-        }
-        None => out(&analysis.report.human(&problem)),
-    }
-    if verdict == Verdict::Inconclusive {
-        return VerifyExit::Inconclusive;
-    }
-    match a.policy {
-        Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
-            if !json_stdout(&a) {
-                eprintln!(
-                    "policy {pol:?} is ruled out by the verdict {}",
-                    verdict.as_str()
-                );
-            }
-            VerifyExit::RuledOut
-        }
-        _ => VerifyExit::Verdict,
-    }
+    finish_outputs(
+        &a,
+        verdict,
+        analysis.report.required_modes,
+        &to_json(&analysis.report),
+        &analysis.report.human(&problem),
+    )
 }
 
 fn to_json(r: &analysis::Report) -> String {
@@ -243,20 +210,9 @@ fn run3(a: &Args, p: &spec::Problem3) -> VerifyExit {
         return VerifyExit::BadInput;
     }
     if let Some(cert_path) = &a.cert {
-        let dir = cert_path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        analysis.certificate.spec.path = topocert::certificate::relative_path(&a.spec, dir);
-        let text = match serde_json::to_string_pretty(&analysis.certificate) {
-            Ok(t) => t + "\n",
-            Err(e) => {
-                eprintln!("error: cannot serialize the certificate: {e}");
-                return VerifyExit::BadInput;
-            }
-        };
-        if let Err(e) = write_atomic(cert_path, text.as_bytes()) {
-            eprintln!("error: cannot write {}: {e}", cert_path.display());
+        analysis.certificate.spec.path = spec_path_from(&a.spec, cert_path);
+        if let Err(e) = write_cert(cert_path, &analysis.certificate) {
+            eprintln!("error: {e}");
             return VerifyExit::BadInput;
         }
         analysis.report.certificate = Some(cert_path.display().to_string());
@@ -267,25 +223,58 @@ fn run3(a: &Args, p: &spec::Problem3) -> VerifyExit {
         eprintln!("error: {e}");
         return VerifyExit::BadInput;
     }
+    finish_outputs(
+        a,
+        verdict,
+        analysis.report.required_modes,
+        &to_json3(&analysis.report),
+        &analysis.report.human(),
+    )
+}
+
+/// The spec's path as a certificate at `cert_path` names it: relative to
+/// the certificate's folder.
+fn spec_path_from(spec: &std::path::Path, cert_path: &std::path::Path) -> String {
+    let dir = cert_path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    topocert::certificate::relative_path(spec, dir)
+}
+
+/// Writes a certificate (plane or three-axis) as pretty JSON, atomically.
+fn write_cert(path: &std::path::Path, cert: &impl serde::Serialize) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(cert)
+        .map_err(|e| format!("cannot serialize the certificate: {e}"))?
+        + "\n";
+    write_atomic(path, text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The report to --json (or stdout) and the summary, then the exit code
+/// for the verdict and --policy: shared by both kinds of spec.
+fn finish_outputs(
+    a: &Args,
+    verdict: Verdict,
+    required_modes: Option<u32>,
+    json: &str,
+    human: &str,
+) -> VerifyExit {
     match a.json.as_deref() {
-        Some("-") => out(&to_json3(&analysis.report)),
+        Some("-") => out(json),
         Some(path) => {
-            if let Err(e) = write_atomic(
-                std::path::Path::new(path),
-                to_json3(&analysis.report).as_bytes(),
-            ) {
+            if let Err(e) = write_atomic(std::path::Path::new(path), json.as_bytes()) {
                 eprintln!("error: cannot write {path}: {e}");
                 return VerifyExit::BadInput;
             }
-            out(&analysis.report.human());
+            out(human);
         }
-        None => out(&analysis.report.human()),
+        None => out(human),
     }
     if verdict == Verdict::Inconclusive {
         return VerifyExit::Inconclusive;
     }
     match a.policy {
-        Some(pol) if ruled_out(pol, verdict, analysis.report.required_modes) => {
+        Some(pol) if ruled_out(pol, verdict, required_modes) => {
             if !json_stdout(a) {
                 eprintln!(
                     "policy {pol:?} is ruled out by the verdict {}",

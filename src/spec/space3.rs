@@ -231,19 +231,8 @@ pub(super) fn validate3(
     raw: RawSpec,
     mut probs: Problems,
 ) -> Result<Problem3, SpecError> {
+    // `validate` checked the version and the name before branching here
     let name = raw.name.get_ref().clone();
-    if name.is_empty()
-        || !name
-            .bytes()
-            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-')
-    {
-        probs.push(
-            raw.name.span(),
-            "name",
-            format!("name {name:?} must match [a-z0-9_-]+"),
-            Some("it is used for output file names".into()),
-        );
-    }
     let space = raw.space.get_ref();
     let axes: Vec<String> = space
         .axes
