@@ -852,3 +852,37 @@ fn dynamics_in_three_axes_is_inconclusive_unless_theorem_2_decides() {
         ));
     }
 }
+
+#[test]
+fn sigma_hands_over_to_a_wall_the_person_walks_into() {
+    // the person walks into the east wall (which touches the box's side)
+    // and is gone at t = 6 inside it: sigma follows the person, then runs
+    // through the wall to the box's side, and still links the ring's loop
+    let text = walker_text([4.0, 3.0], [0.8, 0.0], Some(6.0), [0.0, 0.0]).replace(
+        "[init]",
+        "[[obstacles]]\nname = \"east-wall\"\nkind = \"rect\"\ncenter = [9.25, 3.75]\nsize = [1.5, 4.5]\n[init]",
+    );
+    let p = load3_text(&text).expect("spec");
+    let a = verify3(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::ContinuousInfeasible,
+        "{:?}",
+        a.report.reasons
+    );
+    let Some(topocert::analysis::space3::Witness3::Linking { sigma, .. }) = &a.report.init.witness
+    else {
+        panic!("a linking witness: {:?}", a.report.init);
+    };
+    let last = sigma.last().expect("sigma");
+    assert_eq!(last[0], 10.0, "sigma ends on the east side: {sigma:?}");
+    assert!(matches!(
+        check3(&p, &a.certificate),
+        CheckOutcome::Valid { .. }
+    ));
+    // without the wall the person is removed inside the box: no linking
+    // path, and the moving person blocks the ring's tube, so no lift either
+    let alone =
+        load3_text(&walker_text([4.0, 3.0], [0.8, 0.0], Some(6.0), [0.0, 0.0])).expect("spec");
+    assert_eq!(verify3(&alone).report.verdict, Verdict::Inconclusive);
+}

@@ -667,7 +667,9 @@ fn linking_witness(p: &Problem3, t0: f64) -> Result<Init, String> {
     let q0 = [w.point[0], w.point[1], t0];
     // the times of sigma's vertices beyond t0 (upward, or downward), up to
     // the first vertex outside the open box
-    let walk = |times: Vec<f64>, dir: &str| -> Result<Vec<P3>, String> {
+    // the step in time of a hand-over into a wall
+    let dt = 0.5 * p.cell[2];
+    let walk = |times: Vec<f64>, dir: &str, sign: f64| -> Result<Vec<P3>, String> {
         let mut out = Vec::new();
         for t in times {
             let v = at(t);
@@ -676,8 +678,27 @@ fn linking_witness(p: &Problem3, t0: f64) -> Result<Init, String> {
                 return Ok(out);
             }
         }
+        // where the obstacle stops (or stays) inside the box, another one
+        // that holds that point may carry sigma out: straight to a side of
+        // the box while time moves on by dt (e.g. a person who walks into a wall)
+        if let Some(&v) = out.last() {
+            let t = (v[2] + sign * dt).clamp(p.lo[2], p.hi[2]);
+            let sides = [
+                [p.lo[0], v[1], t],
+                [p.hi[0], v[1], t],
+                [v[0], p.lo[1], t],
+                [v[0], p.hi[1], t],
+            ];
+            for w in sides {
+                let (a, b) = if sign > 0.0 { (v, w) } else { (w, v) };
+                if t != v[2] && k3::sigma_segment_in_viol(p, a, b).is_ok() {
+                    out.push(w);
+                    return Ok(out);
+                }
+            }
+        }
         Err(format!(
-            "`{}` does not leave the box {dir} from t = {t0} while it exists",
+            "`{}` does not leave the box {dir} from t = {t0} while it exists, and no obstacle holding it there reaches the box's side",
             ob.name
         ))
     };
@@ -690,7 +711,7 @@ fn linking_witness(p: &Problem3, t0: f64) -> Result<Init, String> {
         times.reverse();
         times.push(end);
         times.retain(|&t| t < t0);
-        let mut below = walk(times, "downward")?;
+        let mut below = walk(times, "downward", -1.0)?;
         below.reverse();
         sigma = below;
     }
@@ -700,7 +721,7 @@ fn linking_witness(p: &Problem3, t0: f64) -> Result<Init, String> {
         let mut times = ob.motion.breaks(t0, end);
         times.push(end);
         times.retain(|&t| t > t0);
-        sigma.extend(walk(times, "upward")?);
+        sigma.extend(walk(times, "upward", 1.0)?);
     }
     let claim = Claim3::LinkingLoop {
         id: "init-noncontractible".into(),
