@@ -2,7 +2,7 @@
 """Time one training update of MUPO, SAC and DSAC-T in PyTorch on the CPU, at
 the paper's sizes, as the reference for the Rust (candle) implementation.
 
-usage: python benches/torch_update.py --threads 1 2 --iters 20 --repeats 5 [--json out.json]
+usage: python benches/torch_update.py --threads 1 2 --iters 20 --repeats 5 [--precision f32 bf16] [--json out.json]
 (run `bash benches/setup_torch_venv.sh` first and use benches/.venv-torch/bin/python)
 
 Sizes. Observation x in R^14, action u in [-1, 1]^2 (tanh of a Gaussian
@@ -67,6 +67,15 @@ fresh networks (same seed), a warm-up of one cycle, then --repeats runs of
 --iters iterations (an even number, so each run holds whole two-iteration
 cycles); ms per update = run time / iters, median (and min) over the runs.
 "grid pass" times grid_best_actions alone (the B * 81-row q1 pass and argmax).
+
+Precision. `--precision bf16` runs every update (forward, backward and the
+optimizer steps) under torch.autocast("cpu", dtype=torch.bfloat16): the
+Linear layers and matrix products compute in bfloat16 with float32
+accumulation through oneDNN, which uses this CPU's AMX tiles and AVX-512 BF16
+(`cpu_capability` and `amx` in the output say what it found); parameters,
+Adam moments and the losses' reductions stay float32. This is PyTorch's
+strongest CPU form of the same update, the peer for a reduced-precision
+kernel.
 """
 import argparse
 import contextlib
@@ -374,30 +383,39 @@ def summarize(ms):
     return {"median_ms": statistics.median(ms), "min_ms": min(ms), "runs_ms": ms}
 
 
-def time_algorithm(make, batch, iters, repeats):
+def precision_context(precision):
+    """float32 as written, or bfloat16 autocast on the CPU."""
+    if precision == "bf16":
+        return torch.autocast("cpu", dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+def time_algorithm(make, batch, iters, repeats, precision="f32"):
     torch.manual_seed(0)
     agent = make(batch)
-    for it in range(2):  # warm-up: one two-iteration cycle
-        agent.update(it)
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for it in range(iters):
+    with precision_context(precision):
+        for it in range(2):  # warm-up: one two-iteration cycle
             agent.update(it)
-        runs.append((time.perf_counter() - t0) / iters * 1e3)
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for it in range(iters):
+                agent.update(it)
+            runs.append((time.perf_counter() - t0) / iters * 1e3)
     return summarize(runs)
 
 
-def time_grid(batch, iters, repeats):
+def time_grid(batch, iters, repeats, precision="f32"):
     torch.manual_seed(0)
     q1, obs = Critic(distributional=True), batch[0]
-    grid_best_actions(q1, obs)
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(iters):
-            grid_best_actions(q1, obs)
-        runs.append((time.perf_counter() - t0) / iters * 1e3)
+    with precision_context(precision):
+        grid_best_actions(q1, obs)
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(iters):
+                grid_best_actions(q1, obs)
+            runs.append((time.perf_counter() - t0) / iters * 1e3)
     return summarize(runs)
 
 
@@ -405,11 +423,13 @@ def machine_facts():
     config = torch.__config__.show()
     libs = [line.strip(" -") for line in config.splitlines()
             if "Math Kernel Library" in line or "MKL-DNN" in line or "OpenMP" in line]
-    cpu = "unknown"
+    cpu, amx = "unknown", False
     with open("/proc/cpuinfo") as f:
         for line in f:
-            if line.startswith("model name"):
+            if line.startswith("model name") and cpu == "unknown":
                 cpu = line.split(":", 1)[1].strip()
+            if line.startswith("flags"):
+                amx = "amx_bf16" in line.split()
                 break
     return {
         "torch": torch.__version__,
@@ -417,6 +437,7 @@ def machine_facts():
         "mkl": torch.backends.mkl.is_available(),
         "mkldnn": torch.backends.mkldnn.is_available(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "amx_bf16": amx,
         "libraries": libs,
         "cpu": cpu,
         "cpu_count": os.cpu_count(),
@@ -429,6 +450,8 @@ def main():
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--iters", type=int, default=20, help="iterations per run (even)")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--precision", nargs="+", choices=["f32", "bf16"], default=["f32"],
+                    help="f32, and/or bf16 autocast (oneDNN: AMX / AVX-512 BF16)")
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args()
     if args.iters < 2 or args.iters % 2:
@@ -439,26 +462,30 @@ def main():
     results = {}
     for threads in args.threads:
         torch.set_num_threads(threads)
-        row = {name: time_algorithm(make, batch, args.iters, args.repeats)
-               for name, make in ALGORITHMS.items()}
-        row["grid pass"] = time_grid(batch, args.iters, args.repeats)
+        row = {}
+        for prec in args.precision:
+            tag = "" if prec == "f32" else " bf16"
+            for name, make in ALGORITHMS.items():
+                row[name + tag] = time_algorithm(make, batch, args.iters, args.repeats, prec)
+            row["grid pass" + tag] = time_grid(batch, args.iters, args.repeats, prec)
         results[str(threads)] = row
 
-    print(f"torch {facts['torch']} ({facts['cpu_capability']}); " + "; ".join(facts["libraries"]))
+    print(f"torch {facts['torch']} ({facts['cpu_capability']}, amx_bf16 {facts['amx_bf16']}); " + "; ".join(facts["libraries"]))
     print(f"CPU: {facts['cpu']} x {facts['cpu_count']}; load average at start {facts['loadavg_at_start']}")
     print(f"ms per update, median (min) of {args.repeats} runs of {args.iters} iterations, batch {BATCH}")
     names = list(results[str(args.threads[0])])
-    header = f"{'':16}" + "".join(f"{f'{t} thread' + ('s' if t > 1 else ''):>18}" for t in args.threads)
+    header = f"{'':21}" + "".join(f"{f'{t} thread' + ('s' if t > 1 else ''):>18}" for t in args.threads)
     print(header)
     for name in names:
         cells = "".join(
             f"{results[str(t)][name]['median_ms']:>9.2f} ({results[str(t)][name]['min_ms']:6.2f})"
             for t in args.threads)
-        print(f"{name:16}{cells}")
+        print(f"{name:21}{cells}")
 
     if args.json:
         out = {"machine": facts,
                "config": {"iters": args.iters, "repeats": args.repeats, "batch": BATCH,
+                          "precision": args.precision,
                           "obs": OBS, "act": ACT, "hidden": [HIDDEN] * 3, "components": K},
                "results_ms_per_update": results}
         with open(args.json, "w") as f:
