@@ -705,6 +705,14 @@ fn every_bad_three_axis_key_is_a_located_error() {
     for (text, needle, key) in &plane {
         expect_error3(text, needle, key);
     }
+    // the cell budget holds in three axes: 100 x 60 x 40 cells is too many for 1,000
+    let r = topocert(&["verify", "specs/walker.toml", "--max-cells", "1000"]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("space.cell") && r.stderr.contains("above the budget"),
+        "{}",
+        r.stderr
+    );
     // a footprint that cannot rotate is allowed, with a warning
     let fixed = BASE3.replace(
         "[[obstacles]]",
