@@ -894,3 +894,24 @@ fn sigma_hands_over_to_a_wall_the_person_walks_into() {
         load3_text(&walker_text([4.0, 3.0], [0.8, 0.0], Some(6.0), [0.0, 0.0])).expect("spec");
     assert_eq!(verify3(&alone).report.verdict, Verdict::Inconclusive);
 }
+
+#[test]
+fn a_heading_interval_of_a_whole_period_is_not_convex() {
+    // [-pi, pi] as an interval is the whole circle: no convex claim, so
+    // no theorem-2 from a goal that turns all the way round
+    let text = std::fs::read_to_string(root().join("specs/park-any-heading.toml"))
+        .expect("spec")
+        .replace(
+            "heading = [-0.2, 0.2]",
+            "heading = [-3.141592653589793, 3.141592653589793]",
+        );
+    let p = load3_text(&text).expect("spec");
+    let a = verify3(&p);
+    assert_eq!(a.report.goal.contractible, None, "{:?}", a.report.goal);
+    assert_ne!(a.report.verdict, Verdict::ContinuousInfeasible);
+    let claim = topocert::certificate::space3::Claim3::Convex {
+        id: "goal-contractible".into(),
+        set: topocert::certificate::Set::Goal,
+    };
+    assert!(topocert::certificate::space3::check_claim3(&p, &claim).is_err());
+}

@@ -537,7 +537,10 @@ pub fn is_convex(s: &Shape) -> bool {
 /// time axis; never the whole heading circle.
 pub fn set_is_convex(p: &Problem3, s: &Shape, e: Extent) -> bool {
     let third_ok = match e {
-        Extent::At(_) | Extent::Interval(_) => true,
+        Extent::At(_) => true,
+        // a closed heading interval as long as the period is the whole
+        // circle (its ends meet): only a shorter one is an arc
+        Extent::Interval([a, b]) => p.period().is_none_or(|period| b - a < period),
         Extent::Whole => p.third == Third::Time,
     };
     third_ok && is_convex(s)
