@@ -214,7 +214,7 @@ fn join_rows(d: &mut Dsu, rs: &Runs, r: usize, s: usize, reach: u32) {
 /// The neighbouring rows (j', k') of row (j, k) that a labeling joins it
 /// with: the earlier half of the 8 (corner contact) or 4 (faces), with the
 /// last axis wrapping when it is periodic.
-fn earlier_rows(map: &Bitmap3, j: usize, k: usize, corners: bool) -> Vec<usize> {
+fn earlier_rows(map: &Bitmap3, j: usize, k: usize, corners: bool) -> impl Iterator<Item = usize> {
     let [_, ny, nz] = map.n;
     let wrap = map.periodic[2];
     let offsets: &[(i64, i64)] = if corners {
@@ -222,23 +222,20 @@ fn earlier_rows(map: &Bitmap3, j: usize, k: usize, corners: bool) -> Vec<usize> 
     } else {
         &[(-1, 0), (0, -1)]
     };
-    offsets
-        .iter()
-        .filter_map(|&(dj, dk)| {
-            let j2 = j as i64 + dj;
-            let mut k2 = k as i64 + dk;
-            if j2 < 0 || j2 >= ny as i64 {
+    offsets.iter().filter_map(move |&(dj, dk)| {
+        let j2 = j as i64 + dj;
+        let mut k2 = k as i64 + dk;
+        if j2 < 0 || j2 >= ny as i64 {
+            return None;
+        }
+        if k2 < 0 {
+            if !wrap {
                 return None;
             }
-            if k2 < 0 {
-                if !wrap {
-                    return None;
-                }
-                k2 += nz as i64;
-            }
-            Some(j2 as usize + ny * k2 as usize)
-        })
-        .collect()
+            k2 += nz as i64;
+        }
+        Some(j2 as usize + ny * k2 as usize)
+    })
 }
 
 /// Components of the set's voxels (26-adjacency).
