@@ -131,13 +131,7 @@ pub fn falsify(
             tol,
         )
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let doc = serde_json::json!({
-            "spec": path.display().to_string(),
-            "verdict": a.report.verdict.as_str(),
-            "critical_states": a.report.critical_states,
-            "policy": r,
-            "wall_s": t0.elapsed().as_secs_f64(),
-        });
+        let doc = topocert::falsify::document(&path, &a.report, &r, t0.elapsed().as_secs_f64());
         Ok((true, doc.to_string()))
     })
 }

@@ -280,13 +280,7 @@ pub fn run_falsify(a: FalsifyArgs) -> FalsifyExit {
     }
     let wall = t0.elapsed().as_secs_f64();
     let text = summary_lines("policy", &r);
-    let json = serde_json::json!({
-        "spec": a.spec.display().to_string(),
-        "verdict": analysis.report.verdict.as_str(),
-        "critical_states": analysis.report.critical_states,
-        "policy": r,
-        "wall_s": wall,
-    });
+    let json = topocert::falsify::document(&a.spec, &analysis.report, &r, wall);
     let js = format!(
         "{}\n",
         serde_json::to_string_pretty(&json).unwrap_or_default()

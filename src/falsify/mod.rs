@@ -439,3 +439,21 @@ pub fn mode_switches(
     }
     Ok(out)
 }
+
+/// The JSON document of `topocert falsify --json` and of the Python
+/// `topocert.falsify`: the spec, the verifier's verdict and critical states,
+/// what the policy did (`policy`), and the wall time.
+pub fn document(
+    spec: &std::path::Path,
+    report: &Report,
+    policy: &impl Serialize,
+    wall_s: f64,
+) -> serde_json::Value {
+    serde_json::json!({
+        "spec": spec.display().to_string(),
+        "verdict": report.verdict.as_str(),
+        "critical_states": report.critical_states,
+        "policy": policy,
+        "wall_s": wall_s,
+    })
+}
