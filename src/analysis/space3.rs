@@ -328,7 +328,12 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
         Init::Undecided(why) => report.init.undecided = Some(why.clone()),
     }
 
-    // the verdict
+    // the verdict; reachability (a labeling of the Free cells) only matters,
+    // and is computed once, when X_init is contractible
+    let unreached = match &init {
+        Init::Contractible(_) => reachable3(p, &g).err(),
+        _ => None,
+    };
     match (&init, goal_ok) {
         (Init::Noncontractible(_, w), true) => {
             report.verdict = Verdict::ContinuousInfeasible;
@@ -372,8 +377,8 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
                 claims.push(goal_claim);
             }
         }
-        (Init::Contractible(_), _) if reachable3(p, &g).is_err() => {
-            let why = reachable3(p, &g).err().unwrap_or_default();
+        (Init::Contractible(_), _) if unreached.is_some() => {
+            let why = unreached.clone().unwrap_or_default();
             report.reasons.push(Reason::new(
                 ReasonKind::ReachabilityUndecided,
                 format!(
