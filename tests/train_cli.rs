@@ -247,6 +247,100 @@ fn quick_mupo_on_the_ring_learns_and_its_policy_rolls_out() {
     assert!(r.stderr.contains("trained on point-mass"), "{}", r.stderr);
 }
 
+/// The evaluation starts a run was trained with (its last checkpoint).
+fn eval_starts_of(dir: &std::path::Path) -> u64 {
+    let text = std::fs::read_to_string(dir.join("checkpoint/run.json")).expect("run.json");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["config"]["hyper"]["eval_starts"]
+        .as_u64()
+        .expect("eval_starts")
+}
+
+#[test]
+fn evaluation_starts_come_from_the_flag_then_the_spec_then_the_default() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = std::fs::read_to_string("specs/pillar-point.toml").expect("spec");
+    assert!(spec.contains("[train]"));
+    let with_five = dir.path().join("pp5.toml");
+    std::fs::write(
+        &with_five,
+        spec.replace("[train]", "[train]\neval_starts = 5"),
+    )
+    .expect("w");
+    let with_five = with_five.to_str().expect("utf8");
+    // train: 10 (the published code's) unless told
+    for (flag, want) in [(None, 10), (Some("7"), 7)] {
+        let out = dir.path().join(format!("train-{want}"));
+        let mut args = vec![
+            "train",
+            "specs/pillar-point.toml",
+            "--algo",
+            "mupo",
+            "--preset",
+            "quick",
+            "--iterations",
+            "500",
+            "--quiet",
+            "--out",
+            out.to_str().expect("utf8"),
+        ];
+        if let Some(n) = flag {
+            args.extend(["--eval-starts", n]);
+        }
+        let r = topocert(&args);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        assert_eq!(eval_starts_of(&out), want);
+        // the untrained policy and the one at 500 were evaluated
+        assert_eq!(eval_rows(&out).len(), 2);
+    }
+    // confirm: the flag, else the spec's [train], else 101 (a short budget:
+    // "not confirmed" is expected, the runs' settings are what is tested)
+    for (spec, flag, want) in [
+        ("specs/pillar-point.toml", None, 101),
+        (with_five, None, 5),
+        (with_five, Some("3"), 3),
+    ] {
+        let out = dir.path().join(format!("confirm-{want}"));
+        let mut args = vec![
+            "confirm",
+            spec,
+            "--preset",
+            "quick",
+            "--iterations",
+            "500",
+            "--out",
+            out.to_str().expect("utf8"),
+        ];
+        if let Some(n) = flag {
+            args.extend(["--eval-starts", n]);
+        }
+        let r = topocert(&args);
+        assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+        for algo in ["mupo", "sac"] {
+            assert_eq!(
+                eval_starts_of(&out.join(algo)),
+                want,
+                "{spec} {flag:?} {algo}"
+            );
+        }
+    }
+    for cmd in [
+        vec![
+            "train",
+            "specs/pillar-point.toml",
+            "--algo",
+            "mupo",
+            "--eval-starts",
+            "0",
+        ],
+        vec!["confirm", "specs/pillar-point.toml", "--eval-starts", "0"],
+    ] {
+        let r = topocert(&cmd);
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(r.stderr.contains("--eval-starts"), "{}", r.stderr);
+    }
+}
+
 #[test]
 fn spec_without_train_section_is_a_clear_error() {
     let r = topocert(&["train", "specs/two-rings.toml", "--algo", "mupo"]);
@@ -308,6 +402,17 @@ fn quick_confirm_bifurcated_policy_is_safe_everywhere_and_the_baseline_fails() {
     for name in ["report.md", "sweep.svg", "sweep.png", "training.svg"] {
         assert!(out.join(name).is_file(), "{name}");
     }
+    // both runs were judged from confirm's 101 evaluation starts, and MUPO
+    // stopped early, well inside the budget
+    for algo in ["mupo", "sac"] {
+        assert_eq!(eval_starts_of(&out.join(algo)), 101, "{algo}");
+    }
+    assert!(
+        rep["mupo_training"]["converged"] == true,
+        "{}",
+        rep["mupo_training"]
+    );
+    assert!(rep["mupo_training"]["iteration"].as_u64().expect("it") < 16_000);
     // falsify alone on the same baseline: a failing start, exit 0
     let sac = out.join("sac");
     let r = topocert(&[

@@ -1,10 +1,14 @@
-"""The "confirmed k/5" table of proofs/seeds/: one row per spec, from every
-<spec>-s<seed>/report.json (the finding kinds of `topocert confirm`)."""
+"""The "confirmed k/5" table of a seeds folder (proofs/seeds/ unless named):
+one row per spec, from every <spec>-s<seed>/report.json (the finding kinds
+of `topocert confirm`).
+
+usage: python3 proofs/seeds/table.py [DIR] > DIR/table.md"""
 import collections
 import json
 import pathlib
+import sys
 
-here = pathlib.Path(__file__).parent
+here = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else pathlib.Path(__file__).parent)
 rows = collections.defaultdict(list)
 for rep in sorted(here.glob("*-s*/report.json")):
     spec, seed = rep.parent.name.rsplit("-s", 1)

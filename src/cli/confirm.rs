@@ -81,6 +81,12 @@ pub struct ConfirmArgs {
     /// --baseline is judged converged by the same rule.
     #[arg(long, value_name = "K", default_value_t = 10, value_parser = super::count_in::<1, 1000>)]
     pub stop_after_ok_evals: usize,
+    /// Fixed evaluation starts of the runs trained here, evenly spaced
+    /// along X_init (1 to 100,000). Dense, so that a policy that fails
+    /// between 10 starts does not stop early [default: [train] eval_starts,
+    /// else 101].
+    #[arg(long, value_name = "N", value_parser = super::count_in::<1, 100_000>)]
+    pub eval_starts: Option<usize>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Starts per piece of X_init (2 to 100,000).
@@ -326,6 +332,13 @@ fn parse_choices(a: &ConfirmArgs) -> Result<(Algo, Preset), ConfirmExit> {
 /// The iteration budget of a run trained by `confirm`.
 const DEFAULT_BUDGET: u64 = 60_000;
 
+/// The evaluation starts of a run trained by `confirm` when neither the
+/// command line nor the spec's `[train]` names them. With the training's 10,
+/// the early stop was fooled: on pillar-point seeds 1 and 3 MUPO stopped
+/// after 10 clean evaluations and then failed from 26 and 9 of 1,006 swept
+/// starts; with 101 both were confirmed (proofs/seeds/dense-eval101).
+const DEFAULT_EVAL_STARTS: usize = 101;
+
 /// A run's best policy by evaluation when it kept one, else its checkpoint.
 fn load_best(dir: &Path, p: &Problem) -> Result<Loaded, String> {
     let best = dir.join("best");
@@ -357,6 +370,7 @@ fn run_dir(
     dir: &Path,
     given: &Option<PathBuf>,
     algo: Algo,
+    eval_starts: Option<usize>,
     trained: &mut Vec<(String, String)>,
 ) -> Result<PathBuf, ConfirmExit> {
     if let Some(d) = given {
@@ -380,6 +394,7 @@ fn run_dir(
         force: algo != Algo::Mupo,
         stop_after_ok_evals: Some(a.stop_after_ok_evals as u32),
         keep_best: true,
+        eval_starts,
         threads: a.threads,
         quiet: true,
     });
@@ -417,8 +432,25 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         .unwrap_or_else(|| PathBuf::from(format!("runs/confirm-{}", p.name)));
     std::fs::create_dir_all(&dir).map_err(|e| bad(format!("{}: {e}", dir.display())))?;
     let mut trained = Vec::new();
-    let mupo_dir = run_dir(a, preset, &dir, &a.mupo, Algo::Mupo, &mut trained)?;
-    let base_dir = run_dir(a, preset, &dir, &a.baseline, base_algo, &mut trained)?;
+    // the command line, else the spec's [train], else the dense default
+    let spec_sets = p
+        .train
+        .as_ref()
+        .and_then(|t| t.int("eval_starts"))
+        .is_some();
+    let starts = a
+        .eval_starts
+        .or((!spec_sets).then_some(DEFAULT_EVAL_STARTS));
+    let mupo_dir = run_dir(a, preset, &dir, &a.mupo, Algo::Mupo, starts, &mut trained)?;
+    let base_dir = run_dir(
+        a,
+        preset,
+        &dir,
+        &a.baseline,
+        base_algo,
+        starts,
+        &mut trained,
+    )?;
     let load = |d: &Path| load_best(d, &p).map_err(bad);
     let (mupo, base) = (load(&mupo_dir)?, load(&base_dir)?);
     let k = a.stop_after_ok_evals;

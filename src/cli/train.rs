@@ -56,6 +56,10 @@ pub struct Args {
     /// Keep the best policy by evaluation in DIR/best/.
     #[arg(long)]
     pub keep_best: bool,
+    /// Fixed evaluation starts, evenly spaced along X_init (1 to 100,000)
+    /// [default: 10, as the published code, or [train] eval_starts].
+    #[arg(long, value_name = "N", value_parser = super::count_in::<1, 100_000>)]
+    pub eval_starts: Option<usize>,
     /// Threads for the tensor kernels, 1 to 256 (1 is fastest when other work shares the cores).
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
@@ -231,6 +235,9 @@ pub fn run(a: Args) -> TrainExit {
                 hyper.stop_after_ok_evals = k;
             }
             hyper.keep_best |= a.keep_best;
+            if let Some(n) = a.eval_starts {
+                hyper.eval_starts = n;
+            }
             if let Err(e) = hyper.check() {
                 eprintln!("error: bad hyper-parameters: {e}");
                 return TrainExit::BadInput;
