@@ -231,6 +231,29 @@ fn a_confirmation_names_each_way_it_can_fail() {
     let first = &gate.changes[0];
     assert!(first.t > 0.0 && first.position[0] < 4.0, "{first:?}");
     assert_ne!(first.from, first.to);
+    // its picture: one dot and one label per gate change
+    let dir = tempfile::tempdir().expect("tmp");
+    let (p, _, _) = setup();
+    let drawn = topocert::confirm::report::gate_pictures(&p, &gate, dir.path()).expect("draw");
+    assert_eq!(drawn.len(), 2);
+    let svg = std::fs::read_to_string(dir.path().join("switch.svg")).expect("svg");
+    // (and one in the legend for each of the first 8)
+    let n = gate.changes.len();
+    assert_eq!(svg.matches("<circle").count(), n + n.min(8), "{svg}");
+    for (i, c) in gate.changes.iter().enumerate().take(8) {
+        let label = format!(
+            "{}: t = {:.2} s: mode {} -&gt; {}",
+            i + 1,
+            c.t,
+            c.from,
+            c.to
+        );
+        assert!(svg.contains(&label), "{label}");
+    }
+    let violating = gate.trajectory.iter().filter(|s| s.h > 0.0).count();
+    assert!(violating > 0);
+    let png = std::fs::metadata(dir.path().join("switch.png")).expect("png");
+    assert!(png.len() > 1000);
     // the same failures from a mixture whose training had not converged by
     // its rule: the budget ran out, with an estimate from its curve
     let ev = |iteration, goal_rate| topocert::rl::train::EvalSummary {

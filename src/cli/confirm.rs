@@ -8,7 +8,9 @@ use clap::Parser;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use topocert::analysis::{self, Analysis, Verdict};
-use topocert::confirm::report::{ConfirmReport, Drawn, pictures, training_curves, verdict_line};
+use topocert::confirm::report::{
+    ConfirmReport, Drawn, gate_pictures, pictures, training_curves, verdict_line,
+};
 use topocert::confirm::{Examined, Finding, PolicyResult, examine, summary_lines};
 #[cfg(feature = "onnx")]
 use topocert::falsify::onnx::OnnxPolicy;
@@ -480,13 +482,16 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         Some(&mupo_training),
     );
     let base_name = base.run.config.algo.name();
-    let pics = pictures(
+    let mut pics = pictures(
         &p,
         &pieces,
         &[drawn("mupo", &mupo, &mres), drawn(base_name, &base, &bres)],
         &dir,
     )
     .map_err(bad)?;
+    if let Finding::SwitchFails { gate } = &finding {
+        pics.extend(gate_pictures(&p, gate, &dir).map_err(bad)?);
+    }
     training_curves(&[("mupo", &mupo_dir), (base_name, &base_dir)], &dir).map_err(bad)?;
     // the command as a user types it, whatever path the binary ran from
     let command: Vec<String> = std::iter::once("topocert".to_string())

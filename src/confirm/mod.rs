@@ -169,9 +169,11 @@ pub fn gate_trace(sim: &Sim, ctrl: &dyn Controller, o: &Outcome) -> Result<GateT
     let changes = trajectory
         .windows(2)
         .filter(|w| w[0].mode != w[1].mode)
+        // a step's mode chose the action that ends at its position: the
+        // gate picked w[1]'s mode at w[0]'s state
         .map(|w| GateChange {
-            t: w[1].t,
-            position: w[1].position,
+            t: w[0].t,
+            position: w[0].position,
             from: w[0].mode,
             to: w[1].mode,
         })

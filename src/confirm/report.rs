@@ -6,7 +6,7 @@ use super::{Finding, PieceResult, PolicyResult, summary_lines};
 use crate::analysis::{Reason, Report};
 use crate::falsify::{Piece, Switch};
 use crate::geometry::Pt;
-use crate::render::sweep::{PolicyView, sweep_picture, training_picture};
+use crate::render::sweep::{PolicyView, gate_picture, sweep_picture, training_picture};
 use crate::rl::run::Convergence;
 use crate::rl::train::{Controller, rollouts};
 use crate::sim::Sim;
@@ -112,6 +112,33 @@ pub fn pictures(
     Ok(written)
 }
 
+/// `switch.svg` and `switch.png` in `dir`: the trajectory of a
+/// `switch-fails` finding, coloured by mode, with where its gate changes
+/// and where it violates a constraint. Returns the paths.
+pub fn gate_pictures(
+    p: &Problem,
+    gate: &super::GateTrace,
+    dir: &Path,
+) -> Result<Vec<String>, String> {
+    let title = format!(
+        "mixture policy beside its mode switch: {} ({} gate change{})",
+        match (gate.safe, gate.reached_goal) {
+            (false, _) => "violates a constraint",
+            (true, false) => "misses the goal",
+            (true, true) => "safe and at the goal",
+        },
+        gate.changes.len(),
+        if gate.changes.len() == 1 { "" } else { "s" }
+    );
+    let mut written = Vec::new();
+    for ext in ["svg", "png"] {
+        let path = dir.join(format!("switch.{ext}"));
+        gate_picture(p, gate.start, &gate.trajectory, &title, &path).map_err(|e| e.to_string())?;
+        written.push(path.display().to_string());
+    }
+    Ok(written)
+}
+
 /// A run's evaluation curve (iteration, return, worst h) from its
 /// `eval.csv`; empty when it has none.
 pub fn eval_curve(dir: &Path) -> Vec<[f64; 3]> {
@@ -176,7 +203,7 @@ impl ConfirmReport<'_> {
         format!(
             "# confirm: {name}\n\nCommand: `{}`  \nSeed {}, {} thread(s), topocert {}; wall time {:.1} s (sweeps and bisections {:.1} s).\n\n\
              ## Verifier\n\n`{}`{}: {}\n\n## Policies\n\n```\n{}{}```\n\n\
-             ## Result\n\n**{}**: {}\n\n![sweep](sweep.png)\n\n![training](training.svg)\n",
+             ## Result\n\n**{}**: {}\n\n{}![sweep](sweep.png)\n\n![training](training.svg)\n",
             self.command,
             self.seed,
             self.threads,
@@ -196,6 +223,11 @@ impl ConfirmReport<'_> {
                 "not confirmed"
             },
             self.finding.words(),
+            if matches!(self.finding, Finding::SwitchFails { .. }) {
+                "![the trajectory beside the mode switch](switch.png)\n\n"
+            } else {
+                ""
+            },
         )
     }
 }

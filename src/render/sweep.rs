@@ -6,6 +6,7 @@
 use super::{GOAL, INIT, OBSTACLE, RenderError, draw_err, outlines};
 use crate::falsify::Outcome;
 use crate::geometry::Pt;
+use crate::rl::train::TraceStep;
 use crate::spec::Problem;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
@@ -289,6 +290,170 @@ fn actions<DB: DrawingBackend>(
             .map_err(draw_err)?;
     }
     super::legend(&mut chart)
+}
+
+/// One closed-loop trajectory of a mixture policy from `start`, drawn
+/// piece by piece in the colour of the mode that chose each step's action:
+/// the plane (top) with a black dot where the gate changes mode and a red
+/// cross where a constraint is violated, and h against time (bottom) with
+/// the mode changes as vertical lines. The picture of `confirm`'s
+/// `switch-fails` finding.
+pub fn gate_picture(
+    p: &Problem,
+    start: Pt,
+    steps: &[TraceStep],
+    title: &str,
+    path: &Path,
+) -> Result<(), RenderError> {
+    with_backend!(path, (1000, 860), gate_body(p, start, steps, title))
+}
+
+/// Where the gate changes mode: (time, position, mode before, mode after).
+/// A step's mode chose the action that ends at its position, so the gate
+/// picked the later step's mode at the earlier step's state.
+fn mode_changes(steps: &[TraceStep]) -> impl Iterator<Item = (f64, Pt, usize, usize)> + '_ {
+    steps
+        .windows(2)
+        .filter(|w| w[0].mode != w[1].mode)
+        .map(|w| (w[0].t, w[0].position, w[0].mode, w[1].mode))
+}
+
+/// Gate changes listed in a gate picture's legend; the rest are counted.
+const LISTED_CHANGES: usize = 8;
+
+fn gate_body<DB: DrawingBackend>(
+    p: &Problem,
+    start: Pt,
+    steps: &[TraceStep],
+    title: &str,
+    root: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (top, bottom) = root.split_vertically(540);
+    let b = p.bounds;
+    let mut chart = ChartBuilder::on(&top)
+        .caption(title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(p.axes[0].as_str())
+        .y_desc(p.axes[1].as_str())
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    scene(&mut chart, p)?;
+    let mut from = start;
+    for st in steps {
+        let c = COLORS[st.mode % COLORS.len()];
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(from[0], from[1]), (st.position[0], st.position[1])],
+                c.stroke_width(3),
+            )))
+            .map_err(draw_err)?;
+        from = st.position;
+    }
+    let modes: std::collections::BTreeSet<usize> = steps.iter().map(|s| s.mode).collect();
+    for m in modes {
+        let c = COLORS[m % COLORS.len()];
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![], c.stroke_width(3))))
+            .map_err(draw_err)?
+            .label(format!("mode {m}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+    }
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(start[0], start[1]), (start[0], start[1])],
+            BLACK.stroke_width(6),
+        )))
+        .map_err(draw_err)?
+        .label(format!("start ({:.4}, {:.4})", start[0], start[1]))
+        .legend(|(x, y)| Rectangle::new([(x + 6, y - 3), (x + 12, y + 3)], BLACK.filled()));
+    let changes: Vec<_> = mode_changes(steps).collect();
+    for (i, &(t, q, was, now)) in changes.iter().enumerate() {
+        let n = i + 1;
+        let dot = chart
+            .draw_series(std::iter::once(
+                EmptyElement::at((q[0], q[1]))
+                    + Circle::new((0, 0), 5, BLACK.filled())
+                    + Text::new(format!("{n}"), (6, -16), ("sans-serif", 12)),
+            ))
+            .map_err(draw_err)?;
+        if i < LISTED_CHANGES {
+            dot.label(format!("{n}: t = {t:.2} s: mode {was} -> {now}"))
+                .legend(|(x, y)| Circle::new((x + 9, y), 4, BLACK.filled()));
+        }
+    }
+    if changes.len() > LISTED_CHANGES {
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![], BLACK)))
+            .map_err(draw_err)?
+            .label(format!(
+                "and {} more gate changes",
+                changes.len() - LISTED_CHANGES
+            ))
+            .legend(|(x, y)| PathElement::new(vec![(x, y)], BLACK));
+    }
+    chart
+        .draw_series(
+            steps
+                .iter()
+                .filter(|s| s.h > 0.0)
+                .map(|s| Cross::new((s.position[0], s.position[1]), 6, FAIL.stroke_width(2))),
+        )
+        .map_err(draw_err)?;
+    super::legend(&mut chart)?;
+    // h against time
+    let tmax = steps.last().map_or(1.0, |s| s.t).max(1e-9);
+    let (hlo, hhi) = steps
+        .iter()
+        .fold((0.0f64, 0.0f64), |(a, b), s| (a.min(s.h), b.max(s.h)));
+    let pad = 0.05 * (hhi - hlo).max(1e-3);
+    let mut chart = ChartBuilder::on(&bottom)
+        .caption(
+            "constraint value h along the trajectory (> 0 violates); vertical lines: mode changes",
+            ("sans-serif", 15),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..tmax, (hlo - pad)..(hhi + pad))
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("h")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(draw_err)?;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, 0.0), (tmax, 0.0)],
+            FAIL.stroke_width(1),
+        )))
+        .map_err(draw_err)?;
+    for &(t, ..) in &changes {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(t, hlo - pad), (t, hhi + pad)],
+                BLACK.stroke_width(1),
+            )))
+            .map_err(draw_err)?;
+    }
+    chart
+        .draw_series(steps.windows(2).map(|w| {
+            PathElement::new(
+                vec![(w[0].t, w[0].h), (w[1].t, w[1].h)],
+                COLORS[w[1].mode % COLORS.len()].stroke_width(2),
+            )
+        }))
+        .map_err(draw_err)?;
+    Ok(())
 }
 
 /// Evaluation return and worst constraint value against the iteration, one
