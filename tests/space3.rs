@@ -339,6 +339,21 @@ fn check_rejects_every_tampered_heading_witness_and_lift() {
                 v["required_modes"] = serde_json::json!(2);
             }),
         ),
+        // the class analysis is the plane's; three axes have none
+        (
+            "verdict",
+            Box::new(|v| {
+                v["verdict"] = serde_json::json!("continuous-suboptimal");
+                v["reason"] = serde_json::json!("class-switch");
+                v["required_modes"] = serde_json::json!(1);
+                v["claims"] = serde_json::json!([]);
+            }),
+        ),
+        // three-axis specs have no map image
+        (
+            "spec",
+            Box::new(|v| v["spec"]["map_sha256"] = serde_json::json!("00".repeat(32))),
+        ),
         // a linking path through the barrier, which is gone after t = 5
         (
             "fake-link",
@@ -914,4 +929,138 @@ fn a_heading_interval_of_a_whole_period_is_not_convex() {
         set: topocert::certificate::Set::Goal,
     };
     assert!(topocert::certificate::space3::check_claim3(&p, &claim).is_err());
+}
+
+/// An annulus obstacle around a disc X_init (time axis, X_init at t = 0):
+/// a gap of `inner - 1` between them.
+fn ring_around_init(inner: f64) -> Problem3 {
+    load3_text(&format!(
+        r#"version = 1
+name = "ring-around"
+
+[space]
+axes = ["x", "y", "t"]
+bounds = [[0.0, 10.0], [0.0, 10.0], [0.0, 10.0]]
+time_axis = "t"
+cell = 0.25
+
+[[obstacles]]
+name = "ring"
+kind = "annulus"
+center = [5.0, 5.0]
+inner = {inner}
+outer = 2.0
+
+[init]
+kind = "disc"
+center = [5.0, 5.0]
+radius = 1.0
+at_time = 0.0
+
+[goal]
+kind = "rect"
+center = [9.0, 9.0]
+size = [1.0, 1.0]
+at_time = 10.0
+"#
+    ))
+    .expect("spec")
+}
+
+#[test]
+fn invalid_spec_needs_a_point_shown_in_an_obstacle() {
+    let invalid = |p: &Problem3, a: &topocert::analysis::space3::Analysis3| {
+        let mut c = a.certificate.clone();
+        c.verdict = "invalid-spec".into();
+        c.reason = Some("overlap".into());
+        c.required_modes = None;
+        c.claims.clear();
+        check3(p, &c)
+    };
+    // X_init overlaps the ring: the verdict, and a certificate that checks
+    let p = ring_around_init(0.9);
+    let a = verify3(&p);
+    assert_eq!(
+        a.report.verdict,
+        Verdict::InvalidSpec,
+        "{:?}",
+        a.report.reasons
+    );
+    assert!(matches!(invalid(&p, &a), CheckOutcome::Valid { .. }));
+    // a gap of 1e-5 (10,000 tolerances): X_init is inside X_cstr, but the
+    // box cover runs out of budget along the circle. Undecided is not an
+    // overlap: neither the verdict nor `check` may say invalid-spec
+    let p = ring_around_init(1.00001);
+    let a = verify3(&p);
+    assert_ne!(
+        a.report.verdict,
+        Verdict::InvalidSpec,
+        "{:?}",
+        a.report.reasons
+    );
+    assert_eq!(a.report.reasons[0].kind, ReasonKind::InitUndecided);
+    let CheckOutcome::Invalid { claim, why } = invalid(&p, &a) else {
+        panic!("an undecided cover accepted as an overlap");
+    };
+    assert_eq!(claim, "verdict");
+    assert!(why.contains("no point of X_init or X_goal"), "{why}");
+}
+
+#[test]
+fn a_heading_axis_is_two_pi_to_1e_13_and_an_arc_is_shorter_than_the_true_circle() {
+    let text = std::fs::read_to_string(root().join("specs/park-any-heading.toml")).expect("spec");
+    let (lo, hi) = ("-3.141592653589793", "3.141592653589793");
+    assert!(text.contains(lo));
+    // pi to 11 digits: the period is 4e-13 longer than 2 pi
+    let loose = text
+        .replace(lo, "-3.14159265359")
+        .replace(hi, "3.14159265359");
+    let e = load3_text(&loose).expect_err("bounds not 2 pi");
+    assert!(format!("{e:?}").contains("2 pi to 1e-13"), "{e:?}");
+    // an interval one ulp short of the f64 period is not an arc either:
+    // it is shorter than the bounds but not than the circle by the margin
+    let near = text.replace(
+        "heading = [-0.2, 0.2]",
+        "heading = [-3.141592653589793, 3.1415926535897927]",
+    );
+    let p = load3_text(&near).expect("spec");
+    let claim = topocert::certificate::space3::Claim3::Convex {
+        id: "goal-contractible".into(),
+        set: topocert::certificate::Set::Goal,
+    };
+    assert!(topocert::certificate::space3::check_claim3(&p, &claim).is_err());
+    // and an interval 1e-9 short of it is an arc
+    let arc = text.replace(
+        "heading = [-0.2, 0.2]",
+        "heading = [-3.1415926535, 3.1415926535]",
+    );
+    let p = load3_text(&arc).expect("spec");
+    assert!(topocert::certificate::space3::check_claim3(&p, &claim).is_ok());
+}
+
+#[test]
+fn coordinates_farther_than_1000_widths_from_the_origin_are_a_located_error() {
+    // a wall whose waypoints carry it 1e12 m: its rounding there (1e-4 m)
+    // would be 10,000 times the tolerance
+    let far = BASE3.replace(
+        "motion = { velocity = [1.0, 0.0] }",
+        "motion = { waypoints = [[0.0, 0.0, 0.0], [1.0, 1e12, 0.0]] }",
+    );
+    expect_error3(&far, "[[obstacles]]", "obstacles[0]");
+    // a box far from the origin
+    let shifted = BASE3.replace(
+        "bounds = [[0.0, 10.0], [0.0, 6.0], [0.0, 10.0]]",
+        "bounds = [[1e6, 1000010.0], [0.0, 6.0], [0.0, 10.0]]",
+    );
+    let e = load3_text(&shifted).expect_err("far box");
+    assert!(format!("{e:?}").contains("more than 1000 times"), "{e:?}");
+    // the plane too: an obstacle vertex at 1e9 with a 10 m box
+    let text = std::fs::read_to_string(root().join("specs/pillar-point.toml")).expect("spec");
+    let e = spec::load_bytes_any(
+        Path::new("specs/far.toml"),
+        format!("{text}\n[[obstacles]]\nname = \"far\"\nkind = \"polygon\"\npoints = [[0.0, 0.0], [1e9, 0.0], [0.0, 1.0]]\n").as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect_err("far vertex");
+    assert!(format!("{e:?}").contains("more than 1000 times"), "{e:?}");
 }

@@ -12,7 +12,7 @@ use crate::certificate::space3::{Certificate3, Claim3, check_claim3, check3};
 use crate::certificate::{self, CheckOutcome, Set, SpecRef};
 use crate::geometry::Pt;
 use crate::grid::grid3::{Grid3, rasterize3};
-use crate::kernel::space3::{self as k3, Box3, P3};
+use crate::kernel::space3::{self as k3, P3};
 use crate::spec::{self, Extent, Footprint3, Problem, Problem3, Third};
 use crate::topology::Contractibility;
 use serde::{Deserialize, Serialize};
@@ -239,7 +239,10 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
     if !outside.is_empty() {
         let overlap: Vec<&(Set, String)> = outside
             .iter()
-            .filter(|(s, _)| certainly_overlaps(p, *s))
+            .filter(|(s, _)| {
+                let set = p.set(*s);
+                k3::overlap_witness(p, &set.shape, set.extent).is_some()
+            })
             .collect();
         if !overlap.is_empty() {
             report.verdict = Verdict::InvalidSpec;
@@ -481,19 +484,6 @@ fn reachable3(p: &Problem3, g: &Grid3) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-/// Some defining point of the set lies certainly in X_viol (at the start
-/// of its extent): the spec is invalid, not merely undecided.
-fn certainly_overlaps(p: &Problem3, set: Set) -> bool {
-    let s = p.set(set);
-    let [a, b] = p.extent_range(s.extent);
-    s.shape.defining_points().iter().any(|q| {
-        [a, 0.5 * (a + b), b].iter().any(|&t| {
-            k3::box_violation(p, &Box3::new([q[0], q[1], t], [q[0], q[1], t])).is_some()
-                || !(0..2).all(|k| p.lo[k] <= q[k] && q[k] <= p.hi[k])
-        })
-    })
 }
 
 /// What was found about X_init.

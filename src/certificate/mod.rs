@@ -102,6 +102,12 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
     let problem = match problem {
         spec::AnyProblem::Space(p3) => {
             let cert: space3::Certificate3 = serde_json::from_slice(&bytes).map_err(format)?;
+            if cert.spec.map_sha256.is_some() {
+                return Ok(fail(
+                    "spec",
+                    "a three-axis spec has no map image, but the certificate names one",
+                ));
+            }
             return Ok(space3::check3(&p3, &cert));
         }
         spec::AnyProblem::Plane(p) => *p,

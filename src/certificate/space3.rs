@@ -184,14 +184,15 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
             verdict
         }
         None if verdict == Verdict::InvalidSpec => {
-            let outside = [Set::Init, Set::Goal].iter().any(|&s| {
+            // an overlap must be shown, not merely left undecided by a cover
+            let shown = [Set::Init, Set::Goal].iter().any(|&s| {
                 let set = p.set(s);
-                k3::set_inside(p, &set.shape, set.extent).is_err()
+                k3::overlap_witness(p, &set.shape, set.extent).is_some()
             });
-            if !outside {
+            if !shown {
                 return fail(
                     "verdict",
-                    "invalid-spec, but X_init and X_goal both lie inside X_cstr",
+                    "invalid-spec, but no point of X_init or X_goal is shown in X_viol or outside space.bounds",
                 );
             }
             if cert.required_modes.is_some() || reason != Some(ReasonKind::Overlap) {
@@ -203,6 +204,13 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
             return CheckOutcome::Valid {
                 claims: cert.claims.len(),
             };
+        }
+        // the plane's class stage has no three-axis counterpart
+        None if verdict == Verdict::ContinuousSuboptimal => {
+            return fail(
+                "verdict",
+                "continuous-suboptimal needs the class analysis, which three-axis specs do not have",
+            );
         }
         None => {
             if let Err(why) = unproved(verdict, reason, &[]) {

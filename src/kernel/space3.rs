@@ -242,6 +242,12 @@ pub const COVER_BUDGET: usize = 400_000;
 /// units); boxes that stay more than the tolerance away from the shape are
 /// dropped. `Err` names a point where it stayed undecided.
 pub fn cover_free(p: &Problem3, shape: &Shape, range: [f64; 2]) -> Result<(), String> {
+    cover(p, shape, range).map_err(|(why, _)| why)
+}
+
+/// [`cover_free`], and on failure the smallest box it found lying in an
+/// obstacle, if that is where it stopped.
+fn cover(p: &Problem3, shape: &Shape, range: [f64; 2]) -> Result<(), (String, Option<Box3>)> {
     let tol = p.tolerance();
     let bb = shape.bbox();
     let mut stack = vec![Box3::new(
@@ -253,9 +259,12 @@ pub fn cover_free(p: &Problem3, shape: &Shape, range: [f64; 2]) -> Result<(), St
     while let Some(b) = stack.pop() {
         tested += 1;
         if tested > COVER_BUDGET {
-            return Err(format!(
-                "more than {COVER_BUDGET} boxes did not decide it (near {:?})",
-                b.lo
+            return Err((
+                format!(
+                    "more than {COVER_BUDGET} boxes did not decide it (near {:?})",
+                    b.lo
+                ),
+                None,
             ));
         }
         if shape.dist_box(&b.plane()) > tol || box_is_free(p, &b) {
@@ -267,15 +276,68 @@ pub fn cover_free(p: &Problem3, shape: &Shape, range: [f64; 2]) -> Result<(), St
             })
             .unwrap_or(0);
         if b.hi[a] - b.lo[a] <= min_edge {
-            let name = box_violation(p, &b);
-            return Err(match name {
-                Some(n) => format!("the box at {:?}..{:?} lies in obstacle `{n}`", b.lo, b.hi),
-                None => format!("undecided at {:?}: it touches the boundary of X_cstr", b.lo),
+            return Err(match box_violation(p, &b) {
+                Some(n) => (
+                    format!("the box at {:?}..{:?} lies in obstacle `{n}`", b.lo, b.hi),
+                    Some(b),
+                ),
+                None => (
+                    format!("undecided at {:?}: it touches the boundary of X_cstr", b.lo),
+                    None,
+                ),
             });
         }
         stack.extend(b.split(a));
     }
     Ok(())
+}
+
+/// A point that certainly shows `shape x extent` is not inside X_cstr: a
+/// point of the closed set whose footprint certainly lies in an obstacle
+/// ([`box_violation`] of the degenerate box there), or that lies outside
+/// the box of the first two axes. It tries the shape's defining points at
+/// the extent's ends and middle, then the middle of the box where the
+/// cover stopped inside an obstacle, if the shape certainly holds it.
+/// `None` proves nothing: a cover that ran out of budget, or stopped on
+/// the boundary of X_cstr, is undecided, not an overlap.
+pub fn overlap_witness(p: &Problem3, shape: &Shape, extent: Extent) -> Option<String> {
+    let [a, b] = p.extent_range(extent);
+    let shown = |q: Pt, t: f64| {
+        let at = format!("({}, {}, {t})", q[0], q[1]);
+        if !(0..2).all(|k| p.lo[k] <= q[k] && q[k] <= p.hi[k]) {
+            return Some(format!("{at} lies outside space.bounds"));
+        }
+        box_violation(p, &Box3::new([q[0], q[1], t], [q[0], q[1], t]))
+            .map(|n| format!("the footprint at {at} lies in obstacle `{n}`"))
+    };
+    for q in shape.defining_points() {
+        for t in [a, 0.5 * (a + b), b] {
+            if let Some(w) = shown(q, t) {
+                return Some(w);
+            }
+        }
+    }
+    let Err((_, Some(bx))) = cover(p, shape, [a, b]) else {
+        return None;
+    };
+    // the box lies in the obstacle, but the cover stops where boxes meet
+    // the shape, often on its boundary: its middle or a corner the shape
+    // certainly holds; the box's third coordinates lie in [a, b]
+    let t = 0.5 * (bx.lo[2] + bx.hi[2]);
+    let mid = [0.5 * (bx.lo[0] + bx.hi[0]), 0.5 * (bx.lo[1] + bx.hi[1])];
+    let corners = [
+        [bx.lo[0], bx.lo[1]],
+        [bx.hi[0], bx.lo[1]],
+        [bx.lo[0], bx.hi[1]],
+        [bx.hi[0], bx.hi[1]],
+    ];
+    if !(a <= t && t <= b) {
+        return None;
+    }
+    std::iter::once(mid)
+        .chain(corners)
+        .filter(|&q| shape.contains_point(q, 0.0, p.tolerance()))
+        .find_map(|q| shown(q, t))
 }
 
 /// Is X_init / X_goal (`shape x extent`) certainly inside X_cstr?
@@ -539,8 +601,13 @@ pub fn set_is_convex(p: &Problem3, s: &Shape, e: Extent) -> bool {
     let third_ok = match e {
         Extent::At(_) => true,
         // a closed heading interval as long as the period is the whole
-        // circle (its ends meet): only a shorter one is an arc
-        Extent::Interval([a, b]) => p.period().is_none_or(|period| b - a < period),
+        // circle (its ends meet): only a shorter one is an arc, shorter
+        // than the axis's period and than the true 2 pi (the footprint
+        // turns by the true angle; the bounds may differ from 2 pi by
+        // PERIOD_SLACK), with room for the rounding of b - a
+        Extent::Interval([a, b]) => p.period().is_none_or(|period| {
+            b - a < period.min(std::f64::consts::TAU) - 2.0 * crate::spec::PERIOD_SLACK
+        }),
         Extent::Whole => p.third == Third::Time,
     };
     third_ok && is_convex(s)

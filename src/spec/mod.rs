@@ -7,7 +7,9 @@ mod map;
 mod raw;
 mod space3;
 mod validate;
-pub use space3::{Extent, Footprint3, Motion, Obstacle3, Problem3, Set3, Source3, Third};
+pub use space3::{
+    Extent, Footprint3, Motion, Obstacle3, PERIOD_SLACK, Problem3, Set3, Source3, Third,
+};
 pub use validate::whole_steps;
 
 pub use error::{SpecError, SpecProblem};
@@ -258,6 +260,28 @@ impl Problem {
     pub fn tolerance(&self) -> f64 {
         tolerance_for(&self.bounds)
     }
+}
+
+/// How far from the origin, in widths of the plane box (its larger
+/// extent), any coordinate of a spec may lie. An operation on coordinates
+/// of that size rounds by at most 1000 x 2^-52 widths, 2.2e-13, more than
+/// 4,000 times below the tolerance (1e-9 widths), so the exact predicates
+/// and distances the claims rest on keep their margin.
+pub const MAX_WIDTHS: f64 = 1000.0;
+
+/// The problem with coordinates spanning `bb` when they reach farther than
+/// [`MAX_WIDTHS`] widths `w` from the origin.
+pub(crate) fn too_far(bb: &Aabb, w: f64, what: &str) -> Option<String> {
+    let m = bb
+        .lo
+        .iter()
+        .chain(&bb.hi)
+        .fold(0.0f64, |a, v| a.max(v.abs()));
+    (!(m <= MAX_WIDTHS * w)).then(|| {
+        format!(
+            "{what} reaches {m:e}, more than {MAX_WIDTHS} times the plane box's width ({w}) from the origin; f64 rounding there would exceed the tolerance (1e-9 of the width): move the origin near the box"
+        )
+    })
 }
 
 /// The outward tolerance for a box: 1e-9 of its larger extent.

@@ -222,6 +222,9 @@ impl Problem3 {
 
 const TWO_PI: f64 = std::f64::consts::TAU;
 
+/// How far a heading axis's bounds may span from 2 pi: pi to 14 digits.
+pub const PERIOD_SLACK: f64 = 1e-13;
+
 /// Stage two for a spec whose `space.axes` has three names.
 pub(super) fn validate3(
     path: &Path,
@@ -308,12 +311,14 @@ pub(super) fn validate3(
             );
         } else if v[2] {
             third = Some(Third::Heading);
-            if bounds_ok && ((hi[2] - lo[2]) - TWO_PI).abs() > 1e-9 * TWO_PI {
+            // to 1e-13: the footprint turns by the true angle, so a period
+            // that is not 2 pi would break the wrap-around by that much
+            if bounds_ok && ((hi[2] - lo[2]) - TWO_PI).abs() > PERIOD_SLACK {
                 probs.push(
                     space.bounds.span(),
                     "space.bounds",
                     format!(
-                        "a periodic heading axis spans one period, 2 pi; got [{}, {}] (length {})",
+                        "a periodic heading axis spans one period, 2 pi to 1e-13; got [{}, {}] (length {})",
                         lo[2],
                         hi[2],
                         hi[2] - lo[2]
@@ -546,6 +551,21 @@ pub(super) fn validate3(
 
     // obstacles
     let plane = Aabb::new([lo[0], lo[1]], [hi[0], hi[1]]);
+    let width = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    if bounds_ok {
+        // the third axis against its own span (a heading's is 2 pi)
+        let third = Aabb::new([lo[2], lo[2]], [hi[2], hi[2]]);
+        for why in [
+            super::too_far(&plane, width, "space.bounds"),
+            super::too_far(&third, hi[2] - lo[2], "the third axis's bounds"),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            probs.add(space.bounds.span(), "space.bounds", why);
+            bounds_ok = false;
+        }
+    }
     let mut obstacles = Vec::new();
     let mut names: Vec<String> = Vec::new();
     for (i, ob) in raw.obstacles.into_iter().enumerate() {
@@ -609,6 +629,24 @@ pub(super) fn validate3(
         };
         if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
             let r = footprint.reach();
+            // where it is written, and everywhere it moves to within the
+            // time bounds
+            let bb = shape.bbox();
+            let off = if third_kind == Third::Time {
+                motion.offset_box(lo[2], hi[2])
+            } else {
+                Aabb::new([0.0, 0.0], [0.0, 0.0])
+            };
+            let moved = Aabb::new(
+                [bb.lo[0] + off.lo[0], bb.lo[1] + off.lo[1]],
+                [bb.hi[0] + off.hi[0], bb.hi[1] + off.hi[1]],
+            );
+            if bounds_ok
+                && let Some(why) = super::too_far(&bb, width, "the obstacle")
+                    .or_else(|| super::too_far(&moved, width, "the obstacle's motion"))
+            {
+                probs.add(span.clone(), &key, why);
+            }
             if bounds_ok && motion == Motion::Fixed && !shape.bbox().inflate(r).intersects(&plane) {
                 probs.add(span, &key, "obstacle lies entirely outside space.bounds");
             }

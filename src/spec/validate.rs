@@ -6,6 +6,7 @@ use super::map::{OccupancyMap, classify, decode_pgm};
 use super::raw::{Arr, P, RawCell, RawShape, RawSpec};
 use super::{
     AnyProblem, Cost, Dynamics, LoadOptions, Obstacle, Problem, Source, SpecError, Train, TrainEnv,
+    too_far,
 };
 use crate::geometry::{Aabb, Pt, Region, Shape};
 use geo::Validation;
@@ -112,6 +113,11 @@ pub(super) fn validate(
     } else {
         Aabb::new([0.0, 0.0], [1.0, 1.0])
     };
+    let width = (bounds.hi[0] - bounds.lo[0]).max(bounds.hi[1] - bounds.lo[1]);
+    if let Some(why) = too_far(&bounds, width, "space.bounds").filter(|_| bounds_ok) {
+        probs.add(space.bounds.span(), "space.bounds", why);
+        bounds_ok = false;
+    }
     let cell = match (opts.cell, space.cell.get_ref()) {
         (Some(c), _) => c,
         (None, RawCell::One(c)) => *c,
@@ -263,6 +269,10 @@ pub(super) fn validate(
             None => format!("obstacle-{}", i + 1),
         };
         if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
+            let w = (bounds.hi[0] - bounds.lo[0]).max(bounds.hi[1] - bounds.lo[1]);
+            if let Some(why) = too_far(&shape.bbox(), w, "the obstacle").filter(|_| bounds_ok) {
+                probs.add(span.clone(), &key, why);
+            }
             if bounds_ok && !shape.bbox().inflate(footprint_radius).intersects(&bounds) {
                 probs.add(
                     span.clone(),
