@@ -277,7 +277,7 @@ pub(crate) fn too_far(bb: &Aabb, w: f64, what: &str) -> Option<String> {
         .iter()
         .chain(&bb.hi)
         .fold(0.0f64, |a, v| a.max(v.abs()));
-    (!(m <= MAX_WIDTHS * w)).then(|| {
+    (m.is_nan() || m > MAX_WIDTHS * w).then(|| {
         format!(
             "{what} reaches {m:e}, more than {MAX_WIDTHS} times the plane box's width ({w}) from the origin; f64 rounding there would exceed the tolerance (1e-9 of the width): move the origin near the box"
         )
