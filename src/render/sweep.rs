@@ -146,17 +146,16 @@ pub fn scene_rgb(p: &Problem, trail: &[Pt], w: u32, h: u32) -> Result<Vec<u8>, R
     Ok(buf)
 }
 
-fn plane<DB: DrawingBackend>(
+/// A chart of the plane box with its axes, captioned (text, font size),
+/// and the scene drawn on it.
+fn plane_chart<'a, DB: DrawingBackend>(
     p: &Problem,
-    views: &[PolicyView],
-    area: &DrawingArea<DB, Shift>,
-) -> Result<(), RenderError> {
+    area: &'a DrawingArea<DB, Shift>,
+    caption: (&str, u32),
+) -> Result<Plane<'a, DB>, RenderError> {
     let b = p.bounds;
     let mut chart = ChartBuilder::on(area)
-        .caption(
-            "closed-loop trajectories around the critical start",
-            ("sans-serif", 18),
-        )
+        .caption(caption.0, ("sans-serif", caption.1))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(48)
@@ -170,6 +169,19 @@ fn plane<DB: DrawingBackend>(
         .draw()
         .map_err(draw_err)?;
     scene(&mut chart, p)?;
+    Ok(chart)
+}
+
+fn plane<DB: DrawingBackend>(
+    p: &Problem,
+    views: &[PolicyView],
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    let mut chart = plane_chart(
+        p,
+        area,
+        ("closed-loop trajectories around the critical start", 18),
+    )?;
     for (i, v) in views.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         for (j, (label, pts, ok)) in v.trajectories.iter().enumerate() {
@@ -330,22 +342,7 @@ fn gate_body<DB: DrawingBackend>(
 ) -> Result<(), RenderError> {
     root.fill(&WHITE).map_err(draw_err)?;
     let (top, bottom) = root.split_vertically(540);
-    let b = p.bounds;
-    let mut chart = ChartBuilder::on(&top)
-        .caption(title, ("sans-serif", 16))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(b.lo[0]..b.hi[0], b.lo[1]..b.hi[1])
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc(p.axes[0].as_str())
-        .y_desc(p.axes[1].as_str())
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(draw_err)?;
-    scene(&mut chart, p)?;
+    let mut chart = plane_chart(p, &top, (title, 16))?;
     let mut from = start;
     for st in steps {
         let c = COLORS[st.mode % COLORS.len()];
