@@ -210,7 +210,19 @@ fn a_confirmation_names_each_way_it_can_fail() {
     // a continuous policy that never fails contradicts the certificate:
     // the bifurcated controller as the "baseline" jumps once, at y = 0
     let loud = must_fail(&bifurcated, &bifurcated);
-    assert_eq!(loud, Finding::BaselineNeverFails { jumps: 1 });
+    // (no [dynamics] here: nothing leaves an envelope)
+    assert_eq!(
+        loud,
+        Finding::BaselineNeverFails {
+            jumps: 1,
+            envelope_exceeded: 0.0
+        }
+    );
+    assert!(
+        loud.words().ends_with("fails somewhere."),
+        "{}",
+        loud.words()
+    );
     assert!(
         loud.words()
             .starts_with("POSSIBLE VERIFIER OR SIMULATOR MISMATCH")

@@ -443,3 +443,40 @@ fn quick_confirm_bifurcated_policy_is_safe_everywhere_and_the_baseline_fails() {
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(r.stderr.contains("no [train] section"), "{}", r.stderr);
 }
+
+#[test]
+fn a_baseline_that_leaves_the_dynamics_envelope_is_named_as_the_mismatch() {
+    // proofs/seeds/bypass-s4: the quick SAC on the vehicle crosses over in
+    // front of the parked car from every start, with lateral accelerations
+    // beyond the spec's [dynamics] accel_bounds in a few steps, which the
+    // certificate's model excludes
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("confirm");
+    let r = topocert(&[
+        "confirm",
+        "specs/bypass.toml",
+        "--mupo",
+        "proofs/seeds/bypass-s4/mupo",
+        "--baseline",
+        "proofs/seeds/bypass-s4/sac",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(rep["finding"]["kind"], "baseline-never-fails");
+    assert_eq!(rep["baseline"]["pieces"][0]["ok"].as_u64(), Some(1006));
+    let env = rep["finding"]["envelope_exceeded"]
+        .as_f64()
+        .expect("envelope");
+    assert!(env > 0.0 && env < 0.1, "{env}");
+    assert!(
+        r.stdout.contains("POSSIBLE VERIFIER OR SIMULATOR MISMATCH")
+            && r.stdout
+                .contains("leave the [dynamics] acceleration envelope"),
+        "{}",
+        r.stdout
+    );
+}

@@ -258,7 +258,13 @@ pub enum Finding {
     /// and no bisection found a failing start: that contradicts the
     /// certificate (a verifier or simulator mismatch, or a switch finer
     /// than the bisection tolerance: `jumps` counts those).
-    BaselineNeverFails { jumps: usize },
+    BaselineNeverFails {
+        jumps: usize,
+        /// The largest fraction of a swept trajectory's steps outside the
+        /// `[dynamics]` acceleration envelope: above 0, the simulator does
+        /// what the verifier's model cannot, which may explain it.
+        envelope_exceeded: f64,
+    },
 }
 
 impl Finding {
@@ -302,6 +308,12 @@ impl Finding {
         if base.failures() == 0 {
             return Finding::BaselineNeverFails {
                 jumps: base.pieces.iter().map(|p| p.falsified.jumps.len()).sum(),
+                envelope_exceeded: base
+                    .pieces
+                    .iter()
+                    .flat_map(|p| &p.sweep)
+                    .map(|o| o.envelope_exceeded)
+                    .fold(0.0, f64::max),
             };
         }
         Finding::Confirmed
@@ -346,7 +358,14 @@ impl Finding {
                 class.as_ref().map(|c| format!(" and one class ({c}) wherever it succeeds")).unwrap_or_default()
             ),
             Finding::MixtureFails { failures } => format!("the bifurcated policy fails from {failures} start(s) away from its mode switches (train longer or with the paper preset)."),
-            Finding::BaselineNeverFails { jumps } => format!("POSSIBLE VERIFIER OR SIMULATOR MISMATCH: the continuous policy is safe and at the goal from every swept start and no bisection found a failing start ({jumps} jump(s) between classes finer than the bisection tolerance), yet the certificate says every continuous policy fails somewhere."),
+            Finding::BaselineNeverFails { jumps, envelope_exceeded } => format!(
+                "POSSIBLE VERIFIER OR SIMULATOR MISMATCH: the continuous policy is safe and at the goal from every swept start and no bisection found a failing start ({jumps} jump(s) between classes finer than the bisection tolerance), yet the certificate says every continuous policy fails somewhere{}",
+                if *envelope_exceeded > 0.0 {
+                    format!(". Its trajectories leave the [dynamics] acceleration envelope in up to {:.1}% of their steps: the certificate speaks about that model, and this simulator does what the model cannot.", 100.0 * envelope_exceeded)
+                } else {
+                    ".".into()
+                }
+            ),
         }
     }
 }

@@ -130,6 +130,9 @@ pub struct Outcome {
     pub angles: Vec<f64>,
     pub first_mode: usize,
     pub action0: [f64; 2],
+    /// Fraction of the rollout's steps outside the `[dynamics]`
+    /// acceleration envelope the verifier's model assumes (0 without).
+    pub envelope_exceeded: f64,
 }
 
 impl Outcome {
@@ -218,6 +221,7 @@ fn outcome(p: &Problem, s: f64, r: &Rollout) -> Outcome {
         class: class_words(p, &pts, &angles),
         angles,
         first_mode: r.first_mode,
+        envelope_exceeded: r.envelope_exceeded,
         action0: r
             .trace
             .as_ref()

@@ -535,6 +535,7 @@ mod tests {
             angles: vec![],
             first_mode: 0,
             action0,
+            envelope_exceeded: 0.0,
         }
     }
 
