@@ -166,16 +166,12 @@ pub fn examine(
 pub fn gate_trace(sim: &Sim, ctrl: &dyn Controller, o: &Outcome) -> Result<GateTrace, TrainError> {
     let r = rollouts(sim, ctrl, &[o.start], true)?.remove(0);
     let trajectory = r.trace.unwrap_or_default();
-    let changes = trajectory
-        .windows(2)
-        .filter(|w| w[0].mode != w[1].mode)
-        // a step's mode chose the action that ends at its position: the
-        // gate picked w[1]'s mode at w[0]'s state
-        .map(|w| GateChange {
-            t: w[0].t,
-            position: w[0].position,
-            from: w[0].mode,
-            to: w[1].mode,
+    let changes = crate::rl::train::mode_changes(&trajectory)
+        .map(|(t, position, from, to)| GateChange {
+            t,
+            position,
+            from,
+            to,
         })
         .collect();
     Ok(GateTrace {

@@ -324,6 +324,9 @@ pub fn overlap_witness(p: &Problem3, shape: &Shape, extent: Extent) -> Option<St
     // the shape, often on its boundary: its middle or a corner the shape
     // certainly holds; the box's third coordinates lie in [a, b]
     let t = 0.5 * (bx.lo[2] + bx.hi[2]);
+    if !(a <= t && t <= b) {
+        return None;
+    }
     let mid = [0.5 * (bx.lo[0] + bx.hi[0]), 0.5 * (bx.lo[1] + bx.hi[1])];
     let corners = [
         [bx.lo[0], bx.lo[1]],
@@ -331,9 +334,6 @@ pub fn overlap_witness(p: &Problem3, shape: &Shape, extent: Extent) -> Option<St
         [bx.lo[0], bx.hi[1]],
         [bx.hi[0], bx.hi[1]],
     ];
-    if !(a <= t && t <= b) {
-        return None;
-    }
     std::iter::once(mid)
         .chain(corners)
         .filter(|&q| shape.contains_point(q, 0.0, p.tolerance()))

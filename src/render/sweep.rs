@@ -6,7 +6,7 @@
 use super::{GOAL, INIT, OBSTACLE, RenderError, draw_err, outlines};
 use crate::falsify::Outcome;
 use crate::geometry::Pt;
-use crate::rl::train::TraceStep;
+use crate::rl::train::{TraceStep, mode_changes};
 use crate::spec::Problem;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
@@ -318,16 +318,6 @@ pub fn gate_picture(
     path: &Path,
 ) -> Result<(), RenderError> {
     with_backend!(path, (1000, 860), gate_body(p, start, steps, title))
-}
-
-/// Where the gate changes mode: (time, position, mode before, mode after).
-/// A step's mode chose the action that ends at its position, so the gate
-/// picked the later step's mode at the earlier step's state.
-fn mode_changes(steps: &[TraceStep]) -> impl Iterator<Item = (f64, Pt, usize, usize)> + '_ {
-    steps
-        .windows(2)
-        .filter(|w| w[0].mode != w[1].mode)
-        .map(|w| (w[0].t, w[0].position, w[0].mode, w[1].mode))
 }
 
 /// Gate changes listed in a gate picture's legend; the rest are counted.

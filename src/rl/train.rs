@@ -241,6 +241,16 @@ pub struct TraceStep {
     pub reward: f64,
 }
 
+/// Where the gate changes mode along a trace: (time, position, mode before,
+/// mode after). A step's mode chose the action that ends at its position,
+/// so the gate picked the later step's mode at the earlier step's state.
+pub fn mode_changes(steps: &[TraceStep]) -> impl Iterator<Item = (f64, Pt, usize, usize)> + '_ {
+    steps
+        .windows(2)
+        .filter(|w| w[0].mode != w[1].mode)
+        .map(|w| (w[0].t, w[0].position, w[0].mode, w[1].mode))
+}
+
 /// Evaluation on the fixed starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {

@@ -270,8 +270,9 @@ impl Problem {
 pub const MAX_WIDTHS: f64 = 1000.0;
 
 /// The problem with coordinates spanning `bb` when they reach farther than
-/// [`MAX_WIDTHS`] widths `w` from the origin.
-pub(crate) fn too_far(bb: &Aabb, w: f64, what: &str) -> Option<String> {
+/// [`MAX_WIDTHS`] widths of `plane` from the origin.
+pub(crate) fn too_far(bb: &Aabb, plane: &Aabb, what: &str) -> Option<String> {
+    let w = width_of(plane);
     let m = bb
         .lo
         .iter()
@@ -286,8 +287,13 @@ pub(crate) fn too_far(bb: &Aabb, w: f64, what: &str) -> Option<String> {
 
 /// The outward tolerance for a box: 1e-9 of its larger extent.
 pub fn tolerance_for(b: &Aabb) -> f64 {
-    let w = (b.hi[0] - b.lo[0]).abs().max((b.hi[1] - b.lo[1]).abs());
-    1e-9 * w.max(1e-300)
+    1e-9 * width_of(b).max(1e-300)
+}
+
+/// The larger extent of a box: the unit of the tolerance and of
+/// [`MAX_WIDTHS`].
+fn width_of(b: &Aabb) -> f64 {
+    (b.hi[0] - b.lo[0]).abs().max((b.hi[1] - b.lo[1]).abs())
 }
 
 /// Exact-geometry questions about a problem, shared by the analysis and by

@@ -551,13 +551,12 @@ pub(super) fn validate3(
 
     // obstacles
     let plane = Aabb::new([lo[0], lo[1]], [hi[0], hi[1]]);
-    let width = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     if bounds_ok {
         // the third axis against its own span (a heading's is 2 pi)
         let third = Aabb::new([lo[2], lo[2]], [hi[2], hi[2]]);
         for why in [
-            super::too_far(&plane, width, "space.bounds"),
-            super::too_far(&third, hi[2] - lo[2], "the third axis's bounds"),
+            super::too_far(&plane, &plane, "space.bounds"),
+            super::too_far(&third, &third, "the third axis's bounds"),
         ]
         .into_iter()
         .flatten()
@@ -642,8 +641,8 @@ pub(super) fn validate3(
                 [bb.hi[0] + off.hi[0], bb.hi[1] + off.hi[1]],
             );
             if bounds_ok
-                && let Some(why) = super::too_far(&bb, width, "the obstacle")
-                    .or_else(|| super::too_far(&moved, width, "the obstacle's motion"))
+                && let Some(why) = super::too_far(&bb, &plane, "the obstacle")
+                    .or_else(|| super::too_far(&moved, &plane, "the obstacle's motion"))
             {
                 probs.add(span.clone(), &key, why);
             }

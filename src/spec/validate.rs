@@ -113,8 +113,7 @@ pub(super) fn validate(
     } else {
         Aabb::new([0.0, 0.0], [1.0, 1.0])
     };
-    let width = (bounds.hi[0] - bounds.lo[0]).max(bounds.hi[1] - bounds.lo[1]);
-    if let Some(why) = too_far(&bounds, width, "space.bounds").filter(|_| bounds_ok) {
+    if bounds_ok && let Some(why) = too_far(&bounds, &bounds, "space.bounds") {
         probs.add(space.bounds.span(), "space.bounds", why);
         bounds_ok = false;
     }
@@ -269,8 +268,7 @@ pub(super) fn validate(
             None => format!("obstacle-{}", i + 1),
         };
         if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
-            let w = (bounds.hi[0] - bounds.lo[0]).max(bounds.hi[1] - bounds.lo[1]);
-            if let Some(why) = too_far(&shape.bbox(), w, "the obstacle").filter(|_| bounds_ok) {
+            if bounds_ok && let Some(why) = too_far(&shape.bbox(), &bounds, "the obstacle") {
                 probs.add(span.clone(), &key, why);
             }
             if bounds_ok && !shape.bbox().inflate(footprint_radius).intersects(&bounds) {
