@@ -122,8 +122,17 @@ fn missing_map_file() {
 
 #[test]
 fn toml_syntax_error_has_its_line() {
+    // a syntax error names its line and the key and table it was in
     let t = BASE.replace("cell = 0.1", "cell = = 0.1");
-    expect_error(&t, "cell = =", "toml");
+    expect_error(&t, "cell = =", "space.cell");
+    // a duplicate key names itself
+    let t = BASE.replace("cell = 0.1", "cell = 0.1\ncell = 0.2");
+    expect_error(&t, "cell = 0.2", "space.cell");
+    // in the second of an array of tables
+    let i = BASE.match_indices("[[obstacles]]").count();
+    assert!(i >= 1, "BASE has obstacles");
+    let t = format!("{BASE}\n[[obstacles]]\nname = \"x\"\nkind = \"disc\"\nradius = ]\n");
+    expect_error(&t, "radius = ]", &format!("obstacles[{i}].radius"));
 }
 
 #[test]

@@ -309,7 +309,7 @@ fn rejection(
     cert: &topocert::certificate::Certificate,
 ) -> (String, String) {
     match topocert::certificate::check(p, cert) {
-        topocert::certificate::CheckOutcome::Invalid { claim, why } => (claim, why),
+        topocert::certificate::CheckOutcome::Invalid { claim, why, .. } => (claim, why),
         other => panic!("accepted: {other:?}"),
     }
 }

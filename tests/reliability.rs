@@ -262,6 +262,27 @@ fn stdout_errors_keep_the_verdict_or_exit_2() {
         .expect("run");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot write to stdout"));
+    // a closed stdout (`>&-`) is exit 2 with a message, not a silent 0;
+    // `--help` and a reader that leaves at once (`| true`) still keep theirs
+    for (line, code, words) in [
+        ("\"$0\" verify specs/ring.toml --json - >&-", 2, "stdout is closed"),
+        ("\"$0\" check proofs/certs/ring.cert.json >&-", 2, "stdout is closed"),
+        (
+            "set -o pipefail; \"$0\" verify specs/ring.toml --policy continuous --json - | true",
+            1,
+            "",
+        ),
+        ("set -o pipefail; \"$0\" verify specs/ring.toml --json - | true", 0, ""),
+    ] {
+        let out = std::process::Command::new("bash")
+            .args(["-c", line, env!("CARGO_BIN_EXE_topocert")])
+            .current_dir(root())
+            .output()
+            .expect("bash");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{line}: {err}");
+        assert!(err.contains(words), "{line}: {err}");
+    }
 }
 
 #[test]

@@ -12,7 +12,7 @@ use std::path::Path;
 use topocert::analysis::space3::verify3;
 use topocert::analysis::{ReasonKind, Verdict};
 use topocert::certificate::CheckOutcome;
-use topocert::certificate::space3::check3;
+use topocert::certificate::space3::{Certificate3, check3};
 use topocert::grid::Cstr;
 use topocert::grid::grid3::rasterize3;
 use topocert::spec::{self, AnyProblem, LoadOptions, Problem3};
@@ -999,7 +999,7 @@ fn invalid_spec_needs_a_point_shown_in_an_obstacle() {
         a.report.reasons
     );
     assert_eq!(a.report.reasons[0].kind, ReasonKind::InitUndecided);
-    let CheckOutcome::Invalid { claim, why } = invalid(&p, &a) else {
+    let CheckOutcome::Invalid { claim, why, .. } = invalid(&p, &a) else {
         panic!("an undecided cover accepted as an overlap");
     };
     assert_eq!(claim, "verdict");
@@ -1063,4 +1063,275 @@ fn coordinates_farther_than_1000_widths_from_the_origin_are_a_located_error() {
     )
     .expect_err("far vertex");
     assert!(format!("{e:?}").contains("more than 1000 times"), "{e:?}");
+}
+
+/// `specs/barrier-removed.toml` with the barrier's `exists` and X_init's
+/// time replaced.
+fn barrier_text(exists: &str, init_time: f64) -> String {
+    let text = std::fs::read_to_string(root().join("specs/barrier-removed.toml")).expect("spec");
+    let text = text.replace("exists = [0.0, 5.0]", &format!("exists = {exists}"));
+    let init = "outer = 1.6\nat_time = 0.0";
+    assert!(text.contains(init));
+    text.replace(init, &format!("outer = 1.6\nat_time = {init_time:?}"))
+}
+
+/// A Theorem-2 certificate of the barrier spec: both sets inside X_cstr, a
+/// 12-gon of radius 1.4 about the barrier's centre (5, 3) in X_init's slice
+/// linked by `sigma`, the goal convex, and `extra` claims.
+fn barrier_cert(p: &Problem3, sigma: serde_json::Value, extra: &[serde_json::Value]) -> Certificate3 {
+    let spec::Extent::At(t0) = p.init.extent else {
+        panic!("a slice X_init")
+    };
+    let gon: Vec<[f64; 2]> = (0..12)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::TAU / 12.0;
+            [5.0 + 1.4 * a.cos(), 3.0 + 1.4 * a.sin()]
+        })
+        .collect();
+    let mut claims = vec![
+        serde_json::json!({"kind": "inside-cstr", "id": "init-inside-cstr", "set": "init"}),
+        serde_json::json!({"kind": "inside-cstr", "id": "goal-inside-cstr", "set": "goal"}),
+        serde_json::json!({"kind": "linking-loop", "id": "link", "loop": gon, "at_time": t0,
+            "point": [5.0, 3.0], "winding": 1, "sigma": sigma}),
+        serde_json::json!({"kind": "convex", "id": "goal-convex", "set": "goal"}),
+    ];
+    claims.extend_from_slice(extra);
+    serde_json::from_value(serde_json::json!({
+        "schema": "topocert-certificate", "schema_version": 1, "tool_version": "0.1.0",
+        "axes": 3, "spec": {"path": "x.toml", "sha256": "0", "map_sha256": null},
+        "verdict": "continuous-infeasible", "reason": "theorem-2", "required_modes": 2,
+        "tolerance": p.tolerance(), "claims": claims
+    }))
+    .expect("a certificate")
+}
+
+fn rejected(out: CheckOutcome, claim: &str, words: &str) {
+    match out {
+        CheckOutcome::Invalid { claim: c, why, .. } => {
+            assert_eq!(c, claim, "{why}");
+            assert!(why.contains(words), "{why}");
+        }
+        v => panic!("accepted: {v:?}"),
+    }
+}
+
+#[test]
+fn a_linking_path_must_cross_its_slice_not_only_touch_it() {
+    use serde_json::json;
+    // D1: the barrier exists from t = -1, before the time axis; sigma rises
+    // from below to (q, 0), its last vertex on the low face, and the arc
+    // closing it outside the box returns below: not linked. A continuous
+    // policy waits until t = 5 and succeeds; the tool says no-obstruction.
+    let p = load3_text(&barrier_text("[-1.0, 5.0]", 0.0)).expect("valid");
+    let touch = json!([[5.0, 3.0, -1.0], [5.0, 3.0, 0.0]]);
+    rejected(check3(&p, &barrier_cert(&p, touch.clone(), &[])), "link", "only touches");
+    // the same claim beside the tool's own (valid) lift: a contradiction,
+    // refused before either claim is believed
+    let lift = json!({"kind": "lifted", "id": "lift", "set": "init", "lift_time": 6.0});
+    let with_lift = barrier_cert(&p, touch.clone(), std::slice::from_ref(&lift));
+    rejected(check3(&p, &with_lift), "lift", "contradiction");
+    assert_eq!(verify3(&p).report.verdict, Verdict::NoObstruction);
+    // an obstacle that exists only at the instant t = lo inside the box
+    let p = load3_text(&barrier_text("[-1.0, 0.0]", 0.0)).expect("valid");
+    rejected(check3(&p, &barrier_cert(&p, touch, &[])), "link", "only touches");
+    // the mirror: X_init at the high end t = 10, sigma's first vertex there
+    let p = load3_text(&barrier_text("[5.0, 11.0]", 10.0)).expect("valid");
+    let up = json!([[5.0, 3.0, 10.0], [5.0, 3.0, 11.0]]);
+    rejected(check3(&p, &barrier_cert(&p, up, &[])), "link", "only touches");
+    // the sound forms still check: a barrier there throughout, sigma from
+    // the low face to the high face, or through (q, 0) as an interior vertex
+    let p = load3_text(&barrier_text("[-1.0, 11.0]", 0.0)).expect("valid");
+    for sigma in [
+        json!([[5.0, 3.0, 0.0], [5.0, 3.0, 10.0]]),
+        json!([[5.0, 3.0, -1.0], [5.0, 3.0, 0.0], [5.0, 3.0, 10.0]]),
+    ] {
+        assert_eq!(
+            check3(&p, &barrier_cert(&p, sigma.clone(), &[])),
+            CheckOutcome::Valid { claims: 4 },
+            "{sigma}"
+        );
+    }
+    // an end at (q, t0) inside the open box is refused, naming why
+    let p = load3_text(&barrier_text("[-1.0, 5.0]", 2.0)).expect("valid");
+    let inside = json!([[5.0, 3.0, -1.0], [5.0, 3.0, 2.0]]);
+    rejected(check3(&p, &barrier_cert(&p, inside, &[])), "link", "interior vertex");
+    // the shipped walker certificate: sigma starts at (q, 0) on the low
+    // face, the sound form, and keeps checking
+    let walker = root().join("proofs/certs/walker.cert.json");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&walker).expect("cert")).expect("json");
+    let link = &v["claims"][2];
+    assert_eq!(link["kind"], "linking-loop");
+    assert_eq!(link["sigma"][0][2], 0.0);
+    assert_eq!(link["sigma"][0][0], link["point"][0]);
+    assert!(matches!(
+        topocert::certificate::check_file(&walker).expect("checks"),
+        CheckOutcome::Valid { .. }
+    ));
+}
+
+#[test]
+fn a_heading_or_linking_loop_beside_a_contractibility_claim_is_a_contradiction() {
+    // the walker's valid certificate plus a convex claim of X_init: refused
+    // as a contradiction, before the convex claim is checked on its own
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut v = cert_of(dir.path(), "walker");
+    v["claims"]
+        .as_array_mut()
+        .expect("claims")
+        .push(serde_json::json!({"kind": "convex", "id": "init-convex", "set": "init"}));
+    let p = load3("walker.toml");
+    let cert: Certificate3 = serde_json::from_value(v).expect("cert");
+    rejected(check3(&p, &cert), "init-convex", "contradiction");
+    // the plane: a winding loop and a rectangles proof of one set
+    let ring = root().join("proofs/certs/ring.cert.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&ring).expect("cert")).expect("json");
+    let goal_rects = v["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .find(|c| c["kind"] == "contractible")
+        .expect("a contractible claim")
+        .clone();
+    let mut fake = goal_rects.clone();
+    fake["set"] = "init".into();
+    fake["id"] = "init-contractible".into();
+    v["claims"].as_array_mut().expect("claims").push(fake);
+    let text = std::fs::read_to_string(root().join("specs/ring.toml")).expect("spec");
+    let AnyProblem::Plane(p) = spec::load_bytes_any(
+        Path::new("specs/ring.toml"),
+        text.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .expect("ring") else {
+        panic!("a plane spec")
+    };
+    let cert: topocert::certificate::Certificate = serde_json::from_value(v).expect("cert");
+    rejected(topocert::certificate::check(&p, &cert), "init-contractible", "contradiction");
+}
+
+#[test]
+fn invalid_spec_beside_an_inside_claim_of_the_overlapping_set_is_a_contradiction() {
+    // a 0.9 annulus around a pillar of 1 + footprint: X_init overlaps it
+    let p = ring_around_init(0.9);
+    let a = verify3(&p);
+    assert_eq!(a.report.verdict, Verdict::InvalidSpec);
+    let mut v = serde_json::to_value(&a.certificate).expect("json");
+    assert_eq!(v["claims"].as_array().expect("claims").len(), 0);
+    assert_eq!(check3(&p, &serde_json::from_value(v.clone()).expect("c")), CheckOutcome::Valid { claims: 0 });
+    v["claims"]
+        .as_array_mut()
+        .expect("claims")
+        .push(serde_json::json!({"kind": "inside-cstr", "id": "init-inside-cstr", "set": "init"}));
+    rejected(
+        check3(&p, &serde_json::from_value(v).expect("cert")),
+        "init-inside-cstr",
+        "contradiction",
+    );
+}
+
+/// The offset of a waypoint motion at `t`, in exact rationals from the
+/// same f64 inputs (an independent model of `Motion::offset`).
+fn exact_offset(w: &[[f64; 3]], t: f64) -> [num_rational::BigRational; 2] {
+    use num_rational::BigRational as Q;
+    let q = |x: f64| Q::from_float(x).expect("finite");
+    let k = w.iter().rposition(|p| p[0] <= t).expect("after the first");
+    let s = (q(t) - q(w[k][0])) / (q(w[k + 1][0]) - q(w[k][0]));
+    let at = |i: usize, a: usize| q(w[i][a]) - q(w[0][a]);
+    [1, 2].map(|a| at(k, a) + s.clone() * (at(k + 1, a) - at(k, a)))
+}
+
+#[test]
+fn waypoints_far_outside_the_time_window_are_refused_and_would_round_by_thousands_of_tolerances() {
+    use num_traits::ToPrimitive;
+    // D2: x = 5 + 0.01 t exactly, through waypoints 1e14 s away
+    let far = [[-3e14, 5.0, 5.0], [-1e14, 5.0 - 1e12, 5.0], [1e14, 5.0 + 1e12, 5.0]];
+    let tol = 1e-8; // 1e-9 of the 10 m box
+    let m = spec::Motion::Waypoints(far.to_vec());
+    let err = |w: &[[f64; 3]], m: &spec::Motion, t: f64| {
+        let e = exact_offset(w, t);
+        let o = m.offset(t);
+        (0..2)
+            .map(|a| (e[a].to_f64().expect("f64") - o[a]).abs())
+            .fold(0.0, f64::max)
+    };
+    let worst = (0..=100).map(|i| err(&far, &m, i as f64 * 0.1)).fold(0.0, f64::max);
+    assert!(worst > 1e4 * tol, "rounding {worst}");
+    // bounded operands (1000 spans and 1000 widths) round within the tolerance
+    let near = [[-1e4, 5.0, 5.0], [-9e3, 5.0 - 9e3, 5.0], [1e4, 5.0 + 1e4, 5.0 - 1e4]];
+    let m = spec::Motion::Waypoints(near.to_vec());
+    let worst = (0..=100).map(|i| err(&near, &m, i as f64 * 0.1)).fold(0.0, f64::max);
+    assert!(worst < 1e-2 * tol, "rounding {worst}");
+    // such a drifter beside X_init (for `inside-cstr`) and between two
+    // obstacles (for a hand-over of sigma) is a located error, naming the
+    // waypoints, and nothing is written
+    let wp = "motion = { waypoints = [[-3e14, 5.0, 5.0], [-1e14, -999999999995.0, 5.0], [1e14, 1000000000005.0, 5.0]] }";
+    let drifter = format!(
+        "\n[[obstacles]]\nname = \"drifter\"\nkind = \"disc\"\ncenter = [1.15, 3.0]\nradius = 0.05\n{wp}\n"
+    );
+    let beside = BASE3.replace("\n[init]", &format!("{drifter}\n[init]"));
+    expect_error3(&beside, "waypoints = [[-3e14", "obstacles[1].motion.waypoints");
+    let handover = BASE3.replace(
+        "motion = { velocity = [1.0, 0.0] }",
+        &format!("exists = [0.0, 4.0]\n{drifter}exists = [4.0, 10.0]"),
+    );
+    expect_error3(&handover, "waypoints = [[-3e14", "obstacles[1].motion.waypoints");
+    // far times alone, far coordinates alone, a far `exists`, a huge footprint
+    for (text, needle, key) in [
+        (
+            BASE3.replace(
+                "motion = { velocity = [1.0, 0.0] }",
+                "motion = { waypoints = [[-1e9, 0.0, 0.0], [10.0, 1.0, 0.0]] }",
+            ),
+            "waypoints",
+            "obstacles[0].motion.waypoints",
+        ),
+        (
+            BASE3.replace(
+                "motion = { velocity = [1.0, 0.0] }",
+                "motion = { waypoints = [[0.0, 0.0, 0.0], [10.0, 1.0, 0.0], [20.0, 1e6, 0.0]] }",
+            ),
+            "waypoints",
+            "obstacles[0].motion.waypoints",
+        ),
+        (
+            BASE3.replace(
+                "motion = { velocity = [1.0, 0.0] }",
+                "exists = [-1e9, 5.0]",
+            ),
+            "exists",
+            "obstacles[0].exists",
+        ),
+        (
+            BASE3.replace(
+                "[[obstacles]]",
+                "[footprint]\nkind = \"disc\"\nradius = 1e9\n\n[[obstacles]]",
+            ),
+            "radius = 1e9",
+            "footprint.radius",
+        ),
+    ] {
+        expect_error3(&text, needle, key);
+    }
+}
+
+#[test]
+fn an_x_init_in_an_obstacle_is_a_located_error_in_three_axes_too() {
+    // G16: the three-axis invalid-spec names the file, the line of [init]
+    // and the key, as the plane's does
+    let text = BASE3.replace(
+        "kind = \"annulus\"\ncenter = [3.0, 3.0]\ninner = 0.9\nouter = 1.3",
+        "kind = \"disc\"\ncenter = [3.0, 3.0]\nradius = 1.0",
+    );
+    assert_ne!(text, BASE3);
+    expect_error3(&text, "[init]", "init");
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("bad.toml"), &text).expect("write");
+    let r = topocert_in(dir.path(), &["verify", "bad.toml"]);
+    assert!(
+        r.stderr.contains("bad.toml:17: `init`: X_init is not inside X_cstr"),
+        "{}",
+        r.stderr
+    );
 }

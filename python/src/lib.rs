@@ -16,7 +16,8 @@ use pyo3::prelude::*;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use topocert::analysis::{self, Verdict};
-use topocert::certificate::{self, CheckError, CheckOutcome};
+use topocert::certificate::{self, CheckError};
+use topocert::files;
 use topocert::spec::{self, LoadOptions, Problem, SpecError};
 
 /// Where a spec comes from: a file, or TOML text named as if from `path`.
@@ -27,19 +28,41 @@ fn load(path: &Path, text: Option<&str>, opts: &LoadOptions) -> Result<Problem, 
     }
 }
 
+/// The load options of a Python call, with the CLI's limits (`--max-cells`
+/// at most 2^31, `--max-vertices` 1,000,000, `--max-steps` 100,000): a
+/// `ValueError` instead of an allocation that aborts the interpreter.
 fn options(
     cell: Option<f64>,
     max_cells: Option<u64>,
     max_vertices: Option<u64>,
     max_steps: Option<u64>,
-) -> LoadOptions {
+) -> PyResult<LoadOptions> {
     let d = LoadOptions::default();
-    LoadOptions {
-        cell,
-        cell_budget: max_cells.unwrap_or(d.cell_budget),
-        vertex_budget: max_vertices.unwrap_or(d.vertex_budget),
-        step_budget: max_steps.unwrap_or(d.step_budget),
+    let within = |name: &str, v: Option<u64>, default: u64, max: u64| match v {
+        None => Ok(default),
+        Some(n) if (1..=max).contains(&n) => Ok(n),
+        Some(n) => Err(PyValueError::new_err(format!(
+            "{name} must be in 1..={max} (the CLI's limit), got {n}"
+        ))),
+    };
+    if let Some(c) = cell
+        && !(c.is_finite() && c > 0.0)
+    {
+        return Err(PyValueError::new_err(format!(
+            "cell must be a finite number > 0, got {c}"
+        )));
     }
+    Ok(LoadOptions {
+        cell,
+        cell_budget: within("max_cells", max_cells, d.cell_budget, spec::MAX_CELL_BUDGET)?,
+        vertex_budget: within(
+            "max_vertices",
+            max_vertices,
+            d.vertex_budget,
+            spec::MAX_VERTEX_BUDGET,
+        )?,
+        step_budget: within("max_steps", max_steps, d.step_budget, spec::MAX_STEP_BUDGET)?,
+    })
 }
 
 /// A spec error as JSON: the message and every problem with its file, line
@@ -85,7 +108,7 @@ fn load_spec(
     max_vertices: Option<u64>,
     max_steps: Option<u64>,
 ) -> (bool, String) {
-    let opts = options(cell, max_cells, max_vertices, max_steps);
+    let opts = options(cell, max_cells, max_vertices, max_steps)?;
     py.detach(|| match load(&path, text.as_deref(), &opts) {
         Err(e) => (false, spec_error(&path, &e)),
         Ok(p) => {
@@ -144,7 +167,12 @@ fn verify(
             "starts must be in 2..=10000, got {starts}"
         )));
     }
-    let opts = options(cell, max_cells, max_vertices, max_steps);
+    let opts = options(cell, max_cells, max_vertices, max_steps)?;
+    // before any work, as the CLI: a symlink, device, FIFO or folder at the
+    // certificate's path is not replaced
+    if let Some(c) = &cert {
+        files::check_outputs(&[("cert", c)]).map_err(PyValueError::new_err)?;
+    }
     py.detach(|| {
         let loaded = match text.as_deref() {
             Some(t) => spec::load_bytes_any(&path, t.as_bytes(), &opts),
@@ -178,23 +206,15 @@ fn verify(
 fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> {
     let mut a = analysis::space3::verify3(p);
     if a.report.verdict == Verdict::InvalidSpec {
-        let problems: Vec<_> = a
+        let located: Vec<(&str, String)> = a
             .outside
             .iter()
-            .map(|(set, why)| {
-                json!({"file": p.source.path.display().to_string(), "line": null, "key": set.as_str(),
-                       "message": format!("X_{set} is not inside X_cstr: {why}"), "help": null,
-                       "text": format!("X_{set} is not inside X_cstr: {why}")})
-            })
+            .map(|(set, why)| (set.as_str(), format!("X_{set} is not inside X_cstr: {why}")))
             .collect();
-        let msg = format!("{}: invalid-spec", p.source.path.display());
-        return Ok((
-            false,
-            json!({"message": msg, "problems": problems}).to_string(),
-        ));
+        return Ok((false, spec_error(&p.source.path, &p.set_error(&located))));
     }
     if let Some(path) = cert {
-        a.certificate.spec.path = spec_path_for(&p.source.path, path);
+        a.certificate.spec.path = certificate::spec_path_for(&p.source.path, path);
         let text = serde_json::to_string_pretty(&a.certificate)
             .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
             + "\n";
@@ -209,7 +229,7 @@ fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> 
 /// Writes the certificate next to nothing half-written (a temporary file,
 /// then a rename) and records its path in the report.
 fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> PyResult<()> {
-    a.certificate.spec.path = spec_path_for(&p.source.path, path);
+    a.certificate.spec.path = certificate::spec_path_for(&p.source.path, path);
     let text = serde_json::to_string_pretty(&a.certificate)
         .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
         + "\n";
@@ -218,45 +238,19 @@ fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> Py
     Ok(())
 }
 
-/// The spec's path as a certificate at `cert` names it: relative to its folder.
-fn spec_path_for(spec: &Path, cert: &Path) -> String {
-    let dir = cert
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    certificate::relative_path(spec, dir)
-}
-
-/// Writes `text` to `path` through a temporary file beside it and a rename.
+/// Writes `text` to `path` through a temporary file beside it and a rename
+/// (the CLI's [`files::write_atomic`]).
 fn write_atomic(path: &Path, text: &str) -> PyResult<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .ok_or_else(|| PyValueError::new_err(format!("{}: not a file name", path.display())))?;
-    let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            PyOSError::new_err(format!("cannot write {}: {e}", path.display()))
-        })?;
-    Ok(())
+    files::write_atomic(path, text.as_bytes())
+        .map_err(|e| PyOSError::new_err(format!("cannot write {}: {e}", path.display())))
 }
 
 /// `topocert check`: `{"valid": true, "claims": n}` or `{"valid": false,
 /// "claim": id, "why": ...}`; an unreadable certificate or spec raises.
 #[pyfunction]
 fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
-    py.detach(|| match certificate::check_file(&cert) {
-        Ok(CheckOutcome::Valid { claims }) => {
-            Ok(json!({"valid": true, "claims": claims}).to_string())
-        }
-        Ok(CheckOutcome::Invalid { claim, why }) => {
-            Ok(json!({"valid": false, "claim": claim, "why": why}).to_string())
-        }
+    py.detach(|| match certificate::check_report(&cert) {
+        Ok(r) => serde_json::to_string(&r).map_err(|e| PyValueError::new_err(e.to_string())),
         Err(e @ CheckError::Io { .. }) => Err(PyOSError::new_err(e.to_string())),
         Err(e) => Err(PyValueError::new_err(e.to_string())),
     })

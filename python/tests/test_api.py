@@ -62,7 +62,12 @@ def test_the_certificate_written_from_python_checks_and_a_lie_is_caught(tmp_path
     assert report["certificate"] == str(cert)
     assert report["verdict"] == "continuous-infeasible"
     ok = topocert.check(cert)
-    assert ok["valid"] and ok["claims"] >= 2
+    assert ok["valid"] and len(ok["claims"]) >= 2 and ok["failure"] is None
+    assert ok["verdict"] == "continuous-infeasible" and ok["verdict_verified"] is True
+    assert {c["outcome"] for c in ok["claims"]} == {"verified"}
+    # the same document as `check --json -`
+    doc = json.loads(cli("check", cert, "--json", "-").stdout)
+    assert doc == ok
     # the CLI agrees
     out = cli("check", cert)
     assert out.returncode == 0 and "valid" in out.stdout
@@ -72,7 +77,8 @@ def test_the_certificate_written_from_python_checks_and_a_lie_is_caught(tmp_path
     lie = tmp_path / "lie.cert.json"
     lie.write_text(json.dumps(data))
     bad = topocert.check(lie)
-    assert not bad["valid"] and bad["claim"] == "verdict", bad
+    assert not bad["valid"] and bad["failure"]["claim"] == "verdict", bad
+    assert bad["verdict_verified"] is False
     assert cli("check", lie).returncode == 1
     with pytest.raises(OSError):
         topocert.check(tmp_path / "missing.cert.json")

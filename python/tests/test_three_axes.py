@@ -29,7 +29,11 @@ def test_three_axis_specs_verify_and_check(tmp_path, name, verdict, witness):
         assert r["required_modes"] == 2
     else:
         assert r["init"]["contractible"] is True and r["init"]["lift_time"] > 5.0
-    assert topocert.check(cert) == {"valid": True, "claims": 4}
+    ok = topocert.check(cert)
+    assert ok["valid"] is True and len(ok["claims"]) == 4
+    assert [c["outcome"] for c in ok["claims"]] == ["verified"] * 4
+    # a no-obstruction certificate re-verifies its claims, not its verdict
+    assert ok["verdict_verified"] is (verdict == "continuous-infeasible")
     # a tampered witness does not check
     data = json.loads(cert.read_text())
     data["claims"][2]["id"] = "tampered"
@@ -42,7 +46,8 @@ def test_three_axis_specs_verify_and_check(tmp_path, name, verdict, witness):
     bad = tmp_path / "bad.cert.json"
     bad.write_text(json.dumps(data))
     out = topocert.check(bad)
-    assert out["valid"] is False and out["claim"] == "tampered"
+    assert out["valid"] is False and out["failure"]["claim"] == "tampered"
+    assert [c["outcome"] for c in out["claims"]] == ["verified", "verified", "failed", "not-checked"]
 
 
 def test_a_bad_three_axis_key_is_a_located_spec_error():

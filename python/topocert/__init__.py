@@ -102,10 +102,16 @@ def verify(
 
 def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     """Re-verifies a certificate file from its spec with exact geometry, as
-    ``topocert check`` does: ``{"valid": True, "claims": n}`` or
-    ``{"valid": False, "claim": id, "why": reason}``. Raises ``OSError`` when
-    the certificate or its spec cannot be read, ``ValueError`` when it is not
-    a certificate this version reads."""
+    ``topocert check --json`` does, and returns that document:
+    ``{"certificate", "valid", "verdict", "verdict_verified", "claims":
+    [{"id", "kind", "outcome"}], "failure": None | {"claim", "why"}}``.
+    ``outcome`` is ``verified``, ``failed`` or ``not-checked`` (check stops at
+    the first failure). ``verdict_verified`` is true only for a valid
+    certificate of a proved verdict (``continuous-infeasible``,
+    ``infeasible``, ``invalid-spec``): a report verdict (``no-obstruction``,
+    ``continuous-suboptimal``, ``inconclusive``) is not a proof. Raises
+    ``OSError`` when the certificate or its spec cannot be read,
+    ``ValueError`` when it is not a certificate this version reads."""
     return json.loads(_native.check(os.fspath(cert)))
 
 

@@ -780,7 +780,7 @@ fn finish(
     timings.insert("total".into(), ms(all));
     report.timings_ms = timings;
     let mut cert = make_cert(p, &report, claims);
-    if let CheckOutcome::Invalid { claim, why } = check3(p, &cert) {
+    if let CheckOutcome::Invalid { claim, why, .. } = check3(p, &cert) {
         report.verdict = Verdict::Inconclusive;
         report.required_modes = None;
         report.reasons.insert(

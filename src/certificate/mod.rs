@@ -22,11 +22,29 @@ pub enum CheckOutcome {
     Valid {
         claims: usize,
     },
-    /// The claim (by id) that failed and why.
+    /// The claim (by id) that failed and why; `verified` claims, in the
+    /// certificate's order, were re-verified before it (0 when the failure
+    /// came before any claim was checked: the spec, the tolerance, a
+    /// contradiction; all of them when the verdict failed).
     Invalid {
         claim: String,
         why: String,
+        verified: usize,
     },
+}
+
+impl CheckOutcome {
+    /// The outcome with `verified` claims re-verified before a failure.
+    fn after(self, n: usize) -> CheckOutcome {
+        match self {
+            CheckOutcome::Invalid { claim, why, .. } => CheckOutcome::Invalid {
+                claim,
+                why,
+                verified: n,
+            },
+            v => v,
+        }
+    }
 }
 
 /// Why a certificate could not be checked at all.
@@ -47,17 +65,140 @@ fn fail(claim: &str, why: impl Into<String>) -> CheckOutcome {
     CheckOutcome::Invalid {
         claim: claim.to_string(),
         why: why.into(),
+        verified: 0,
     }
 }
 
 /// Reads a certificate file and checks it against the spec it names.
 pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
-    let bytes = crate::files::read_bounded(path, crate::files::MAX_CERT_BYTES).map_err(|e| {
-        CheckError::Io {
-            path: path.to_path_buf(),
-            source: e,
+    check_bytes(path, &read_cert(path)?)
+}
+
+fn read_cert(path: &Path) -> Result<Vec<u8>, CheckError> {
+    crate::files::read_bounded(path, crate::files::MAX_CERT_BYTES).map_err(|e| CheckError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })
+}
+
+/// What `check --json` writes and Python's `check()` returns: the outcome
+/// of each claim, and whether the verdict itself was verified. A valid
+/// certificate of a report verdict (`no-obstruction`,
+/// `continuous-suboptimal`, `inconclusive`) re-verifies its claims, but its
+/// verdict is not a proof: `verdict_verified` is false.
+#[derive(Debug, Clone, serde::Serialize, PartialEq)]
+pub struct CheckReport {
+    pub certificate: String,
+    pub valid: bool,
+    pub verdict: Option<String>,
+    pub verdict_verified: bool,
+    pub claims: Vec<ClaimCheck>,
+    /// The first check that failed, when invalid.
+    pub failure: Option<CheckFailure>,
+}
+
+#[derive(Debug, Clone, serde::Serialize, PartialEq)]
+pub struct ClaimCheck {
+    pub id: String,
+    pub kind: String,
+    pub outcome: ClaimOutcome,
+}
+
+#[derive(Debug, Clone, Copy, serde::Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClaimOutcome {
+    Verified,
+    Failed,
+    /// `check` stops at the first failure: claims after it (or all of
+    /// them, after a failure that comes first) are not judged.
+    NotChecked,
+}
+
+#[derive(Debug, Clone, serde::Serialize, PartialEq)]
+pub struct CheckFailure {
+    /// A claim id, or `spec`, `tolerance`, `axes`, `verdict`.
+    pub claim: String,
+    pub why: String,
+}
+
+/// The verdicts a valid certificate proves: the obstructions, and
+/// `invalid-spec` (an overlap is shown). The others are reports.
+pub fn verdict_is_proved(verdict: &str) -> bool {
+    matches!(
+        Verdict::parse(verdict),
+        Some(Verdict::Infeasible | Verdict::ContinuousInfeasible | Verdict::InvalidSpec)
+    )
+}
+
+/// Checks a certificate file into a [`CheckReport`].
+pub fn check_report(path: &Path) -> Result<CheckReport, CheckError> {
+    let bytes = read_cert(path)?;
+    let outcome = check_bytes(path, &bytes)?;
+    #[derive(serde::Deserialize)]
+    struct Named {
+        id: String,
+        kind: String,
+    }
+    #[derive(serde::Deserialize)]
+    struct Outline {
+        verdict: Option<String>,
+        claims: Vec<Named>,
+    }
+    // a certificate whose spec or envelope failed may not parse further:
+    // then no claim is listed
+    let o: Outline = serde_json::from_slice(&bytes).unwrap_or(Outline {
+        verdict: None,
+        claims: vec![],
+    });
+    let (valid, failure, verified) = match outcome {
+        CheckOutcome::Valid { .. } => (true, None, o.claims.len()),
+        CheckOutcome::Invalid {
+            claim,
+            why,
+            verified,
+        } => (false, Some(CheckFailure { claim, why }), verified),
+    };
+    // the failed claim: the one after the verified ones, or (a failure
+    // before the claims, such as a contradiction) the first of its id
+    let failed = failure.as_ref().and_then(|f| {
+        let at = |i: usize| o.claims.get(i).is_some_and(|c| c.id == f.claim);
+        if at(verified) {
+            Some(verified)
+        } else if verified == 0 {
+            o.claims.iter().position(|c| c.id == f.claim)
+        } else {
+            None
         }
-    })?;
+    });
+    let claims = o
+        .claims
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| ClaimCheck {
+            id: c.id,
+            kind: c.kind,
+            outcome: if i < verified {
+                ClaimOutcome::Verified
+            } else if Some(i) == failed {
+                ClaimOutcome::Failed
+            } else {
+                ClaimOutcome::NotChecked
+            },
+        })
+        .collect();
+    Ok(CheckReport {
+        certificate: path.display().to_string(),
+        valid,
+        verdict_verified: valid && o.verdict.as_deref().is_some_and(verdict_is_proved),
+        verdict: o.verdict,
+        claims,
+        failure,
+    })
+}
+
+/// Checks the bytes of a certificate read from `path` against the spec it
+/// names (relative to `path`'s folder).
+fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
     /// What every certificate starts with: enough to find its spec.
     #[derive(serde::Deserialize)]
     struct Envelope {
@@ -69,7 +210,7 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
         path: path.to_path_buf(),
         why: e.to_string(),
     };
-    let env: Envelope = serde_json::from_slice(&bytes).map_err(format)?;
+    let env: Envelope = serde_json::from_slice(bytes).map_err(format)?;
     if env.schema != SCHEMA || env.schema_version != SCHEMA_VERSION {
         return Err(CheckError::Format {
             path: path.to_path_buf(),
@@ -101,7 +242,7 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
         .map_err(|e| CheckError::Spec(Box::new(e)))?;
     let problem = match problem {
         spec::AnyProblem::Space(p3) => {
-            let cert: space3::Certificate3 = serde_json::from_slice(&bytes).map_err(format)?;
+            let cert: space3::Certificate3 = serde_json::from_slice(bytes).map_err(format)?;
             if cert.spec.map_sha256.is_some() {
                 return Ok(fail(
                     "spec",
@@ -112,7 +253,7 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
         }
         spec::AnyProblem::Plane(p) => *p,
     };
-    let cert: Certificate = serde_json::from_slice(&bytes).map_err(format)?;
+    let cert: Certificate = serde_json::from_slice(bytes).map_err(format)?;
     if problem.source.map_sha256 != cert.spec.map_sha256 {
         return Ok(fail(
             "spec",
@@ -126,6 +267,9 @@ pub fn check_file(path: &Path) -> Result<CheckOutcome, CheckError> {
 /// follows from the claims.
 pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
+        return bad;
+    }
+    if let Err(bad) = contradictions(cert) {
         return bad;
     }
     let walls = cert.claims.iter().find_map(|c| match c {
@@ -158,7 +302,7 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             );
         }
     };
-    for c in &cert.claims {
+    for (i, c) in cert.claims.iter().enumerate() {
         let r = match c {
             Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => match &walls {
                 Some(w) => check_class_claim(pc, c, w),
@@ -168,10 +312,39 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             _ => check_claim(p, c),
         };
         if let Err(why) = r {
-            return fail(c.id(), why);
+            return fail(c.id(), why).after(i);
         }
     }
-    check_verdict(p, pc, cert, walls.as_ref().map(|w| &w.2))
+    check_verdict(p, pc, cert, walls.as_ref().map(|w| &w.2)).after(cert.claims.len())
+}
+
+/// Claims that cannot both hold: a winding loop (noncontractible) and a
+/// contractibility proof (open curve, winding zero, rectangles) of the same
+/// set. Each is checked on its own as well; this refuses the pair before
+/// either is believed, so that one checker defect cannot prove both.
+fn contradictions(cert: &Certificate) -> Result<(), CheckOutcome> {
+    for (i, a) in cert.claims.iter().enumerate() {
+        let Claim::Noncontractible { set, .. } = a else {
+            continue;
+        };
+        if let Some(j) = cert
+            .claims
+            .iter()
+            .position(|b| matches!(b, Claim::Contractible { set: s, .. } if s == set))
+        {
+            // name the later of the two, the one that contradicts
+            let (a, b) = (&cert.claims[i.min(j)], &cert.claims[i.max(j)]);
+            return Err(fail(
+                b.id(),
+                format!(
+                    "contradiction: claims {:?} and {:?} say X_{set} is both noncontractible and contractible",
+                    a.id(),
+                    b.id()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The strongest verdict the (already checked) claims prove, with the

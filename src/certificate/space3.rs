@@ -149,6 +149,48 @@ fn proven3(cert: &Certificate3) -> Option<ReasonKind> {
         .then_some(ReasonKind::Theorem2)
 }
 
+/// Claims that cannot both hold: a noncontractibility witness of X_init
+/// (heading or linking loop) next to a contractibility one (convex, lift).
+/// Each claim is checked on its own as well; this refuses the pair before
+/// either is believed, so that one checker defect cannot prove both.
+/// The same for `invalid-spec` beside an `inside-cstr` claim of a set
+/// that is shown to overlap X_viol.
+fn contradictions3(p: &Problem3, cert: &Certificate3) -> Result<(), CheckOutcome> {
+    let first = |f: &dyn Fn(&Claim3) -> bool| cert.claims.iter().position(f);
+    let noncontractible =
+        first(&|c| matches!(c, Claim3::HeadingLoop { .. } | Claim3::LinkingLoop { .. }));
+    let contractible = first(&|c| {
+        matches!(c, Claim3::Convex { set: Set::Init, .. } | Claim3::Lifted { set: Set::Init, .. })
+    });
+    if let (Some(a), Some(b)) = (noncontractible, contractible) {
+        let (a, b) = (&cert.claims[a.min(b)], &cert.claims[a.max(b)]);
+        return Err(fail(
+            b.id(),
+            format!(
+                "contradiction: claims {:?} and {:?} say X_init is both noncontractible and contractible",
+                a.id(),
+                b.id()
+            ),
+        ));
+    }
+    if cert.verdict == Verdict::InvalidSpec.as_str() {
+        for c in &cert.claims {
+            if let Claim3::InsideCstr { set, .. } = c {
+                let s = p.set(*set);
+                if k3::overlap_witness(p, &s.shape, s.extent).is_some() {
+                    return Err(fail(
+                        c.id(),
+                        format!(
+                            "contradiction: a point of X_{set} is shown in X_viol or outside the box (invalid-spec), and this claim says X_{set} lies inside X_cstr"
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Checks every claim of `cert` against `p`, and that the verdict, reason
 /// and `required_modes` are exactly what the claims prove.
 pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
@@ -161,11 +203,20 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
     if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
         return bad;
     }
-    for c in &cert.claims {
+    if let Err(bad) = contradictions3(p, cert) {
+        return bad;
+    }
+    for (i, c) in cert.claims.iter().enumerate() {
         if let Err(why) = check_claim3(p, c) {
-            return fail(c.id(), why);
+            return fail(c.id(), why).after(i);
         }
     }
+    verdict3(p, cert).after(cert.claims.len())
+}
+
+/// The verdict, reason and `required_modes` of `cert`, whose claims have
+/// been checked, against what they prove.
+fn verdict3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
     let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
         Ok(v) => v,
         Err(bad) => return bad,
@@ -185,11 +236,14 @@ pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
         }
         None if verdict == Verdict::InvalidSpec => {
             // an overlap must be shown, not merely left undecided by a cover
-            let shown = [Set::Init, Set::Goal].iter().any(|&s| {
-                let set = p.set(s);
-                k3::overlap_witness(p, &set.shape, set.extent).is_some()
-            });
-            if !shown {
+            let shown: Vec<Set> = Set::BOTH
+                .into_iter()
+                .filter(|&s| {
+                    let set = p.set(s);
+                    k3::overlap_witness(p, &set.shape, set.extent).is_some()
+                })
+                .collect();
+            if shown.is_empty() {
                 return fail(
                     "verdict",
                     "invalid-spec, but no point of X_init or X_goal is shown in X_viol or outside space.bounds",

@@ -302,6 +302,16 @@ pub struct Certificate {
     pub claims: Vec<Claim>,
 }
 
+/// The spec's path as a certificate written to `cert` names it: relative to
+/// the certificate's folder (the CLI and the Python bindings).
+pub fn spec_path_for(spec: &Path, cert: &Path) -> String {
+    let dir = cert
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    relative_path(spec, dir)
+}
+
 /// Path of `target` relative to folder `base` (for the certificate's spec path).
 pub fn relative_path(target: &Path, base: &Path) -> String {
     let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());

@@ -10,7 +10,7 @@ mod verify;
 
 use clap::{Parser, Subcommand};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -167,8 +167,33 @@ exit_status!(
     ConfirmExit { Confirmed = 0, NotConfirmed = 1, BadInput = 2 }
 );
 
+/// Was fd 1 closed when the process started? Rust's runtime reopens a
+/// closed stdout on /dev/null before `main`, where every write then
+/// succeeds, so this is read earlier: by a constructor in `.init_array`,
+/// which the C runtime calls before `main` (Linux; elsewhere never set).
+static STDOUT_CLOSED_AT_START: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+#[cfg(target_os = "linux")]
+#[used]
+#[unsafe(link_section = ".init_array")]
+static STDOUT_PROBE: extern "C" fn() = {
+    extern "C" fn probe() {
+        // SAFETY: fcntl(F_GETFD) reads a descriptor's flags, touches no memory
+        if unsafe { libc::fcntl(1, libc::F_GETFD) } == -1 {
+            STDOUT_CLOSED_AT_START.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+    probe
+};
+
 pub fn run() -> ExitCode {
     install_signal_cleanup();
+    // a gate run with `>&-` would otherwise pass with no output: refuse it
+    if STDOUT_CLOSED_AT_START.load(std::sync::atomic::Ordering::SeqCst) {
+        eprintln!("error: stdout is closed (fd 1 is not open); give it a file or a pipe");
+        return ExitCode::from(2);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -228,125 +253,19 @@ pub fn check_picture(flag: &str, path: &Path) -> Result<(), String> {
     }
 }
 
-/// Temporary files being written, removed by the signal handler.
-static TEMPS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
-
 /// On SIGINT, SIGTERM or SIGHUP: remove the temporary files being written
-/// and exit 130, so an interrupted write leaves neither a half-written
-/// output nor a temporary file.
+/// ([`topocert::files::remove_temps`]) and exit 130, so an interrupted write
+/// leaves neither a half-written output nor a temporary file. The CLI's
+/// alone: Python keeps its own Ctrl-C (KeyboardInterrupt).
 pub fn install_signal_cleanup() {
     let _ = ctrlc::set_handler(|| {
-        if let Ok(t) = TEMPS.lock() {
-            for p in t.iter() {
-                let _ = std::fs::remove_file(p);
-            }
-        }
+        topocert::files::remove_temps();
         std::process::exit(130);
     });
 }
 
-/// A temporary file beside its destination, removed when dropped unless
-/// renamed into place.
-struct Temp(PathBuf);
-
-impl Temp {
-    /// Registers the temporary path and creates it at once, so it is
-    /// cleaned up from the first moment it could exist.
-    fn beside(path: &Path) -> Temp {
-        let tmp = temp_beside(path);
-        if let Ok(mut t) = TEMPS.lock() {
-            t.push(tmp.clone());
-        }
-        let _ = std::fs::File::create(&tmp);
-        Temp(tmp)
-    }
-    fn persist(self, path: &Path) -> std::io::Result<()> {
-        std::fs::rename(&self.0, path)
-    }
-}
-
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-        if let Ok(mut t) = TEMPS.lock() {
-            t.retain(|p| *p != self.0);
-        }
-    }
-}
-
-/// Checks the output paths of a subcommand before any work: none is `-`
-/// unless stdout is allowed for it, no two are the same file, each one's
-/// folder exists, and nothing but a regular file is replaced (a symlink, a
-/// device or a folder at the destination is refused).
-pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), String> {
-    let mut seen: Vec<(PathBuf, &str)> = Vec::new();
-    for (flag, path) in outputs {
-        if path.as_os_str() == "-" {
-            return Err(format!(
-                "{flag} -: this output is a file (only --json writes to stdout with `-`)"
-            ));
-        }
-        let name = path
-            .file_name()
-            .ok_or_else(|| format!("{flag} {}: not a file name", path.display()))?;
-        let dir = path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let dir = std::fs::canonicalize(dir)
-            .ok()
-            .filter(|d| d.is_dir())
-            .ok_or_else(|| {
-                format!(
-                    "{flag} {}: folder {} does not exist",
-                    path.display(),
-                    dir.display()
-                )
-            })?;
-        if let Ok(m) = std::fs::symlink_metadata(path)
-            && !m.file_type().is_file()
-        {
-            return Err(format!(
-                "{flag} {}: exists and is not a regular file (a symlink, device or folder is not replaced)",
-                path.display()
-            ));
-        }
-        let full = dir.join(name);
-        if let Some((_, other)) = seen.iter().find(|(p, _)| *p == full) {
-            return Err(format!(
-                "{flag} and {other} name the same file {}",
-                path.display()
-            ));
-        }
-        seen.push((full, flag));
-    }
-    Ok(())
-}
-
-/// A temporary path beside `path` with the same extension.
-fn temp_beside(path: &Path) -> std::path::PathBuf {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    dir.join(format!(".{name}.tmp{}.{ext}", std::process::id()))
-}
-
-/// Writes a file atomically: a temp file beside it, then a rename; the
-/// temp file is removed on every exit path (errors, signals).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = Temp::beside(path);
-    std::fs::write(&tmp.0, bytes)?;
-    tmp.persist(path)
-}
+pub use topocert::files::{check_outputs, write_atomic};
+use topocert::files::Temp;
 
 /// Renders to a temp path beside `path`, then renames it into place.
 pub fn render_atomic(
@@ -355,7 +274,7 @@ pub fn render_atomic(
     path: &Path,
 ) -> Result<(), String> {
     let tmp = Temp::beside(path);
-    topocert::render::render(p, a, &tmp.0).map_err(|e| e.to_string())?;
+    topocert::render::render(p, a, tmp.path()).map_err(|e| e.to_string())?;
     tmp.persist(path)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
@@ -367,7 +286,7 @@ pub fn render3_atomic(
     path: &Path,
 ) -> Result<(), String> {
     let tmp = Temp::beside(path);
-    topocert::render::slices::render3(p, a, &tmp.0).map_err(|e| e.to_string())?;
+    topocert::render::slices::render3(p, a, tmp.path()).map_err(|e| e.to_string())?;
     tmp.persist(path)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

@@ -157,7 +157,7 @@ pub fn run(a: Args) -> VerifyExit {
     }
 
     if let Some(cert_path) = &a.cert {
-        analysis.certificate.spec.path = spec_path_from(&a.spec, cert_path);
+        analysis.certificate.spec.path = topocert::certificate::spec_path_for(&a.spec, cert_path);
         if let Err(e) = write_cert(cert_path, &analysis.certificate) {
             eprintln!("error: {e}");
             return VerifyExit::BadInput;
@@ -198,19 +198,19 @@ fn run3(a: &Args, p: &spec::Problem3) -> VerifyExit {
         Err(e) => format!("{{\"error\": \"cannot serialize report: {e}\"}}\n"),
     };
     if verdict == Verdict::InvalidSpec {
-        for (set, why) in &analysis.outside {
-            eprintln!(
-                "error: {}: X_{set} is not inside X_cstr: {why}",
-                a.spec.display()
-            );
-        }
+        let located: Vec<(&str, String)> = analysis
+            .outside
+            .iter()
+            .map(|(set, why)| (set.as_str(), format!("X_{set} is not inside X_cstr: {why}")))
+            .collect();
+        report_diag(p.set_error(&located));
         if json_stdout(a) {
             out(&to_json3(&analysis.report));
         }
         return VerifyExit::BadInput;
     }
     if let Some(cert_path) = &a.cert {
-        analysis.certificate.spec.path = spec_path_from(&a.spec, cert_path);
+        analysis.certificate.spec.path = topocert::certificate::spec_path_for(&a.spec, cert_path);
         if let Err(e) = write_cert(cert_path, &analysis.certificate) {
             eprintln!("error: {e}");
             return VerifyExit::BadInput;
@@ -230,16 +230,6 @@ fn run3(a: &Args, p: &spec::Problem3) -> VerifyExit {
         &to_json3(&analysis.report),
         &analysis.report.human(),
     )
-}
-
-/// The spec's path as a certificate at `cert_path` names it: relative to
-/// the certificate's folder.
-fn spec_path_from(spec: &std::path::Path, cert_path: &std::path::Path) -> String {
-    let dir = cert_path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    topocert::certificate::relative_path(spec, dir)
 }
 
 /// Writes a certificate (plane or three-axis) as pretty JSON, atomically.

@@ -530,8 +530,30 @@ pub fn check_linking(
             sigma[i - 1][2]
         ));
     }
-    if !sigma.contains(&[q[0], q[1], t0]) {
+    let Some(at) = sigma.iter().position(|v| *v == [q[0], q[1], t0]) else {
         return Err(format!("sigma does not pass through ({q:?}, {t0})"));
+    };
+    // sigma must cross the slice there, not only touch it: an interior
+    // vertex crosses (time rises strictly); an end vertex crosses only
+    // where the closing arc leaves the box on the far side of the slice:
+    // the first vertex on the low face (the arc comes from below), the
+    // last on the high face. The last vertex on the low face (or the
+    // first on the high face) has sigma and the arc on one side.
+    let last = sigma.len() - 1;
+    if (at == last && t0 <= p.lo[2]) || (at == 0 && t0 >= p.hi[2]) {
+        return Err(format!(
+            "sigma only touches the slice t = {t0} at its {} vertex ({q:?}, {t0}): from the {} end of the time axis the closing arc returns to the same side, so the loop is not linked",
+            if at == 0 { "first" } else { "last" },
+            if at == 0 { "high" } else { "low" },
+        ));
+    }
+    if (at == 0 || at == last) && !(t0 <= p.lo[2] || t0 >= p.hi[2]) {
+        // q winds inside a loop of the open plane box, so an end vertex at
+        // (q, t0) is inside the open box unless t0 is an end of the axis;
+        // the end test below refuses it anyway, this names why
+        return Err(format!(
+            "sigma ends at ({q:?}, {t0}), inside the open box: (point, at_time) must be an interior vertex of sigma, or an end on the face where sigma leaves the box"
+        ));
     }
     for (end, v) in [("first", sigma[0]), ("last", sigma[sigma.len() - 1])] {
         if !not_inside_open(p, v) {

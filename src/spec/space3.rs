@@ -210,6 +210,21 @@ impl Problem3 {
         }
     }
 
+    /// X_init / X_goal not inside X_cstr as a located spec error: each
+    /// message at its set's table, as the plane's [`super::Problem::set_error`].
+    pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
+        let mut probs = Problems::new(&self.source.path, &self.source.text);
+        for (set, message) in problems {
+            let span = if *set == "goal" {
+                self.source.goal_span.clone()
+            } else {
+                self.source.init_span.clone()
+            };
+            probs.add(span, set, message.clone());
+        }
+        probs.into_error(&self.source.path)
+    }
+
     /// The closed third-axis interval a set spans.
     pub fn extent_range(&self, e: Extent) -> [f64; 2] {
         match e {
@@ -565,6 +580,21 @@ pub(super) fn validate3(
             bounds_ok = false;
         }
     }
+    // every operand of the geometry is bounded, not only what it computes
+    // (THEOREMS.md §7, "Rounding"): the footprint's size too
+    if bounds_ok && let Some(fp) = &raw.footprint {
+        let r = footprint.reach();
+        if let Some(why) = super::too_far(&Aabb::new([-r, -r], [r, r]), &plane, "the footprint") {
+            let f = fp.get_ref();
+            let (span, key) = match (&f.radius, &f.size, &f.points) {
+                (Some(r), _, _) => (r.span(), "footprint.radius"),
+                (_, Some(s), _) => (s.span(), "footprint.size"),
+                (_, _, Some(p)) => (p.span(), "footprint.points"),
+                _ => (fp.span(), "footprint"),
+            };
+            probs.add(span, key, why);
+        }
+    }
     let mut obstacles = Vec::new();
     let mut names: Vec<String> = Vec::new();
     for (i, ob) in raw.obstacles.into_iter().enumerate() {
@@ -600,7 +630,25 @@ pub(super) fn validate3(
                 );
                 Motion::Fixed
             }
-            Some(m) => motion(m, &key, &mut probs),
+            Some(m) => {
+                let mv = motion(m, &key, &mut probs);
+                if bounds_ok && let Motion::Waypoints(w) = &mv {
+                    let mut bb = Aabb::empty();
+                    w.iter().for_each(|q| bb.add([q[1], q[2]]));
+                    let kw = format!("{key}.motion.waypoints");
+                    let times: Vec<f64> = w.iter().map(|q| q[0]).collect();
+                    for why in [
+                        super::too_far(&bb, &plane, "a waypoint"),
+                        time_too_far(&times, [lo[2], hi[2]], "a waypoint's time"),
+                    ]
+                    .into_iter()
+                    .flatten()
+                    {
+                        probs.add(m.span(), &kw, why);
+                    }
+                }
+                mv
+            }
         };
         let exists = match &exists_raw {
             None => None,
@@ -614,7 +662,13 @@ pub(super) fn validate3(
             }
             Some(e) => {
                 let [a, b] = e.get_ref().0;
-                if a.is_finite() && b.is_finite() && a <= b {
+                let far = bounds_ok
+                    .then(|| time_too_far(&[a, b], [lo[2], hi[2]], "`exists`"))
+                    .flatten();
+                if let Some(why) = far {
+                    probs.add(e.span(), &format!("{key}.exists"), why);
+                    None
+                } else if a.is_finite() && b.is_finite() && a <= b {
                     Some([a, b])
                 } else {
                     probs.add(
@@ -774,6 +828,20 @@ pub(super) fn validate3(
             axes_span: space.axes.span(),
         },
     })
+}
+
+/// Is a time farther than [`super::MAX_WIDTHS`] spans of the time axis
+/// `[lo, hi]` from it? Such a time would enter interpolations (a waypoint)
+/// or comparisons (`exists`) with no bearing on the axis; refused, so that
+/// every operand of the geometry stays bounded.
+fn time_too_far(ts: &[f64], [lo, hi]: [f64; 2], what: &str) -> Option<String> {
+    let span = hi - lo;
+    let (a, b) = (lo - super::MAX_WIDTHS * span, hi + super::MAX_WIDTHS * span);
+    let t = ts.iter().find(|t| !(a <= **t && **t <= b))?;
+    Some(format!(
+        "{what} {t:e} lies more than {} time spans ({span}) outside the time axis [{lo}, {hi}]; bounded operands keep f64 rounding within the tolerance: keep waypoints and `exists` near the axis",
+        super::MAX_WIDTHS
+    ))
 }
 
 fn motion(m: &Spanned<super::raw::RawMotion>, key: &str, probs: &mut Problems) -> Motion {

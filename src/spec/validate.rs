@@ -540,8 +540,63 @@ fn key_of_error(text: &str, span: &std::ops::Range<usize>, msg: &str) -> String 
         (Some(p), Some(f)) if p == f || p.ends_with(&format!(".{f}")) => p,
         (Some(p), Some(f)) => format!("{p}.{f}"),
         (Some(p), None) => p,
-        (None, Some(f)) => f,
-        (None, None) => "toml".to_string(),
+        (None, f) => syntax_key(text, span.start, msg, f),
+    }
+}
+
+/// The key of an error in a document that does not parse: the table whose
+/// header is in force at the error (`obstacles[1]` for the second
+/// `[[obstacles]]`), joined with the key its line assigns or the key the
+/// message names (a duplicate key names itself); `toml` only before any key.
+fn syntax_key(text: &str, at: usize, msg: &str, field: Option<String>) -> String {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or("");
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text
+        .get(line_start..)
+        .and_then(|l| l.lines().next())
+        .unwrap_or("");
+    let named = msg
+        .split("key `")
+        .nth(1)
+        .and_then(|rest| rest.split('`').next())
+        .map(str::to_string);
+    let assigned = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().trim_matches('"').to_string())
+        .filter(|k| {
+            !k.is_empty()
+                && k.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-.\" ".contains(c))
+        });
+    // the header in force: the last `[t]` / `[[t]]` line before the error
+    let mut table = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for l in text.get(..line_start).unwrap_or("").lines() {
+        let l = l.trim();
+        if let Some(name) = l.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
+            let name = name.trim().to_string();
+            let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            table = format!("{name}[{n}]");
+        } else if let Some(name) = l.strip_prefix('[').and_then(|r| r.split(']').next()) {
+            table = name.trim().to_string();
+        }
+    }
+    let key = named.or(field).or(assigned);
+    match (table.is_empty(), key) {
+        (true, Some(k)) => k,
+        (false, Some(k)) => format!("{table}.{k}"),
+        (false, None) => table,
+        (true, None) => "toml".to_string(),
     }
 }
 
