@@ -120,3 +120,245 @@ fn a_missing_or_unreadable_onnx_file_is_a_clear_error() {
         assert!(err.contains(needle), "{err}");
     }
 }
+
+/// Hostile models, built here with tract's own protobuf types.
+mod hostile {
+    use prost::Message;
+    use tract_onnx::pb::tensor_proto::DataType;
+    use tract_onnx::pb::*;
+
+    pub fn tensor(name: &str, dims: &[i64], dt: DataType) -> TensorProto {
+        let n: i64 = dims.iter().product();
+        let mut t = TensorProto {
+            name: name.into(),
+            dims: dims.to_vec(),
+            data_type: dt as i32,
+            ..Default::default()
+        };
+        match dt {
+            DataType::Float => t.float_data = vec![0.5; n as usize],
+            DataType::Int64 => t.int64_data = vec![1; n as usize],
+            _ => t.raw_data = vec![0; 8 * n as usize],
+        }
+        t
+    }
+
+    pub fn ints(name: &str, v: &[i64]) -> TensorProto {
+        TensorProto {
+            name: name.into(),
+            dims: vec![v.len() as i64],
+            data_type: DataType::Int64 as i32,
+            int64_data: v.to_vec(),
+            ..Default::default()
+        }
+    }
+
+    pub fn node(op: &str, inputs: &[&str], output: &str) -> NodeProto {
+        NodeProto {
+            op_type: op.into(),
+            name: format!("{op}-{output}"),
+            input: inputs.iter().map(|s| s.to_string()).collect(),
+            output: vec![output.into()],
+            ..Default::default()
+        }
+    }
+
+    pub fn with_int(mut n: NodeProto, name: &str, i: i64) -> NodeProto {
+        n.attribute.push(AttributeProto {
+            name: name.into(),
+            r#type: attribute_proto::AttributeType::Int as i32,
+            i,
+            ..Default::default()
+        });
+        n
+    }
+
+    fn value(name: &str, dims: &[Option<i64>]) -> ValueInfoProto {
+        use tensor_shape_proto::{Dimension, dimension};
+        ValueInfoProto {
+            name: name.into(),
+            r#type: Some(TypeProto {
+                value: Some(type_proto::Value::TensorType(type_proto::Tensor {
+                    elem_type: DataType::Float as i32,
+                    shape: Some(TensorShapeProto {
+                        dim: dims
+                            .iter()
+                            .map(|d| Dimension {
+                                value: Some(match d {
+                                    Some(v) => dimension::Value::DimValue(*v),
+                                    None => dimension::Value::DimParam("N".into()),
+                                }),
+                                ..Default::default()
+                            })
+                            .collect(),
+                    }),
+                })),
+                ..Default::default()
+            }),
+            ..Default::default()
+        }
+    }
+
+    /// A model with input `obs` (N x obs_dim float32) and output `act`.
+    pub fn model(obs_dim: i64, nodes: Vec<NodeProto>, init: Vec<TensorProto>) -> Vec<u8> {
+        ModelProto {
+            ir_version: 8,
+            opset_import: vec![OperatorSetIdProto {
+                domain: String::new(),
+                version: 17,
+            }],
+            graph: Some(GraphProto {
+                name: "policy".into(),
+                node: nodes,
+                initializer: init,
+                input: vec![value("obs", &[None, Some(obs_dim)])],
+                output: vec![value("act", &[None, Some(2)])],
+                ..Default::default()
+            }),
+            ..Default::default()
+        }
+        .encode_to_vec()
+    }
+}
+
+/// Runs `falsify SPEC --policy FILE` and asserts a clear exit 2 whose
+/// message holds `needle`, with no panic.
+fn refused(model: &Path, needle: &str) {
+    let out = Command::new(env!("CARGO_BIN_EXE_topocert"))
+        .args(["falsify", SPEC, "--policy"])
+        .arg(model)
+        .args(["--starts", "11"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(needle), "{needle:?}: {stderr}");
+    assert!(!stderr.contains("panicked at"), "{stderr}");
+}
+
+#[test]
+fn hostile_onnx_models_are_refused_with_a_reason_and_no_panic() {
+    use hostile::*;
+    use tract_onnx::pb::tensor_proto::DataType;
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, bytes: &[u8]| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    };
+    // a policy of the contract: act = obs x W (6 x 2), which must load
+    let w = tensor("w", &[6, 2], DataType::Float);
+    let ok = write(
+        "ok.onnx",
+        &model(6, vec![node("MatMul", &["obs", "w"], "act")], vec![w.clone()]),
+    );
+    let p = OnnxPolicy::load(&ok, 6, 2).unwrap();
+    let (a, _) = p.act(&[1.0; 6 * 300], 300).unwrap();
+    assert_eq!(a.len(), 300);
+    assert_eq!(a[299], [3.0, 3.0]);
+    // ConstantOfShape 6 x 2e7 (a 361-byte file that asks for 4.8 GB)
+    let big = write(
+        "big.onnx",
+        &model(
+            6,
+            vec![
+                node("ConstantOfShape", &["shape"], "c"),
+                node("MatMul", &["obs", "c"], "act"),
+            ],
+            vec![ints("shape", &[6, 20_000_000])],
+        ),
+    );
+    assert!(std::fs::metadata(&big).unwrap().len() < 400);
+    refused(&big, "above 16777216 elements");
+    // a size computed from data (a Range) cannot be bounded: refused
+    let range = write(
+        "range.onnx",
+        &model(
+            6,
+            vec![
+                node("Range", &["a", "b", "c"], "r"),
+                node("MatMul", &["obs", "w"], "act"),
+            ],
+            vec![ints("a", &[0]), ints("b", &[1 << 40]), ints("c", &[1]), w.clone()],
+        ),
+    );
+    refused(&range, "computes a tensor size from data");
+    // 50,000 nodes
+    let mut chain = vec![node("Identity", &["obs"], "x0")];
+    for i in 1..50_000 {
+        chain.push(node("Identity", &[&format!("x{}", i - 1)], &format!("x{i}")));
+    }
+    chain.push(node("MatMul", &["x49999", "w"], "act"));
+    refused(
+        &write("deep.onnx", &model(6, chain, vec![w.clone()])),
+        "more than 10000 nodes",
+    );
+    // a file above the 64 MiB cap is not read
+    let huge = dir.path().join("huge.onnx");
+    std::fs::File::create(&huge).unwrap().set_len(65 << 20).unwrap();
+    refused(&huge, "larger than the limit");
+    // an initializer tract cannot decode (a STRING tensor in raw_data):
+    // tract's own `unimplemented!` is caught and reported
+    let strange = write(
+        "strange.onnx",
+        &model(
+            6,
+            vec![
+                node("Identity", &["s"], "t"),
+                node("MatMul", &["obs", "w"], "act"),
+            ],
+            vec![tensor("s", &[2], DataType::String), w.clone()],
+        ),
+    );
+    let err = OnnxPolicy::load(&strange, 6, 2).err().unwrap();
+    assert!(!err.is_empty(), "{err}");
+    refused(&strange, "strange.onnx");
+    // G14: int64 actions are not the contract's float32 or float64
+    let int = write(
+        "int.onnx",
+        &model(
+            6,
+            vec![
+                node("MatMul", &["obs", "w"], "y"),
+                with_int(node("Cast", &["y"], "act"), "to", DataType::Int64 as i64),
+            ],
+            vec![w.clone()],
+        ),
+    );
+    refused(&int, "float32 or float64");
+    // broadcasting two small constants into 7e10 elements: no static rule
+    // sees it, the child's 4 GiB budget does
+    let bcast = write(
+        "bcast.onnx",
+        &model(
+            6,
+            vec![
+                node("Add", &["col", "row"], "sq"),
+                node("Reshape", &["sq", "flat"], "v"),
+                node("Add", &["v", "row"], "cube"),
+                node("ReduceSum", &["cube"], "s"),
+                node("MatMul", &["obs", "w"], "y"),
+                node("Add", &["y", "s"], "act"),
+            ],
+            vec![
+                tensor("col", &[4096, 1], DataType::Float),
+                tensor("row", &[1, 4096], DataType::Float),
+                ints("flat", &[4096 * 4096, 1]),
+                w,
+            ],
+        ),
+    );
+    // (tract reports its failed allocation, a Vec's would abort the child:
+    // either way a refusal with the reason, and this process unharmed)
+    let out = Command::new(env!("CARGO_BIN_EXE_topocert"))
+        .args(["falsify", SPEC, "--policy"])
+        .arg(&bcast)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("failed to allocate") || stderr.contains("within 4 GiB"),
+        "{stderr}"
+    );
+}

@@ -102,6 +102,115 @@ pub struct ConfirmArgs {
     pub threads: usize,
 }
 
+/// The address space an ONNX model may use while it is planned and run on
+/// [`topocert::falsify::onnx::MAX_BATCH`] observations (4 GiB).
+#[cfg(feature = "onnx")]
+const PROBE_BYTES: u64 = 4 << 30;
+/// How long that may take (a policy plans in milliseconds).
+#[cfg(feature = "onnx")]
+const PROBE_SECS: u64 = 30;
+
+#[cfg(feature = "onnx")]
+#[derive(clap::Args)]
+pub struct ProbeArgs {
+    model: PathBuf,
+    obs_dim: usize,
+    act_dim: usize,
+}
+
+/// `topocert probe-onnx MODEL OBS ACT` (internal): exit 0 when the model
+/// loads, plans and runs, 2 with the reason on stderr.
+#[cfg(feature = "onnx")]
+pub fn run_probe(a: ProbeArgs) -> std::process::ExitCode {
+    match topocert::falsify::onnx::probe(&a.model, a.obs_dim, a.act_dim) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+/// Plans and runs the model first in a child process limited to
+/// [`PROBE_BYTES`] of address space and [`PROBE_SECS`] seconds: an
+/// allocation failure aborts a process and a tract call cannot be
+/// interrupted, so a hostile model must meet them there, not here. The
+/// static checks of `OnnxPolicy::load` come first in the child too.
+#[cfg(feature = "onnx")]
+fn probe_in_child(model: &Path, obs_dim: usize, act_dim: usize) -> Result<(), String> {
+    use std::io::Read;
+    use std::os::unix::process::{CommandExt, ExitStatusExt};
+    let here = model.display();
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("probe-onnx")
+        .arg(model)
+        .arg(obs_dim.to_string())
+        .arg(act_dim.to_string())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+    // SAFETY: setrlimit is async-signal-safe and touches only its argument
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: PROBE_BYTES as libc::rlim_t,
+                rlim_max: PROBE_BYTES as libc::rlim_t,
+            };
+            if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| format!("{here}: cannot start the model check: {e}"))?;
+    let mut err = child.stderr.take();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        if let Some(e) = err.as_mut() {
+            let _ = e.take(64 << 10).read_to_string(&mut s);
+        }
+        s
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(PROBE_SECS);
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break s,
+            Ok(None) if std::time::Instant::now() > deadline => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!(
+                    "{here}: refused: loading and running the model took more than {PROBE_SECS} s"
+                ));
+            }
+            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(10)),
+            Err(e) => return Err(format!("{here}: the model check failed: {e}")),
+        }
+    };
+    let msg = reader.join().unwrap_or_default();
+    let msg = msg.trim();
+    match (status.code(), status.signal()) {
+        (Some(0), _) => Ok(()),
+        (Some(2), _) if !msg.is_empty() => Err(msg.to_string()),
+        (code, signal) => Err(format!(
+            "{here}: refused: the model did not load and run within {} GiB of memory ({}){}",
+            PROBE_BYTES >> 30,
+            match (code, signal) {
+                (_, Some(s)) => format!("the check ended by signal {s}"),
+                (Some(c), _) => format!("the check exited {c}"),
+                _ => "the check ended".into(),
+            },
+            if msg.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", msg.lines().last().unwrap_or(""))
+            }
+        )),
+    }
+}
+
 /// Examines a loaded policy ([`examine`]).
 fn examine_loaded(
     p: &Problem,
@@ -187,6 +296,7 @@ fn load_swept<'a>(
         #[cfg(feature = "onnx")]
         {
             let sim = Sim::from_problem(p).map_err(|e| e.to_string())?;
+            probe_in_child(&a.policy, sim.obs_dim(), sim.act_dim())?;
             let pol = OnnxPolicy::load(&a.policy, sim.obs_dim(), sim.act_dim())?;
             let modes = match (pol.has_modes(), a.modes) {
                 (true, m) => m.unwrap_or(2),

@@ -37,6 +37,11 @@ enum Cmd {
     Act(act::Args),
     Falsify(confirm::FalsifyArgs),
     Confirm(confirm::ConfirmArgs),
+    /// Internal: loads an ONNX policy under a memory and time budget
+    /// (run by `falsify` in a child process).
+    #[cfg(feature = "onnx")]
+    #[command(name = "probe-onnx", hide = true)]
+    ProbeOnnx(confirm::ProbeArgs),
 }
 
 /// A count flag within `[LO, HI]`: a clear usage error (exit 2) instead of
@@ -209,6 +214,8 @@ pub fn run() -> ExitCode {
         Cmd::Act(a) => act::run(a).into(),
         Cmd::Falsify(a) => confirm::run_falsify(a).into(),
         Cmd::Confirm(a) => confirm::run_confirm(a).into(),
+        #[cfg(feature = "onnx")]
+        Cmd::ProbeOnnx(a) => confirm::run_probe(a),
     };
     if STDOUT_FAILED.load(std::sync::atomic::Ordering::SeqCst) {
         // every family's bad-input status
