@@ -170,6 +170,36 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     tmp.persist(path)
 }
 
+/// An exclusive lock on a run directory, held while this value lives (the
+/// OS drops it when the process ends, however it ends).
+#[derive(Debug)]
+pub struct DirLock {
+    _file: std::fs::File,
+}
+
+/// Takes the lock of `dir` (creating `dir` and its `.lock` file), or says
+/// that another process holds it: two trainings writing one run directory
+/// would interleave their logs and checkpoints.
+pub fn lock_dir(dir: &Path) -> Result<DirLock, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let p = dir.join(".lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&p)
+        .map_err(|e| format!("{}: {e}", p.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(DirLock { _file: file }),
+        Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+            "{} is in use by another topocert process (it holds {}); wait for it to end, or use another folder",
+            dir.display(),
+            p.display()
+        )),
+        Err(std::fs::TryLockError::Error(e)) => Err(format!("cannot lock {}: {e}", p.display())),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

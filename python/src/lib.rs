@@ -107,9 +107,9 @@ fn load_spec(
     max_cells: Option<u64>,
     max_vertices: Option<u64>,
     max_steps: Option<u64>,
-) -> (bool, String) {
+) -> PyResult<(bool, String)> {
     let opts = options(cell, max_cells, max_vertices, max_steps)?;
-    py.detach(|| match load(&path, text.as_deref(), &opts) {
+    Ok(py.detach(|| match load(&path, text.as_deref(), &opts) {
         Err(e) => (false, spec_error(&path, &e)),
         Ok(p) => {
             let obstacles: Vec<_> = p
@@ -136,7 +136,7 @@ fn load_spec(
             });
             (true, summary.to_string())
         }
-    })
+    }))
 }
 
 /// The JSON report of `topocert verify --json`, or `(False, error)` for a

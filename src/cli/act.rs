@@ -57,7 +57,10 @@ pub fn run(a: Args) -> ActExit {
         return ActExit::BadInput;
     };
     let loaded = match load_policy_on(&a.checkpoint, &problem, a.other_spec) {
-        Ok(l) => l,
+        Ok(l) => {
+            super::train::warn_unverified(&a.checkpoint, &l.run);
+            l
+        }
         Err(e) => {
             eprintln!("error: {e}");
             return ActExit::BadInput;

@@ -317,6 +317,7 @@ fn load_swept<'a>(
         return Err("--modes applies to an ONNX policy only; a run knows its modes".into());
     }
     let l = load_policy_on(&a.policy, p, a.other_spec).map_err(|e| e.to_string())?;
+    train::warn_unverified(&a.policy, &l.run);
     Ok(Swept::Run(run.insert(l)))
 }
 
@@ -459,7 +460,9 @@ fn load_best(dir: &Path, p: &Problem) -> Result<Loaded, String> {
     } else {
         dir.to_path_buf()
     };
-    load_policy(&from, p).map_err(|e| e.to_string())
+    let l = load_policy(&from, p).map_err(|e| e.to_string())?;
+    train::warn_unverified(&from, &l.run);
+    Ok(l)
 }
 
 /// Where a run's evaluation stands against its stopping rule (the
@@ -489,17 +492,42 @@ fn run_dir(
         return Ok(d.clone());
     }
     let run_dir = dir.join(algo.name());
+    // a run left by an interrupted confirm (Ctrl-C) goes on to its budget
+    // or its early stop; only a finished one is used as it is
+    let mut resume = None;
     if run_dir.join("checkpoint").exists() {
-        eprintln!("using the run already in {}", run_dir.display());
-        return Ok(run_dir);
+        let run = topocert::rl::train::checkpoint_dir(&run_dir)
+            .and_then(|ck| topocert::rl::train::read_run(&ck))
+            .map_err(|e| {
+                eprintln!("error: {}: {e}", run_dir.display());
+                ConfirmExit::BadInput
+            })?;
+        let h = &run.config.hyper;
+        let at = run.progress.iteration;
+        let stopped = h.stop_after_ok_evals > 0
+            && topocert::rl::run::ok_streak(&read_evals(&run_dir)) >= h.stop_after_ok_evals;
+        if at >= h.iterations || stopped {
+            eprintln!("using the run already in {}", run_dir.display());
+            return Ok(run_dir);
+        }
+        eprintln!(
+            "resuming the unfinished run in {} at iteration {at} of {}",
+            run_dir.display(),
+            h.iterations
+        );
+        resume = Some(run_dir.clone());
     }
     let code = train::run(train::Args {
         spec: a.spec.clone(),
-        algo: Some(algo),
-        iterations: Some(a.iterations.unwrap_or(DEFAULT_BUDGET)),
+        algo: resume.is_none().then_some(algo),
+        iterations: if resume.is_some() {
+            None
+        } else {
+            Some(a.iterations.unwrap_or(DEFAULT_BUDGET))
+        },
         seed: Some(a.seed),
         out: Some(run_dir.clone()),
-        resume: None,
+        resume,
         preset,
         components: None,
         fwd_kl: None,
@@ -575,6 +603,16 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
             "{} is not a mixture policy (algo {})",
             mupo_dir.display(),
             mupo.run.config.algo.name()
+        )));
+    }
+    // a mixture as the baseline would make its failing start a "verifier
+    // mismatch" (baseline-never-fails) when it merely switches modes
+    if base.agent.policy.k > 1 || base.run.config.algo == Algo::Mupo {
+        return Err(bad(format!(
+            "{} is a mixture policy ({}, {} components): the baseline must be continuous (sac or dsac)",
+            base_dir.display(),
+            base.run.config.algo.name(),
+            base.agent.policy.k
         )));
     }
     let t_sweep = Instant::now();

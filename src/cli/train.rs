@@ -182,13 +182,39 @@ fn gate(problem: &Problem, algo: Algo, k: usize, force: bool) -> Result<GateReco
     Ok(record)
 }
 
+/// Prints what a run file written before `format_version` leaves
+/// unverified (nothing for a current run).
+pub fn warn_unverified(dir: &std::path::Path, run: &topocert::rl::train::RunFile) {
+    if let Some(w) = run.unverified() {
+        eprintln!("warning: {}: {w}", dir.display());
+    }
+}
+
 pub fn run(a: Args) -> TrainExit {
     set_threads(a.threads);
     let Some(problem) = load_spec(&a.spec) else {
         return TrainExit::BadInput;
     };
+    // the run directory is locked before it is read or written
+    let lock_of = |dir: &std::path::Path| {
+        topocert::files::lock_dir(dir).map_err(|e| {
+            eprintln!("error: {e}");
+            TrainExit::BadInput
+        })
+    };
+    let mut _lock = None;
     let (mut trainer, dir) = match &a.resume {
-        Some(dir) => match Trainer::resume(dir, &problem) {
+        Some(dir) => match lock_of(dir).map(|l| _lock = Some(l)).and_then(|()| {
+            if let Ok(run) = topocert::rl::train::checkpoint_dir(dir)
+                .and_then(|ck| topocert::rl::train::read_run(&ck))
+            {
+                warn_unverified(dir, &run);
+            }
+            Trainer::resume(dir, &problem).map_err(|e| {
+                eprintln!("error: {e}");
+                TrainExit::BadInput
+            })
+        }) {
             Ok(mut t) => {
                 if let Some(n) = a.iterations {
                     t.config.hyper.iterations = n;
@@ -212,10 +238,8 @@ pub fn run(a: Args) -> TrainExit {
                 );
                 (t, dir.clone())
             }
-            Err(e) => {
-                eprintln!("error: {e}");
-                return TrainExit::BadInput;
-            }
+            // the lock or the resume said why
+            Err(code) => return code,
         },
         None => {
             let algo = a.algo.expect("clap requires --algo without --resume");
@@ -259,6 +283,10 @@ pub fn run(a: Args) -> TrainExit {
             let dir = a.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/{}-{}-s{seed}", problem.name, algo.name()))
             });
+            _lock = match lock_of(&dir) {
+                Ok(l) => Some(l),
+                Err(code) => return code,
+            };
             if dir.join("checkpoint").exists() {
                 eprintln!(
                     "error: {} already holds a run; pass --resume {} to continue it, or another --out",

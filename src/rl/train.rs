@@ -133,15 +133,36 @@ pub struct Progress {
     pub behaviour_synced: u64,
 }
 
+/// The format of `run.json` this version writes. From version 1 on, a run
+/// file carries `checksums` and a file without them is refused; a file
+/// without `format_version` (written before it) loads with a warning
+/// ([`RunFile::unverified`]).
+pub const RUN_FORMAT_VERSION: u32 = 1;
+
 /// `checkpoint/run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub format_version: Option<u32>,
     pub config: RunConfig,
     pub progress: Progress,
     /// sha256 of the checkpoint's tensor files (absent in runs written
     /// before checksums; those load unchecked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checksums: Option<Checksums>,
+}
+
+impl RunFile {
+    /// What a run file written before `format_version` leaves unchecked,
+    /// as a warning to print; `None` when every file is verified.
+    pub fn unverified(&self) -> Option<String> {
+        match (self.format_version, &self.checksums) {
+            (None, None) => Some(
+                "the run file predates format_version 1 and has no checksums: its tensor files (policy.safetensors, state.safetensors) are loaded unverified".into(),
+            ),
+            _ => None,
+        }
+    }
 }
 
 /// sha256 of `policy.safetensors` and `state.safetensors`.
@@ -159,6 +180,19 @@ impl RunFile {
     /// A run file is input like a spec: every value is checked before it
     /// sizes an allocation or a loop.
     fn validate(&self) -> Result<(), String> {
+        match self.format_version {
+            Some(v) if v > RUN_FORMAT_VERSION => {
+                return Err(format!(
+                    "format_version {v}: this topocert reads run files up to version {RUN_FORMAT_VERSION}"
+                ));
+            }
+            Some(v) if self.checksums.is_none() => {
+                return Err(format!(
+                    "format_version {v} needs `checksums` (sha256 of the tensor files), and they are missing: the file was edited or is incomplete"
+                ));
+            }
+            _ => {}
+        }
         let c = &self.config;
         c.hyper
             .check()
@@ -626,41 +660,43 @@ impl Trainer {
         self.save_as(dir, "checkpoint")
     }
 
-    /// [`Trainer::save`] into `dir/name` (`best` keeps the best policy by
-    /// evaluation, loadable and resumable like a checkpoint).
-    pub fn save_as(&self, dir: &Path, name: &str) -> Result<(), TrainError> {
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let new = dir.join(format!("{name}.new"));
-        let cur = dir.join(name);
-        let old = dir.join(format!("{name}.old"));
-        if new.exists() {
-            std::fs::remove_dir_all(&new).map_err(io(&new))?;
-        }
-        std::fs::create_dir_all(&new).map_err(io(&new))?;
+    /// The files of a checkpoint, written into the folder `new`.
+    fn write_checkpoint(&self, new: &Path) -> Result<(), TrainError> {
+        std::fs::create_dir_all(new).map_err(io(new))?;
+        let saved = |p: PathBuf| {
+            move |e: candle_core::Error| {
+                TrainError::Checkpoint(format!("cannot write {}: {e}", p.display()))
+            }
+        };
         let nets = Self::network_tensors(&self.agent);
+        let pp = new.join("policy.safetensors");
         candle_core::safetensors::save(
             &nets
                 .into_iter()
                 .collect::<std::collections::HashMap<_, _>>(),
-            new.join("policy.safetensors"),
-        )?;
+            &pp,
+        )
+        .map_err(saved(pp.clone()))?;
         let mut state = self.agent.policy_opt.named("adam.policy")?;
         state.extend(self.agent.critic_opt.named("adam.critic")?);
         state.extend(self.replay.named(self.agent.device())?);
         if let Some((b, _)) = &self.behaviour {
             state.extend(b.named("behaviour"));
         }
+        let sp = new.join("state.safetensors");
         candle_core::safetensors::save(
             &state
                 .into_iter()
                 .collect::<std::collections::HashMap<_, _>>(),
-            new.join("state.safetensors"),
-        )?;
+            &sp,
+        )
+        .map_err(saved(sp.clone()))?;
         let sum = |name: &str| -> Result<String, TrainError> {
             let p = new.join(name);
             Ok(crate::spec::sha256_hex(&std::fs::read(&p).map_err(io(&p))?))
         };
         let run = RunFile {
+            format_version: Some(RUN_FORMAT_VERSION),
             config: self.config.clone(),
             progress: self.progress(),
             checksums: Some(Checksums {
@@ -671,6 +707,25 @@ impl Trainer {
         let json = serde_json::to_string_pretty(&run).expect("run file serializes");
         let p = new.join("run.json");
         std::fs::write(&p, json).map_err(io(&p))?;
+        Ok(())
+    }
+
+    /// [`Trainer::save`] into `dir/name` (`best` keeps the best policy by
+    /// evaluation, loadable and resumable like a checkpoint): written into
+    /// `name.new`, then swapped in. A failure (a full disk) names the file
+    /// it was writing and leaves no `name.new` behind.
+    pub fn save_as(&self, dir: &Path, name: &str) -> Result<(), TrainError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let new = dir.join(format!("{name}.new"));
+        let cur = dir.join(name);
+        let old = dir.join(format!("{name}.old"));
+        if new.exists() {
+            std::fs::remove_dir_all(&new).map_err(io(&new))?;
+        }
+        if let Err(e) = self.write_checkpoint(&new) {
+            let _ = std::fs::remove_dir_all(&new);
+            return Err(e);
+        }
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(io(&old))?;
         }
@@ -705,6 +760,16 @@ impl Trainer {
             &run.config.preset,
             run.config.gate.clone(),
         )?;
+        if (t.config.obs_dim, t.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
+            return Err(TrainError::Checkpoint(format!(
+                "{} declares observations of {} and actions of {}; this spec's environment has {} and {}",
+                ck.display(),
+                run.config.obs_dim,
+                run.config.act_dim,
+                t.config.obs_dim,
+                t.config.act_dim
+            )));
+        }
         load_networks(&mut t.agent, &ck, &run)?;
         let p = &run.progress;
         let sp = ck.join("state.safetensors");

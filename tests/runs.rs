@@ -1,0 +1,255 @@
+//! Run directories as input and as shared state: a lock against two
+//! trainings in one folder, the run file's format version and checksums,
+//! a resume whose observation size is not the spec's, a full disk during a
+//! checkpoint, `confirm` after an interruption, and a mixture refused as
+//! the continuous baseline.
+
+mod common;
+use common::{root, topocert};
+use std::path::Path;
+use std::process::Command;
+
+const SPEC: &str = "specs/pillar-point.toml";
+
+/// A quick run of `algo` for `iterations` into `dir`.
+fn train(dir: &Path, algo: &str, iterations: u32) {
+    let r = topocert(&[
+        "train",
+        SPEC,
+        "--algo",
+        algo,
+        "--preset",
+        "quick",
+        "--iterations",
+        &iterations.to_string(),
+        "--quiet",
+        "--force",
+        "--out",
+        dir.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+}
+
+fn edit_run(dir: &Path, f: impl Fn(&mut serde_json::Value)) {
+    let p = dir.join("checkpoint/run.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).expect("run.json")).expect("json");
+    f(&mut v);
+    std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json")).expect("write");
+}
+
+fn act(dir: &Path) -> common::Run {
+    topocert(&[
+        "act",
+        dir.to_str().expect("utf8"),
+        "--spec",
+        SPEC,
+        "--start",
+        "0,0.5",
+    ])
+}
+
+#[test]
+fn a_second_training_in_a_locked_run_directory_is_refused() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path().join("run");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_topocert"))
+        .args(["train", SPEC, "--algo", "mupo", "--preset", "quick"])
+        .args(["--iterations", "1000000", "--quiet", "--out"])
+        .arg(&d)
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    // the first holds the lock from before its first file
+    let t0 = std::time::Instant::now();
+    while !d.join("train.csv").exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(d.join("train.csv").exists(), "the first run never started");
+    let ds = d.to_str().expect("utf8");
+    let second = topocert(&[
+        "train", SPEC, "--algo", "mupo", "--preset", "quick", "--quiet", "--out", ds,
+    ]);
+    let resume = topocert(&["train", SPEC, "--resume", ds, "--quiet"]);
+    let _ = first.kill();
+    let _ = first.wait();
+    for r in [&second, &resume] {
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(
+            r.stderr.contains("in use by another topocert process"),
+            "{}",
+            r.stderr
+        );
+    }
+    // the first's rows are its own: no second header, iterations rising
+    let csv = std::fs::read_to_string(d.join("train.csv")).expect("csv");
+    assert_eq!(csv.matches("iteration,").count(), 1, "{csv}");
+    // once it is gone the lock is free again
+    train(&tmp.path().join("other"), "mupo", 200);
+}
+
+#[test]
+fn a_run_file_of_format_1_needs_its_checksums_and_an_old_one_loads_with_a_warning() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path().join("m");
+    train(&d, "mupo", 200);
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("checkpoint/run.json")).expect("run"),
+    )
+    .expect("json");
+    assert_eq!(v["format_version"], 1);
+    assert_eq!(v["checksums"]["policy"].as_str().expect("sha").len(), 64);
+    // (an untrained policy: exit 0 or 1, as its rollout goes; 2 is refused)
+    let r = act(&d);
+    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    assert!(!r.stderr.contains("warning"), "{}", r.stderr);
+    // deleting the checksums does not turn the check off
+    edit_run(&d, |v| {
+        v.as_object_mut().expect("obj").remove("checksums");
+    });
+    let r = act(&d);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("needs `checksums`"), "{}", r.stderr);
+    // a run written before format_version loads, saying what it did not verify
+    edit_run(&d, |v| {
+        v.as_object_mut().expect("obj").remove("format_version");
+    });
+    let r = act(&d);
+    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    assert!(r.stderr.contains("loaded unverified"), "{}", r.stderr);
+    // a newer format is refused
+    edit_run(&d, |v| v["format_version"] = 99.into());
+    let r = act(&d);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("format_version 99"), "{}", r.stderr);
+}
+
+#[test]
+fn resume_refuses_a_run_whose_observation_size_is_not_the_specs() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path().join("m");
+    train(&d, "mupo", 200);
+    edit_run(&d, |v| v["config"]["obs_dim"] = 7.into());
+    let r = topocert(&[
+        "train",
+        SPEC,
+        "--resume",
+        d.to_str().expect("utf8"),
+        "--iterations",
+        "400",
+        "--quiet",
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("declares observations of 7") && r.stderr.contains("has 6"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn a_full_disk_during_a_checkpoint_names_the_file_and_leaves_no_checkpoint_new() {
+    use std::os::unix::process::CommandExt;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path().join("m");
+    // files may grow to 200 kB: the policy (122 kB) fits, the optimizer
+    // and replay state (366 kB) does not, and its write fails with EFBIG
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_topocert"));
+    cmd.args(["train", SPEC, "--algo", "mupo", "--preset", "quick"])
+        .args(["--iterations", "200", "--quiet", "--out"])
+        .arg(&d)
+        .current_dir(root());
+    // SAFETY: setrlimit and signal are async-signal-safe
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: 200_000,
+                rlim_max: 200_000,
+            };
+            libc::setrlimit(libc::RLIMIT_FSIZE, &lim);
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let out = cmd.output().expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("cannot write") && err.contains("checkpoint.new/state.safetensors"),
+        "{err}"
+    );
+    assert!(!d.join("checkpoint.new").exists(), "checkpoint.new left behind");
+    assert!(!d.join("checkpoint").exists(), "a checkpoint from a failed save");
+}
+
+#[test]
+fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("confirm");
+    let sac = tmp.path().join("sac");
+    train(&sac, "sac", 200);
+    // what a Ctrl-C leaves: the run's budget is 400, its checkpoint at 200
+    let m = out.join("mupo");
+    train(&m, "mupo", 200);
+    edit_run(&m, |v| v["config"]["hyper"]["iterations"] = 400.into());
+    let r = topocert(&[
+        "confirm",
+        SPEC,
+        "--preset",
+        "quick",
+        "--iterations",
+        "400",
+        "--starts",
+        "101",
+        "--baseline",
+        sac.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains(&format!("resuming the unfinished run in {}", m.display())),
+        "{}",
+        r.stderr
+    );
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(m.join("checkpoint/run.json")).expect("run"),
+    )
+    .expect("json");
+    assert_eq!(v["progress"]["iteration"], 400);
+    // a finished run is used as it is
+    let again = topocert(&[
+        "confirm",
+        SPEC,
+        "--preset",
+        "quick",
+        "--starts",
+        "101",
+        "--baseline",
+        sac.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(again.code == 0 || again.code == 1, "{}", again.stderr);
+    assert!(again.stderr.contains("using the run already in"), "{}", again.stderr);
+    // G17: the MUPO run as the continuous baseline
+    let ms = m.to_str().expect("utf8");
+    let o = tmp.path().join("g17");
+    let r = topocert(&[
+        "confirm",
+        SPEC,
+        "--mupo",
+        ms,
+        "--baseline",
+        ms,
+        "--starts",
+        "101",
+        "--out",
+        o.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("the baseline must be continuous"), "{}", r.stderr);
+}
