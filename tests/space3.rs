@@ -1335,3 +1335,27 @@ fn an_x_init_in_an_obstacle_is_a_located_error_in_three_axes_too() {
         r.stderr
     );
 }
+
+#[test]
+fn bad_train_values_are_refused_on_three_axis_specs_too() {
+    // G12: [train] is ignored by the three-axis pipeline, but a bad value in
+    // it is an error, as on a two-axis spec
+    for (train, key) in [
+        ("[train]\nenv = \"rover\"\n", "train.env"),
+        ("[train]\nenv = \"point-mass\"\niterations = \"many\"\n", "train.iterations"),
+        ("[train]\nenv = \"point-mass\"\ngamma = 2.0\n", "train.gamma"),
+    ] {
+        let text = format!("{BASE3}\n{train}");
+        let e = load3_text(&text).expect_err(key);
+        assert!(format!("{e:?}").contains(key), "{key}: {e:?}");
+        let dir = tempfile::tempdir().expect("tempdir");
+        std::fs::write(dir.path().join("bad.toml"), &text).expect("write");
+        let r = topocert_in(dir.path(), &["verify", "bad.toml"]);
+        assert_eq!(r.code, 2, "{key}: {}", r.stderr);
+        assert!(r.stderr.contains(key), "{key}: {}", r.stderr);
+    }
+    // a good [train] is still only a warning
+    let p = load3_text(&format!("{BASE3}\n[train]\nenv = \"point-mass\"\niterations = 10\n"))
+        .expect("valid");
+    assert!(p.warnings.iter().any(|w| w.contains("[train] is ignored")), "{:?}", p.warnings);
+}

@@ -794,8 +794,14 @@ pub(super) fn validate3(
         sets.push(s.map(|shape| Set3 { shape, extent }));
     }
 
-    if raw.train.is_some() {
+    if let Some(t) = &raw.train {
+        // checked as in the plane, so a bad value is an error here too,
+        // then ignored
+        let tr = super::validate::train(t, &mut probs);
         warnings.push("[train] is ignored: the trainers read two-axis specs only".to_string());
+        if !tr.unknown.is_empty() {
+            warnings.push(format!("[train] has unknown keys: {}", tr.unknown.join(", ")));
+        }
     }
     if !probs.is_empty() {
         return Err(probs.into_error(path));

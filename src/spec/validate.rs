@@ -1186,7 +1186,7 @@ pub const TRAIN_FLOAT_KEYS: [&str; 16] = [
     "car_distance_max",
 ];
 
-fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
+pub(super) fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
     let span = t.span();
     let table = t.get_ref();
     let mut out = Train::default();
