@@ -1359,3 +1359,51 @@ fn bad_train_values_are_refused_on_three_axis_specs_too() {
         .expect("valid");
     assert!(p.warnings.iter().any(|w| w.contains("[train] is ignored")), "{:?}", p.warnings);
 }
+
+#[test]
+fn motion_waypoints_and_footprint_points_count_against_the_vertex_budget() {
+    // G4: a walker with 2,000 waypoints, and a 1,500-vertex footprint,
+    // against --max-vertices 1000
+    let pts: Vec<String> = (0..2000)
+        .map(|i| format!("[{:.3}, {:.3}, 0.0]", i as f64 * 0.005, (i % 7) as f64 * 0.01))
+        .collect();
+    let walker = BASE3.replace(
+        "motion = { velocity = [1.0, 0.0] }",
+        &format!("motion = {{ waypoints = [{}] }}", pts.join(", ")),
+    );
+    let ring: Vec<String> = (0..1500)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::TAU / 1500.0;
+            format!("[{:.6}, {:.6}]", 0.1 * a.cos(), 0.1 * a.sin())
+        })
+        .collect();
+    let footprint = BASE3.replace(
+        "[[obstacles]]",
+        &format!(
+            "[footprint]\nkind = \"polygon\"\npoints = [{}]\n\n[[obstacles]]",
+            ring.join(", ")
+        ),
+    );
+    for (text, count) in [(walker, 2000), (footprint, 1500)] {
+        let opts = LoadOptions {
+            vertex_budget: 1000,
+            ..LoadOptions::default()
+        };
+        let e = spec::load_bytes_any(Path::new("bad.toml"), text.as_bytes(), &opts)
+            .expect_err("over the budget");
+        let msg: Vec<String> = e.problems().iter().map(|p| p.message.clone()).collect();
+        assert!(
+            msg.iter()
+                .any(|m| m.contains(&format!("have {count} vertices in all"))),
+            "{msg:?}"
+        );
+        let dir = tempfile::tempdir().expect("tempdir");
+        std::fs::write(dir.path().join("bad.toml"), &text).expect("write");
+        let r = topocert_in(dir.path(), &["verify", "bad.toml", "--max-vertices", "1000"]);
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(r.stderr.contains("--max-vertices"), "{}", r.stderr);
+        // within the default budget the spec verifies
+        let r = topocert_in(dir.path(), &["verify", "bad.toml"]);
+        assert_ne!(r.code, 2, "{}", r.stderr);
+    }
+}

@@ -264,7 +264,7 @@ pub fn static_checks(m: &tract_onnx::pb::ModelProto) -> Result<(), String> {
             return Some(t.int32_data.iter().map(|&v| v as i64).collect());
         }
         (t.data_type == tract_onnx::pb::tensor_proto::DataType::Int64 as i32
-            && t.raw_data.len() % 8 == 0)
+            && t.raw_data.len().is_multiple_of(8))
             .then(|| {
                 t.raw_data
                     .chunks(8)

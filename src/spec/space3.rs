@@ -87,10 +87,16 @@ impl Motion {
         }
     }
 
-    /// The times strictly inside (a, b) where the motion changes velocity.
+    /// The times strictly inside (a, b) where the motion changes velocity:
+    /// found by bisection in the sorted waypoint times, so a cell pays for
+    /// the waypoints inside its time span, not for all of them.
     pub fn breaks(&self, a: f64, b: f64) -> Vec<f64> {
         match self {
-            Motion::Waypoints(w) => w.iter().map(|q| q[0]).filter(|&t| a < t && t < b).collect(),
+            Motion::Waypoints(w) => {
+                let from = w.partition_point(|q| q[0] <= a);
+                let to = w.partition_point(|q| q[0] < b);
+                w[from..to.max(from)].iter().map(|q| q[0]).collect()
+            }
             _ => Vec::new(),
         }
     }
@@ -544,19 +550,30 @@ pub(super) fn validate3(
         .iter()
         .map(|o| {
             let o = o.get_ref();
-            vertices(&o.points, &o.holes, &o.parts)
+            // a motion's waypoints are vertices of its path in (x, y, t)
+            let waypoints = o
+                .motion
+                .as_ref()
+                .and_then(|m| m.get_ref().waypoints.as_ref())
+                .map_or(0, |w| w.get_ref().len());
+            vertices(&o.points, &o.holes, &o.parts) + waypoints
         })
         .sum::<usize>()
         + [raw.init.get_ref(), raw.goal.get_ref()]
             .iter()
             .map(|r| vertices(&r.points, &r.holes, &r.parts))
-            .sum::<usize>();
+            .sum::<usize>()
+        + raw
+            .footprint
+            .as_ref()
+            .and_then(|f| f.get_ref().points.as_ref())
+            .map_or(0, |p| p.get_ref().len());
     if total as u64 > opts.vertex_budget {
         probs.push(
             raw.space.span(),
             "obstacles",
             format!(
-                "the shapes have {total} vertices in all, above the budget of {} vertices",
+                "the shapes, motion waypoints and footprint have {total} vertices in all, above the budget of {} vertices",
                 opts.vertex_budget
             ),
             Some("simplify the shapes, or raise the budget with --max-vertices".into()),
