@@ -1078,7 +1078,11 @@ fn barrier_text(exists: &str, init_time: f64) -> String {
 /// A Theorem-2 certificate of the barrier spec: both sets inside X_cstr, a
 /// 12-gon of radius 1.4 about the barrier's centre (5, 3) in X_init's slice
 /// linked by `sigma`, the goal convex, and `extra` claims.
-fn barrier_cert(p: &Problem3, sigma: serde_json::Value, extra: &[serde_json::Value]) -> Certificate3 {
+fn barrier_cert(
+    p: &Problem3,
+    sigma: serde_json::Value,
+    extra: &[serde_json::Value],
+) -> Certificate3 {
     let spec::Extent::At(t0) = p.init.extent else {
         panic!("a slice X_init")
     };
@@ -1124,7 +1128,11 @@ fn a_linking_path_must_cross_its_slice_not_only_touch_it() {
     // policy waits until t = 5 and succeeds; the tool says no-obstruction.
     let p = load3_text(&barrier_text("[-1.0, 5.0]", 0.0)).expect("valid");
     let touch = json!([[5.0, 3.0, -1.0], [5.0, 3.0, 0.0]]);
-    rejected(check3(&p, &barrier_cert(&p, touch.clone(), &[])), "link", "only touches");
+    rejected(
+        check3(&p, &barrier_cert(&p, touch.clone(), &[])),
+        "link",
+        "only touches",
+    );
     // the same claim beside the tool's own (valid) lift: a contradiction,
     // refused before either claim is believed
     let lift = json!({"kind": "lifted", "id": "lift", "set": "init", "lift_time": 6.0});
@@ -1133,11 +1141,19 @@ fn a_linking_path_must_cross_its_slice_not_only_touch_it() {
     assert_eq!(verify3(&p).report.verdict, Verdict::NoObstruction);
     // an obstacle that exists only at the instant t = lo inside the box
     let p = load3_text(&barrier_text("[-1.0, 0.0]", 0.0)).expect("valid");
-    rejected(check3(&p, &barrier_cert(&p, touch, &[])), "link", "only touches");
+    rejected(
+        check3(&p, &barrier_cert(&p, touch, &[])),
+        "link",
+        "only touches",
+    );
     // the mirror: X_init at the high end t = 10, sigma's first vertex there
     let p = load3_text(&barrier_text("[5.0, 11.0]", 10.0)).expect("valid");
     let up = json!([[5.0, 3.0, 10.0], [5.0, 3.0, 11.0]]);
-    rejected(check3(&p, &barrier_cert(&p, up, &[])), "link", "only touches");
+    rejected(
+        check3(&p, &barrier_cert(&p, up, &[])),
+        "link",
+        "only touches",
+    );
     // the sound forms still check: a barrier there throughout, sigma from
     // the low face to the high face, or through (q, 0) as an interior vertex
     let p = load3_text(&barrier_text("[-1.0, 11.0]", 0.0)).expect("valid");
@@ -1154,7 +1170,11 @@ fn a_linking_path_must_cross_its_slice_not_only_touch_it() {
     // an end at (q, t0) inside the open box is refused, naming why
     let p = load3_text(&barrier_text("[-1.0, 5.0]", 2.0)).expect("valid");
     let inside = json!([[5.0, 3.0, -1.0], [5.0, 3.0, 2.0]]);
-    rejected(check3(&p, &barrier_cert(&p, inside, &[])), "link", "interior vertex");
+    rejected(
+        check3(&p, &barrier_cert(&p, inside, &[])),
+        "link",
+        "interior vertex",
+    );
     // the shipped walker certificate: sigma starts at (q, 0) on the low
     // face, the sound form, and keeps checking
     let walker = root().join("proofs/certs/walker.cert.json");
@@ -1208,7 +1228,11 @@ fn a_heading_or_linking_loop_beside_a_contractibility_claim_is_a_contradiction()
         panic!("a plane spec")
     };
     let cert: topocert::certificate::Certificate = serde_json::from_value(v).expect("cert");
-    rejected(topocert::certificate::check(&p, &cert), "init-contractible", "contradiction");
+    rejected(
+        topocert::certificate::check(&p, &cert),
+        "init-contractible",
+        "contradiction",
+    );
 }
 
 #[test]
@@ -1219,7 +1243,10 @@ fn invalid_spec_beside_an_inside_claim_of_the_overlapping_set_is_a_contradiction
     assert_eq!(a.report.verdict, Verdict::InvalidSpec);
     let mut v = serde_json::to_value(&a.certificate).expect("json");
     assert_eq!(v["claims"].as_array().expect("claims").len(), 0);
-    assert_eq!(check3(&p, &serde_json::from_value(v.clone()).expect("c")), CheckOutcome::Valid { claims: 0 });
+    assert_eq!(
+        check3(&p, &serde_json::from_value(v.clone()).expect("c")),
+        CheckOutcome::Valid { claims: 0 }
+    );
     v["claims"]
         .as_array_mut()
         .expect("claims")
@@ -1246,7 +1273,11 @@ fn exact_offset(w: &[[f64; 3]], t: f64) -> [num_rational::BigRational; 2] {
 fn waypoints_far_outside_the_time_window_are_refused_and_would_round_by_thousands_of_tolerances() {
     use num_traits::ToPrimitive;
     // D2: x = 5 + 0.01 t exactly, through waypoints 1e14 s away
-    let far = [[-3e14, 5.0, 5.0], [-1e14, 5.0 - 1e12, 5.0], [1e14, 5.0 + 1e12, 5.0]];
+    let far = [
+        [-3e14, 5.0, 5.0],
+        [-1e14, 5.0 - 1e12, 5.0],
+        [1e14, 5.0 + 1e12, 5.0],
+    ];
     let tol = 1e-8; // 1e-9 of the 10 m box
     let m = spec::Motion::Waypoints(far.to_vec());
     let err = |w: &[[f64; 3]], m: &spec::Motion, t: f64| {
@@ -1256,12 +1287,20 @@ fn waypoints_far_outside_the_time_window_are_refused_and_would_round_by_thousand
             .map(|a| (e[a].to_f64().expect("f64") - o[a]).abs())
             .fold(0.0, f64::max)
     };
-    let worst = (0..=100).map(|i| err(&far, &m, i as f64 * 0.1)).fold(0.0, f64::max);
+    let worst = (0..=100)
+        .map(|i| err(&far, &m, i as f64 * 0.1))
+        .fold(0.0, f64::max);
     assert!(worst > 1e4 * tol, "rounding {worst}");
     // bounded operands (1000 spans and 1000 widths) round within the tolerance
-    let near = [[-1e4, 5.0, 5.0], [-9e3, 5.0 - 9e3, 5.0], [1e4, 5.0 + 1e4, 5.0 - 1e4]];
+    let near = [
+        [-1e4, 5.0, 5.0],
+        [-9e3, 5.0 - 9e3, 5.0],
+        [1e4, 5.0 + 1e4, 5.0 - 1e4],
+    ];
     let m = spec::Motion::Waypoints(near.to_vec());
-    let worst = (0..=100).map(|i| err(&near, &m, i as f64 * 0.1)).fold(0.0, f64::max);
+    let worst = (0..=100)
+        .map(|i| err(&near, &m, i as f64 * 0.1))
+        .fold(0.0, f64::max);
     assert!(worst < 1e-2 * tol, "rounding {worst}");
     // such a drifter beside X_init (for `inside-cstr`) and between two
     // obstacles (for a hand-over of sigma) is a located error, naming the
@@ -1271,12 +1310,20 @@ fn waypoints_far_outside_the_time_window_are_refused_and_would_round_by_thousand
         "\n[[obstacles]]\nname = \"drifter\"\nkind = \"disc\"\ncenter = [1.15, 3.0]\nradius = 0.05\n{wp}\n"
     );
     let beside = BASE3.replace("\n[init]", &format!("{drifter}\n[init]"));
-    expect_error3(&beside, "waypoints = [[-3e14", "obstacles[1].motion.waypoints");
+    expect_error3(
+        &beside,
+        "waypoints = [[-3e14",
+        "obstacles[1].motion.waypoints",
+    );
     let handover = BASE3.replace(
         "motion = { velocity = [1.0, 0.0] }",
         &format!("exists = [0.0, 4.0]\n{drifter}exists = [4.0, 10.0]"),
     );
-    expect_error3(&handover, "waypoints = [[-3e14", "obstacles[1].motion.waypoints");
+    expect_error3(
+        &handover,
+        "waypoints = [[-3e14",
+        "obstacles[1].motion.waypoints",
+    );
     // far times alone, far coordinates alone, a far `exists`, a huge footprint
     for (text, needle, key) in [
         (
@@ -1296,10 +1343,7 @@ fn waypoints_far_outside_the_time_window_are_refused_and_would_round_by_thousand
             "obstacles[0].motion.waypoints",
         ),
         (
-            BASE3.replace(
-                "motion = { velocity = [1.0, 0.0] }",
-                "exists = [-1e9, 5.0]",
-            ),
+            BASE3.replace("motion = { velocity = [1.0, 0.0] }", "exists = [-1e9, 5.0]"),
             "exists",
             "obstacles[0].exists",
         ),
@@ -1330,7 +1374,8 @@ fn an_x_init_in_an_obstacle_is_a_located_error_in_three_axes_too() {
     std::fs::write(dir.path().join("bad.toml"), &text).expect("write");
     let r = topocert_in(dir.path(), &["verify", "bad.toml"]);
     assert!(
-        r.stderr.contains("bad.toml:17: `init`: X_init is not inside X_cstr"),
+        r.stderr
+            .contains("bad.toml:17: `init`: X_init is not inside X_cstr"),
         "{}",
         r.stderr
     );
@@ -1342,8 +1387,14 @@ fn bad_train_values_are_refused_on_three_axis_specs_too() {
     // it is an error, as on a two-axis spec
     for (train, key) in [
         ("[train]\nenv = \"rover\"\n", "train.env"),
-        ("[train]\nenv = \"point-mass\"\niterations = \"many\"\n", "train.iterations"),
-        ("[train]\nenv = \"point-mass\"\ngamma = 2.0\n", "train.gamma"),
+        (
+            "[train]\nenv = \"point-mass\"\niterations = \"many\"\n",
+            "train.iterations",
+        ),
+        (
+            "[train]\nenv = \"point-mass\"\ngamma = 2.0\n",
+            "train.gamma",
+        ),
     ] {
         let text = format!("{BASE3}\n{train}");
         let e = load3_text(&text).expect_err(key);
@@ -1355,9 +1406,15 @@ fn bad_train_values_are_refused_on_three_axis_specs_too() {
         assert!(r.stderr.contains(key), "{key}: {}", r.stderr);
     }
     // a good [train] is still only a warning
-    let p = load3_text(&format!("{BASE3}\n[train]\nenv = \"point-mass\"\niterations = 10\n"))
-        .expect("valid");
-    assert!(p.warnings.iter().any(|w| w.contains("[train] is ignored")), "{:?}", p.warnings);
+    let p = load3_text(&format!(
+        "{BASE3}\n[train]\nenv = \"point-mass\"\niterations = 10\n"
+    ))
+    .expect("valid");
+    assert!(
+        p.warnings.iter().any(|w| w.contains("[train] is ignored")),
+        "{:?}",
+        p.warnings
+    );
 }
 
 #[test]
@@ -1365,7 +1422,13 @@ fn motion_waypoints_and_footprint_points_count_against_the_vertex_budget() {
     // G4: a walker with 2,000 waypoints, and a 1,500-vertex footprint,
     // against --max-vertices 1000
     let pts: Vec<String> = (0..2000)
-        .map(|i| format!("[{:.3}, {:.3}, 0.0]", i as f64 * 0.005, (i % 7) as f64 * 0.01))
+        .map(|i| {
+            format!(
+                "[{:.3}, {:.3}, 0.0]",
+                i as f64 * 0.005,
+                (i % 7) as f64 * 0.01
+            )
+        })
         .collect();
     let walker = BASE3.replace(
         "motion = { velocity = [1.0, 0.0] }",
@@ -1399,11 +1462,44 @@ fn motion_waypoints_and_footprint_points_count_against_the_vertex_budget() {
         );
         let dir = tempfile::tempdir().expect("tempdir");
         std::fs::write(dir.path().join("bad.toml"), &text).expect("write");
-        let r = topocert_in(dir.path(), &["verify", "bad.toml", "--max-vertices", "1000"]);
+        let r = topocert_in(
+            dir.path(),
+            &["verify", "bad.toml", "--max-vertices", "1000"],
+        );
         assert_eq!(r.code, 2, "{}", r.stderr);
         assert!(r.stderr.contains("--max-vertices"), "{}", r.stderr);
         // within the default budget the spec verifies
         let r = topocert_in(dir.path(), &["verify", "bad.toml"]);
         assert_ne!(r.code, 2, "{}", r.stderr);
     }
+}
+
+#[test]
+fn witness_vertices_are_bounded_operands_too() {
+    use serde_json::json;
+    // why: on a sigma piece from t = -1e17 to 1e17 the point at a cut time
+    // t = 0.5 is interpolated 0.5 m off (0.5 + 1e17 rounds to 1e17)
+    let (a, b, t) = (-1e17_f64, 1e17_f64, 0.5_f64);
+    let x = a + (t - a) / (b - a) * (b - a);
+    assert!((x - t).abs() > 0.4, "{x}");
+    // so a sigma vertex beyond 1000 time spans (or plane widths) is refused
+    // before anything is computed from it
+    let p = load3_text(&barrier_text("[-1.0, 11.0]", 0.0)).expect("valid");
+    for sigma in [
+        json!([[5.0, 3.0, -1e17], [5.0, 3.0, 0.0], [5.0, 3.0, 10.0]]),
+        json!([[5.0, 3.0, 0.0], [5.0, 3.0, 10.0], [1e9, 3.0, 10.5]]),
+    ] {
+        rejected(
+            check3(&p, &barrier_cert(&p, sigma, &[])),
+            "link",
+            "a vertex of sigma",
+        );
+    }
+    // the same sigma within the bounds still checks
+    let near = json!([[5.0, 3.0, -1e4], [5.0, 3.0, 0.0], [5.0, 3.0, 10.0]]);
+    let p = load3_text(&barrier_text("[-1e4, 11.0]", 0.0)).expect("valid");
+    assert_eq!(
+        check3(&p, &barrier_cert(&p, near, &[])),
+        CheckOutcome::Valid { claims: 4 }
+    );
 }

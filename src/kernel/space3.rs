@@ -384,6 +384,7 @@ pub fn check_heading_loop(p: &Problem3, pts: &[P3]) -> Result<i64, String> {
     if !pts.iter().flatten().all(|v| v.is_finite()) {
         return Err("the loop has a non-finite coordinate".into());
     }
+    bounded(p, pts, "the loop")?;
     if let Some(v) = pts.iter().find(|v| !(p.lo[2] <= v[2] && v[2] <= p.hi[2])) {
         return Err(format!(
             "vertex {v:?} has a heading outside the axis bounds"
@@ -413,6 +414,21 @@ pub fn check_heading_loop(p: &Problem3, pts: &[P3]) -> Result<i64, String> {
         return Err("the loop has heading degree 0".into());
     }
     Ok(degree)
+}
+
+/// Are a witness's vertices within the spec's operand bounds: (x, y)
+/// within 1000 plane widths of the origin, the third coordinate within
+/// 1000 spans of its axis (THEOREMS.md §7, "Rounding")?
+fn bounded(p: &Problem3, pts: &[P3], what: &str) -> Result<(), String> {
+    let mut bb = Aabb::empty();
+    pts.iter().for_each(|v| bb.add([v[0], v[1]]));
+    let third: Vec<f64> = pts.iter().map(|v| v[2]).collect();
+    match crate::spec::too_far(&bb, &p.plane(), &format!("a vertex of {what}")).or_else(|| {
+        crate::spec::time_too_far(&third, [p.lo[2], p.hi[2]], &format!("a vertex of {what}"))
+    }) {
+        Some(why) => Err(why),
+        None => Ok(()),
+    }
 }
 
 /// Is `v` outside the open box (on its boundary or beyond)?
@@ -499,6 +515,8 @@ pub fn check_linking(
     if n < 3 || !loop_pts.iter().flatten().all(|v| v.is_finite()) {
         return Err("the loop needs at least 3 finite vertices".into());
     }
+    let flat: Vec<P3> = loop_pts.iter().map(|v| [v[0], v[1], t0]).collect();
+    bounded(p, &flat, "the loop")?;
     let tol = p.tolerance();
     for i in 0..n {
         let (a, b) = (loop_pts[i], loop_pts[(i + 1) % n]);
@@ -523,6 +541,10 @@ pub fn check_linking(
     if sigma.len() < 2 || !sigma.iter().flatten().all(|v| v.is_finite()) {
         return Err("sigma needs at least 2 finite vertices".into());
     }
+    // sigma may leave the box, but its vertices are operands of every
+    // interpolation below: bounded as the spec's are (THEOREMS.md §7,
+    // "Rounding"), else a cut time far inside a long piece rounds away
+    bounded(p, sigma, "sigma")?;
     if let Some(i) = (1..sigma.len()).find(|&i| sigma[i][2] <= sigma[i - 1][2]) {
         return Err(format!(
             "sigma does not rise strictly in time at vertex {i} (t = {} after {})",

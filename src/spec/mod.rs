@@ -7,6 +7,7 @@ mod map;
 mod raw;
 mod space3;
 mod validate;
+pub(crate) use space3::time_too_far;
 pub use space3::{
     Extent, Footprint3, Motion, Obstacle3, PERIOD_SLACK, Problem3, Set3, Source3, Third,
 };

@@ -817,7 +817,10 @@ pub(super) fn validate3(
         let tr = super::validate::train(t, &mut probs);
         warnings.push("[train] is ignored: the trainers read two-axis specs only".to_string());
         if !tr.unknown.is_empty() {
-            warnings.push(format!("[train] has unknown keys: {}", tr.unknown.join(", ")));
+            warnings.push(format!(
+                "[train] has unknown keys: {}",
+                tr.unknown.join(", ")
+            ));
         }
     }
     if !probs.is_empty() {
@@ -857,12 +860,12 @@ pub(super) fn validate3(
 /// `[lo, hi]` from it? Such a time would enter interpolations (a waypoint)
 /// or comparisons (`exists`) with no bearing on the axis; refused, so that
 /// every operand of the geometry stays bounded.
-fn time_too_far(ts: &[f64], [lo, hi]: [f64; 2], what: &str) -> Option<String> {
+pub(crate) fn time_too_far(ts: &[f64], [lo, hi]: [f64; 2], what: &str) -> Option<String> {
     let span = hi - lo;
     let (a, b) = (lo - super::MAX_WIDTHS * span, hi + super::MAX_WIDTHS * span);
     let t = ts.iter().find(|t| !(a <= **t && **t <= b))?;
     Some(format!(
-        "{what} {t:e} lies more than {} time spans ({span}) outside the time axis [{lo}, {hi}]; bounded operands keep f64 rounding within the tolerance: keep waypoints and `exists` near the axis",
+        "{what} {t:e} lies more than {} time spans ({span}) outside the time axis [{lo}, {hi}]; bounded operands keep f64 rounding within the tolerance: keep waypoints, `exists` and witness times near the axis",
         super::MAX_WIDTHS
     ))
 }
