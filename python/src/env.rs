@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use topocert::geometry::Pt;
 use topocert::sim::{Mode, Sim, State, step_all};
+use topocert::spec::Problem;
 
 /// What one step of every environment gives.
 type StepArrays<'py> = (
@@ -25,6 +26,8 @@ type StepArrays<'py> = (
 
 #[pyclass(module = "topocert._native")]
 pub struct VecSim {
+    /// The spec, for the questions about a start (box, obstacles, X_init).
+    problem: Problem,
     sim: Sim,
     states: Vec<State>,
     rngs: Vec<ChaCha8Rng>,
@@ -43,6 +46,50 @@ impl VecSim {
         let rng = &mut self.rngs[i];
         let s = start.unwrap_or_else(|| self.sim.sample_start(rng));
         self.states[i] = self.sim.reset_episode(s, rng);
+    }
+
+    /// Why an episode cannot start at `s`, or None: a start must be finite,
+    /// inside the space box and outside every obstacle (the footprint
+    /// included), and on X_init unless `off_init`. Within the spec's
+    /// tolerance (1e-9 of the box's width) a point counts as on the box and
+    /// on X_init, as the verifier's own sets do; a point on an obstacle's
+    /// boundary is not refused (the verifier does not call it X_viol).
+    fn refusal(&self, s: Pt, off_init: bool) -> Option<String> {
+        let p = &self.problem;
+        let tol = p.tolerance();
+        let b = &p.bounds;
+        if !(s[0].is_finite() && s[1].is_finite()) {
+            return Some(format!("start {s:?} is not finite"));
+        }
+        if !b.inflate(tol).contains(s) {
+            return Some(format!(
+                "start {s:?} is outside the space box [[{}, {}], [{}, {}]]",
+                b.lo[0], b.hi[0], b.lo[1], b.hi[1]
+            ));
+        }
+        if let Some(ob) = p.violation_at(s) {
+            let what = if ob == "map" {
+                "an obstacle of the map".to_string()
+            } else {
+                format!("obstacle `{ob}`")
+            };
+            let footprint = if p.footprint_radius > 0.0 {
+                format!(" (grown by the footprint radius {})", p.footprint_radius)
+            } else {
+                String::new()
+            };
+            return Some(format!("start {s:?} lies in {what}{footprint}"));
+        }
+        if !off_init {
+            let d = p.init.dist_point(s);
+            if d > tol {
+                return Some(format!(
+                    "start {s:?} is not in X_init (the {} X_init is {d} away); to start off X_init pass options={{\"start\": ..., \"off_init\": True}}",
+                    p.init.kind()
+                ));
+            }
+        }
+        None
     }
 }
 
@@ -85,6 +132,7 @@ impl VecSim {
         let rngs: Vec<ChaCha8Rng> = (0..num_envs).map(|i| rng_for(0, i)).collect();
         let mut v = VecSim {
             states: vec![sim.reset([0.0, 0.0]); num_envs],
+            problem: p,
             sim,
             rngs,
             mode,
@@ -120,17 +168,29 @@ impl VecSim {
         self.sim.name()
     }
 
+    /// Why an episode cannot start at `start` (not finite, outside the
+    /// space box, in an obstacle, or off X_init unless `off_init`), or None
+    /// where it can.
+    #[pyo3(signature = (start, off_init=false))]
+    fn start_refusal(&self, start: [f64; 2], off_init: bool) -> Option<String> {
+        self.refusal(start, off_init)
+    }
+
     /// Resets environment `i` (every one when `i` is None): with `seed`, its
     /// random stream restarts (environment j takes stream j of the seed);
-    /// with `start`, the episode starts exactly there. Returns the
-    /// observations, one row per environment reset.
-    #[pyo3(signature = (i=None, seed=None, start=None))]
+    /// with `start`, the episode starts exactly there, which must be inside
+    /// the space box, outside every obstacle and on X_init (anywhere in the
+    /// box outside the obstacles with `off_init`): a ValueError says why
+    /// not, before anything is reset. Returns the observations, one row per
+    /// environment reset.
+    #[pyo3(signature = (i=None, seed=None, start=None, off_init=false))]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         i: Option<usize>,
         seed: Option<u64>,
         start: Option<[f64; 2]>,
+        off_init: bool,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let n = self.states.len();
         let which: Vec<usize> = match i {
@@ -140,10 +200,8 @@ impl VecSim {
             }
             None => (0..n).collect(),
         };
-        if let Some(s) = start
-            && !(s[0].is_finite() && s[1].is_finite())
-        {
-            return Err(PyValueError::new_err(format!("start {s:?} is not finite")));
+        if let Some(why) = start.and_then(|s| self.refusal(s, off_init)) {
+            return Err(PyValueError::new_err(why));
         }
         let mut out = Vec::with_capacity(which.len() * self.sim.obs_dim());
         for &j in &which {

@@ -3,6 +3,7 @@ same certificate checks, the same located spec errors."""
 
 import json
 import os
+import stat
 import subprocess
 import threading
 import time
@@ -183,3 +184,49 @@ def test_verify_releases_the_gil():
     # holding the GIL, the ticker could not run at all during the call
     assert end - start > 0.05
     assert len(during) >= 10, (len(during), end - start)
+
+
+def test_verify_refuses_a_certificate_path_that_is_not_a_regular_file(tmp_path):
+    # G1: the CLI's output checks, before any work: a device, a FIFO, a
+    # symlink or a folder at the certificate's path is not replaced
+    ring = ROOT / "specs" / "ring.toml"
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    target = tmp_path / "target.json"
+    target.write_text("keep me")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    folder = tmp_path / "dir"
+    folder.mkdir()
+    for bad in ["/dev/full", fifo, link, folder]:
+        with pytest.raises(ValueError, match="not a regular file"):
+            topocert.verify(ring, cert=bad)
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert os.path.islink(link) and target.read_text() == "keep me"
+    with pytest.raises(ValueError, match="does not exist"):
+        topocert.verify(ring, cert=tmp_path / "missing" / "c.json")
+    # a regular file is replaced atomically, nothing left beside it
+    out = tmp_path / "ok.cert.json"
+    topocert.verify(ring, cert=out)
+    assert topocert.check(out)["valid"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["dir", "fifo", "link.json", "ok.cert.json", "target.json"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, name, limit",
+    [
+        ({"cell": 1e-5, "max_cells": 2**40}, "max_cells", 2**31),
+        ({"max_vertices": 10**9}, "max_vertices", 1_000_000),
+        ({"max_steps": 10**6}, "max_steps", 100_000),
+        ({"max_cells": 0}, "max_cells", 2**31),
+    ],
+)
+def test_the_python_budgets_have_the_clis_limits(kwargs, name, limit):
+    # G2: a ValueError naming the limit, not an allocation that aborts
+    with pytest.raises(ValueError, match=f"{name} must be in 1..={limit}"):
+        topocert.verify(ROOT / "specs" / "ring.toml", **kwargs)
+    with pytest.raises(ValueError, match=f"{name} must be in 1..={limit}"):
+        topocert.load_spec(ROOT / "specs" / "ring.toml", **kwargs)
+    # the limit itself is accepted
+    topocert.verify(ROOT / "specs" / "ring.toml", **{name: limit})

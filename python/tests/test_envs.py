@@ -134,3 +134,83 @@ def test_bad_env_arguments_are_clear_errors(tmp_path):
         vec.step(np.zeros((3, 2), np.float32))
     with pytest.raises(ValueError, match="finite"):
         vec.step(np.full((2, 2), np.nan, np.float32))
+
+
+def test_a_start_in_an_obstacle_is_refused():
+    env = topocert.make_env(SPECS / "pillar-point.toml")
+    # the pillar: the disc of radius 1 about (5, 0)
+    for off_init in (False, True):
+        with pytest.raises(ValueError) as e:
+            env.reset(options={"start": [5.0, 0.5], "off_init": off_init})
+        assert str(e.value) == "start [5.0, 0.5] lies in obstacle `pillar`"
+
+
+def test_a_start_outside_the_space_box_is_refused():
+    env = topocert.make_env(SPECS / "pillar-point.toml")
+    # the box is [-1, 12] x [-5, 5]
+    for start in ([20.0, 0.0], [0.0, -5.5], [-1.0 - 1e-3, 0.0]):
+        for off_init in (False, True):
+            with pytest.raises(ValueError) as e:
+                env.reset(options={"start": start, "off_init": off_init})
+            assert str(e.value) == f"start {start} is outside the space box [[-1, 12], [-5, 5]]"
+
+
+def test_a_start_off_x_init_is_refused_unless_asked_for():
+    env = topocert.make_env(SPECS / "pillar-point.toml")
+    # X_init: the segment from (0, -2) to (0, 2)
+    with pytest.raises(ValueError) as e:
+        env.reset(options={"start": [0.0, 3.0]})
+    assert str(e.value) == (
+        "start [0.0, 3.0] is not in X_init (the segment X_init is 1 away); "
+        'to start off X_init pass options={"start": ..., "off_init": True}'
+    )
+    with pytest.raises(ValueError, match="not in X_init"):
+        env.reset(options={"start": [2.0, 0.0], "off_init": False})
+    # the opt-in: exactly there, free space off X_init
+    for start in ([0.0, 3.0], [2.0, 0.0], [-1.0, 5.0]):
+        obs, info = env.reset(options={"start": start, "off_init": True})
+        assert list(info["position"]) == start
+        assert list(env.position) == start
+        env.step(np.zeros(2, np.float32))
+    # X_init itself, its ends included, needs no opt-in
+    for start in ([0.0, -2.0], [0.0, 2.0], [0.0, 0.25]):
+        _, info = env.reset(options={"start": start})
+        assert list(info["position"]) == start
+    with pytest.raises(ValueError, match="off_init"):
+        env.reset(options={"start": [0.0, 3.0], "off_init": "yes"})
+
+
+def test_a_refused_start_resets_nothing():
+    vec = topocert.make_vec_env(SPECS / "pillar-point.toml", 3)
+    vec.reset(options={"start": [[0.0, -1.0], [0.0, 0.0], [0.0, 1.0]]})
+    before = vec._sim.positions().tolist()
+    with pytest.raises(ValueError) as e:
+        vec.reset(options={"start": [[0.0, 1.5], [5.0, 0.0], [0.0, 3.0]]})
+    assert str(e.value) == "environment 1: start [5.0, 0.0] lies in obstacle `pillar`"
+    with pytest.raises(ValueError) as e:
+        vec.reset(options={"start": [[0.0, 1.5], [0.0, 0.0], [0.0, 3.0]]})
+    assert str(e.value).startswith("environment 2: start [0.0, 3.0] is not in X_init")
+    assert vec._sim.positions().tolist() == before == [[0.0, -1.0], [0.0, 0.0], [0.0, 1.0]]
+    obs, _ = vec.reset(options={"start": [[0.0, 1.5], [2.0, 0.0], [0.0, 3.0]], "off_init": True})
+    assert vec._sim.positions().tolist() == [[0.0, 1.5], [2.0, 0.0], [0.0, 3.0]]
+
+
+def test_step_before_reset_raises():
+    reset_needed = getattr(gym.error, "ResetNeeded", RuntimeError)
+    env = topocert.make_env(SPECS / "pillar-point.toml")
+    with pytest.raises(reset_needed, match="reset"):
+        env.step(np.zeros(2, np.float32))
+    # a refused start is no reset either
+    with pytest.raises(ValueError):
+        env.reset(options={"start": [5.0, 0.0]})
+    with pytest.raises(reset_needed):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=0)
+    _, _, term, trunc, info = env.step(np.zeros(2, np.float32))
+    assert (term, trunc) == (False, False) and info["cost"] == 0.0
+    vec = topocert.make_vec_env(SPECS / "pillar-point.toml", 2)
+    with pytest.raises(reset_needed, match="reset"):
+        vec.step(np.zeros((2, 2), np.float32))
+    vec.reset(seed=0)
+    obs, *_ = vec.step(np.zeros((2, 2), np.float32))
+    assert obs.shape == (2, 6)

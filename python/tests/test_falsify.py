@@ -2,6 +2,8 @@
 controller on pillar-point, where the certificate says every continuous
 policy fails from some start, and a bifurcated one that does not fail."""
 
+import signal
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,7 @@ import topocert
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = str(ROOT / "specs" / "pillar-point.toml")
+CLI = ROOT / "target" / "release" / "topocert"
 
 
 def lane_policy(side):
@@ -83,3 +86,117 @@ def test_a_policy_that_answers_wrongly_is_a_clear_error():
         topocert.falsify(SPEC, lambda obs: np.full((len(obs), 2), np.nan), starts=11)
     with pytest.raises(ValueError, match="boom"):
         topocert.falsify(SPEC, lambda obs: (_ for _ in ()).throw(RuntimeError("boom")), starts=11)
+
+
+def still(obs):
+    """Actions 0 for every row."""
+    return np.zeros((len(obs), 2))
+
+
+def raising(exc, calls):
+    """A policy that raises `exc` on its first call, counting calls."""
+
+    def policy(obs):
+        calls.append(len(obs))
+        raise exc
+
+    return policy
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), SystemExit(3), GeneratorExit()], ids=repr)
+def test_a_base_exception_of_the_policy_propagates_unchanged(exc):
+    calls = []
+    with pytest.raises(type(exc)) as e:
+        topocert.falsify(SPEC, raising(exc, calls), starts=11)
+    # the very exception the policy raised, not a ValueError of it
+    assert e.value is exc and type(e.value) is type(exc)
+    if isinstance(exc, SystemExit):
+        assert e.value.code == 3
+    # the sweep stopped at the first call (11 starts in one batch)
+    assert calls == [11]
+
+
+def test_a_real_ctrl_c_during_the_sweep_is_a_keyboard_interrupt():
+    calls = []
+
+    def policy(obs):
+        calls.append(len(obs))
+        if len(calls) == 3:
+            # what Ctrl-C does: SIGINT to this process
+            signal.raise_signal(signal.SIGINT)
+        return still(obs)
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            topocert.falsify(SPEC, policy, starts=11)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert calls == [11, 11, 11]
+
+
+def test_an_ordinary_exception_of_the_policy_stays_a_value_error_caused_by_it():
+    exc = RuntimeError("boom")
+    calls = []
+    with pytest.raises(ValueError) as e:
+        topocert.falsify(SPEC, raising(exc, calls), starts=11)
+    assert type(e.value) is ValueError
+    assert str(e.value) == "the policy failed: RuntimeError: boom"
+    assert e.value.__cause__ is exc
+    assert calls == [11]
+
+
+@pytest.mark.parametrize("modes", [0, -1, 65, 2**62, 2**64])
+def test_modes_outside_the_clis_limits_are_refused(modes):
+    with pytest.raises(ValueError) as e:
+        topocert.falsify(SPEC, still, starts=11, modes=modes)
+    assert str(e.value) == f"modes must be in 1..=64 (the CLI's limit, topocert falsify --modes), got {modes}"
+
+
+def test_the_modes_limits_are_the_clis():
+    assert CLI.is_file(), f"{CLI} is missing: run `cargo build --release` first"
+
+    def cli(k):
+        # the argument is parsed before the (absent) policy is read
+        return subprocess.run(
+            [str(CLI), "falsify", SPEC, "--policy", "absent.onnx", "--modes", str(k)],
+            capture_output=True,
+            text=True,
+        )
+
+    for k in (0, 65, 2**62):
+        p = cli(k)
+        assert p.returncode == 2 and f"{k} is outside 1..=64" in p.stderr, (k, p.returncode, p.stderr)
+    for k in (1, 64):
+        p = cli(k)
+        assert "is outside" not in p.stderr, (k, p.stderr)
+    # and Python takes the same two ends
+    for k in (1, 64):
+        r = topocert.falsify(SPEC, still, starts=11, modes=k)
+        assert r["policy"]["pieces"][0]["starts"] >= 11
+
+
+@pytest.mark.parametrize("modes, bad", [(1, 1), (2, 2), (2, 2**62), (64, 64), (2, -1)])
+def test_a_policy_mode_outside_0_to_modes_is_refused(modes, bad):
+    def policy(obs):
+        m = np.zeros(len(obs), np.int64)
+        m[-1] = bad
+        return still(obs), m
+
+    with pytest.raises(ValueError) as e:
+        topocert.falsify(SPEC, policy, starts=11, modes=modes)
+    assert str(e.value) == (
+        f"the policy failed: ValueError: the policy returned the mode {bad}; "
+        f"with modes={modes} a mode is an integer from 0 to {modes - 1}"
+    )
+
+
+def test_a_policy_mode_inside_0_to_modes_is_taken():
+    def policy(obs):
+        return still(obs), np.full(len(obs), 63, np.int64)
+
+    r = topocert.falsify(SPEC, policy, starts=11, modes=64)
+    piece = r["policy"]["pieces"][0]
+    assert piece["starts"] >= 11
+    # one mode everywhere: no switch
+    assert piece["switches"] == []

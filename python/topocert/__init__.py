@@ -128,7 +128,14 @@ def falsify(spec: Spec, policy, *, starts: int = 1001, tol: float = 1e-9, modes:
     time and place of the violation, trajectory, how it was found), the jumps
     between classes and the mode switches. The verifier runs first, so
     ``verdict`` says whether a failure must exist (``continuous-infeasible``
-    for a continuous policy)."""
+    for a continuous policy).
+
+    ``modes`` is in 1..=64 (the limit of ``topocert falsify --modes``) and
+    the policy's modes in 0..modes-1; anything else is a ``ValueError``. An
+    exception raised by the policy stops the sweep: KeyboardInterrupt (a
+    Ctrl-C), SystemExit and GeneratorExit propagate unchanged, any other
+    exception becomes a ``ValueError`` ("the policy failed: ...") whose
+    ``__cause__`` is the policy's exception."""
     path, text = _source(spec)
     return _result(*_native.falsify(path, text, policy, starts, tol, modes))
 

@@ -11,6 +11,12 @@ cost (1.0 where the constraint is violated, h > 0, else 0.0) and
 ``info["h"]`` the raw constraint value. ``terminated``: the episode ended by
 failure or by reaching a goal that ends it (nothing to bootstrap past);
 ``truncated``: it ran out of steps.
+
+``reset(options={"start": [x, y]})`` starts exactly at a point of X_init; a
+start outside the space box, in an obstacle or off X_init is a
+``ValueError`` that says which. ``options={"start": p, "off_init": True}``
+allows a start off X_init (still inside the box and outside the obstacles).
+``step()`` before the first ``reset()`` raises ``gymnasium.error.ResetNeeded``.
 """
 
 from __future__ import annotations
@@ -31,19 +37,34 @@ def _spaces(sim) -> Tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
+# gymnasium's error for a step before reset (its OrderEnforcing wrapper's)
+ResetNeeded = getattr(gym.error, "ResetNeeded", RuntimeError)
+
+
+def _off_init(options: Optional[Dict[str, Any]]) -> bool:
+    """``options["off_init"]``: True allows a start off X_init."""
+    off = False if not options else options.get("off_init", False)
+    if not isinstance(off, (bool, np.bool_)):
+        raise ValueError(f"options['off_init'] must be True or False, got {off!r}")
+    return bool(off)
+
+
 def _start(options: Optional[Dict[str, Any]]):
+    """(start, off_init) of reset's options; start None: drawn from X_init."""
+    off_init = _off_init(options)
     if not options or options.get("start") is None:
-        return None
+        return None, off_init
     s = [float(v) for v in options["start"]]
     if len(s) != 2:
         raise ValueError(f"options['start'] must be a point [x, y], got {options['start']!r}")
-    return s
+    return s, off_init
 
 
 class TopocertEnv(gym.Env):
     """One environment of a spec. ``reset(seed=..., options={"start": [x, y]})``
-    starts exactly at a point of the plane; without a start, one is drawn
-    from X_init."""
+    starts exactly at a point of X_init (``"off_init": True`` too: anywhere
+    in the space box outside the obstacles); without a start, one is drawn
+    from X_init. A start it refuses is a ``ValueError`` naming why."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
@@ -60,15 +81,21 @@ class TopocertEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=max(1, round(1.0 / self._sim.dt)))
         self._trail = []
+        self._needs_reset = True
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        start, off_init = _start(options)
+        # refuses a bad start before anything is reset
+        obs = self._sim.reset(0, seed, start, off_init)[0]
         super().reset(seed=seed)
-        obs = self._sim.reset(0, seed, _start(options))[0]
+        self._needs_reset = False
         position = self.position
         self._trail = [position]
         return obs, {"position": position}
 
     def step(self, action):
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(1, self._sim.act_dim)
         obs, reward, term, trunc, h, goal, _ = self._sim.step(a, False)
         position = self.position
@@ -118,12 +145,14 @@ class TopocertVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
         self.spec_summary = summary
+        self._needs_reset = True
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         """``seed``: environment j takes stream j of it. ``options["start"]``:
-        one point for every environment, or one per environment."""
-        if seed is not None:
-            self._np_random, _ = gym.utils.seeding.np_random(seed)
+        one point for every environment, or one per environment, each on
+        X_init (``options["off_init"]``: anywhere in the box outside the
+        obstacles); one refused start resets none."""
+        off_init = _off_init(options)
         starts = None if not options else options.get("start")
         if starts is None:
             obs = self._sim.reset(None, seed, None)
@@ -133,10 +162,19 @@ class TopocertVectorEnv(gym.vector.VectorEnv):
                 pts = np.tile(pts, (self.num_envs, 1))
             if pts.shape != (self.num_envs, 2):
                 raise ValueError(f"options['start'] must be [x, y] or {self.num_envs} of them, got shape {pts.shape}")
-            obs = np.concatenate([self._sim.reset(j, seed, list(pts[j])) for j in range(self.num_envs)])
+            for j in range(self.num_envs):
+                why = self._sim.start_refusal(list(pts[j]), off_init)
+                if why is not None:
+                    raise ValueError(f"environment {j}: {why}")
+            obs = np.concatenate([self._sim.reset(j, seed, list(pts[j]), off_init) for j in range(self.num_envs)])
+        if seed is not None:
+            self._np_random, _ = gym.utils.seeding.np_random(seed)
+        self._needs_reset = False
         return obs, {}
 
     def step(self, actions):
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step()")
         a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, self._sim.act_dim)
         obs, reward, term, trunc, h, goal, final = self._sim.step(a, True)
         info: Dict[str, Any] = {"cost": (h > 0.0).astype(np.float64), "h": h, "in_goal": goal}
