@@ -9,8 +9,9 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 # onnx builds the ONNX policies that `topocert falsify --policy` runs;
-# ray runs examples/sweep.py on a local 2-CPU instance
-"$venv/bin/pip" install -q --disable-pip-version-check "maturin>=1.9,<2" "pytest>=7" "gymnasium>=1.1" "numpy>=1.21" "onnx>=1.15" "ray>=2.9"
+# ray runs examples/sweep.py on a local 2-CPU instance; junitparser reads
+# the JUnit report of `verify --format junit` (test_gate.py)
+"$venv/bin/pip" install -q --disable-pip-version-check "maturin>=1.9,<2" "pytest>=7" "gymnasium>=1.1" "numpy>=1.21" "onnx>=1.15" "ray>=2.9" "junitparser>=3.1"
 # no build isolation: the maturin just installed builds it, into target/
 "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
 test -x target/release/topocert || cargo build --release

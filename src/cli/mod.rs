@@ -4,6 +4,7 @@
 mod act;
 mod check;
 mod confirm;
+mod gate;
 mod render;
 mod train;
 mod verify;
@@ -271,8 +272,8 @@ pub fn install_signal_cleanup() {
     });
 }
 
-pub use topocert::files::{check_outputs, write_atomic};
 use topocert::files::Temp;
+pub use topocert::files::{check_outputs, write_atomic};
 
 /// Renders to a temp path beside `path`, then renames it into place.
 pub fn render_atomic(
