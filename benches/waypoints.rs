@@ -30,7 +30,10 @@ fn spec_text(w: usize) -> String {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     let reps: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(5);
     let out = args.get(1);
     let opts = LoadOptions {
@@ -42,12 +45,13 @@ fn main() {
         if let Some(dir) = out {
             std::fs::write(format!("{dir}/walker-{w}.toml"), &text).expect("write");
         }
-        let p = match spec::load_bytes_any(std::path::Path::new("walker.toml"), text.as_bytes(), &opts)
-        {
-            Ok(AnyProblem::Space(p)) => p,
-            Ok(AnyProblem::Plane(_)) => panic!("a three-axis spec"),
-            Err(e) => panic!("{e:?}"),
-        };
+        let p =
+            match spec::load_bytes_any(std::path::Path::new("walker.toml"), text.as_bytes(), &opts)
+            {
+                Ok(AnyProblem::Space(p)) => p,
+                Ok(AnyProblem::Plane(_)) => panic!("a three-axis spec"),
+                Err(e) => panic!("{e:?}"),
+            };
         let mut secs: Vec<f64> = (0..reps)
             .map(|_| {
                 let t = Instant::now();

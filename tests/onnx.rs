@@ -250,7 +250,11 @@ fn hostile_onnx_models_are_refused_with_a_reason_and_no_panic() {
     let w = tensor("w", &[6, 2], DataType::Float);
     let ok = write(
         "ok.onnx",
-        &model(6, vec![node("MatMul", &["obs", "w"], "act")], vec![w.clone()]),
+        &model(
+            6,
+            vec![node("MatMul", &["obs", "w"], "act")],
+            vec![w.clone()],
+        ),
     );
     let p = OnnxPolicy::load(&ok, 6, 2).unwrap();
     let (a, _) = p.act(&[1.0; 6 * 300], 300).unwrap();
@@ -279,14 +283,23 @@ fn hostile_onnx_models_are_refused_with_a_reason_and_no_panic() {
                 node("Range", &["a", "b", "c"], "r"),
                 node("MatMul", &["obs", "w"], "act"),
             ],
-            vec![ints("a", &[0]), ints("b", &[1 << 40]), ints("c", &[1]), w.clone()],
+            vec![
+                ints("a", &[0]),
+                ints("b", &[1 << 40]),
+                ints("c", &[1]),
+                w.clone(),
+            ],
         ),
     );
     refused(&range, "computes a tensor size from data");
     // 50,000 nodes
     let mut chain = vec![node("Identity", &["obs"], "x0")];
     for i in 1..50_000 {
-        chain.push(node("Identity", &[&format!("x{}", i - 1)], &format!("x{i}")));
+        chain.push(node(
+            "Identity",
+            &[&format!("x{}", i - 1)],
+            &format!("x{i}"),
+        ));
     }
     chain.push(node("MatMul", &["x49999", "w"], "act"));
     refused(
@@ -295,7 +308,10 @@ fn hostile_onnx_models_are_refused_with_a_reason_and_no_panic() {
     );
     // a file above the 64 MiB cap is not read
     let huge = dir.path().join("huge.onnx");
-    std::fs::File::create(&huge).unwrap().set_len(65 << 20).unwrap();
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(65 << 20)
+        .unwrap();
     refused(&huge, "larger than the limit");
     // an initializer tract cannot decode (a STRING tensor in raw_data):
     // tract's own `unimplemented!` is caught and reported

@@ -265,14 +265,26 @@ fn stdout_errors_keep_the_verdict_or_exit_2() {
     // a closed stdout (`>&-`) is exit 2 with a message, not a silent 0;
     // `--help` and a reader that leaves at once (`| true`) still keep theirs
     for (line, code, words) in [
-        ("\"$0\" verify specs/ring.toml --json - >&-", 2, "stdout is closed"),
-        ("\"$0\" check proofs/certs/ring.cert.json >&-", 2, "stdout is closed"),
+        (
+            "\"$0\" verify specs/ring.toml --json - >&-",
+            2,
+            "stdout is closed",
+        ),
+        (
+            "\"$0\" check proofs/certs/ring.cert.json >&-",
+            2,
+            "stdout is closed",
+        ),
         (
             "set -o pipefail; \"$0\" verify specs/ring.toml --policy continuous --json - | true",
             1,
             "",
         ),
-        ("set -o pipefail; \"$0\" verify specs/ring.toml --json - | true", 0, ""),
+        (
+            "set -o pipefail; \"$0\" verify specs/ring.toml --json - | true",
+            0,
+            "",
+        ),
     ] {
         let out = std::process::Command::new("bash")
             .args(["-c", line, env!("CARGO_BIN_EXE_topocert")])

@@ -95,10 +95,9 @@ fn a_run_file_of_format_1_needs_its_checksums_and_an_old_one_loads_with_a_warnin
     let tmp = tempfile::tempdir().expect("tmp");
     let d = tmp.path().join("m");
     train(&d, "mupo", 200);
-    let v: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(d.join("checkpoint/run.json")).expect("run"),
-    )
-    .expect("json");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("checkpoint/run.json")).expect("run"))
+            .expect("json");
     assert_eq!(v["format_version"], 1);
     assert_eq!(v["checksums"]["policy"].as_str().expect("sha").len(), 64);
     // (an untrained policy: exit 0 or 1, as its rollout goes; 2 is refused)
@@ -180,8 +179,14 @@ fn a_full_disk_during_a_checkpoint_names_the_file_and_leaves_no_checkpoint_new()
         err.contains("cannot write") && err.contains("checkpoint.new/state.safetensors"),
         "{err}"
     );
-    assert!(!d.join("checkpoint.new").exists(), "checkpoint.new left behind");
-    assert!(!d.join("checkpoint").exists(), "a checkpoint from a failed save");
+    assert!(
+        !d.join("checkpoint.new").exists(),
+        "checkpoint.new left behind"
+    );
+    assert!(
+        !d.join("checkpoint").exists(),
+        "a checkpoint from a failed save"
+    );
 }
 
 #[test]
@@ -215,10 +220,9 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         "{}",
         r.stderr
     );
-    let v: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(m.join("checkpoint/run.json")).expect("run"),
-    )
-    .expect("json");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(m.join("checkpoint/run.json")).expect("run"))
+            .expect("json");
     assert_eq!(v["progress"]["iteration"], 400);
     // a finished run is used as it is
     let again = topocert(&[
@@ -234,7 +238,11 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         out.to_str().expect("utf8"),
     ]);
     assert!(again.code == 0 || again.code == 1, "{}", again.stderr);
-    assert!(again.stderr.contains("using the run already in"), "{}", again.stderr);
+    assert!(
+        again.stderr.contains("using the run already in"),
+        "{}",
+        again.stderr
+    );
     // G17: the MUPO run as the continuous baseline
     let ms = m.to_str().expect("utf8");
     let o = tmp.path().join("g17");
@@ -251,5 +259,9 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         o.to_str().expect("utf8"),
     ]);
     assert_eq!(r.code, 2, "{}", r.stderr);
-    assert!(r.stderr.contains("the baseline must be continuous"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("the baseline must be continuous"),
+        "{}",
+        r.stderr
+    );
 }

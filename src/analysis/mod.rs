@@ -259,7 +259,9 @@ fn finish(
     tm.ms.insert("total".into(), ms(tm.all));
     report.timings_ms = tm.ms;
     let certificate = make_cert(p, &report, dec.claims);
-    if let certificate::CheckOutcome::Invalid { claim, why, .. } = certificate::check(p, &certificate) {
+    if let certificate::CheckOutcome::Invalid { claim, why, .. } =
+        certificate::check(p, &certificate)
+    {
         report.verdict = Verdict::Inconclusive;
         report.required_modes = None;
         report.reasons.insert(

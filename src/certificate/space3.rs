@@ -160,7 +160,10 @@ fn contradictions3(p: &Problem3, cert: &Certificate3) -> Result<(), CheckOutcome
     let noncontractible =
         first(&|c| matches!(c, Claim3::HeadingLoop { .. } | Claim3::LinkingLoop { .. }));
     let contractible = first(&|c| {
-        matches!(c, Claim3::Convex { set: Set::Init, .. } | Claim3::Lifted { set: Set::Init, .. })
+        matches!(
+            c,
+            Claim3::Convex { set: Set::Init, .. } | Claim3::Lifted { set: Set::Init, .. }
+        )
     });
     if let (Some(a), Some(b)) = (noncontractible, contractible) {
         let (a, b) = (&cert.claims[a.min(b)], &cert.claims[a.max(b)]);

@@ -108,7 +108,9 @@ impl OnnxPolicy {
                 .and_then(|m| m.into_optimized())
                 .and_then(|m| m.into_runnable())
         })
-        .map_err(|e| format!("{here}: the policy does not take observations of {n} x {od} float32: {e}"))?;
+        .map_err(|e| {
+            format!("{here}: the policy does not take observations of {n} x {od} float32: {e}")
+        })?;
         plans.insert(n, plan.clone());
         Ok(plan)
     }
@@ -251,7 +253,10 @@ pub fn static_checks(m: &tract_onnx::pb::ModelProto) -> Result<(), String> {
                 .and_then(|d| acc.checked_mul(d))
                 .filter(|v| *v <= MAX_ELEMENTS)
                 .ok_or_else(|| {
-                    format!("{what} has dims {:?}, above {MAX_ELEMENTS} elements", t.dims)
+                    format!(
+                        "{what} has dims {:?}, above {MAX_ELEMENTS} elements",
+                        t.dims
+                    )
                 })
         })
     }
@@ -265,16 +270,18 @@ pub fn static_checks(m: &tract_onnx::pb::ModelProto) -> Result<(), String> {
         }
         (t.data_type == tract_onnx::pb::tensor_proto::DataType::Int64 as i32
             && t.raw_data.len().is_multiple_of(8))
-            .then(|| {
-                t.raw_data
-                    .chunks(8)
-                    .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-                    .collect()
-            })
+        .then(|| {
+            t.raw_data
+                .chunks(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+                .collect()
+        })
     }
     fn product(v: &[i64]) -> Option<u64> {
         v.iter().try_fold(1u64, |acc, &d| {
-            u64::try_from(d.max(1)).ok().and_then(|d| acc.checked_mul(d))
+            u64::try_from(d.max(1))
+                .ok()
+                .and_then(|d| acc.checked_mul(d))
         })
     }
     fn walk(g: &GraphProto, nodes: &mut usize) -> Result<(), String> {
@@ -306,8 +313,10 @@ pub fn static_checks(m: &tract_onnx::pb::ModelProto) -> Result<(), String> {
                 }
             }
             if n.op_type == "Constant"
-                && let (Some(out), Some(t)) =
-                    (n.output.first(), n.attribute.iter().find_map(|a| a.t.as_ref()))
+                && let (Some(out), Some(t)) = (
+                    n.output.first(),
+                    n.attribute.iter().find_map(|a| a.t.as_ref()),
+                )
             {
                 consts.insert(out.as_str(), t);
             }
