@@ -432,3 +432,142 @@ pub fn not_analyzed(why: &str) -> Decision {
         vec![],
     )
 }
+
+/// The verdict of a prefix search ([`classes::prefix`]), where the classes
+/// were too many to enumerate (`why`). Every prefix closed: each class is
+/// infeasible from some start (`continuous-infeasible`, `class-disjoint`),
+/// or from one start all of them (`infeasible`, `no-class-feasible`), with
+/// one `prefix-infeasible` claim per closed prefix. Otherwise
+/// `inconclusive`: a class no sampled start refutes, or the budget, with
+/// the cost comparison (Theorem 1) not done over that many classes.
+pub fn decide_prefixes(
+    p: &Problem,
+    d: &Dynamics,
+    s: &classes::prefix::PrefixSearch,
+    why: &str,
+) -> Decision {
+    use crate::kernel::walls::{chain_order, prefixes_cover};
+    use classes::prefix::Ended;
+    let cl = &s.classes;
+    let order = chain_order(&cl.walls, &cl.chains);
+    let m = cl.chains.len();
+    let words = |sides: &[bool]| {
+        if sides.is_empty() {
+            return "any class".to_string();
+        }
+        sides
+            .iter()
+            .zip(&order)
+            .map(|(&up, &j)| {
+                format!(
+                    "`{}`: {}",
+                    cl.chain_obstacle[j],
+                    classes::side_word(p, d, up)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let analyzed = format!(
+        "{} sampled starts, {} chains ({} classes), {} outer LPs, {} prefixes closed",
+        s.starts.len(),
+        m,
+        if m < 64 {
+            (1u64 << m).to_string()
+        } else {
+            format!("2^{m}")
+        },
+        s.solves,
+        s.closed.len()
+    );
+    let ctrl = &p.axes[1 - d.progress_axis];
+    match &s.ended {
+        Ended::AllClosed => {
+            let mut claims = vec![Claim::Walls {
+                id: "walls".into(),
+                member: None,
+                p0: cl.p0,
+                walls: cl
+                    .walls
+                    .iter()
+                    .map(|w| [w.step as f64, w.p, w.lo, w.hi])
+                    .collect(),
+                chains: cl.chains.clone(),
+            }];
+            claims.extend(
+                s.closed
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| Claim::PrefixInfeasible {
+                        id: format!("prefix-{i}-infeasible"),
+                        label: words(&c.sides),
+                        sides: c.sides.clone(),
+                        start: classes::pt(d, c.p0, c.c0),
+                        ray: c.ray.clone(),
+                    }),
+            );
+            // one start that refutes every class: no policy at all
+            let one = s.starts.iter().find(|&&(p0, c0)| {
+                let mine: Vec<&[bool]> = s
+                    .closed
+                    .iter()
+                    .filter(|c| c.p0 == p0 && c.c0 == c0)
+                    .map(|c| c.sides.as_slice())
+                    .collect();
+                prefixes_cover(m, &mine)
+            });
+            if let Some(&(_, c0)) = one {
+                return Decision::new(
+                    Verdict::Infeasible,
+                    None,
+                    Reason::new(
+                        ReasonKind::NoClassFeasible,
+                        format!(
+                            "from the start {ctrl}0 = {c0:.3} no trajectory of any class reaches the goal safely ({analyzed}, searched by prefixes: {why})"
+                        ),
+                    ),
+                    claims,
+                );
+            }
+            let cs: Vec<String> = s.closed.iter().map(|c| format!("{:.3}", c.c0)).collect();
+            let mut cs = cs;
+            cs.dedup();
+            Decision::new(
+                Verdict::ContinuousInfeasible,
+                Some(2),
+                Reason::new(
+                    ReasonKind::ClassDisjoint,
+                    format!(
+                        "no single class of trajectories is feasible from every start: each of the {} prefixes of sides is infeasible from one of the starts {ctrl}0 = {}, and together they cover every class; a continuous policy cannot change class along X_init, so it violates a constraint from some start in between ({analyzed}; the classes were searched by prefixes: {why})",
+                        s.closed.len(),
+                        cs.join(", ")
+                    ),
+                ),
+                claims,
+            )
+        }
+        Ended::Open(sides) => Decision::new(
+            Verdict::Inconclusive,
+            None,
+            Reason::new(
+                ReasonKind::ClassesNotAnalyzed,
+                format!(
+                    "no topological obstruction; {why}; searched by prefixes instead: the class {} is refuted from none of the sampled starts, so class-disjointness is not shown, and the cost comparison of Theorem 1 over this many classes is not done in this version ({analyzed})",
+                    words(sides)
+                ),
+            ),
+            vec![],
+        ),
+        Ended::Budget => Decision::new(
+            Verdict::Inconclusive,
+            None,
+            Reason::new(
+                ReasonKind::ClassesNotAnalyzed,
+                format!(
+                    "no topological obstruction; {why}; the prefix search ran out of its budget of outer LPs before it closed every prefix ({analyzed})"
+                ),
+            ),
+            vec![],
+        ),
+    }
+}

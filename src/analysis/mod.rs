@@ -47,6 +47,10 @@ pub struct Analysis {
 #[derive(Debug, Clone)]
 pub enum ClassOutcome {
     Done(Box<classes::Analysis>),
+    /// Too many classes to enumerate: the prefix search ran instead, for
+    /// class-disjointness; the string says why the classes were not
+    /// enumerated.
+    Searched(Box<classes::prefix::PrefixSearch>, String),
     Skipped(String),
 }
 

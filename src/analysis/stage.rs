@@ -2,7 +2,7 @@
 //! a region, members of a union), the walls and classes built there, the
 //! sweep of convex programs, and the decision of each part.
 
-use super::decide::{decide_classes, not_analyzed};
+use super::decide::{decide_classes, decide_prefixes, not_analyzed};
 use super::report::{ClassStats, GraphStats};
 use super::{ClassOutcome, Decision, Options, Reason, ReasonKind, Verdict, ms};
 use crate::certificate::Claim;
@@ -52,6 +52,17 @@ fn decided(
     let class_ms = ms(t);
     let dec = match &outcome {
         ClassOutcome::Skipped(why) => not_analyzed(why),
+        ClassOutcome::Searched(s, why) => {
+            let mut dec = decide_prefixes(p, d, s, why);
+            dec.facts.stats = Some(ClassStats {
+                starts: s.starts.len(),
+                classes: s.closed.len(),
+                solves: s.solves,
+                solves_per_s: s.solves as f64 / (class_ms / 1e3).max(1e-9),
+                graph: None,
+            });
+            dec
+        }
         ClassOutcome::Done(a) => {
             let mut dec = decide_classes(p, d, a);
             dec.facts.stats = Some(stats_of(a, class_ms));
@@ -298,9 +309,23 @@ fn class_stage(
             Err(why) => return ClassOutcome::Skipped(why),
         }
     };
-    let (cl, graph) = match limit_classes(p, d, g, opts, &pts, cl) {
+    let (cl, graph) = match limit_classes(p, d, g, opts, &pts, cl.clone()) {
         Ok(x) => x,
-        Err(why) => return ClassOutcome::Skipped(why),
+        // too many classes to enumerate: search the chains' prefixes for
+        // class-disjointness (sound with every chain the walls give)
+        Err(why) => {
+            let m = cl.chains.len().max(4);
+            let s = classes::prefix::search(
+                p,
+                d,
+                cl,
+                &pieces,
+                slack,
+                opts.coarse_starts,
+                PREFIX_PROGRAMS_PER_CHAIN2 * m * m,
+            );
+            return ClassOutcome::Searched(Box::new(s), why);
+        }
     };
     let mut a = classes::sweep_pieces(
         p,
@@ -315,6 +340,10 @@ fn class_stage(
     a.graph = graph;
     ClassOutcome::Done(Box::new(a))
 }
+
+/// The prefix search's budget: this many outer LPs per chain squared (the
+/// issue's target for random forests is at most 50 n^2 programs).
+const PREFIX_PROGRAMS_PER_CHAIN2: usize = 50;
 
 /// The interval graph's homotopy classes, and the walls' classes cut to
 /// what the graph shows matters, within `--max-classes`.

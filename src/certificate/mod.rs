@@ -211,11 +211,11 @@ fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
         why: e.to_string(),
     };
     let env: Envelope = serde_json::from_slice(bytes).map_err(format)?;
-    if env.schema != SCHEMA || env.schema_version != SCHEMA_VERSION {
+    if env.schema != SCHEMA || !SCHEMA_VERSIONS.contains(&env.schema_version) {
         return Err(CheckError::Format {
             path: path.to_path_buf(),
             why: format!(
-                "schema {:?} version {} (this checker reads {SCHEMA:?} version {SCHEMA_VERSION})",
+                "schema {:?} version {} (this checker reads {SCHEMA:?} versions {SCHEMA_VERSIONS:?})",
                 env.schema, env.schema_version
             ),
         });
@@ -272,6 +272,14 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     if let Err(bad) = contradictions(cert) {
         return bad;
     }
+    if cert.schema_version < 2
+        && let Some(c) = cert
+            .claims
+            .iter()
+            .find(|c| matches!(c, Claim::PrefixInfeasible { .. }))
+    {
+        return fail(c.id(), "a prefix-infeasible claim needs schema_version 2");
+    }
     let walls = cert.claims.iter().find_map(|c| match c {
         Claim::Walls {
             p0, walls, chains, ..
@@ -304,7 +312,9 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
     };
     for (i, c) in cert.claims.iter().enumerate() {
         let r = match c {
-            Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => match &walls {
+            Claim::ClassInfeasible { .. }
+            | Claim::ClassFeasible { .. }
+            | Claim::PrefixInfeasible { .. } => match &walls {
                 Some(w) => check_class_claim(pc, c, w),
                 None => Err("no walls claim to build the class's program from".into()),
             },
@@ -315,7 +325,7 @@ pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
             return fail(c.id(), why).after(i);
         }
     }
-    check_verdict(p, pc, cert, walls.as_ref().map(|w| &w.2)).after(cert.claims.len())
+    check_verdict(p, pc, cert, walls.as_ref()).after(cert.claims.len())
 }
 
 /// Claims that cannot both hold: a winding loop (noncontractible) and a
@@ -380,13 +390,13 @@ fn check_verdict(
     p: &Problem,
     pc: &Problem,
     cert: &Certificate,
-    chains: Option<&Vec<Vec<usize>>>,
+    wd: Option<&WallsData>,
 ) -> CheckOutcome {
     let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
         Ok(v) => v,
         Err(bad) => return bad,
     };
-    let (proven, notes) = match proven(pc, cert, chains) {
+    let (proven, notes) = match proven(pc, cert, wd) {
         Ok(x) => x,
         Err(why) => return fail("verdict", why),
     };
@@ -516,7 +526,7 @@ fn check_invalid_spec(p: &Problem, cert: &Certificate) -> CheckOutcome {
 fn proven(
     pc: &Problem,
     cert: &Certificate,
-    chains: Option<&Vec<Vec<usize>>>,
+    wd: Option<&WallsData>,
 ) -> Result<(Proven, Vec<String>), String> {
     let mut notes = Vec::new();
     let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
@@ -533,45 +543,39 @@ fn proven(
     {
         continuous.push(ReasonKind::Theorem2);
     }
-    if let Some(chains) = chains {
+    if let Some((p0, wl, chains)) = wd {
         let m = chains.len();
-        if m > 20 {
-            return Err(format!("{m} chains: at most 20 are checked"));
-        }
-        let claims: Vec<(&Vec<bool>, &Pt)> = cert
+        // the walls claim was checked, so its walls convert
+        let ws = to_walls(pc, *p0, wl)?;
+        let order = walls::chain_order(&ws, chains);
+        // every class and prefix claim as a prefix in the kernel's chain
+        // order (a class claim is the prefix of all m chains)
+        let facts: Vec<(Vec<bool>, &Pt)> = cert
             .claims
             .iter()
             .filter_map(|c| match c {
-                Claim::ClassInfeasible { sides, start, .. } => Some((sides, start)),
+                Claim::ClassInfeasible { sides, start, .. } if sides.len() == m => {
+                    Some((order.iter().map(|&j| sides[j]).collect(), start))
+                }
+                Claim::PrefixInfeasible { sides, start, .. } if sides.len() <= m => {
+                    Some((sides.clone(), start))
+                }
                 _ => None,
             })
             .collect();
-        // the classes (bit j = side of chain j) claimed infeasible, in all
-        // and per start: one pass, so a hostile certificate costs linear time
-        let class_of = |sides: &[bool]| {
-            (sides.len() == m).then(|| {
-                (0..m)
-                    .filter(|&j| sides[j])
-                    .fold(0u64, |acc, j| acc | 1 << j)
-            })
-        };
-        let all = 1usize << m;
-        let mut any_start = std::collections::HashSet::new();
-        let mut by_start: std::collections::HashMap<[u64; 2], std::collections::HashSet<u64>> =
-            Default::default();
-        for (sides, st) in &claims {
-            if let Some(c) = class_of(sides) {
-                any_start.insert(c);
-                // +0.0 makes -0.0 and 0.0 the same start, as == does
-                let key = [(st[0] + 0.0).to_bits(), (st[1] + 0.0).to_bits()];
-                by_start.entry(key).or_default().insert(c);
-            }
+        // per start: +0.0 makes -0.0 and 0.0 the same start, as == does
+        let mut by_start: std::collections::BTreeMap<[u64; 2], Vec<&[bool]>> = Default::default();
+        for (sides, st) in &facts {
+            let key = [(st[0] + 0.0).to_bits(), (st[1] + 0.0).to_bits()];
+            by_start.entry(key).or_default().push(sides);
         }
-        if by_start.values().any(|c| c.len() == all) {
+        if by_start.values().any(|v| walls::prefixes_cover(m, v)) {
             infeasible.push(ReasonKind::NoClassFeasible);
         }
-        if any_start.len() == all {
-            match starts_joined(pc, &claims) {
+        let all: Vec<&[bool]> = facts.iter().map(|f| f.0.as_slice()).collect();
+        if walls::prefixes_cover(m, &all) {
+            let starts: Vec<&Pt> = facts.iter().map(|f| f.1).collect();
+            match starts_joined(pc, &starts) {
                 Ok(()) => continuous.push(ReasonKind::ClassDisjoint),
                 Err(why) => notes.push(why),
             }
@@ -591,7 +595,7 @@ fn proven(
 /// joined inside it: they lie on one slice, each checked inside, and the
 /// segment through all of them must be too. Other shapes: the starts lie on
 /// the curve (each class claim checks that), a connected part of X_init.
-fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String> {
+fn starts_joined(p: &Problem, claims: &[&Pt]) -> Result<(), String> {
     let Some(d) = &p.dynamics else {
         return Err("class claims need [dynamics]".into());
     };
@@ -600,13 +604,12 @@ fn starts_joined(p: &Problem, claims: &[(&Vec<bool>, &Pt)]) -> Result<(), String
         return Ok(());
     };
     let ca = 1 - d.progress_axis;
-    let by_c = |a: &&(&Vec<bool>, &Pt), b: &&(&Vec<bool>, &Pt)| a.1[ca].total_cmp(&b.1[ca]);
+    let by_c = |a: &&&Pt, b: &&&Pt| a[ca].total_cmp(&b[ca]);
     if let (Some(lo), Some(hi)) = (claims.iter().min_by(by_c), claims.iter().max_by(by_c))
-        && !region.contains_segment(*lo.1, *hi.1, p.tolerance())
+        && !region.contains_segment(**lo, **hi, p.tolerance())
     {
         return Err(format!(
-            "the segment from {:?} to {:?} joining the starts leaves X_init",
-            lo.1, hi.1
+            "the segment from {lo:?} to {hi:?} joining the starts leaves X_init"
         ));
     }
     Ok(())
@@ -656,9 +659,9 @@ pub fn check_claim(p: &Problem, c: &Claim) -> Result<(), String> {
         Claim::Walls {
             p0, walls, chains, ..
         } => check_walls(p, *p0, walls, chains),
-        Claim::ClassInfeasible { .. } | Claim::ClassFeasible { .. } => {
-            Err("a class claim is checked with its walls".into())
-        }
+        Claim::ClassInfeasible { .. }
+        | Claim::ClassFeasible { .. }
+        | Claim::PrefixInfeasible { .. } => Err("a class claim is checked with its walls".into()),
     }
 }
 
@@ -934,15 +937,18 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
         }
         return Ok(());
     }
-    let Claim::ClassInfeasible {
-        sides, start, ray, ..
-    } = c
-    else {
-        return Err("not a class claim".into());
+    let (sides, start, ray, prefix) = match c {
+        Claim::ClassInfeasible {
+            sides, start, ray, ..
+        } => (sides, start, ray, false),
+        Claim::PrefixInfeasible {
+            sides, start, ray, ..
+        } => (sides, start, ray, true),
+        _ => return Err("not a class claim".into()),
     };
     let d = p.dynamics.as_ref().ok_or("the spec has no [dynamics]")?;
     let (p0, wl, chains) = walls;
-    if sides.len() != chains.len() {
+    if (!prefix && sides.len() != chains.len()) || sides.len() > chains.len() {
         return Err(format!("{} sides for {} chains", sides.len(), chains.len()));
     }
     let slack = start_on_init(p, *p0, *start)?;
@@ -951,6 +957,15 @@ fn check_class_claim(p: &Problem, c: &Claim, walls: &WallsData) -> Result<(), St
         return Err("a chain names a missing wall".into());
     }
     let (s0, c0) = model::pc(d, *start);
+    // a prefix speaks of the first chains in the kernel's order, rebuilt
+    // here from the walls (never taken from the certificate)
+    let own;
+    let chains = if prefix {
+        own = walls::prefix_chains(&ws, chains, sides.len());
+        &own
+    } else {
+        chains
+    };
     let (rows, bounds) = rows::outer_rows(p, d, s0, &ws, chains, sides, c0, slack);
     exact::verify_ray(&rows, ray, &bounds)
 }

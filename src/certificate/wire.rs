@@ -178,7 +178,10 @@ impl std::fmt::Display for ReasonKind {
 }
 
 pub const SCHEMA: &str = "topocert-certificate";
-pub const SCHEMA_VERSION: u32 = 1;
+/// The version this tool writes: 2 added `prefix-infeasible` claims.
+pub const SCHEMA_VERSION: u32 = 2;
+/// The versions `check` reads (a version-1 certificate holds no prefix claim).
+pub const SCHEMA_VERSIONS: [u32; 2] = [1, 2];
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -271,6 +274,18 @@ pub enum Claim {
         start: Pt,
         ray: Vec<f64>,
     },
+    /// From `start`, no trajectory passes the first `sides.len()` chains (in
+    /// the order of their first wall's step, ties by index) on these sides:
+    /// `ray` proves the outer LP over those chains' walls alone infeasible,
+    /// so every class that extends the prefix is infeasible there
+    /// (schema version 2).
+    PrefixInfeasible {
+        id: String,
+        label: String,
+        sides: Vec<bool>,
+        start: Pt,
+        ray: Vec<f64>,
+    },
 }
 
 impl Claim {
@@ -282,6 +297,7 @@ impl Claim {
             | Claim::Unreachable { id, .. }
             | Claim::Walls { id, .. }
             | Claim::ClassInfeasible { id, .. }
+            | Claim::PrefixInfeasible { id, .. }
             | Claim::ClassFeasible { id, .. } => id,
         }
     }

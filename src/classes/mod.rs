@@ -14,6 +14,7 @@
 
 pub mod dag;
 pub mod lp;
+pub mod prefix;
 
 pub use crate::kernel::exact;
 pub use crate::kernel::model::{

@@ -1,0 +1,252 @@
+//! Class analysis at scale: the prefix search and its `prefix-infeasible`
+//! claims. The shipped forest (20 trees, 2^28 classes of walls) is decided
+//! class-disjoint by three prefix claims that `check` re-verifies; every way
+//! such a claim can lie is caught; and on random small forests the search
+//! agrees with the enumeration of every class (the oracle).
+
+mod common;
+use common::*;
+use std::path::Path;
+use topocert::analysis::{ClassOutcome, Verdict, verify};
+use topocert::classes::{self, StartPiece, Status, prefix};
+use topocert::spec::{LoadOptions, load_bytes};
+
+fn forest_cert(dir: &Path) -> serde_json::Value {
+    let cert = dir.join("forest.cert.json");
+    let r = topocert(&[
+        "verify",
+        "specs/forest.toml",
+        "--cert",
+        cert.to_str().expect("utf8"),
+        "--json",
+        "-",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let report: serde_json::Value = serde_json::from_str(&r.stdout).expect("report");
+    assert_eq!(report["verdict"], "continuous-infeasible");
+    assert_eq!(report["reasons"][0]["kind"], "class-disjoint");
+    assert_eq!(report["required_modes"], 2);
+    serde_json::from_str(&std::fs::read_to_string(&cert).expect("cert")).expect("json")
+}
+
+#[test]
+fn the_forest_is_class_disjoint_by_prefix_claims_that_check_accepts() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let v = forest_cert(dir.path());
+    assert_eq!(v["schema_version"], 2);
+    let chains = v["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .find(|c| c["kind"] == "walls")
+        .expect("walls")["chains"]
+        .as_array()
+        .expect("chains")
+        .len();
+    let prefixes: Vec<&serde_json::Value> = v["claims"]
+        .as_array()
+        .expect("claims")
+        .iter()
+        .filter(|c| c["kind"] == "prefix-infeasible")
+        .collect();
+    // far fewer claims than classes: the certificate grows with the pruned
+    // tree, not with 2^chains
+    assert_eq!(chains, 28);
+    assert_eq!(prefixes.len(), 3);
+    assert!(
+        prefixes
+            .iter()
+            .all(|c| c["sides"].as_array().expect("sides").len() <= 2)
+    );
+    // and the shipped one is the same certificate
+    let shipped: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("proofs/certs/forest.cert.json")).expect("cert"),
+    )
+    .expect("json");
+    assert_eq!(shipped["claims"], v["claims"]);
+    let r = topocert(&["check", "proofs/certs/forest.cert.json", "--json", "-"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("doc");
+    assert_eq!(doc["verdict_verified"], true);
+}
+
+#[test]
+fn check_rejects_every_tampered_prefix_claim() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let v = forest_cert(dir.path());
+    let at = |v: &serde_json::Value, kind: &str, n: usize| {
+        v["claims"]
+            .as_array()
+            .expect("claims")
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c["kind"] == kind)
+            .nth(n)
+            .map(|(i, _)| i)
+            .expect("claim")
+    };
+    let p0 = at(&v, "prefix-infeasible", 0);
+    let p2 = at(&v, "prefix-infeasible", 2);
+    let w = at(&v, "walls", 0);
+    let id0 = v["claims"][p0]["id"].as_str().expect("id").to_string();
+    let id2 = v["claims"][p2]["id"].as_str().expect("id").to_string();
+    let m = v["claims"][w]["chains"].as_array().expect("chains").len();
+    // two chains whose first walls share a step: their order is the index
+    let chains = v["claims"][w]["chains"].as_array().expect("chains").clone();
+    let walls = v["claims"][w]["walls"].as_array().expect("walls").clone();
+    let first_step = |j: usize| walls[chains[j][0].as_u64().expect("w") as usize][0].as_f64();
+    let order: Vec<usize> = {
+        let mut o: Vec<usize> = (0..m).collect();
+        o.sort_by(|&a, &b| first_step(a).partial_cmp(&first_step(b)).expect("finite"));
+        o
+    };
+    let c0 = order[0];
+    // a tie of first steps among the first two places of the order: the
+    // index decides, so swapping the two chains changes what a prefix of
+    // length 2 speaks of (swapping chains of different steps changes
+    // nothing: the order is by step)
+    let k = (0..2)
+        .find(|&k| first_step(order[k]) == first_step(order[k + 1]))
+        .expect("a tie among the first chains of the forest");
+    let (t0, t1) = (order[k], order[k + 1]);
+    let long = at(&v, "prefix-infeasible", 0);
+    assert!(v["claims"][long]["sides"].as_array().expect("sides").len() > k);
+    let id_long = v["claims"][long]["id"].as_str().expect("id").to_string();
+    let cases: Vec<Tamper> = vec![
+        // a prefix left out: some classes are covered by no claim
+        (
+            "verdict",
+            Box::new(move |v: &mut serde_json::Value| {
+                v["claims"].as_array_mut().expect("claims").remove(p2);
+            }),
+        ),
+        // a side flipped: that prefix's ray is not a ray of the flipped LP
+        (
+            &id0,
+            Box::new(move |v: &mut serde_json::Value| {
+                let s = v["claims"][p0]["sides"][0].as_bool().expect("side");
+                v["claims"][p0]["sides"][0] = (!s).into();
+            }),
+        ),
+        // the start moved along X_init
+        (
+            &id2,
+            Box::new(move |v: &mut serde_json::Value| {
+                let y = v["claims"][p2]["start"][1].as_f64().expect("y");
+                v["claims"][p2]["start"][1] = (y * 0.5).into();
+            }),
+        ),
+        // the start moved off X_init
+        (
+            &id2,
+            Box::new(move |v: &mut serde_json::Value| {
+                v["claims"][p2]["start"][0] = 0.5.into();
+            }),
+        ),
+        // widened past the chains
+        (
+            &id0,
+            Box::new(move |v: &mut serde_json::Value| {
+                v["claims"][p0]["sides"] = serde_json::json!(vec![false; m + 1]);
+            }),
+        ),
+        // the first two chains (in the kernel's order) swapped: the
+        // prefixes now speak of other chains, and a ray fails
+        (
+            &id_long,
+            Box::new(move |v: &mut serde_json::Value| {
+                v["claims"][w]["chains"]
+                    .as_array_mut()
+                    .expect("chains")
+                    .swap(t0, t1);
+            }),
+        ),
+        // the wall the rays use left out of the first chain (a single wall
+        // here): a chain without walls is refused (leaving out a wall no
+        // start reaches changes no row, and a claim over fewer walls that
+        // still checks is still true)
+        (
+            "walls",
+            Box::new(move |v: &mut serde_json::Value| {
+                v["claims"][w]["chains"][c0]
+                    .as_array_mut()
+                    .expect("chain")
+                    .remove(0);
+            }),
+        ),
+        // a prefix claim in a version-1 certificate
+        (
+            &id0,
+            Box::new(|v: &mut serde_json::Value| v["schema_version"] = 1.into()),
+        ),
+    ];
+    assert_tampering_caught(dir.path(), &v, &cases);
+}
+
+/// A road with `trees` (x, y, r) discs, a double integrator (progress x at
+/// rate 1, |a| <= 1), starts on x = 0 with y0 in [-2, 2], the goal a strip
+/// at x = 11.
+fn forest_text(trees: &[(f64, f64, f64)]) -> String {
+    let mut s = String::from(
+        "version = 1\nname = \"small-forest\"\n[space]\naxes = [\"x\", \"y\"]\nbounds = [[0.0, 12.0], [-5.0, 5.0]]\ncell = 0.05\n",
+    );
+    for (i, (x, y, r)) in trees.iter().enumerate() {
+        s += &format!(
+            "[[obstacles]]\nname = \"tree-{}\"\nkind = \"disc\"\ncenter = [{x}, {y}]\nradius = {r}\n",
+            i + 1
+        );
+    }
+    s += "[init]\nkind = \"segment\"\nfrom = [0.0, -2.0]\nto = [0.0, 2.0]\n[goal]\nkind = \"rect\"\ncenter = [11.5, 0.0]\nsize = [0.4, 9.0]\n[dynamics]\nmodel = \"double-integrator\"\nprogress_axis = \"x\"\nprogress_rate = 1.0\ncontrol_axis = \"y\"\ninitial_velocity = 0.0\naccel_bounds = [-1.0, 1.0]\ndt = 0.1\nhorizon = 11.5\nreference = 0.0\n";
+    s
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, ..Default::default() })]
+
+    /// The oracle: the enumerating class analysis solves the outer LP of
+    /// every class at every start. The search closes every prefix exactly
+    /// when every class is refuted from one of the coarse starts (a leaf's
+    /// LP is its class's), and its claims then prove what the enumeration
+    /// decides.
+    #[test]
+    fn the_prefix_search_agrees_with_the_enumeration_of_every_class(
+        trees in proptest::collection::vec((2.0..9.0f64, -2.5..2.5f64, 0.2..0.6f64), 1..=4),
+    ) {
+        let text = forest_text(&trees);
+        let p = load_bytes(Path::new("f.toml"), text.as_bytes(), &LoadOptions::default())
+            .expect("spec");
+        let a = verify(&p);
+        let Some(ClassOutcome::Done(cl)) = &a.classes else {
+            // the graph refused, or no class analysis: nothing to compare
+            return Ok(());
+        };
+        let d = p.dynamics.as_ref().expect("dynamics");
+        let piece = StartPiece::across(0.0, -2.0, 2.0);
+        let coarse = prefix::sample_starts(&[piece], 21);
+        let s = prefix::search(&p, d, cl.classes.clone(), &[piece], 0.0, 21, 1_000_000);
+        let refuted = |i: usize| cl.samples.iter().any(|x| {
+            coarse.contains(&(x.p0, x.c0)) && matches!(x.status[i], Status::Infeasible(_))
+        });
+        let every = (0..cl.sides.len()).all(refuted);
+        proptest::prop_assert_eq!(s.ended == prefix::Ended::AllClosed, every,
+            "{} classes, search {:?}", cl.sides.len(), s.ended);
+        if every {
+            proptest::prop_assert!(
+                matches!(a.report.verdict, Verdict::ContinuousInfeasible | Verdict::Infeasible),
+                "{:?}", a.report.reasons
+            );
+        }
+        // a leaf the search left open is a class the enumeration did not
+        // refute from any coarse start
+        if let prefix::Ended::Open(sides) = &s.ended {
+            let order = topocert::kernel::walls::chain_order(&cl.classes.walls, &cl.classes.chains);
+            let mut class = vec![false; sides.len()];
+            for (k, &j) in order.iter().enumerate() {
+                class[j] = sides[k];
+            }
+            let i = cl.sides.iter().position(|x| *x == class).expect("a class");
+            proptest::prop_assert!(!refuted(i));
+        }
+        let _ = classes::steps(d);
+    }
+}
