@@ -247,6 +247,26 @@ proptest::proptest! {
             let i = cl.sides.iter().position(|x| *x == class).expect("a class");
             proptest::prop_assert!(!refuted(i));
         }
+        // branch and bound finds each coarse start's cheapest class among
+        // those shown feasible, as the enumeration does (equal costs: the
+        // same inner program per class; ties may name either class)
+        let g = topocert::grid::rasterize(&p);
+        for x in cl.samples.iter().filter(|x| coarse.contains(&(x.p0, x.c0))) {
+            let o = prefix::optimum(&p, d, &g, &cl.classes, x.p0, x.c0, 0.0, 1_000_000);
+            proptest::prop_assert!(o.certain);
+            let want = x.optimal().and_then(|i| match &x.status[i] {
+                Status::Feasible(t) => Some(t.cost),
+                _ => None,
+            });
+            let got = o.best.as_ref().map(|b| b.1.cost);
+            match (want, got) {
+                (Some(w), Some(g)) => proptest::prop_assert!(
+                    (w - g).abs() <= 1e-6 * w.abs().max(1.0),
+                    "start {}: enumeration {w}, branch and bound {g}", x.c0
+                ),
+                (w, g) => proptest::prop_assert_eq!(w.is_some(), g.is_some(), "start {}", x.c0),
+            }
+        }
         let _ = classes::steps(d);
     }
 }

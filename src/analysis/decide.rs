@@ -546,18 +546,19 @@ pub fn decide_prefixes(
                 claims,
             )
         }
-        Ended::Open(sides) => Decision::new(
+        Ended::Open(sides) if s.optima.is_empty() => Decision::new(
             Verdict::Inconclusive,
             None,
             Reason::new(
                 ReasonKind::ClassesNotAnalyzed,
                 format!(
-                    "no topological obstruction; {why}; searched by prefixes instead: the class {} is refuted from none of the sampled starts, so class-disjointness is not shown, and the cost comparison of Theorem 1 over this many classes is not done in this version ({analyzed})",
+                    "no topological obstruction; {why}; searched by prefixes instead: the class {} is refuted from none of the sampled starts, so class-disjointness is not shown, and the cheapest classes were not searched ({analyzed})",
                     words(sides)
                 ),
             ),
             vec![],
         ),
+        Ended::Open(sides) => optima_decision(p, d, s, &words(sides), &analyzed, why),
         Ended::Budget => Decision::new(
             Verdict::Inconclusive,
             None,
@@ -570,4 +571,167 @@ pub fn decide_prefixes(
             vec![],
         ),
     }
+}
+
+/// Where no prefix search closed every class: the cheapest class from each
+/// sampled start decides, as the enumeration's `everywhere` does. Every
+/// optimum must be certain (no cheaper class left undecided) and every
+/// obstacle the trajectories pass must carry a chain of walls (one between
+/// two time steps would hide its sides), else `inconclusive`. One optimal
+/// class throughout: `no-obstruction`; the optimum changes between sampled
+/// starts: `continuous-suboptimal` (Theorem 1, from the inner programs'
+/// costs, as in the enumeration). The claims: the walls and one feasible
+/// trajectory of each optimal class.
+fn optima_decision(
+    p: &Problem,
+    d: &Dynamics,
+    s: &classes::prefix::PrefixSearch,
+    open: &str,
+    analyzed: &str,
+    why: &str,
+) -> Decision {
+    use crate::kernel::walls::chain_order;
+    let cl = &s.classes;
+    let ctrl = &p.axes[1 - d.progress_axis];
+    let undecided = |detail: String| {
+        Decision::new(
+            Verdict::Inconclusive,
+            None,
+            Reason::new(ReasonKind::ClassesUndecided, detail),
+            vec![],
+        )
+    };
+    if let Some(o) = s.optima.iter().find(|o| !o.certain || o.best.is_none()) {
+        return undecided(format!(
+            "no topological obstruction; {why}; searched by prefixes: the class {open} is refuted from no sampled start, and from the start {ctrl}0 = {:.3} no class is shown feasible or the search ran out of its budget ({analyzed}); try a finer --cell",
+            o.c0
+        ));
+    }
+    // an obstacle within reach with no wall: its sides are not told apart
+    let pa = d.progress_axis;
+    let n = classes::steps(d);
+    let (plo, phi) = s
+        .starts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(p0, _)| {
+            (a.min(p0), b.max(classes::progress_at(d, p0, n)))
+        });
+    let walled: std::collections::BTreeSet<&str> =
+        cl.wall_obstacle.iter().map(String::as_str).collect();
+    let reach = p.footprint_radius;
+    let unseen: Vec<&str> = p
+        .obstacles
+        .iter()
+        .filter(|o| {
+            let bb = o.shape.bbox().inflate(reach);
+            bb.hi[pa] >= plo
+                && bb.lo[pa] <= phi
+                && bb.intersects(&p.bounds)
+                && !walled.contains(o.name.as_str())
+        })
+        .map(|o| o.name.as_str())
+        .collect();
+    if !unseen.is_empty() {
+        return Decision::new(
+            Verdict::Inconclusive,
+            None,
+            Reason::new(
+                ReasonKind::ClassesMerged,
+                format!(
+                    "no wall at a time step meets {} (it lies between two steps of dt = {}), so its sides are not told apart; try a smaller dt",
+                    unseen.join(", "),
+                    d.dt
+                ),
+            ),
+            vec![],
+        );
+    }
+    let order = chain_order(&cl.walls, &cl.chains);
+    let original = |sides: &[bool]| {
+        let mut v = vec![false; sides.len()];
+        for (k, &j) in order.iter().enumerate() {
+            v[j] = sides[k];
+        }
+        v
+    };
+    let label = |sides: &[bool]| classes::class_label(p, d, cl, &original(sides));
+    let best: Vec<(&Vec<bool>, &classes::Trajectory, f64, f64)> = s
+        .optima
+        .iter()
+        .filter_map(|o| o.best.as_ref().map(|(c, t)| (c, t, o.p0, o.c0)))
+        .collect();
+    // one feasible trajectory per optimal class: its cheapest start
+    let mut claims = vec![Claim::Walls {
+        id: "walls".into(),
+        member: None,
+        p0: cl.p0,
+        walls: cl
+            .walls
+            .iter()
+            .map(|w| [w.step as f64, w.p, w.lo, w.hi])
+            .collect(),
+        chains: cl.chains.clone(),
+    }];
+    let mut seen: Vec<&Vec<bool>> = Vec::new();
+    for (i, &(c, _, _, _)) in best.iter().enumerate() {
+        if seen.contains(&c) {
+            continue;
+        }
+        seen.push(c);
+        let (_, t, p0, c0) = best
+            .iter()
+            .skip(i)
+            .filter(|b| b.0 == c)
+            .min_by(|x, y| x.1.cost.total_cmp(&y.1.cost))
+            .copied()
+            .unwrap_or(best[i]);
+        claims.push(Claim::ClassFeasible {
+            id: format!("class-{}-feasible", seen.len() - 1),
+            label: label(c),
+            sides: original(c),
+            start: classes::pt(d, p0, c0),
+            accel: t.accel.clone(),
+            cost: t.cost,
+        });
+    }
+    let undecided: usize = s.optima.iter().map(|o| o.undecided).sum();
+    let changes: Vec<String> = best
+        .windows(2)
+        .filter(|w| w[0].0 != w[1].0)
+        .map(|w| format!("{ctrl}0 = {:.3}", 0.5 * (w[0].3 + w[1].3)))
+        .collect();
+    let mut dec = if changes.is_empty() {
+        Decision::new(
+            Verdict::NoObstruction,
+            Some(1),
+            Reason::new(
+                ReasonKind::NoObstruction,
+                format!(
+                    "class `{}` is the cheapest from every sampled start among the classes shown feasible there (branch and bound over the prefixes; {analyzed}; {undecided} pairs undecided): a continuous policy is not ruled out",
+                    label(best[0].0)
+                ),
+            ),
+            vec![],
+        )
+    } else {
+        Decision::new(
+            Verdict::ContinuousSuboptimal,
+            Some(1),
+            Reason::new(
+                ReasonKind::ClassSwitch,
+                format!(
+                    "the cheapest class changes along X_init (near {}): no continuous policy is optimal (Theorem 1; branch and bound over the prefixes with upper-bound costs from the inner programs; {analyzed})",
+                    changes.join(", ")
+                ),
+            ),
+            vec![],
+        )
+    };
+    dec.claims = claims;
+    dec.facts.critical_states = best
+        .windows(2)
+        .filter(|w| w[0].0 != w[1].0)
+        .map(|w| classes::pt(d, 0.5 * (w[0].2 + w[1].2), 0.5 * (w[0].3 + w[1].3)))
+        .collect();
+    dec
 }

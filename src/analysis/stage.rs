@@ -315,13 +315,15 @@ fn class_stage(
         // class-disjointness (sound with every chain the walls give)
         Err(why) => {
             let m = cl.chains.len().max(4);
-            let s = classes::prefix::search(
+            let s = classes::prefix::search_and_optimize(
                 p,
                 d,
+                g,
                 cl,
                 &pieces,
                 slack,
                 opts.coarse_starts,
+                PREFIX_PROGRAMS_PER_CHAIN2 * m * m,
                 PREFIX_PROGRAMS_PER_CHAIN2 * m * m,
             );
             return ClassOutcome::Searched(Box::new(s), why);

@@ -535,7 +535,7 @@ pub fn prepare(
     Some(Prepared { corridor, goal })
 }
 
-fn inner_prepared(
+pub(crate) fn inner_prepared(
     p: &Problem,
     d: &Dynamics,
     cl: &Classes,

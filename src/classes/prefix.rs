@@ -48,6 +48,9 @@ pub struct PrefixSearch {
     pub starts: Vec<(f64, f64)>,
     /// Outer LPs solved.
     pub solves: usize,
+    /// Where a class stayed open: the cheapest class from each sampled
+    /// start ([`optimum`]), for the no-obstruction / Theorem 1 decision.
+    pub optima: Vec<Optimum>,
 }
 
 /// `coarse` starts evenly along each piece.
@@ -156,6 +159,204 @@ pub fn search(
         closed,
         ended,
         starts,
+        solves,
+        optima: vec![],
+    }
+}
+
+/// [`search`], and where a class stayed open, the cheapest class from every
+/// sampled start ([`optimum`], `per_start` programs each, the starts in
+/// parallel).
+#[allow(clippy::too_many_arguments)]
+pub fn search_and_optimize(
+    p: &Problem,
+    d: &Dynamics,
+    g: &crate::grid::Grid,
+    cl: Classes,
+    pieces: &[StartPiece],
+    slack: f64,
+    coarse: usize,
+    budget: usize,
+    per_start: usize,
+) -> PrefixSearch {
+    use rayon::prelude::*;
+    let mut s = search(p, d, cl, pieces, slack, coarse, budget);
+    if matches!(s.ended, Ended::Open(_)) {
+        let cl = &s.classes;
+        s.optima = s
+            .starts
+            .par_iter()
+            .map(|&(p0, c0)| optimum(p, d, g, cl, p0, c0, slack, per_start))
+            .collect();
+        s.solves += s.optima.iter().map(|o| o.solves).sum::<usize>();
+    }
+    s
+}
+
+/// The cheapest class from one start, found by branch and bound.
+#[derive(Debug, Clone)]
+pub struct Optimum {
+    pub p0: f64,
+    pub c0: f64,
+    /// Its sides in the kernel's chain order, and its trajectory (the
+    /// inner program's, re-simulated: its cost is an upper bound).
+    pub best: Option<(Vec<bool>, super::Trajectory)>,
+    /// The search finished within its budget: every prefix was solved to a
+    /// full class, found infeasible, or bounded above the best cost found,
+    /// so `best` is the cheapest of the classes shown feasible (as the
+    /// enumeration's optimum is).
+    pub certain: bool,
+    /// Full classes whose bound lies below the best cost but whose inner
+    /// program found no trajectory (undecided pairs, as the enumeration has).
+    pub undecided: usize,
+    pub solves: usize,
+}
+
+/// A lower bound on the cost of every trajectory from (p0, c0) that passes
+/// the first chains on the sides of `prefix`: the inner program's cost
+/// minimized over the outer LP of the prefix (which holds every such
+/// motion's samples), with a_k = (v_{k+1} - v_k) / dt. `None` when the
+/// prefix is infeasible; `Some(-inf)` when the solver gives no answer.
+#[allow(clippy::too_many_arguments)]
+fn lower_bound(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    chains: &[Vec<usize>],
+    prefix: &[bool],
+    p0: f64,
+    c0: f64,
+    slack: f64,
+) -> Option<f64> {
+    let (mut rows, _) = outer_rows(p, d, p0, &cl.walls, chains, prefix, c0, slack);
+    let n = super::steps(d);
+    let (ci, vi, ai) = (
+        |k: usize| k,
+        |k: usize| n + 1 + k,
+        |k: usize| 2 * (n + 1) + k,
+    );
+    rows.n = 3 * n + 2;
+    for k in 0..n {
+        rows.eq(vec![(ai(k), d.dt), (vi(k + 1), -1.0), (vi(k), 1.0)], 0.0);
+    }
+    let w = &d.cost;
+    let (dt, nv) = (d.dt, 3 * n + 2);
+    let (mut pd, mut q) = (vec![0.0; nv], vec![0.0; nv]);
+    let mut constant = 0.0;
+    for k in 0..n {
+        pd[ci(k)] = 2.0 * dt * w.track;
+        q[ci(k)] = -2.0 * dt * w.track * d.reference;
+        pd[vi(k)] = 2.0 * dt * w.speed;
+        q[vi(k)] = -2.0 * dt * w.speed * d.speed_reference;
+        pd[ai(k)] = 2.0 * dt * w.effort;
+        constant +=
+            dt * (w.track * d.reference * d.reference + w.speed * d.speed_reference.powi(2));
+    }
+    match lp::solve(&rows, &pd, &q) {
+        lp::Outcome::Solved(x) => {
+            let obj: f64 = (0..nv)
+                .map(|i| 0.5 * pd[i] * x[i] * x[i] + q[i] * x[i])
+                .sum();
+            Some(obj + constant)
+        }
+        lp::Outcome::Infeasible(_) => None,
+        lp::Outcome::Unknown(_) => Some(f64::NEG_INFINITY),
+    }
+}
+
+/// The cheapest class from (p0, c0) by branch and bound over the prefixes
+/// in the kernel's chain order: a prefix is dropped when its outer LP is
+/// infeasible or its lower bound exceeds the best full class found; the
+/// child of the smaller bound is explored first. At most `budget` programs.
+#[allow(clippy::too_many_arguments)]
+pub fn optimum(
+    p: &Problem,
+    d: &Dynamics,
+    g: &crate::grid::Grid,
+    cl: &Classes,
+    p0: f64,
+    c0: f64,
+    slack: f64,
+    budget: usize,
+) -> Optimum {
+    use crate::kernel::walls::chain_order;
+    let m = cl.chains.len();
+    let order = chain_order(&cl.walls, &cl.chains);
+    let by_k: Vec<Vec<Vec<usize>>> = (0..=m)
+        .map(|k| prefix_chains(&cl.walls, &cl.chains, k))
+        .collect();
+    let blocked = g.blocked_labels();
+    let mut solves = 0;
+    let mut best: Option<(Vec<bool>, super::Trajectory)> = None;
+    let mut certain = true;
+    // undecided leaves and unbounded prefixes, with their bounds: they
+    // leave the optimum uncertain if cheaper than the best at the end
+    let mut open_bounds: Vec<f64> = Vec::new();
+    let ub = |best: &Option<(Vec<bool>, super::Trajectory)>| {
+        best.as_ref().map_or(f64::INFINITY, |b| b.1.cost)
+    };
+    let above = |lb: f64, ub: f64| lb > ub + 1e-6 * ub.abs().max(1.0);
+    let Some(root) = lower_bound(p, d, cl, &by_k[0], &[], p0, c0, slack) else {
+        return Optimum {
+            p0,
+            c0,
+            best: None,
+            certain: true,
+            undecided: 0,
+            solves: 1,
+        };
+    };
+    solves += 1;
+    let mut stack: Vec<(Vec<bool>, f64)> = vec![(vec![], root)];
+    while let Some((prefix, lb)) = stack.pop() {
+        if above(lb, ub(&best)) {
+            continue;
+        }
+        if solves >= budget {
+            certain = false;
+            break;
+        }
+        let k = prefix.len();
+        if k == m {
+            // the full class: its inner program, in the chains' own order
+            let mut sides = vec![false; m];
+            for (i, &j) in order.iter().enumerate() {
+                sides[j] = prefix[i];
+            }
+            solves += 1;
+            let t = super::prepare(p, d, g, cl, blocked, &sides, p0).and_then(|pr| {
+                super::inner_prepared(p, d, cl, &pr, p0, c0).filter(|t| {
+                    super::sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, &sides).is_ok()
+                })
+            });
+            match t {
+                Some(t) if t.cost < ub(&best) => best = Some((prefix, t)),
+                Some(_) => {}
+                None => open_bounds.push(lb),
+            }
+            continue;
+        }
+        let mut kids: Vec<(Vec<bool>, f64)> = Vec::new();
+        for side in [false, true] {
+            let mut child = prefix.clone();
+            child.push(side);
+            solves += 1;
+            if let Some(b) = lower_bound(p, d, cl, &by_k[k + 1], &child, p0, c0, slack) {
+                kids.push((child, b.max(lb)));
+            }
+        }
+        // the smaller bound on top of the stack
+        kids.sort_by(|a, b| b.1.total_cmp(&a.1));
+        stack.extend(kids);
+    }
+    let final_ub = ub(&best);
+    let undecided = open_bounds.iter().filter(|&&b| !above(b, final_ub)).count();
+    Optimum {
+        p0,
+        c0,
+        best,
+        certain,
+        undecided,
         solves,
     }
 }
