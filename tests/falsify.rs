@@ -5,7 +5,9 @@
 use std::path::Path;
 use topocert::confirm::{Examined, Finding, examine};
 use topocert::falsify::{self, Piece};
-use topocert::rl::train::{Controller, TrainError};
+use topocert::rl::train::{
+    Components, Controller, GateRule, TrainError, WithGate, mode_changes, rollouts,
+};
 use topocert::sim::Sim;
 
 /// Steers toward the lane y* = 2 side(y) and holds 1 m/s along x.
@@ -41,27 +43,94 @@ impl Side {
     }
 }
 
+/// Position and velocity from an observation: normalized by the space
+/// (centre (6, 0), half extents (8, 4)) and the speed limit 2.
+fn state_of(o: &[f32]) -> (f64, f64, f64, f64) {
+    (
+        6.0 + 8.0 * o[0] as f64,
+        4.0 * o[1] as f64,
+        2.0 * o[2] as f64,
+        2.0 * o[3] as f64,
+    )
+}
+
+/// The action that holds 1 m/s along x and steers toward the lane y = target.
+fn toward(target: f64, y: f64, vx: f64, vy: f64) -> [f64; 2] {
+    let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
+    let ax = (1.0 - vx) * 2.0 / 2.0;
+    [ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]
+}
+
 impl Controller for Lane {
     fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
         let mut acts = Vec::with_capacity(n);
         let mut modes = Vec::with_capacity(n);
         for o in obs.chunks(6).take(n) {
-            // observation: position and velocity normalized by the space
-            // (centre (6, 0), half extents (8, 4)) and the speed limit 2
-            let (x, y) = (6.0 + 8.0 * o[0] as f64, 4.0 * o[1] as f64);
-            let (vx, vy) = (2.0 * o[2] as f64, 2.0 * o[3] as f64);
+            let (x, y, vx, vy) = state_of(o);
             let side = self.side.of(y);
             let target = match self.side {
                 Side::Late(_) if x < 3.0 => y,
                 _ if x < 6.5 => 2.0 * side,
                 _ => 0.0,
             };
-            let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
-            let ax = (1.0 - vx) * 2.0 / 2.0;
-            acts.push([ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]);
+            acts.push(toward(target, y, vx, vy));
             modes.push(usize::from(side < 0.0));
         }
         Ok((acts, modes))
+    }
+}
+
+/// A mixture of two lane controllers behind a state-dependent gate that
+/// chatters. Component 0 steers to y = +2, component 1 to y = -2, both to
+/// y = 0 past the pillar (x >= 6.5). The gate's weight of component 0:
+/// beyond |y| = `band` it favours the side of y, 0.9 / 0.1; within the band
+/// the other side, 0.45 / 0.55 (its argmax swings across y = 0 into the
+/// pillar); past the pillar 0.9 / 0.1 for component 0.
+struct GatedLane {
+    band: f64,
+}
+
+impl GatedLane {
+    fn parts(&self, o: &[f32]) -> ([f64; 2], [[f64; 2]; 2]) {
+        let (x, y, vx, vy) = state_of(o);
+        let sign = if y >= 0.0 { 1.0 } else { -1.0 };
+        let w0 = if x >= 6.5 {
+            0.9
+        } else if y.abs() < self.band {
+            0.5 - 0.05 * sign
+        } else {
+            0.5 + 0.4 * sign
+        };
+        let lane = |side: f64| toward(if x < 6.5 { 2.0 * side } else { 0.0 }, y, vx, vy);
+        ([w0, 1.0 - w0], [lane(1.0), lane(-1.0)])
+    }
+}
+
+impl Controller for GatedLane {
+    /// The gate's argmax component (the first on ties), its action alone.
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        let (mut acts, mut modes) = (Vec::new(), Vec::new());
+        for o in obs.chunks(6).take(n) {
+            let (w, a) = self.parts(o);
+            let m = usize::from(w[1] > w[0]);
+            acts.push(a[m]);
+            modes.push(m);
+        }
+        Ok((acts, modes))
+    }
+
+    fn components(&self, obs: &[f32], n: usize) -> Result<Option<Components>, TrainError> {
+        let (mut weights, mut actions) = (Vec::new(), Vec::new());
+        for o in obs.chunks(6).take(n) {
+            let (w, a) = self.parts(o);
+            weights.extend(w);
+            actions.extend(a);
+        }
+        Ok(Some(Components {
+            k: 2,
+            weights,
+            actions,
+        }))
     }
 }
 
@@ -176,7 +245,7 @@ fn a_region_of_starts_is_swept_along_its_slices_the_certified_one_first() {
 }
 
 /// Examines a hand-written controller on the pillar's segment of starts.
-fn examined(ctrl: &Lane, modes: usize) -> topocert::confirm::PolicyResult {
+fn examined(ctrl: &dyn Controller, modes: usize) -> topocert::confirm::PolicyResult {
     let (p, sim, piece) = setup();
     let policy = Examined {
         ctrl,
@@ -307,4 +376,109 @@ fn a_confirmation_names_each_way_it_can_fail() {
             class: Some(above.class.clone())
         }
     );
+}
+
+#[test]
+fn a_latched_gate_switches_at_most_once_where_its_argmax_chatters() {
+    let (p, sim, _) = setup();
+    let ctrl = GatedLane { band: 1.0 };
+    // y0 = 0.1, inside the band: the gate's argmax picks component 1 (down),
+    // then changes mode each time y crosses 0, in a swing that grows (each
+    // change acts a step late) but stays inside the band until the pillar
+    let start = [0.0, 0.1];
+    let argmax = rollouts(&sim, &ctrl, &[start], true)
+        .expect("rollout")
+        .remove(0);
+    let tr = argmax.trace.as_ref().expect("trace");
+    assert_eq!(argmax.first_mode, 1);
+    assert_eq!(mode_changes(tr).count(), 4);
+    assert!(!argmax.safe && argmax.terminal && !argmax.reached_goal);
+    assert_eq!(argmax.steps, 46);
+    // hysteresis:0 is the argmax without a blend: the same rollout
+    let zero = WithGate::new(&ctrl, GateRule::Hysteresis { eps: 0.0 });
+    assert_eq!(
+        rollouts(&sim, &zero, &[start], true).expect("rollout")[0],
+        argmax
+    );
+    // latched with eps = 0.2: the 0.1 differences inside the band never
+    // switch it; it keeps going down, passes below the pillar, and switches
+    // once, to component 0, past it (x >= 6.5), where both steer to y = 0
+    let latched = WithGate::new(&ctrl, GateRule::Hysteresis { eps: 0.2 });
+    let r = rollouts(&sim, &latched, &[start], true)
+        .expect("rollout")
+        .remove(0);
+    let tr = r.trace.as_ref().expect("trace");
+    let changes: Vec<_> = mode_changes(tr).collect();
+    assert_eq!(changes.len(), 1);
+    let (t, q, from, to) = changes[0];
+    assert_eq!((from, to), (1, 0));
+    // at t = 7.0 s, at (6.55, -2.00): the first state past x = 6.5
+    assert!((t - 7.0).abs() < 1e-9, "{t}");
+    assert!(
+        (q[0] - 6.55).abs() < 1e-6 && (q[1] + 2.0).abs() < 1e-3,
+        "{q:?}"
+    );
+    assert!(r.safe && r.reached_goal && !r.terminal);
+    assert_eq!((r.first_mode, r.steps), (1, 120));
+    // it passes 2 m below the pillar's centre: clearance 1 m, h = -0.999
+    assert!((r.worst_h + 0.9992).abs() < 1e-4, "{}", r.worst_h);
+    // component 1 for the first 70 steps (to t = 7.0 s), component 0 after
+    let modes: Vec<usize> = tr.iter().map(|st| st.mode).collect();
+    assert_eq!(modes.iter().filter(|&&m| m == 1).count(), 70);
+    assert!(modes[..70].iter().all(|&m| m == 1) && modes[70..].iter().all(|&m| m == 0));
+    // a controller without gate weights cannot be latched
+    let plain = Lane { side: Side::Sign };
+    let e = rollouts(
+        &sim,
+        &WithGate::new(&plain, GateRule::Hysteresis { eps: 0.2 }),
+        &[start],
+        false,
+    )
+    .expect_err("no gate weights");
+    assert!(
+        e.to_string()
+            .contains("--gate hysteresis needs the gate's weights"),
+        "{e}"
+    );
+    // the examination: without the latch it fails at its mode switch, with
+    // it the sweep is clean on both sides of every switch (y0 = -1, 0, 1)
+    let continuous = examined(
+        &Lane {
+            side: Side::Steep(0.02),
+        },
+        1,
+    );
+    let must_fail = |m, b| Finding::of(true, "continuous-infeasible", m, b, None);
+    let chattering = examined(&ctrl, 2);
+    assert_eq!(chattering.gate, GateRule::Blend);
+    let pc = &chattering.pieces[0];
+    assert_eq!((pc.ok, pc.unsafe_starts, pc.starts), (52, 48, 100));
+    assert_eq!(pc.switches.len(), 3);
+    assert!(matches!(
+        must_fail(&chattering, &continuous),
+        Finding::SwitchFails { .. }
+    ));
+    let held = examined(&latched, 2);
+    assert_eq!(held.gate, GateRule::Hysteresis { eps: 0.2 });
+    let pc = &held.pieces[0];
+    assert_eq!((pc.ok, pc.starts), (100, 100));
+    assert_eq!(pc.switches.len(), 3);
+    assert!(pc.switches.iter().all(|w| w.both_safe));
+    assert_eq!(must_fail(&held, &continuous), Finding::Confirmed);
+    // the switch picture of the latched rollout shows where the latch switched
+    let o = &pc.sweep[52];
+    let gate = topocert::confirm::gate_trace(&sim, &latched, o).expect("trace");
+    assert_eq!(gate.gate, GateRule::Hysteresis { eps: 0.2 });
+    assert_eq!(gate.changes.len(), 1);
+    assert!(gate.safe && gate.reached_goal);
+    let dir = tempfile::tempdir().expect("tmp");
+    topocert::confirm::report::gate_pictures(&p, &gate, dir.path()).expect("draw");
+    let svg = std::fs::read_to_string(dir.path().join("switch.svg")).expect("svg");
+    assert!(svg.contains("gate hysteresis:0.2"), "{svg}");
+    assert!(svg.contains("1 latch switch)"));
+    let c = &gate.changes[0];
+    assert!(svg.contains(&format!(
+        "1: t = {:.2} s: mode {} -&gt; {}",
+        c.t, c.from, c.to
+    )));
 }

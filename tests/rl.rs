@@ -643,3 +643,135 @@ fn convergence_estimates_the_budget_from_the_curve() {
     let flat: Vec<EvalSummary> = (0..10).map(|i| e(100 * i, 0.3, 1.0)).collect();
     assert_eq!(convergence(&flat, 3, 100).estimate, None);
 }
+
+/// The Bypass spec (its `[train]` is the last section) with extra `[train]`
+/// lines, loaded and validated as a spec file.
+fn bypass_with(extra: &str) -> topocert::spec::Problem {
+    let text = std::fs::read_to_string("specs/bypass.toml").expect("spec") + extra;
+    topocert::spec::load_bytes(
+        Path::new("bypass-margin.toml"),
+        text.as_bytes(),
+        &Default::default(),
+    )
+    .expect("spec")
+}
+
+#[test]
+fn the_configured_constraint_margin_reaches_the_simulators_penalty() {
+    use topocert::sim::{Mode, State};
+    let p = bypass_with("constraint_margin = 0.3\n");
+    let mut hyper = small(20, 1000);
+    hyper.apply_train(p.train.as_ref().expect("train"));
+    assert_eq!(hyper.constraint_margin, 0.3);
+    let t = Trainer::new(&p, Algo::Mupo, hyper, 3, 1, "test", None).expect("trainer");
+    assert_eq!(t.config.hyper.constraint_margin, 0.3);
+    assert_eq!(t.sim.constraint_margin(), 0.3);
+    // on the reference at x = 4.2, 3 m/s, heading 0, behind the car at
+    // x = 10: h = 2 sqrt(2) - 3 = -0.172 before the step, inside the
+    // margin 0.3 and outside the published 0.1; the reward without the
+    // penalty is exactly 0.5 (no deviation from the reference, no action)
+    let at = State {
+        x: [4.2, 0.0, 0.0, 3.0, 0.0, 0.0],
+        t: 0,
+        anchor: 4.2,
+        car_x: None,
+    };
+    let step = |t: &Trainer, mode| t.sim.step(&mut at.clone(), [0.0, 0.0], mode);
+    assert_eq!(step(&t, Mode::Train).reward, 0.5 - 10.0);
+    assert_eq!(step(&t, Mode::Eval).reward, 0.5);
+    // the same step under the default margin is not penalized
+    let plain = bypass_with("");
+    let mut h = small(20, 1000);
+    h.apply_train(plain.train.as_ref().expect("train"));
+    assert_eq!(h.constraint_margin, 0.1);
+    let d = Trainer::new(&plain, Algo::Mupo, h, 3, 1, "test", None).expect("trainer");
+    assert_eq!(d.sim.constraint_margin(), 0.1);
+    assert_eq!(step(&d, Mode::Train).reward, 0.5);
+    // run.json records it, and a resumed run's simulator has it
+    let dir = tempfile::tempdir().expect("tmp");
+    t.save(dir.path()).expect("save");
+    let run: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("checkpoint/run.json")).expect("run.json"),
+    )
+    .expect("json");
+    assert_eq!(run["config"]["hyper"]["constraint_margin"], 0.3);
+    let resumed = Trainer::resume(dir.path(), &p).expect("resume");
+    assert_eq!(resumed.sim.constraint_margin(), 0.3);
+    assert_eq!(step(&resumed, Mode::Train).reward, 0.5 - 10.0);
+    // validated in the spec: a negative margin is refused, with its key
+    let text =
+        std::fs::read_to_string("specs/bypass.toml").expect("spec") + "constraint_margin = -0.1\n";
+    let e = topocert::spec::load_bytes(Path::new("bad.toml"), text.as_bytes(), &Default::default())
+        .expect_err("refused");
+    let topocert::spec::SpecError::Invalid { problems, .. } = e else {
+        panic!("{e:?}")
+    };
+    assert_eq!(problems.len(), 1);
+    assert_eq!(
+        (problems[0].key.as_str(), problems[0].message.as_str()),
+        ("train.constraint_margin", "invalid value -0.1")
+    );
+}
+
+#[test]
+fn a_latched_gate_runs_the_agents_components_and_keeps_its_mode() {
+    use topocert::rl::train::{GateRule, WithGate, mode_changes};
+    // an untrained mixture without the published blend: its deterministic
+    // action is the argmax component's mean, which hysteresis:0 also takes
+    let p = topocert::spec::load(
+        Path::new("tests/data/pass-pillar.toml"),
+        &Default::default(),
+    )
+    .expect("spec");
+    let hyper = Hyper {
+        mode_blend: None,
+        components: 3,
+        ..small(20, 1000)
+    };
+    let t = Trainer::new(&p, Algo::Mupo, hyper, 3, 1, "test", None).expect("trainer");
+    let starts: Vec<[f64; 2]> = (0..9).map(|i| [0.0, -2.0 + 0.5 * i as f64]).collect();
+    use topocert::rl::rollouts;
+    let blend = rollouts(&t.sim, &t.agent, &starts, true).expect("rollouts");
+    let changes: Vec<usize> = blend
+        .iter()
+        .map(|r| mode_changes(r.trace.as_ref().expect("trace")).count())
+        .collect();
+    // the untrained gate changes mode along these trajectories (once each on
+    // this machine; the count rests on gemm's rounding), so the latch below
+    // has something to hold
+    assert!(changes.iter().sum::<usize>() > 0, "{changes:?}");
+    let zero = WithGate::new(&t.agent, GateRule::Hysteresis { eps: 0.0 });
+    assert_eq!(
+        rollouts(&t.sim, &zero, &starts, true).expect("rollouts"),
+        blend
+    );
+    // the gate's weights are probabilities, each component's action in [-1, 1]
+    let od = t.sim.obs_dim();
+    let mut obs = vec![0f32; 2 * od];
+    t.sim.observe(&t.sim.reset(starts[0]), &mut obs[..od]);
+    t.sim.observe(&t.sim.reset(starts[8]), &mut obs[od..]);
+    use topocert::rl::train::Controller;
+    let c = t
+        .agent
+        .components(&obs, 2)
+        .expect("components")
+        .expect("a gate");
+    assert_eq!((c.k, c.weights.len(), c.actions.len()), (3, 6, 6));
+    for row in c.weights.chunks(3) {
+        assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-6, "{row:?}");
+    }
+    assert!(c.actions.iter().flatten().all(|a| a.abs() <= 1.0));
+    // a margin the weights can never exceed: one mode along each trajectory,
+    // the argmax at t = 0
+    let stuck = WithGate::new(&t.agent, GateRule::Hysteresis { eps: 0.999 });
+    for (r, b) in rollouts(&t.sim, &stuck, &starts, true)
+        .expect("rollouts")
+        .iter()
+        .zip(&blend)
+    {
+        let tr = r.trace.as_ref().expect("trace");
+        assert_eq!(mode_changes(tr).count(), 0);
+        assert_eq!(r.first_mode, b.first_mode);
+        assert!(tr.iter().all(|s| s.mode == r.first_mode));
+    }
+}

@@ -480,3 +480,140 @@ fn a_baseline_that_leaves_the_dynamics_envelope_is_named_as_the_mismatch() {
         r.stdout
     );
 }
+
+#[test]
+fn act_falsify_and_confirm_take_a_latched_gate() {
+    // the committed quick pillar-point runs (proofs/experiments/pillar-point-default)
+    let (mupo, sac) = (
+        "proofs/experiments/pillar-point-default/mupo",
+        "proofs/experiments/pillar-point-default/sac",
+    );
+    let act = |gate: &[&str]| {
+        let mut args = vec![
+            "act",
+            mupo,
+            "--spec",
+            "specs/pillar-point.toml",
+            "--start",
+            "0,-0.089",
+            "--json",
+            "-",
+        ];
+        args.extend(gate);
+        let r = topocert(&args);
+        let v: serde_json::Value = serde_json::from_str(&r.stdout).expect("json");
+        let ok = v["safe"].as_bool().expect("safe") && v["reached_goal"].as_bool().expect("goal");
+        assert_eq!(r.code, if ok { 0 } else { 1 }, "{}", r.stderr);
+        v
+    };
+    let modes = |v: &serde_json::Value| -> Vec<u64> {
+        v["trajectory"]
+            .as_array()
+            .expect("trajectory")
+            .iter()
+            .map(|s| s["mode"].as_u64().expect("mode"))
+            .collect()
+    };
+    let blend = act(&[]);
+    assert_eq!(blend["gate"], serde_json::json!({"rule": "blend"}));
+    let latched = act(&["--gate", "hysteresis:0.1"]);
+    assert_eq!(
+        latched["gate"],
+        serde_json::json!({"rule": "hysteresis", "eps": 0.1})
+    );
+    // the JSON's count is the trajectory's, and the latch starts where the
+    // gate's argmax does
+    for v in [&blend, &latched] {
+        let m = modes(v);
+        let changes = m.windows(2).filter(|w| w[0] != w[1]).count() as u64;
+        assert_eq!(v["mode_changes"].as_u64(), Some(changes));
+        assert_eq!(v["first_mode"].as_u64(), Some(m[0]));
+    }
+    assert_eq!(latched["first_mode"], blend["first_mode"]);
+    // falsify and confirm record the rule they swept with
+    let r = topocert(&[
+        "falsify",
+        "specs/pillar-point.toml",
+        "--policy",
+        mupo,
+        "--gate",
+        "hysteresis:0.1",
+        "--json",
+        "-",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).expect("json");
+    assert_eq!(v["policy"]["gate"]["rule"], "hysteresis");
+    let found = v["policy"]["pieces"][0]["falsified"]["failures"]
+        .as_array()
+        .expect("failures")
+        .len();
+    assert_eq!(r.code, if found > 0 { 0 } else { 1 }, "{}", r.stderr);
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("confirm");
+    let r = topocert(&[
+        "confirm",
+        "specs/pillar-point.toml",
+        "--mupo",
+        mupo,
+        "--baseline",
+        sac,
+        "--gate",
+        "hysteresis:0.1",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    let confirmed = rep["confirmed"].as_bool().expect("confirmed");
+    assert_eq!(r.code, if confirmed { 0 } else { 1 }, "{}", r.stderr);
+    for who in ["mupo", "baseline"] {
+        assert_eq!(
+            rep[who]["gate"],
+            serde_json::json!({"rule": "hysteresis", "eps": 0.1})
+        );
+    }
+    assert!(r.stdout.contains("gate hysteresis:0.1)"), "{}", r.stdout);
+    // an ONNX policy gives no gate weights: refused, with the way out
+    #[cfg(feature = "onnx")]
+    {
+        let r = topocert(&[
+            "falsify",
+            "specs/pillar-point.toml",
+            "--policy",
+            "tests/data/pillar-point-mlp.onnx",
+            "--gate",
+            "hysteresis:0.1",
+        ]);
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(
+            r.stderr
+                .contains("--gate hysteresis needs the gate's weights")
+                && r.stderr.contains("use --gate blend"),
+            "{}",
+            r.stderr
+        );
+    }
+    // bad rules are usage errors, with what is expected
+    for (cmd, spec_flag) in [("act", true), ("falsify", false), ("confirm", false)] {
+        for bad in ["hysteresis:1", "hysteresis:-0.1", "latch"] {
+            let mut args = vec![cmd];
+            if spec_flag {
+                args.extend([mupo, "--spec", "specs/pillar-point.toml", "--start", "0,0"]);
+            } else if cmd == "falsify" {
+                args.extend(["specs/pillar-point.toml", "--policy", mupo]);
+            } else {
+                args.extend(["specs/pillar-point.toml", "--mupo", mupo, "--baseline", sac]);
+            }
+            args.extend(["--gate", bad]);
+            let r = topocert(&args);
+            assert_eq!(r.code, 2, "{cmd} {bad}: {}", r.stderr);
+            assert!(
+                r.stderr.contains("must be a number in [0, 1)")
+                    || r.stderr.contains("expected `blend` or `hysteresis:EPS`"),
+                "{cmd} {bad}: {}",
+                r.stderr
+            );
+        }
+    }
+}

@@ -5,12 +5,12 @@ use super::{ActExit, out, write_atomic};
 use clap::Parser;
 use std::path::PathBuf;
 use topocert::rl::rollouts;
-use topocert::rl::train::load_policy_on;
+use topocert::rl::train::{GateRule, WithGate, load_policy_on, mode_changes};
 
 #[derive(Parser)]
 #[command(
     about = "Roll a trained policy out from one start and print its trajectory",
-    after_help = "Examples:\n  topocert act runs/bypass-mupo-s0 --spec specs/bypass.toml --start 0,0.0245466\n  topocert act runs/ring-mupo-s0 --spec specs/ring.toml --start 1.75,0 --json - | jq .reached_goal\n\nThe start is a point of the spec's plane (axis order of [space] axes).\nExit codes: 0 safe and reached the goal, 1 violated a constraint or missed the goal, 2 bad input."
+    after_help = "Examples:\n  topocert act runs/bypass-mupo-s0 --spec specs/bypass.toml --start 0,0.0245466\n  topocert act runs/ring-mupo-s0 --spec specs/ring.toml --start 1.75,0 --json - | jq .reached_goal\n  topocert act runs/bypass-mupo-s0 --spec specs/bypass.toml --start 0,0.006 --gate hysteresis:0.1\n\nThe start is a point of the spec's plane (axis order of [space] axes).\nExit codes: 0 safe and reached the goal, 1 violated a constraint or missed the goal, 2 bad input."
 )]
 pub struct Args {
     /// Run directory (or its checkpoint/ folder).
@@ -27,6 +27,11 @@ pub struct Args {
     /// Roll out a policy trained on another spec (same observation layout).
     #[arg(long)]
     other_spec: bool,
+    /// The gate at run time: `blend` (the trained policy's own action) or
+    /// `hysteresis:EPS` (a latched mode that changes only when another
+    /// component's gate weight exceeds the active one's by EPS, in [0, 1)).
+    #[arg(long, value_name = "blend|hysteresis:EPS", default_value = "blend", value_parser = GateRule::parse)]
+    pub gate: GateRule,
 }
 
 fn parse_point(s: &str) -> Result<[f64; 2], String> {
@@ -73,13 +78,15 @@ pub fn run(a: Args) -> ActExit {
         );
         return ActExit::BadInput;
     }
-    let r = match rollouts(&loaded.sim, &loaded.agent, &[a.start], true) {
+    let ctrl = WithGate::new(&loaded.agent, a.gate);
+    let r = match rollouts(&loaded.sim, &ctrl, &[a.start], true) {
         Ok(mut v) => v.remove(0),
         Err(e) => {
             eprintln!("error: {e}");
             return ActExit::BadInput;
         }
     };
+    let changes = r.trace.as_deref().map_or(0, |t| mode_changes(t).count());
     if problem.init.dist_point(a.start) > problem.tolerance() {
         eprintln!("note: start {:?} is not in X_init", a.start);
     }
@@ -96,6 +103,8 @@ pub fn run(a: Args) -> ActExit {
         "steps": r.steps,
         "terminal": r.terminal,
         "first_mode": r.first_mode,
+        "gate": a.gate,
+        "mode_changes": changes,
         "envelope_exceeded": r.envelope_exceeded,
         "trajectory": r.trace,
     });
@@ -113,7 +122,7 @@ pub fn run(a: Args) -> ActExit {
                 return ActExit::BadInput;
             }
             let mut s = format!(
-                "{} policy (iteration {}) from {:?}: {}, {}; worst h {:+.4}, return {:.2}, {} steps, mode {} at t = 0\n",
+                "{} policy (iteration {}) from {:?}: {}, {}; worst h {:+.4}, return {:.2}, {} steps, mode {} at t = 0{}\n",
                 loaded.run.config.algo.name(),
                 loaded.run.progress.iteration,
                 r.start,
@@ -130,7 +139,14 @@ pub fn run(a: Args) -> ActExit {
                 r.worst_h,
                 r.ret,
                 r.steps,
-                r.first_mode
+                r.first_mode,
+                match a.gate {
+                    GateRule::Blend => String::new(),
+                    g => format!(
+                        ", gate {g}: {changes} latch switch{}",
+                        if changes == 1 { "" } else { "es" }
+                    ),
+                }
             );
             if r.envelope_exceeded > 0.0 {
                 s.push_str(&format!(

@@ -16,7 +16,7 @@ use topocert::confirm::{Examined, Finding, PolicyResult, examine, summary_lines}
 use topocert::falsify::onnx::OnnxPolicy;
 use topocert::falsify::{self, Piece};
 use topocert::rl::run::{Convergence, convergence, read_evals};
-use topocert::rl::train::{Controller, Loaded, load_policy, load_policy_on};
+use topocert::rl::train::{Controller, GateRule, Loaded, WithGate, load_policy, load_policy_on};
 use topocert::rl::{Algo, Preset};
 use topocert::sim::Sim;
 use topocert::spec::Problem;
@@ -24,7 +24,7 @@ use topocert::spec::Problem;
 #[derive(Parser)]
 #[command(
     about = "Sweep X_init with a trained policy and bisect to the starts where it fails",
-    after_help = "Examples:\n  topocert falsify specs/bypass.toml --policy runs/bypass-sac-s0\n  topocert falsify specs/ring.toml --policy runs/ring-mupo-s0 --starts 2001 --json -\n  topocert falsify specs/pillar-point.toml --policy policy.onnx\n\nAlong each piece of X_init (the curve itself, or the verifier's witness loop inside a\nregion), N starts are rolled out in closed loop; between neighbouring starts whose\ntrajectories pass an obstacle on different sides, bisection (to 1e-9 of the piece's\nlength) finds a start from which the policy violates a constraint or misses the goal.\nThe verifier's critical states are swept too. An ONNX policy sees the observation of the\nspec's Gymnasium environment (python/README.md, \"ONNX policies on the CLI\").\nExit codes: 0 a failing start was found, 1 none was found, 2 bad input."
+    after_help = "Examples:\n  topocert falsify specs/bypass.toml --policy runs/bypass-sac-s0\n  topocert falsify specs/ring.toml --policy runs/ring-mupo-s0 --starts 2001 --json -\n  topocert falsify specs/pillar-point.toml --policy policy.onnx\n  topocert falsify specs/bypass.toml --policy runs/bypass-mupo-s0 --gate hysteresis:0.1\n\nAlong each piece of X_init (the curve itself, or the verifier's witness loop inside a\nregion), N starts are rolled out in closed loop; between neighbouring starts whose\ntrajectories pass an obstacle on different sides, bisection (to 1e-9 of the piece's\nlength) finds a start from which the policy violates a constraint or misses the goal.\nThe verifier's critical states are swept too. An ONNX policy sees the observation of the\nspec's Gymnasium environment (python/README.md, \"ONNX policies on the CLI\").\nExit codes: 0 a failing start was found, 1 none was found, 2 bad input."
 )]
 pub struct FalsifyArgs {
     pub spec: PathBuf,
@@ -52,12 +52,18 @@ pub struct FalsifyArgs {
     /// Falsify a policy trained on another spec (same observation layout).
     #[arg(long)]
     pub other_spec: bool,
+    /// The gate at run time: `blend` (the trained policy's own action) or
+    /// `hysteresis:EPS` (a latched mode that changes only when another
+    /// component's gate weight exceeds the active one's by EPS, in [0, 1);
+    /// a hybrid policy with one discrete memory per trajectory).
+    #[arg(long, value_name = "blend|hysteresis:EPS", default_value = "blend", value_parser = GateRule::parse)]
+    pub gate: GateRule,
 }
 
 #[derive(Parser)]
 #[command(
     about = "Confirm the verifier's prediction: the bifurcated policy succeeds where a continuous one must fail",
-    after_help = "Examples:\n  topocert confirm specs/bypass.toml --preset quick\n  topocert confirm specs/ring.toml --preset quick --out proofs/experiments/ring\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0\n\nVerifies the spec; trains (or loads) MUPO and a continuous baseline (SAC by default), each
+    after_help = "Examples:\n  topocert confirm specs/bypass.toml --preset quick\n  topocert confirm specs/ring.toml --preset quick --out proofs/experiments/ring\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0 --gate hysteresis:0.1\n\nVerifies the spec; trains (or loads) MUPO and a continuous baseline (SAC by default), each
 until its evaluation converges or the budget runs out, and keeps its best policy; sweeps\nX_init densely with both in closed loop; bisects to the failing start of the continuous\npolicy and to MUPO's mode switch. Writes DIR/report.json, DIR/report.md, DIR/sweep.svg|png\nand DIR/training.svg. Exit codes: 0 confirmed (MUPO safe and at the goal from every swept\nstart, a failing start of the continuous policy found, as certified), 1 not confirmed,\n2 bad input."
 )]
 pub struct ConfirmArgs {
@@ -100,6 +106,13 @@ pub struct ConfirmArgs {
     /// Threads for the tensor kernels (1 to 256).
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
+    /// The gate at run time: `blend` (the trained policy's own action) or
+    /// `hysteresis:EPS` (a latched mode that changes only when another
+    /// component's gate weight exceeds the active one's by EPS, in [0, 1)),
+    /// for both policies' sweeps (a continuous baseline has one mode, so its
+    /// rollouts are the same either way).
+    #[arg(long, value_name = "blend|hysteresis:EPS", default_value = "blend", value_parser = GateRule::parse)]
+    pub gate: GateRule,
 }
 
 /// The address space an ONNX model may use while it is planned and run on
@@ -211,7 +224,8 @@ fn probe_in_child(model: &Path, obs_dim: usize, act_dim: usize) -> Result<(), St
     }
 }
 
-/// Examines a loaded policy ([`examine`]).
+/// Examines a loaded policy ([`examine`]) under the gate rule `gate`.
+#[allow(clippy::too_many_arguments)]
 fn examine_loaded(
     p: &Problem,
     a: &Analysis,
@@ -220,8 +234,9 @@ fn examine_loaded(
     run: &Path,
     n: usize,
     tol: f64,
+    gate: GateRule,
 ) -> Result<PolicyResult, String> {
-    Swept::Run(l).examine(p, a, pieces, run, n, tol)
+    Swept::Run(l).examine(p, a, pieces, run, n, tol, gate)
 }
 
 /// The policy `falsify` sweeps: a trained run, or an ONNX file.
@@ -256,6 +271,7 @@ impl Swept<'_> {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn examine(
         &self,
         p: &Problem,
@@ -264,14 +280,16 @@ impl Swept<'_> {
         run: &Path,
         n: usize,
         tol: f64,
+        gate: GateRule,
     ) -> Result<PolicyResult, String> {
         let (modes, iteration) = match self {
             Swept::Run(l) => (l.agent.policy.k, l.run.progress.iteration),
             #[cfg(feature = "onnx")]
             Swept::Onnx(o) => (o.2, 0),
         };
+        let ctrl = WithGate::new(self.ctrl(), gate);
         let policy = Examined {
-            ctrl: self.ctrl(),
+            ctrl: &ctrl,
             modes,
             run,
             algo: self.name(),
@@ -321,11 +339,16 @@ fn load_swept<'a>(
     Ok(Swept::Run(run.insert(l)))
 }
 
-fn drawn<'a>(name: &'a str, l: &'a Loaded, result: &'a PolicyResult) -> Drawn<'a> {
+fn drawn<'a>(
+    name: &'a str,
+    l: &'a Loaded,
+    ctrl: &'a dyn Controller,
+    result: &'a PolicyResult,
+) -> Drawn<'a> {
     Drawn {
         name,
         sim: &l.sim,
-        ctrl: &l.agent,
+        ctrl,
         result,
     }
 }
@@ -376,17 +399,18 @@ pub fn run_falsify(a: FalsifyArgs) -> FalsifyExit {
         }
     };
     let t0 = Instant::now();
-    let r = match swept.examine(&p, &analysis, &pieces, &a.policy, a.starts, a.tol) {
+    let r = match swept.examine(&p, &analysis, &pieces, &a.policy, a.starts, a.tol, a.gate) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
             return FalsifyExit::BadInput;
         }
     };
+    let ctrl = WithGate::new(swept.ctrl(), a.gate);
     let drawn = Drawn {
         name: swept.name(),
         sim: swept.sim(),
-        ctrl: swept.ctrl(),
+        ctrl: &ctrl,
         result: &r,
     };
     if let Some(dir) = &a.out
@@ -617,10 +641,10 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     }
     let t_sweep = Instant::now();
     let tol = 1e-9;
-    let mres =
-        examine_loaded(&p, &analysis, &pieces, &mupo, &mupo_dir, a.starts, tol).map_err(bad)?;
-    let bres =
-        examine_loaded(&p, &analysis, &pieces, &base, &base_dir, a.starts, tol).map_err(bad)?;
+    let ex = |l: &Loaded, d: &Path| {
+        examine_loaded(&p, &analysis, &pieces, l, d, a.starts, tol, a.gate).map_err(bad)
+    };
+    let (mres, bres) = (ex(&mupo, &mupo_dir)?, ex(&base, &base_dir)?);
     let sweep_s = t_sweep.elapsed().as_secs_f64();
     let finding = Finding::of(
         r.verdict == Verdict::ContinuousInfeasible,
@@ -630,10 +654,17 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         Some(&mupo_training),
     );
     let base_name = base.run.config.algo.name();
+    let (mctrl, bctrl) = (
+        WithGate::new(&mupo.agent, a.gate),
+        WithGate::new(&base.agent, a.gate),
+    );
     let mut pics = pictures(
         &p,
         &pieces,
-        &[drawn("mupo", &mupo, &mres), drawn(base_name, &base, &bres)],
+        &[
+            drawn("mupo", &mupo, &mctrl, &mres),
+            drawn(base_name, &base, &bctrl, &bres),
+        ],
         &dir,
     )
     .map_err(bad)?;

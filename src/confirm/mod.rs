@@ -10,7 +10,7 @@ pub mod report;
 use crate::falsify::{self, Falsified, Outcome, Piece, Switch};
 use crate::geometry::{Pt, dist, dist_point_segment};
 use crate::rl::run::Convergence;
-use crate::rl::train::{Controller, TraceStep, TrainError, rollouts};
+use crate::rl::train::{Controller, GateRule, TraceStep, TrainError, rollouts};
 use crate::sim::Sim;
 use crate::spec::Problem;
 use serde::Serialize;
@@ -41,6 +41,9 @@ pub struct GateTrace {
     pub start: Pt,
     pub safe: bool,
     pub reached_goal: bool,
+    /// The gate rule of the rollout: under hysteresis the changes are the
+    /// latch's switches.
+    pub gate: GateRule,
     /// (time, position, mode before, mode after) of every change.
     pub changes: Vec<GateChange>,
     pub trajectory: Vec<TraceStep>,
@@ -60,6 +63,8 @@ pub struct PolicyResult {
     pub run: String,
     pub algo: String,
     pub iteration: u64,
+    /// The gate rule its rollouts ran under.
+    pub gate: GateRule,
     pub pieces: Vec<PieceResult>,
 }
 
@@ -123,6 +128,7 @@ pub fn examine(
         run: policy.run.display().to_string(),
         algo: policy.algo.into(),
         iteration: policy.iteration,
+        gate: ctrl.gate_rule(),
         pieces: Vec::new(),
     };
     for piece in pieces {
@@ -179,6 +185,7 @@ pub fn gate_trace(sim: &Sim, ctrl: &dyn Controller, o: &Outcome) -> Result<GateT
         start: o.start,
         safe: r.safe,
         reached_goal: r.reached_goal,
+        gate: ctrl.gate_rule(),
         changes,
         trajectory,
     })
@@ -369,9 +376,13 @@ impl Finding {
 /// The text summary of one policy's examination.
 pub fn summary_lines(name: &str, r: &PolicyResult) -> String {
     let mut s = String::new();
+    let gate = match r.gate {
+        GateRule::Blend => String::new(),
+        g => format!(", gate {g}"),
+    };
     for pc in &r.pieces {
         s.push_str(&format!(
-            "{name} ({}, iteration {}): {}/{} swept starts safe and at the goal ({} unsafe, {} missed the goal) along the {} ({:.3} long)\n",
+            "{name} ({}, iteration {}{gate}): {}/{} swept starts safe and at the goal ({} unsafe, {} missed the goal) along the {} ({:.3} long)\n",
             r.algo, r.iteration, pc.ok, pc.starts, pc.unsafe_starts, pc.missed_goal, pc.source, pc.length
         ));
         for f in pc.falsified.failures.iter().take(4) {

@@ -120,15 +120,32 @@ pub fn gate_pictures(
     gate: &super::GateTrace,
     dir: &Path,
 ) -> Result<Vec<String>, String> {
+    let n = gate.changes.len();
+    let (what, changes) = match gate.gate {
+        crate::rl::train::GateRule::Blend => (
+            "mixture policy".to_string(),
+            if n == 1 {
+                "gate change"
+            } else {
+                "gate changes"
+            },
+        ),
+        g => (
+            format!("mixture policy, gate {g},"),
+            if n == 1 {
+                "latch switch"
+            } else {
+                "latch switches"
+            },
+        ),
+    };
     let title = format!(
-        "mixture policy beside its mode switch: {} ({} gate change{})",
+        "{what} beside its mode switch: {} ({n} {changes})",
         match (gate.safe, gate.reached_goal) {
             (false, _) => "violates a constraint",
             (true, false) => "misses the goal",
             (true, true) => "safe and at the goal",
         },
-        gate.changes.len(),
-        if gate.changes.len() == 1 { "" } else { "s" }
     );
     let mut written = Vec::new();
     for ext in ["svg", "png"] {

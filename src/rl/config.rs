@@ -155,6 +155,11 @@ pub struct Hyper {
     /// layer to `lipschitz^(1/layers)`, means and log stds alike, one step.
     #[serde(default)]
     pub lipschitz_mean_only: bool,
+    /// The constraint margin delta of training: the reward penalizes
+    /// h > -delta (`[train] constraint_margin`; the published 0.1, which
+    /// run files written before the option read).
+    #[serde(default = "published_margin")]
+    pub constraint_margin: f64,
     /// Initial forward-KL weight (decays linearly to 0).
     pub fwd_kl: f64,
     pub fwd_kl_method: FwdKl,
@@ -199,6 +204,10 @@ fn two() -> f64 {
     2.0
 }
 
+fn published_margin() -> f64 {
+    crate::sim::DEFAULT_CONSTRAINT_MARGIN
+}
+
 impl Hyper {
     pub fn preset(p: Preset) -> Hyper {
         let paper = Hyper {
@@ -235,6 +244,7 @@ impl Hyper {
             lipschitz: 2.0,
             lipschitz_mean_only: true,
             dsac_mean_scale: 5.0,
+            constraint_margin: crate::sim::DEFAULT_CONSTRAINT_MARGIN,
             fwd_kl: 1.0,
             fwd_kl_method: FwdKl::Grid,
             component_spread: 0.0,
@@ -337,6 +347,7 @@ impl Hyper {
             ("lipschitz", &mut self.lipschitz),
             ("fwd_kl", &mut self.fwd_kl),
             ("component_spread", &mut self.component_spread),
+            ("constraint_margin", &mut self.constraint_margin),
         ] {
             if let Some(v) = f(k) {
                 *slot = v;
@@ -408,6 +419,12 @@ impl Hyper {
             p.push(format!(
                 "log_std_max must be a number above {LOG_STD_MIN}, got {}",
                 self.log_std_max
+            ));
+        }
+        if !(self.constraint_margin.is_finite() && self.constraint_margin >= 0.0) {
+            p.push(format!(
+                "constraint_margin must be a finite number >= 0, got {}",
+                self.constraint_margin
             ));
         }
         if let Some([lo, hi]) = self.mode_blend
@@ -486,6 +503,44 @@ mod tests {
         v.as_object_mut().expect("object").remove("flush_denormals");
         let old: Hyper = serde_json::from_value(v).expect("an old run's hyper reads");
         assert!(!old.flush_denormals);
+    }
+
+    #[test]
+    fn the_constraint_margin_is_the_published_one_unless_set() {
+        for p in [Preset::Paper, Preset::Quick] {
+            assert_eq!(Hyper::preset(p).constraint_margin, 0.1);
+        }
+        // a run file written before the option reads the margin it trained with
+        let mut v = serde_json::to_value(Hyper::preset(Preset::Paper)).expect("ser");
+        v.as_object_mut()
+            .expect("object")
+            .remove("constraint_margin");
+        let old: Hyper = serde_json::from_value(v).expect("an old run's hyper reads");
+        assert_eq!(old.constraint_margin, 0.1);
+        let mut t = Train::default();
+        t.floats.push(("constraint_margin".into(), 0.25));
+        let mut h = Hyper::preset(Preset::Quick);
+        h.apply_train(&t);
+        assert_eq!(h.constraint_margin, 0.25);
+        assert!(h.check().is_ok());
+        for bad in [-0.01, f64::NAN, f64::INFINITY] {
+            let e = Hyper {
+                constraint_margin: bad,
+                ..Hyper::preset(Preset::Paper)
+            }
+            .check()
+            .expect_err("refused");
+            assert!(
+                e.contains("constraint_margin must be a finite number >= 0"),
+                "{e}"
+            );
+        }
+        // 0 is allowed: the penalty from h > 0, as in evaluation
+        let zero = Hyper {
+            constraint_margin: 0.0,
+            ..Hyper::preset(Preset::Paper)
+        };
+        assert!(zero.check().is_ok());
     }
 
     #[test]

@@ -35,6 +35,9 @@ pub enum TrainError {
     /// failed or answered in the wrong shape.
     #[error("the policy failed: {0}")]
     Policy(String),
+    /// The run-time gate rule cannot be applied to this controller.
+    #[error("{0}")]
+    Gate(String),
     #[error(
         "training diverged at iteration {iteration}: {what} is not finite; the last good checkpoint (iteration {kept}) is kept"
     )]
@@ -295,10 +298,126 @@ pub struct EvalSummary {
     pub safe_rate: f64,
 }
 
+/// How a rollout turns a gated controller's outputs into its action, at
+/// run time (the trained networks are the same either way).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "rule", rename_all = "lowercase")]
+pub enum GateRule {
+    /// The controller's own [`Controller::act`]: for a trained agent the
+    /// published `mode()`, the argmax component's mean blended with the
+    /// runner-up's near gate ties. State feedback, no memory.
+    Blend,
+    /// A latched mode, one discrete memory per trajectory: the initial mode
+    /// is the gate's argmax at t = 0 (ties to the lower index); the active
+    /// mode changes only when another component's gate weight exceeds the
+    /// active one's by more than `eps` (to the largest, ties to the lower
+    /// index); the action is the active component's mean, never a blend.
+    Hysteresis { eps: f64 },
+}
+
+impl GateRule {
+    /// `blend` or `hysteresis:EPS` with EPS in [0, 1) (gate weights are
+    /// probabilities, so a margin of 1 or more would never switch).
+    pub fn parse(s: &str) -> Result<GateRule, String> {
+        let s = s.trim();
+        if s == "blend" {
+            return Ok(GateRule::Blend);
+        }
+        let Some(eps) = s.strip_prefix("hysteresis:") else {
+            return Err(format!(
+                "expected `blend` or `hysteresis:EPS` (EPS in [0, 1), e.g. hysteresis:0.1), got {s:?}"
+            ));
+        };
+        match eps.trim().parse::<f64>() {
+            Ok(e) if (0.0..1.0).contains(&e) => Ok(GateRule::Hysteresis { eps: e }),
+            _ => Err(format!(
+                "the hysteresis margin EPS must be a number in [0, 1), got {eps:?}"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for GateRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GateRule::Blend => write!(f, "blend"),
+            GateRule::Hysteresis { eps } => write!(f, "hysteresis:{eps}"),
+        }
+    }
+}
+
+/// A gated controller's parts for a batch of `n` rows: each row's gate
+/// weights and each component's own deterministic action.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Components {
+    /// Components per row (at least 1).
+    pub k: usize,
+    /// `n * k` gate weights, row-major.
+    pub weights: Vec<f64>,
+    /// `n * k` actions in [-1, 1]^2, row-major.
+    pub actions: Vec<[f64; 2]>,
+}
+
+/// The latched mode after one step's gate weights `w`: with no mode yet
+/// (t = 0), the argmax (ties to the lower index); else `active` unless the
+/// largest other weight exceeds `w[active]` by more than `eps`.
+pub fn latch(active: Option<usize>, w: &[f64], eps: f64) -> usize {
+    let mut best = 0;
+    for j in 1..w.len() {
+        if w[j] > w[best] {
+            best = j;
+        }
+    }
+    match active {
+        Some(m) if m < w.len() && w[best] - w[m] <= eps => m,
+        _ => best,
+    }
+}
+
 /// A deterministic state-feedback controller: a batch of observations
 /// (`n` rows of `obs_dim`) to actions in [-1, 1]^2 and the mode used.
 pub trait Controller {
     fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError>;
+
+    /// Each row's gate weights and each component's action, for rules
+    /// that pick the component themselves ([`GateRule::Hysteresis`]);
+    /// None for a controller without a gate (an ONNX file, a Python
+    /// callable, a hand-written controller).
+    fn components(&self, _obs: &[f32], _n: usize) -> Result<Option<Components>, TrainError> {
+        Ok(None)
+    }
+
+    /// The gate rule rollouts apply to this controller ([`WithGate`] sets
+    /// one).
+    fn gate_rule(&self) -> GateRule {
+        GateRule::Blend
+    }
+}
+
+/// A controller rolled out under a chosen [`GateRule`].
+pub struct WithGate<'a> {
+    pub inner: &'a dyn Controller,
+    pub rule: GateRule,
+}
+
+impl<'a> WithGate<'a> {
+    pub fn new(inner: &'a dyn Controller, rule: GateRule) -> WithGate<'a> {
+        WithGate { inner, rule }
+    }
+}
+
+impl Controller for WithGate<'_> {
+    fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+        self.inner.act(obs, n)
+    }
+
+    fn components(&self, obs: &[f32], n: usize) -> Result<Option<Components>, TrainError> {
+        self.inner.components(obs, n)
+    }
+
+    fn gate_rule(&self) -> GateRule {
+        self.rule
+    }
 }
 
 impl Controller for Agent {
@@ -309,10 +428,66 @@ impl Controller for Agent {
         let (acts, modes) = self.policy.act(&t)?;
         Ok((acts.iter().map(|a| [a[0], a[1]]).collect(), modes))
     }
+
+    /// The gate's probabilities and each component's squashed mean (the
+    /// action [`Policy::act`] takes from a component alone).
+    fn components(&self, obs: &[f32], n: usize) -> Result<Option<Components>, TrainError> {
+        let _mode = Flush::here(self.hyper.flush_denormals);
+        let t = Tensor::from_slice(obs, (n, obs.len() / n.max(1)), self.device())?;
+        let (g, m, _) = self.policy.numbers(&t)?;
+        let (k, d) = (self.policy.k, self.policy.d);
+        let squash = |i: usize| (m[i] as f64).tanh();
+        let actions = (0..g.len())
+            .map(|c| [squash(c * d), if d > 1 { squash(c * d + 1) } else { 0.0 }])
+            .collect();
+        Ok(Some(Components {
+            k,
+            weights: g.iter().map(|&w| w as f64).collect(),
+            actions,
+        }))
+    }
+}
+
+/// One step's actions and modes of `rows` (the trajectories' indices) under
+/// the controller's gate rule; `latched` keeps each trajectory's mode.
+fn gated_actions(
+    agent: &dyn Controller,
+    obs: &[f32],
+    rows: &[usize],
+    latched: &mut [Option<usize>],
+) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
+    let n = rows.len();
+    let eps = match agent.gate_rule() {
+        GateRule::Blend => return agent.act(obs, n),
+        GateRule::Hysteresis { eps } => eps,
+    };
+    let c = agent.components(obs, n)?.ok_or_else(|| {
+        TrainError::Gate(
+            "--gate hysteresis needs the gate's weights and each component's action, and this policy gives only actions and modes (use --gate blend)".into(),
+        )
+    })?;
+    if c.k == 0 || c.weights.len() != n * c.k || c.actions.len() != n * c.k {
+        return Err(TrainError::Policy(format!(
+            "{} gate weights and {} component actions for {n} observations of {} components",
+            c.weights.len(),
+            c.actions.len(),
+            c.k
+        )));
+    }
+    let mut acts = Vec::with_capacity(n);
+    let mut modes = Vec::with_capacity(n);
+    for (j, &i) in rows.iter().enumerate() {
+        let m = latch(latched[i], &c.weights[j * c.k..(j + 1) * c.k], eps);
+        latched[i] = Some(m);
+        acts.push(c.actions[j * c.k + m]);
+        modes.push(m);
+    }
+    Ok((acts, modes))
 }
 
 /// Rolls a deterministic controller out from every start, in lockstep,
-/// with the spec's own obstacles.
+/// with the spec's own obstacles, under its [`Controller::gate_rule`]
+/// (a latched mode is carried from step to step per trajectory).
 pub fn rollouts(
     sim: &Sim,
     agent: &dyn Controller,
@@ -351,6 +526,7 @@ pub fn rollouts_from(
         .collect();
     let mut active: Vec<usize> = (0..n).collect();
     let mut outside = vec![0u32; n];
+    let mut latched = vec![None; n];
     let mut obs = Vec::new();
     while !active.is_empty() {
         obs.clear();
@@ -358,7 +534,7 @@ pub fn rollouts_from(
         for (j, &i) in active.iter().enumerate() {
             sim.observe(&states[i], &mut obs[j * od..(j + 1) * od]);
         }
-        let (acts, modes) = agent.act(&obs, active.len())?;
+        let (acts, modes) = gated_actions(agent, &obs, &active, &mut latched)?;
         let mut still = Vec::with_capacity(active.len());
         for (j, &i) in active.iter().enumerate() {
             let a = [acts[j][0], acts[j][1]];
@@ -437,7 +613,9 @@ impl Trainer {
         gate: Option<GateRecord>,
     ) -> Result<Trainer, TrainError> {
         hyper.check().map_err(TrainError::Hyper)?;
-        let sim = Sim::from_problem(problem)?;
+        let mut sim = Sim::from_problem(problem)?;
+        // the run's margin, as its run.json records it
+        sim.set_constraint_margin(hyper.constraint_margin)?;
         let dev = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut agent = Agent::new(algo, &hyper, sim.obs_dim(), sim.act_dim(), &mut rng, &dev)?;
@@ -959,6 +1137,59 @@ mod tests {
         let named = t.replay.named(t.agent.device()).expect("named");
         let (_, a) = named.iter().find(|(k, _)| k == "replay.act").expect("act");
         a.flatten_all().expect("f").to_vec1().expect("v")
+    }
+
+    #[test]
+    fn the_latch_starts_at_the_argmax_and_switches_only_past_its_margin() {
+        // t = 0: the argmax, ties to the lower index
+        assert_eq!(latch(None, &[0.3, 0.7], 0.2), 1);
+        assert_eq!(latch(None, &[0.5, 0.5], 0.2), 0);
+        assert_eq!(latch(None, &[0.2, 0.4, 0.4], 0.0), 1);
+        // latched: kept until another weight exceeds the active one's by
+        // more than eps (0.75 - 0.25 = 0.5 exactly is not more than 0.5)
+        assert_eq!(latch(Some(0), &[0.45, 0.55], 0.2), 0);
+        assert_eq!(latch(Some(0), &[0.25, 0.75], 0.5), 0);
+        assert_eq!(latch(Some(0), &[0.25, 0.75], 0.25), 1);
+        // with three components it switches to the largest
+        assert_eq!(latch(Some(2), &[0.6, 0.3, 0.1], 0.4), 0);
+        assert_eq!(latch(Some(2), &[0.4, 0.35, 0.25], 0.2), 2);
+        // eps = 0: the argmax, but a tie keeps the active mode
+        assert_eq!(latch(Some(1), &[0.5, 0.5], 0.0), 1);
+        assert_eq!(latch(Some(1), &[0.51, 0.49], 0.0), 0);
+        // one component: nothing to switch to
+        assert_eq!(latch(Some(0), &[1.0], 0.0), 0);
+    }
+
+    #[test]
+    fn gate_rules_parse_and_bad_ones_say_why() {
+        assert_eq!(GateRule::parse("blend"), Ok(GateRule::Blend));
+        assert_eq!(
+            GateRule::parse("hysteresis:0.1"),
+            Ok(GateRule::Hysteresis { eps: 0.1 })
+        );
+        assert_eq!(
+            GateRule::parse("hysteresis:0"),
+            Ok(GateRule::Hysteresis { eps: 0.0 })
+        );
+        for bad in [
+            "hysteresis:1",
+            "hysteresis:-0.1",
+            "hysteresis:nan",
+            "hysteresis:",
+        ] {
+            let e = GateRule::parse(bad).expect_err(bad);
+            assert!(e.contains("must be a number in [0, 1)"), "{bad}: {e}");
+        }
+        let e = GateRule::parse("latch").expect_err("unknown");
+        assert!(e.contains("expected `blend` or `hysteresis:EPS`"), "{e}");
+        assert_eq!(
+            GateRule::Hysteresis { eps: 0.1 }.to_string(),
+            "hysteresis:0.1"
+        );
+        assert_eq!(
+            serde_json::to_value(GateRule::Hysteresis { eps: 0.1 }).expect("json"),
+            serde_json::json!({"rule": "hysteresis", "eps": 0.1})
+        );
     }
 
     #[test]

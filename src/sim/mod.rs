@@ -85,9 +85,14 @@ pub enum Sim {
     Vehicle(Vehicle),
 }
 
+/// The constraint margin delta of training when `[train]
+/// constraint_margin` does not set one: the reference implementation's 0.1.
+pub const DEFAULT_CONSTRAINT_MARGIN: f64 = 0.1;
+
 /// How the reward penalizes the constraint: during training from
-/// `h > -0.1` (the reference implementation's margin), in evaluation from
-/// `h > 0`.
+/// `h > -delta` (the simulator's constraint margin, by default the
+/// reference implementation's [`DEFAULT_CONSTRAINT_MARGIN`]), in evaluation
+/// from `h > 0`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     Train,
@@ -95,9 +100,11 @@ pub enum Mode {
 }
 
 impl Mode {
-    pub fn margin(self) -> f64 {
+    /// The value of h above which a step is penalized, for a simulator
+    /// whose training margin is `delta`.
+    pub fn threshold(self, delta: f64) -> f64 {
         match self {
-            Mode::Train => -0.1,
+            Mode::Train => -delta,
             Mode::Eval => 0.0,
         }
     }
@@ -105,13 +112,42 @@ impl Mode {
 
 impl Sim {
     /// Builds the simulator the spec's `[train] env` names.
+    /// Its training margin is the spec's `[train] constraint_margin`
+    /// (default [`DEFAULT_CONSTRAINT_MARGIN`]); a trainer sets its own run's
+    /// with [`Sim::set_constraint_margin`].
     pub fn from_problem(p: &Problem) -> Result<Sim, SimError> {
         let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
-        match train.env {
-            Some(TrainEnv::PointMass) => Ok(Sim::PointMass(PointMass::new(p)?)),
-            Some(TrainEnv::Vehicle3Dof) => Ok(Sim::Vehicle(Vehicle::new(p)?)),
-            None => Err(SimError::NoTrain),
+        let mut sim = match train.env {
+            Some(TrainEnv::PointMass) => Sim::PointMass(PointMass::new(p)?),
+            Some(TrainEnv::Vehicle3Dof) => Sim::Vehicle(Vehicle::new(p)?),
+            None => return Err(SimError::NoTrain),
+        };
+        if let Some(delta) = train.float("constraint_margin") {
+            sim.set_constraint_margin(delta)?;
         }
+        Ok(sim)
+    }
+
+    /// The margin delta of training: [`Mode::Train`] penalizes h > -delta.
+    pub fn constraint_margin(&self) -> f64 {
+        match self {
+            Sim::PointMass(s) => s.margin,
+            Sim::Vehicle(s) => s.margin,
+        }
+    }
+
+    /// Sets the margin delta of training (finite and >= 0).
+    pub fn set_constraint_margin(&mut self, delta: f64) -> Result<(), SimError> {
+        if !(delta.is_finite() && delta >= 0.0) {
+            return Err(SimError::Setup(format!(
+                "[train] constraint_margin must be a finite number >= 0, got {delta}"
+            )));
+        }
+        match self {
+            Sim::PointMass(s) => s.margin = delta,
+            Sim::Vehicle(s) => s.margin = delta,
+        }
+        Ok(())
     }
 
     pub fn name(&self) -> &'static str {

@@ -33,6 +33,8 @@ pub struct PointMass {
     /// The spec's `[dynamics]`, when the simulator follows it.
     follow: Option<crate::spec::Dynamics>,
     penalty: f64,
+    /// The margin delta of training: [`Mode::Train`] penalizes h > -delta.
+    pub(super) margin: f64,
     /// Bonus for reaching the goal (which ends the episode).
     goal_reward: f64,
     v0: Pt,
@@ -100,6 +102,7 @@ impl PointMass {
             steps,
             follow: dynamics.cloned(),
             penalty: train.float("penalty").unwrap_or(10.0),
+            margin: super::DEFAULT_CONSTRAINT_MARGIN,
             goal_reward: train.float("goal_reward").unwrap_or(10.0),
             v0,
             goal_center: p.goal.bbox().center(),
@@ -274,7 +277,7 @@ impl PointMass {
                     - TIME_COST
             }
         };
-        if h > mode.margin() {
+        if h > mode.threshold(self.margin) {
             reward -= self.penalty;
         }
         let in_goal = self.in_goal(p0, p1);

@@ -52,6 +52,9 @@ pub struct Vehicle {
     /// which of the vehicle's world axes is its control axis.
     envelope: Option<(Dynamics, usize)>,
     steps: u32,
+    /// The margin delta of training: [`Mode::Train`] penalizes h > -delta
+    /// (judged before the step).
+    pub(super) margin: f64,
 }
 
 impl Vehicle {
@@ -131,6 +134,7 @@ impl Vehicle {
             goal_box: p.goal.bbox(),
             envelope,
             steps,
+            margin: super::DEFAULT_CONSTRAINT_MARGIN,
         })
     }
 
@@ -289,7 +293,7 @@ impl Vehicle {
         s.x = dynamics(&s.x, delta, ax);
         s.t += 1;
         let h = self.constraint(s);
-        if h_before > mode.margin() {
+        if h_before > mode.threshold(self.margin) {
             reward -= PENALTY;
         }
         let r = self.reference(s, 0);

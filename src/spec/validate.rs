@@ -1167,7 +1167,7 @@ pub const TRAIN_INT_KEYS: [&str; 14] = [
     "stop_after_ok_evals",
     "episode_steps",
 ];
-pub const TRAIN_FLOAT_KEYS: [&str; 16] = [
+pub const TRAIN_FLOAT_KEYS: [&str; 17] = [
     "gamma",
     "tau",
     "lr",
@@ -1184,6 +1184,7 @@ pub const TRAIN_FLOAT_KEYS: [&str; 16] = [
     "dt",
     "car_distance_min",
     "car_distance_max",
+    "constraint_margin",
 ];
 
 pub(super) fn train(t: &Spanned<toml::Table>, probs: &mut Problems) -> Train {
