@@ -500,12 +500,21 @@ fn tampered_class_certificates_are_rejected() {
 }
 
 #[test]
-fn too_many_classes_is_inconclusive_with_the_count() {
+fn beyond_max_classes_the_prefix_search_gives_the_enumerations_verdict() {
+    // 8 classes, --max-classes 4: the classes are not enumerated; branch
+    // and bound over prefixes finds the same cheapest class from every start
     let (r, rep) = report("specs/slalom.toml", &["--max-classes", "4"]);
-    assert_eq!(r.code, 3);
-    assert_eq!(rep.verdict, "inconclusive");
+    let (r0, rep0) = report("specs/slalom.toml", &[]);
+    assert_eq!((r.code, r0.code), (0, 0));
+    assert_eq!(rep.verdict, "no-obstruction");
+    assert_eq!(rep.verdict, rep0.verdict);
+    let class = "cone-1: right (-y), cone-2: left (+y), cone-3: right (-y)";
+    for d in [&rep.reasons[0].detail, &rep0.reasons[0].detail] {
+        assert!(d.contains(class), "{d}");
+    }
     assert!(
-        rep.reasons[0].detail.contains("8 homotopy classes"),
+        rep.reasons[0].detail.contains("branch and bound over the prefixes")
+            && rep.reasons[0].detail.contains("3 chains (8 classes)"),
         "{}",
         rep.reasons[0].detail
     );

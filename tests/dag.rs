@@ -181,19 +181,25 @@ fn an_obstacle_between_time_steps_is_not_called_unobstructed() {
 }
 
 #[test]
-fn more_homotopy_classes_than_the_limit_is_inconclusive_with_the_count() {
+fn more_homotopy_classes_than_the_limit_are_searched_by_prefixes_with_the_count() {
+    // 8 classes over --max-classes 4: not enumerated but searched by
+    // prefixes, which finds what the enumeration finds (the cheapest class
+    // changes along X_init), and says why it searched
     let p = three_obstacles();
+    let full = verify(&p);
+    assert_eq!(full.report.verdict, Verdict::ContinuousSuboptimal);
     let opts = Options {
         max_classes: 4,
         ..Options::default()
     };
     let e = Expect {
-        verdict: Verdict::Inconclusive,
-        modes: None,
-        kind: ReasonKind::ClassesNotAnalyzed,
+        verdict: Verdict::ContinuousSuboptimal,
+        modes: Some(1),
+        kind: ReasonKind::ClassSwitch,
         detail: &[
             "8 homotopy classes (8 source-to-sink paths)",
             "--max-classes 4",
+            "branch and bound over the prefixes",
         ],
     };
     assert_decides(&p, &verify_with(&p, &opts), &e);

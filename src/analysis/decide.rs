@@ -707,7 +707,7 @@ fn optima_decision(
             Reason::new(
                 ReasonKind::NoObstruction,
                 format!(
-                    "class `{}` is the cheapest from every sampled start among the classes shown feasible there (branch and bound over the prefixes; {analyzed}; {undecided} pairs undecided): a continuous policy is not ruled out",
+                    "class `{}` is the cheapest from every sampled start among the classes shown feasible there (branch and bound over the prefixes, since {why}; {analyzed}; {undecided} pairs undecided): a continuous policy is not ruled out",
                     label(best[0].0)
                 ),
             ),
@@ -720,7 +720,7 @@ fn optima_decision(
             Reason::new(
                 ReasonKind::ClassSwitch,
                 format!(
-                    "the cheapest class changes along X_init (near {}): no continuous policy is optimal (Theorem 1; branch and bound over the prefixes with upper-bound costs from the inner programs; {analyzed})",
+                    "the cheapest class changes along X_init (near {}): no continuous policy is optimal (Theorem 1; branch and bound over the prefixes, since {why}, with upper-bound costs from the inner programs; {analyzed})",
                     changes.join(", ")
                 ),
             ),
