@@ -513,7 +513,9 @@ fn beyond_max_classes_the_prefix_search_gives_the_enumerations_verdict() {
         assert!(d.contains(class), "{d}");
     }
     assert!(
-        rep.reasons[0].detail.contains("branch and bound over the prefixes")
+        rep.reasons[0]
+            .detail
+            .contains("branch and bound over the prefixes")
             && rep.reasons[0].detail.contains("3 chains (8 classes)"),
         "{}",
         rep.reasons[0].detail
