@@ -183,11 +183,28 @@ pub fn search_and_optimize(
     let mut s = search(p, d, cl, pieces, slack, coarse, budget);
     if matches!(s.ended, Ended::Open(_)) {
         let cl = &s.classes;
-        s.optima = s
+        // in two halves in parallel, each start seeded with its neighbour's
+        // cheapest class (neighbours mostly share it)
+        let half = s.starts.len().div_ceil(2).max(1);
+        let runs: Vec<Vec<Optimum>> = s
             .starts
-            .par_iter()
-            .map(|&(p0, c0)| optimum(p, d, g, cl, p0, c0, slack, per_start))
+            .par_chunks(half)
+            .map(|chunk| {
+                let mut seed: Option<Vec<bool>> = None;
+                chunk
+                    .iter()
+                    .map(|&(p0, c0)| {
+                        let o =
+                            optimum_from(p, d, g, cl, p0, c0, slack, per_start, seed.as_deref());
+                        if let Some(b) = &o.best {
+                            seed = Some(b.0.clone());
+                        }
+                        o
+                    })
+                    .collect()
+            })
             .collect();
+        s.optima = runs.into_iter().flatten().collect();
         s.solves += s.optima.iter().map(|o| o.solves).sum::<usize>();
     }
     s
@@ -279,6 +296,24 @@ pub fn optimum(
     slack: f64,
     budget: usize,
 ) -> Optimum {
+    optimum_from(p, d, g, cl, p0, c0, slack, budget, None)
+}
+
+/// [`optimum`], trying the full class `seed` (sides in the kernel's chain
+/// order: a neighbouring start's cheapest) first, so that its cost prunes
+/// from the start.
+#[allow(clippy::too_many_arguments)]
+pub fn optimum_from(
+    p: &Problem,
+    d: &Dynamics,
+    g: &crate::grid::Grid,
+    cl: &Classes,
+    p0: f64,
+    c0: f64,
+    slack: f64,
+    budget: usize,
+    seed: Option<&[bool]>,
+) -> Optimum {
     use crate::kernel::walls::chain_order;
     let m = cl.chains.len();
     let order = chain_order(&cl.walls, &cl.chains);
@@ -296,6 +331,21 @@ pub fn optimum(
         best.as_ref().map_or(f64::INFINITY, |b| b.1.cost)
     };
     let above = |lb: f64, ub: f64| lb > ub + 1e-6 * ub.abs().max(1.0);
+    let inner = |prefix: &[bool]| {
+        let mut sides = vec![false; m];
+        for (i, &j) in order.iter().enumerate() {
+            sides[j] = prefix[i];
+        }
+        super::prepare(p, d, g, cl, blocked, &sides, p0).and_then(|pr| {
+            super::inner_prepared(p, d, cl, &pr, p0, c0).filter(|t| {
+                super::sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, &sides).is_ok()
+            })
+        })
+    };
+    if let Some(sd) = seed.filter(|sd| sd.len() == m) {
+        solves += 1;
+        best = inner(sd).map(|t| (sd.to_vec(), t));
+    }
     let Some(root) = lower_bound(p, d, cl, &by_k[0], &[], p0, c0, slack) else {
         return Optimum {
             p0,
@@ -319,17 +369,11 @@ pub fn optimum(
         let k = prefix.len();
         if k == m {
             // the full class: its inner program, in the chains' own order
-            let mut sides = vec![false; m];
-            for (i, &j) in order.iter().enumerate() {
-                sides[j] = prefix[i];
+            if best.as_ref().is_some_and(|b| b.0 == prefix) {
+                continue;
             }
             solves += 1;
-            let t = super::prepare(p, d, g, cl, blocked, &sides, p0).and_then(|pr| {
-                super::inner_prepared(p, d, cl, &pr, p0, c0).filter(|t| {
-                    super::sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, &sides).is_ok()
-                })
-            });
-            match t {
+            match inner(&prefix) {
                 Some(t) if t.cost < ub(&best) => best = Some((prefix, t)),
                 Some(_) => {}
                 None => open_bounds.push(lb),
