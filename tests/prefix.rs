@@ -270,3 +270,42 @@ proptest::proptest! {
         let _ = classes::steps(d);
     }
 }
+
+#[test]
+fn the_render_shows_the_pruned_search() {
+    // the forest: each cut prefix at the start that refuted it, named by
+    // the obstacle where it was cut; the slalom beyond --max-classes 4: the
+    // cheapest class from each start
+    let dir = tempfile::tempdir().expect("tmp");
+    let forest = dir.path().join("forest.svg");
+    let r = topocert(&[
+        "verify",
+        "specs/forest.toml",
+        "--render",
+        forest.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let svg = std::fs::read_to_string(&forest).expect("svg");
+    assert!(
+        svg.contains("pruned search: 3 prefixes cut (of 28 chains)"),
+        "caption"
+    );
+    assert_eq!(svg.matches("cut at tree-").count(), 3);
+    let slalom = dir.path().join("slalom.svg");
+    let r = topocert(&[
+        "verify",
+        "specs/slalom.toml",
+        "--max-classes",
+        "4",
+        "--render",
+        slalom.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let svg = std::fs::read_to_string(&slalom).expect("svg");
+    assert!(svg.contains("cheapest class from each start (branch and bound)"));
+    assert!(svg.contains("optimal class 1"));
+    assert!(
+        !svg.contains("optimal class 2"),
+        "one class is cheapest throughout"
+    );
+}

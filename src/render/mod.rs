@@ -111,7 +111,10 @@ pub fn render(p: &Problem, a: &Analysis, path: &Path) -> Result<(), RenderError>
     let h = p.bounds.hi[1] - p.bounds.lo[1];
     let pw = 1100u32;
     let mut ph = ((pw as f64 - 120.0) * h / w + 140.0).clamp(320.0, 1400.0) as u32;
-    if matches!(a.classes, Some(ClassOutcome::Done(_))) {
+    if matches!(
+        a.classes,
+        Some(ClassOutcome::Done(_) | ClassOutcome::Searched(..))
+    ) {
         ph += 360;
     }
     match ext.as_str() {
@@ -212,7 +215,170 @@ fn draw<DB: DrawingBackend>(
         draw_map(p, a, &top, Some((cl, d)))?;
         return draw_costs(p, cl, d, &bottom);
     }
+    if let (Some(ClassOutcome::Searched(s, _)), Some(d)) = (&a.classes, &p.dynamics) {
+        let (_, h) = root.dim_in_pixel();
+        let (top, bottom) = root.split_vertically(h.saturating_sub(360).max(200));
+        draw_map(p, a, &top, None)?;
+        return draw_search(p, s, d, &bottom);
+    }
     draw_map(p, a, root, None)
+}
+
+/// The pruned search beyond `--max-classes`: each closed prefix at its
+/// start (its depth k: how many obstacles' sides it fixes), labelled with
+/// the obstacle where it was cut (its last chain's) and the side; and the
+/// cheapest class from each start with its cost, where the search ran it.
+fn draw_search<DB: DrawingBackend>(
+    p: &Problem,
+    s: &classes::prefix::PrefixSearch,
+    d: &Dynamics,
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), RenderError> {
+    let cl = &s.classes;
+    let order = crate::kernel::walls::chain_order(&cl.walls, &cl.chains);
+    let ctrl = &p.axes[1 - d.progress_axis];
+    let (x0, x1) = s
+        .starts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+            (a.min(q.1), b.max(q.1))
+        });
+    let (x0, x1) = if x0 < x1 {
+        (x0, x1)
+    } else {
+        (x0 - 1.0, x0 + 1.0)
+    };
+    let pad = 0.08 * (x1 - x0);
+    let panels: Vec<DrawingArea<DB, plotters::coord::Shift>> = if s.optima.is_empty() {
+        vec![area.clone()]
+    } else if s.closed.is_empty() {
+        vec![area.clone()]
+    } else {
+        let (w, _) = area.dim_in_pixel();
+        let (l, r) = area.split_horizontally(w / 2);
+        vec![l, r]
+    };
+    let mut next = 0;
+    if !s.closed.is_empty() {
+        let kmax = s.closed.iter().map(|c| c.sides.len()).max().unwrap_or(0) as f64;
+        let mut chart = ChartBuilder::on(&panels[next])
+            .caption(
+                format!(
+                    "pruned search: {} prefixes cut (of {} chains), each where its LP failed",
+                    s.closed.len(),
+                    cl.chains.len()
+                ),
+                ("sans-serif", 16),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(48)
+            .build_cartesian_2d((x0 - pad)..(x1 + pad), -0.5..(kmax + 1.0))
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("start {ctrl}0 refuting the prefix"))
+            .y_desc("obstacles fixed (k)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(draw_err)?;
+        for (i, c) in s.closed.iter().enumerate() {
+            let k = c.sides.len();
+            let col = PALETTE[i % PALETTE.len()];
+            let cut = match (k.checked_sub(1), c.sides.last()) {
+                (Some(last), Some(&up)) => format!(
+                    "{}: {}",
+                    cl.chain_obstacle[order[last]],
+                    classes::side_word(p, d, up)
+                ),
+                _ => "every class".to_string(),
+            };
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (c.c0, k as f64),
+                    7,
+                    col.stroke_width(3),
+                )))
+                .map_err(draw_err)?;
+            // labels of starts in the right half end at their cross
+            let at = if c.c0 > 0.5 * (x0 + x1) {
+                c.c0 - 0.45 * (x1 - x0)
+            } else {
+                c.c0
+            };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("cut at {cut}"),
+                    (at, k as f64 + 0.25),
+                    ("sans-serif", 12).into_font().color(&col),
+                )))
+                .map_err(draw_err)?;
+        }
+        next += 1;
+    }
+    if !s.optima.is_empty() {
+        let best: Vec<(&Vec<bool>, f64, f64)> = s
+            .optima
+            .iter()
+            .filter_map(|o| o.best.as_ref().map(|b| (&b.0, o.c0, b.1.cost)))
+            .collect();
+        let mut classes_seen: Vec<&Vec<bool>> = Vec::new();
+        for b in &best {
+            if !classes_seen.contains(&b.0) {
+                classes_seen.push(b.0);
+            }
+        }
+        let (y0, y1) = best
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                (a.min(q.2), b.max(q.2))
+            });
+        let (y0, y1) = if y0 < y1 {
+            (y0, y1)
+        } else if y0.is_finite() {
+            (y0 - 1.0, y0 + 1.0)
+        } else {
+            (0.0, 1.0)
+        };
+        let mut chart = ChartBuilder::on(&panels[next.min(panels.len() - 1)])
+            .caption(
+                "cheapest class from each start (branch and bound)",
+                ("sans-serif", 16),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d((x0 - pad)..(x1 + pad), y0..(y1 + 0.1 * (y1 - y0)))
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("start {ctrl}0"))
+            .y_desc("cost J")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(draw_err)?;
+        for (i, c) in classes_seen.iter().enumerate() {
+            let col = PALETTE[i % PALETTE.len()];
+            let pts: Vec<(f64, f64)> = best
+                .iter()
+                .filter(|b| b.0 == *c)
+                .map(|b| (b.1, b.2))
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|&q| Circle::new(q, 4, col.filled())))
+                .map_err(draw_err)?
+                .label(format!("optimal class {}", i + 1))
+                .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
 }
 
 /// Each class's optimal cost against the start coordinate (feasible starts).
