@@ -249,15 +249,14 @@ fn draw_search<DB: DrawingBackend>(
         (x0 - 1.0, x0 + 1.0)
     };
     let pad = 0.08 * (x1 - x0);
-    let panels: Vec<DrawingArea<DB, plotters::coord::Shift>> = if s.optima.is_empty() {
-        vec![area.clone()]
-    } else if s.closed.is_empty() {
-        vec![area.clone()]
-    } else {
-        let (w, _) = area.dim_in_pixel();
-        let (l, r) = area.split_horizontally(w / 2);
-        vec![l, r]
-    };
+    let panels: Vec<DrawingArea<DB, plotters::coord::Shift>> =
+        if s.optima.is_empty() || s.closed.is_empty() {
+            vec![area.clone()]
+        } else {
+            let (w, _) = area.dim_in_pixel();
+            let (l, r) = area.split_horizontally(w / 2);
+            vec![l, r]
+        };
     let mut next = 0;
     if !s.closed.is_empty() {
         let kmax = s.closed.iter().map(|c| c.sides.len()).max().unwrap_or(0) as f64;
