@@ -252,7 +252,7 @@ proptest::proptest! {
         // same inner program per class; ties may name either class)
         let g = topocert::grid::rasterize(&p);
         for x in cl.samples.iter().filter(|x| coarse.contains(&(x.p0, x.c0))) {
-            let o = prefix::optimum(&p, d, &g, &cl.classes, x.p0, x.c0, 0.0, 1_000_000);
+            let o = prefix::optimum(&p, d, &g, &cl.classes, x.p0, x.c0, 0.0, 1_000_000, None);
             proptest::prop_assert!(o.certain);
             let want = x.optimal().and_then(|i| match &x.status[i] {
                 Status::Feasible(t) => Some(t.cost),

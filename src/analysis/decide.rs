@@ -117,18 +117,7 @@ impl<'a> Ctx<'a> {
     }
 
     fn walls_claim(&self) -> Claim {
-        let cl = &self.a.classes;
-        Claim::Walls {
-            id: "walls".into(),
-            member: None,
-            p0: cl.p0,
-            walls: cl
-                .walls
-                .iter()
-                .map(|w| [w.step as f64, w.p, w.lo, w.hi])
-                .collect(),
-            chains: cl.chains.clone(),
-        }
+        walls_claim(&self.a.classes)
     }
 
     /// The Farkas ray that class `i` is infeasible from start `s`, if it is.
@@ -483,17 +472,7 @@ pub fn decide_prefixes(
     let ctrl = &p.axes[1 - d.progress_axis];
     match &s.ended {
         Ended::AllClosed => {
-            let mut claims = vec![Claim::Walls {
-                id: "walls".into(),
-                member: None,
-                p0: cl.p0,
-                walls: cl
-                    .walls
-                    .iter()
-                    .map(|w| [w.step as f64, w.p, w.lo, w.hi])
-                    .collect(),
-                chains: cl.chains.clone(),
-            }];
+            let mut claims = vec![walls_claim(cl)];
             claims.extend(
                 s.closed
                     .iter()
@@ -661,17 +640,7 @@ fn optima_decision(
         .filter_map(|o| o.best.as_ref().map(|(c, t)| (c, t, o.p0, o.c0)))
         .collect();
     // one feasible trajectory per optimal class: its cheapest start
-    let mut claims = vec![Claim::Walls {
-        id: "walls".into(),
-        member: None,
-        p0: cl.p0,
-        walls: cl
-            .walls
-            .iter()
-            .map(|w| [w.step as f64, w.p, w.lo, w.hi])
-            .collect(),
-        chains: cl.chains.clone(),
-    }];
+    let mut claims = vec![walls_claim(cl)];
     let mut seen: Vec<&Vec<bool>> = Vec::new();
     for (i, &(c, _, _, _)) in best.iter().enumerate() {
         if seen.contains(&c) {
@@ -734,4 +703,19 @@ fn optima_decision(
         .map(|w| classes::pt(d, 0.5 * (w[0].2 + w[1].2), 0.5 * (w[0].3 + w[1].3)))
         .collect();
     dec
+}
+
+/// The `walls` claim of a class structure: its walls and chains.
+fn walls_claim(cl: &classes::Classes) -> Claim {
+    Claim::Walls {
+        id: "walls".into(),
+        member: None,
+        p0: cl.p0,
+        walls: cl
+            .walls
+            .iter()
+            .map(|w| [w.step as f64, w.p, w.lo, w.hi])
+            .collect(),
+        chains: cl.chains.clone(),
+    }
 }

@@ -604,16 +604,7 @@ pub(crate) fn inner_prepared(
     let gm = 2.0 * p.tolerance();
     r.le(vec![(ci(n), 1.0)], ghi - gm);
     r.le(vec![(ci(n), -1.0)], -(glo + gm));
-    let w = &d.cost;
-    let mut pd = vec![0.0; 3 * n + 2];
-    let mut q = vec![0.0; 3 * n + 2];
-    for k in 0..n {
-        pd[ci(k)] = 2.0 * dt * w.track;
-        q[ci(k)] = -2.0 * dt * w.track * d.reference;
-        pd[vi(k)] = 2.0 * dt * w.speed;
-        q[vi(k)] = -2.0 * dt * w.speed * d.speed_reference;
-        pd[ai(k)] = 2.0 * dt * w.effort;
-    }
+    let (pd, q, _) = cost_terms(d, n);
     let Outcome::Solved(x) = lp::solve(&r, &pd, &q) else {
         return None;
     };
@@ -625,6 +616,31 @@ pub(crate) fn inner_prepared(
         cost: cost_of(d, &c, &v, &accel),
         accel,
     })
+}
+
+/// The inner programs' cost over (c_0..c_n, v_0..v_n, a_0..a_{n-1}) as
+/// 1/2 x^T diag(pd) x + q^T x + constant, which equals
+/// [`cost_of`]: dt sum_k (track (c_k - ref)^2 + speed (v_k - vref)^2 +
+/// effort a_k^2).
+pub(crate) fn cost_terms(d: &Dynamics, n: usize) -> (Vec<f64>, Vec<f64>, f64) {
+    let (ci, vi, ai) = (
+        |k: usize| k,
+        |k: usize| n + 1 + k,
+        |k: usize| 2 * (n + 1) + k,
+    );
+    let (w, dt) = (&d.cost, d.dt);
+    let mut pd = vec![0.0; 3 * n + 2];
+    let mut q = vec![0.0; 3 * n + 2];
+    let mut constant = 0.0;
+    for k in 0..n {
+        pd[ci(k)] = 2.0 * dt * w.track;
+        q[ci(k)] = -2.0 * dt * w.track * d.reference;
+        pd[vi(k)] = 2.0 * dt * w.speed;
+        q[vi(k)] = -2.0 * dt * w.speed * d.speed_reference;
+        pd[ai(k)] = 2.0 * dt * w.effort;
+        constant += dt * (w.track * d.reference.powi(2) + w.speed * d.speed_reference.powi(2));
+    }
+    (pd, q, constant)
 }
 
 /// What is known about one (start, class).

@@ -194,8 +194,7 @@ pub fn search_and_optimize(
                 chunk
                     .iter()
                     .map(|&(p0, c0)| {
-                        let o =
-                            optimum_from(p, d, g, cl, p0, c0, slack, per_start, seed.as_deref());
+                        let o = optimum(p, d, g, cl, p0, c0, slack, per_start, seed.as_deref());
                         if let Some(b) = &o.best {
                             seed = Some(b.0.clone());
                         }
@@ -247,28 +246,13 @@ fn lower_bound(
 ) -> Option<f64> {
     let (mut rows, _) = outer_rows(p, d, p0, &cl.walls, chains, prefix, c0, slack);
     let n = super::steps(d);
-    let (ci, vi, ai) = (
-        |k: usize| k,
-        |k: usize| n + 1 + k,
-        |k: usize| 2 * (n + 1) + k,
-    );
+    let (vi, ai) = (|k: usize| n + 1 + k, |k: usize| 2 * (n + 1) + k);
     rows.n = 3 * n + 2;
     for k in 0..n {
         rows.eq(vec![(ai(k), d.dt), (vi(k + 1), -1.0), (vi(k), 1.0)], 0.0);
     }
-    let w = &d.cost;
-    let (dt, nv) = (d.dt, 3 * n + 2);
-    let (mut pd, mut q) = (vec![0.0; nv], vec![0.0; nv]);
-    let mut constant = 0.0;
-    for k in 0..n {
-        pd[ci(k)] = 2.0 * dt * w.track;
-        q[ci(k)] = -2.0 * dt * w.track * d.reference;
-        pd[vi(k)] = 2.0 * dt * w.speed;
-        q[vi(k)] = -2.0 * dt * w.speed * d.speed_reference;
-        pd[ai(k)] = 2.0 * dt * w.effort;
-        constant +=
-            dt * (w.track * d.reference * d.reference + w.speed * d.speed_reference.powi(2));
-    }
+    let nv = 3 * n + 2;
+    let (pd, q, constant) = super::cost_terms(d, n);
     match lp::solve(&rows, &pd, &q) {
         lp::Outcome::Solved(x) => {
             let obj: f64 = (0..nv)
@@ -284,26 +268,12 @@ fn lower_bound(
 /// The cheapest class from (p0, c0) by branch and bound over the prefixes
 /// in the kernel's chain order: a prefix is dropped when its outer LP is
 /// infeasible or its lower bound exceeds the best full class found; the
-/// child of the smaller bound is explored first. At most `budget` programs.
+/// child of the smaller bound is explored first. The full class `seed`
+/// (sides in the kernel's chain order: a neighbouring start's cheapest) is
+/// tried first, so that its cost prunes from the start. At most `budget`
+/// programs.
 #[allow(clippy::too_many_arguments)]
 pub fn optimum(
-    p: &Problem,
-    d: &Dynamics,
-    g: &crate::grid::Grid,
-    cl: &Classes,
-    p0: f64,
-    c0: f64,
-    slack: f64,
-    budget: usize,
-) -> Optimum {
-    optimum_from(p, d, g, cl, p0, c0, slack, budget, None)
-}
-
-/// [`optimum`], trying the full class `seed` (sides in the kernel's chain
-/// order: a neighbouring start's cheapest) first, so that its cost prunes
-/// from the start.
-#[allow(clippy::too_many_arguments)]
-pub fn optimum_from(
     p: &Problem,
     d: &Dynamics,
     g: &crate::grid::Grid,

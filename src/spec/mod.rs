@@ -238,16 +238,8 @@ impl Problem {
     /// A located error about X_init (`init`) or X_goal (`goal`), pointing at
     /// its table in the spec, as validation's errors do.
     pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
-        let mut probs = error::Problems::new(&self.source.path, &self.source.text);
-        for (set, message) in problems {
-            let span = if *set == "goal" {
-                self.source.goal_span.clone()
-            } else {
-                self.source.init_span.clone()
-            };
-            probs.add(span, set, message.clone());
-        }
-        probs.into_error(&self.source.path)
+        let s = &self.source;
+        set_error_in(&s.path, &s.text, [&s.init_span, &s.goal_span], problems)
     }
 
     /// Length scale used for geometric tolerances.
@@ -261,6 +253,22 @@ impl Problem {
     pub fn tolerance(&self) -> f64 {
         tolerance_for(&self.bounds)
     }
+}
+
+/// Problems of X_init / X_goal (`"init"` or `"goal"` with a message) as a
+/// located spec error at each set's table, for both kinds of spec.
+pub(crate) fn set_error_in(
+    path: &Path,
+    text: &str,
+    [init, goal]: [&Range<usize>; 2],
+    problems: &[(&str, String)],
+) -> SpecError {
+    let mut probs = error::Problems::new(path, text);
+    for (set, message) in problems {
+        let span = if *set == "goal" { goal } else { init };
+        probs.add(span.clone(), set, message.clone());
+    }
+    probs.into_error(path)
 }
 
 /// How far from the origin, in widths of the plane box (its larger

@@ -219,16 +219,8 @@ impl Problem3 {
     /// X_init / X_goal not inside X_cstr as a located spec error: each
     /// message at its set's table, as the plane's [`super::Problem::set_error`].
     pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
-        let mut probs = Problems::new(&self.source.path, &self.source.text);
-        for (set, message) in problems {
-            let span = if *set == "goal" {
-                self.source.goal_span.clone()
-            } else {
-                self.source.init_span.clone()
-            };
-            probs.add(span, set, message.clone());
-        }
-        probs.into_error(&self.source.path)
+        let s = &self.source;
+        super::set_error_in(&s.path, &s.text, [&s.init_span, &s.goal_span], problems)
     }
 
     /// The closed third-axis interval a set spans.
