@@ -21,3 +21,4 @@ pub mod rl;
 pub mod sim;
 pub mod spec;
 pub mod topology;
+pub mod verdict;

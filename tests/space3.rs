@@ -847,8 +847,9 @@ proptest! {
             walker_text([cx, cy], [0.0, 0.0], None, [0.0, 0.0])
                 .replace("radius = 0.3\n", &format!("radius = 0.3\nexists = [{e0}, {e1}]\n"))
         };
-        let g1 = rasterize3(&load3_text(&spec(a, b)).expect("spec")).betti();
-        let g2 = rasterize3(&load3_text(&spec(10.0 - b, 10.0 - a)).expect("spec")).betti();
+        let betti = topocert::topology::cubical3::grid_betti;
+        let g1 = betti(&rasterize3(&load3_text(&spec(a, b)).expect("spec")));
+        let g2 = betti(&rasterize3(&load3_text(&spec(10.0 - b, 10.0 - a)).expect("spec")));
         prop_assert_eq!(g1, g2);
     }
 }

@@ -5,7 +5,7 @@ use crate::spec::Problem;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-pub use crate::certificate::{Method, ReasonKind, Verdict};
+pub use crate::verdict::{Method, ReasonKind, Verdict};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reason {

@@ -274,7 +274,7 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
     let g = rasterize3(p);
     timings.insert("rasterize".to_string(), ms(t));
     let t = Instant::now();
-    let betti = g.betti();
+    let betti = crate::topology::cubical3::grid_betti(&g);
     let counts = g.counts();
     timings.insert("topology".to_string(), ms(t));
     report.topology = Topology3 {

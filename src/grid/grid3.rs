@@ -3,12 +3,12 @@
 //! (`kernel::space3`): a moving obstacle over the cell's time interval, a
 //! rotating footprint over its heading interval. The cells tile the box
 //! exactly (edges are the extent over the count), so a periodic heading
-//! axis closes up; its Betti numbers come from `topology::cubical3`.
+//! axis closes up; its Betti numbers come from `topology::cubical3::grid_betti`
+//! (grid never calls topology).
 
 use super::{Cstr, cells_along};
 use crate::kernel::space3::{Box3, box_is_free, box_violation};
 use crate::spec::{Problem3, Third};
-use crate::topology::cubical3::{Betti3, Bitmap3, betti3};
 use rayon::prelude::*;
 
 /// A three-valued grid over a three-axis box, x fastest.
@@ -53,20 +53,11 @@ impl Grid3 {
         c
     }
 
-    /// b0, b1, b2 of the union of the closed non-`Blocked` cells: the outer
-    /// approximation of X_cstr, as in the plane.
-    pub fn betti(&self) -> Betti3 {
-        let bits = self.cells.iter().map(|c| *c != Cstr::Blocked).collect();
-        match Bitmap3::new(self.n, [false, false, self.periodic], bits) {
-            Ok(m) => betti3(&m),
-            // the budget and the period's cell count keep this unreachable;
-            // report an empty set rather than panic
-            Err(_) => Betti3 {
-                b0: 0,
-                b1: 0,
-                b2: 0,
-            },
-        }
+    /// Per cell (x fastest): is it not `Blocked`? The closed non-`Blocked`
+    /// cells are the outer approximation of X_cstr, whose Betti numbers
+    /// `topology::cubical3::grid_betti` computes.
+    pub fn outer_bits(&self) -> Vec<bool> {
+        self.cells.iter().map(|c| *c != Cstr::Blocked).collect()
     }
 }
 

@@ -209,10 +209,10 @@ impl Problem3 {
         (self.third == Third::Heading).then(|| self.hi[2] - self.lo[2])
     }
 
-    pub fn set(&self, which: crate::certificate::Set) -> &Set3 {
+    pub fn set(&self, which: crate::verdict::Set) -> &Set3 {
         match which {
-            crate::certificate::Set::Init => &self.init,
-            crate::certificate::Set::Goal => &self.goal,
+            crate::verdict::Set::Init => &self.init,
+            crate::verdict::Set::Goal => &self.goal,
         }
     }
 

@@ -368,3 +368,19 @@ fn euler(map: &Bitmap3) -> i64 {
 fn spread(c: usize) -> usize {
     (c & 1) | (c & 2) << 1 | (c & 4) << 2 | (c & 8) << 3
 }
+
+/// b0, b1, b2 of the union of a 3-D grid's closed non-`Blocked` cells: the
+/// outer approximation of X_cstr, as in the plane (the periodic third axis
+/// wraps).
+pub fn grid_betti(g: &crate::grid::grid3::Grid3) -> Betti3 {
+    match Bitmap3::new(g.n, [false, false, g.periodic], g.outer_bits()) {
+        Ok(m) => betti3(&m),
+        // the budget and the period's cell count keep this unreachable;
+        // report an empty set rather than panic
+        Err(_) => Betti3 {
+            b0: 0,
+            b1: 0,
+            b2: 0,
+        },
+    }
+}

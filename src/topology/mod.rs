@@ -46,7 +46,7 @@ pub fn betti(g: &Grid, free: &Labels) -> Betti {
     }
 }
 
-pub use crate::certificate::Set;
+use crate::verdict::Set;
 
 /// The membership of cell (i, j) in the set.
 fn member(which: Set, g: &Grid, i: usize, j: usize) -> Member {
