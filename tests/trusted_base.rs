@@ -174,23 +174,15 @@ fn check_depends_only_on_spec_geometry_and_the_kernel() {
     files.extend(sources(&root.join("kernel")));
     let mut uses = 0;
     for (path, text) in &files {
+        for (line, module) in crate_uses(text) {
+            uses += 1;
+            assert!(
+                ALLOWED.contains(&module.as_str()),
+                "{path}:{line}: the trusted base uses crate::{module}"
+            );
+        }
         for (n, line) in text.lines().enumerate() {
             let code = line.split("//").next().unwrap_or("");
-            for (at, _) in code.match_indices("crate::") {
-                if at > 0 && code[..at].ends_with('$') {
-                    continue;
-                }
-                let module: String = code[at + 7..]
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect();
-                uses += 1;
-                assert!(
-                    ALLOWED.contains(&module.as_str()),
-                    "{path}:{}: the trusted base uses crate::{module}: {line}",
-                    n + 1
-                );
-            }
             for c in FORBIDDEN_CRATES {
                 assert!(
                     !code.contains(&format!("{c}::")),

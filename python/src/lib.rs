@@ -88,12 +88,7 @@ fn spec_error(path: &Path, e: &SpecError) -> String {
 /// Where X_init or X_goal leaves X_cstr, as the located problems of
 /// `topocert verify` (an `invalid-spec` verdict).
 fn invalid_spec(p: &Problem, a: &analysis::Analysis) -> String {
-    let located: Vec<(&str, String)> = a
-        .outside
-        .iter()
-        .map(|(set, why)| (set.as_str(), why.clone()))
-        .collect();
-    spec_error(&p.source.path, &p.set_error(&located))
+    spec_error(&p.source.path, &p.set_error(&a.outside))
 }
 
 /// A spec's summary, or `(False, error)`.
@@ -206,12 +201,7 @@ fn verify(
 fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> {
     let mut a = analysis::space3::verify3(p);
     if a.report.verdict == Verdict::InvalidSpec {
-        let located: Vec<(&str, String)> = a
-            .outside
-            .iter()
-            .map(|(set, why)| (set.as_str(), format!("X_{set} is not inside X_cstr: {why}")))
-            .collect();
-        return Ok((false, spec_error(&p.source.path, &p.set_error(&located))));
+        return Ok((false, spec_error(&p.source.path, &p.set_error(&a.outside))));
     }
     if let Some(path) = cert {
         a.certificate.spec.path = certificate::spec_path_for(&p.source.path, path);

@@ -186,7 +186,8 @@ pub struct Analysis3 {
     pub report: Report3,
     pub certificate: Certificate3,
     pub grid: Option<Grid3>,
-    /// With `invalid-spec`: the sets not inside X_cstr, and why.
+    /// With `invalid-spec`: the sets not inside X_cstr, and why ("X_init is
+    /// not inside X_cstr: ...", as the plane's `Analysis::outside`).
     pub outside: Vec<(Set, String)>,
 }
 
@@ -245,16 +246,13 @@ pub fn verify3(p: &Problem3) -> Analysis3 {
             })
             .collect();
         if !overlap.is_empty() {
+            let said = |s: &Set, why: &String| format!("X_{s} is not inside X_cstr: {why}");
             report.verdict = Verdict::InvalidSpec;
             report.reasons = overlap
                 .iter()
-                .map(|(s, why)| {
-                    Reason::new(
-                        ReasonKind::Overlap,
-                        format!("X_{s} is not inside X_cstr: {why}"),
-                    )
-                })
+                .map(|(s, why)| Reason::new(ReasonKind::Overlap, said(s, why)))
                 .collect();
+            let outside = outside.iter().map(|(s, why)| (*s, said(s, why))).collect();
             return finish(p, report, vec![], None, outside, timings, all);
         }
         let (set, why) = &outside[0];

@@ -376,12 +376,7 @@ fn verify_plane(
     };
     let mut analysis = analysis::verify_with(problem, &opts);
     if analysis.report.verdict == Verdict::InvalidSpec {
-        let located: Vec<(&str, String)> = analysis
-            .outside
-            .iter()
-            .map(|(set, why)| (set.as_str(), why.clone()))
-            .collect();
-        let diag = problem.set_error(&located);
+        let diag = problem.set_error(&analysis.outside);
         return (
             Doc::Plane(Box::new(analysis.report)),
             Some(diag),
@@ -414,12 +409,7 @@ fn verify_space(
     }
     let mut analysis = analysis::space3::verify3(p);
     if analysis.report.verdict == Verdict::InvalidSpec {
-        let located: Vec<(&str, String)> = analysis
-            .outside
-            .iter()
-            .map(|(set, why)| (set.as_str(), format!("X_{set} is not inside X_cstr: {why}")))
-            .collect();
-        let diag = p.set_error(&located);
+        let diag = p.set_error(&analysis.outside);
         return (
             Doc::Space(Box::new(analysis.report)),
             Some(diag),

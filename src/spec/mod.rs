@@ -237,7 +237,7 @@ pub fn load_bytes_any(
 impl Problem {
     /// A located error about X_init (`init`) or X_goal (`goal`), pointing at
     /// its table in the spec, as validation's errors do.
-    pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
+    pub fn set_error(&self, problems: &[(crate::verdict::Set, String)]) -> SpecError {
         let s = &self.source;
         set_error_in(&s.path, &s.text, [&s.init_span, &s.goal_span], problems)
     }
@@ -255,18 +255,21 @@ impl Problem {
     }
 }
 
-/// Problems of X_init / X_goal (`"init"` or `"goal"` with a message) as a
-/// located spec error at each set's table, for both kinds of spec.
+/// Problems of X_init / X_goal (a set with a message) as a located spec
+/// error at each set's table, for both kinds of spec.
 pub(crate) fn set_error_in(
     path: &Path,
     text: &str,
     [init, goal]: [&Range<usize>; 2],
-    problems: &[(&str, String)],
+    problems: &[(crate::verdict::Set, String)],
 ) -> SpecError {
     let mut probs = error::Problems::new(path, text);
     for (set, message) in problems {
-        let span = if *set == "goal" { goal } else { init };
-        probs.add(span.clone(), set, message.clone());
+        let span = match set {
+            crate::verdict::Set::Init => init,
+            crate::verdict::Set::Goal => goal,
+        };
+        probs.add(span.clone(), set.as_str(), message.clone());
     }
     probs.into_error(path)
 }

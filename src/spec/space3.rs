@@ -218,7 +218,7 @@ impl Problem3 {
 
     /// X_init / X_goal not inside X_cstr as a located spec error: each
     /// message at its set's table, as the plane's [`super::Problem::set_error`].
-    pub fn set_error(&self, problems: &[(&str, String)]) -> SpecError {
+    pub fn set_error(&self, problems: &[(crate::verdict::Set, String)]) -> SpecError {
         let s = &self.source;
         super::set_error_in(&s.path, &s.text, [&s.init_span, &s.goal_span], problems)
     }
