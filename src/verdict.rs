@@ -184,3 +184,44 @@ pub struct SpecRef {
     pub sha256: String,
     pub map_sha256: Option<String>,
 }
+
+/// The verdict of a policy certificate (`prove`): X_init wholly proven, or
+/// the proven part only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyVerdict {
+    Proved,
+    Partial,
+}
+
+impl PolicyVerdict {
+    pub const ALL: [PolicyVerdict; 2] = [PolicyVerdict::Proved, PolicyVerdict::Partial];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PolicyVerdict::Proved => "proved",
+            PolicyVerdict::Partial => "partial",
+        }
+    }
+    pub fn parse(s: &str) -> Option<PolicyVerdict> {
+        PolicyVerdict::ALL.into_iter().find(|v| v.as_str() == s)
+    }
+}
+
+/// A file a certificate names by path (relative to its folder) and sha256.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRef {
+    pub path: String,
+    pub sha256: String,
+}
+
+/// The policy a policy certificate speaks about: its tensors, the run file
+/// that gives its architecture, and the gate rule the proof assumed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyRef {
+    pub tensors: FileRef,
+    pub run: FileRef,
+    /// `single` (one component) or `argmax`.
+    pub gate: String,
+}

@@ -1,22 +1,25 @@
 //! The checker's trusted base: `certificate/` (wire format and check) and
-//! `kernel/` may use only the spec, exact geometry, bounded file reading and
+//! `kernel/` (with the policy bound, `kernel/policy/`) may use only the
+//! spec, exact geometry, bounded file reading, the floating-point mode and
 //! the kernel itself, never the grid, the topology, the class analysis, a
-//! solver or the trainer (ARCHITECTURE.md, "The trusted base").
+//! solver, the simulator or the trainer (ARCHITECTURE.md, "The trusted
+//! base").
 
 use std::path::Path;
 
-const ALLOWED: [&str; 6] = [
+const ALLOWED: [&str; 7] = [
     "spec",
     "geometry",
     "kernel",
     "files",
     "certificate",
     "verdict",
+    "fpu",
 ];
 /// What spec/ may use: it sits under everything but geometry, the
 /// vocabulary and bounded file reading.
 const SPEC_ALLOWED: [&str; 4] = ["spec", "geometry", "files", "verdict"];
-const FORBIDDEN_CRATES: [&str; 2] = ["clarabel", "candle_core"];
+const FORBIDDEN_CRATES: [&str; 3] = ["clarabel", "candle_core", "tract_onnx"];
 
 fn sources(dir: &Path) -> Vec<(String, String)> {
     let mut v = Vec::new();
@@ -172,6 +175,12 @@ fn check_depends_only_on_spec_geometry_and_the_kernel() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = sources(&root.join("certificate"));
     files.extend(sources(&root.join("kernel")));
+    files.extend(sources(&root.join("kernel/policy")));
+    files.extend(
+        sources(&root)
+            .into_iter()
+            .filter(|(p, _)| p.ends_with("fpu.rs")),
+    );
     let mut uses = 0;
     for (path, text) in &files {
         for (line, module) in crate_uses(text) {

@@ -246,6 +246,49 @@ fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
     })
 }
 
+/// `topocert prove --json -`: the proof document of a run's policy on a
+/// spec file, and with `cert` its certificate written there. A spec or
+/// policy that cannot be read or that `prove` does not bound raises
+/// `ValueError` (`OSError` for a certificate that cannot be written).
+#[pyfunction]
+#[pyo3(signature = (path, policy, max_depth=18, time_limit=None, cert=None))]
+fn prove(
+    py: Python<'_>,
+    path: PathBuf,
+    policy: PathBuf,
+    max_depth: u32,
+    time_limit: Option<f64>,
+    cert: Option<PathBuf>,
+) -> PyResult<String> {
+    use topocert::prove::{self, Options, RunPolicy};
+    if !(4..=prove::MAX_DEPTH).contains(&max_depth) {
+        return Err(PyValueError::new_err(format!(
+            "max_depth {max_depth} is outside 4..={}",
+            prove::MAX_DEPTH
+        )));
+    }
+    if time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+        return Err(PyValueError::new_err(
+            "time_limit must be a positive number of seconds",
+        ));
+    }
+    py.detach(|| {
+        let p = spec::load(&path, &LoadOptions::default())
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let pol = RunPolicy::read(&policy).map_err(PyValueError::new_err)?;
+        let opts = Options {
+            max_depth,
+            time_limit,
+            ..Options::default()
+        };
+        let proof = prove::prove_run(&p, &pol, &opts, &|_, _| {}).map_err(PyValueError::new_err)?;
+        if let Some(c) = &cert {
+            prove::write_certificate(&p, &path, &proof, &pol, c).map_err(PyOSError::new_err)?;
+        }
+        serde_json::to_string(&proof).map_err(|e| PyValueError::new_err(e.to_string()))
+    })
+}
+
 /// The scene of a spec and a trajectory as an `h` x `w` x 3 uint8 array.
 #[pyfunction]
 #[pyo3(signature = (path, text, trail, w=480, h=360))]
@@ -289,6 +332,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_spec, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(prove, m)?)?;
     m.add_class::<env::VecSim>()?;
     m.add_function(wrap_pyfunction!(scene_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_specs, m)?)?;

@@ -25,6 +25,7 @@ __all__ = [
     "check",
     "load_spec",
     "falsify",
+    "prove",
     "make_env",
     "make_vec_env",
     "shipped_specs",
@@ -138,6 +139,28 @@ def falsify(spec: Spec, policy, *, starts: int = 1001, tol: float = 1e-9, modes:
     ``__cause__`` is the policy's exception."""
     path, text = _source(spec)
     return _result(*_native.falsify(path, text, policy, starts, tol, modes))
+
+
+def prove(
+    spec: Union[str, "os.PathLike[str]"],
+    policy: Union[str, "os.PathLike[str]"],
+    *,
+    max_depth: int = 18,
+    time_limit: Optional[float] = None,
+    cert: Optional[Union[str, "os.PathLike[str]"]] = None,
+) -> Dict[str, Any]:
+    """Proves a trained policy (a run directory of ``topocert train``) safe
+    and at the goal from every start of the spec's X_init, piece by piece,
+    as ``topocert prove --json -`` does, and returns that document:
+    ``{"pieces": [{"depth", "index", "s", "status", ...}], "proven_length",
+    "length", "fraction", "stopped_early", "bounded"}``; ``status`` is
+    ``proven``, ``fails`` (``act`` fails from ``start``) or ``undecided``.
+    With ``cert``, writes the certificate that :func:`check` re-verifies.
+    Raises ``ValueError`` for a spec or policy it cannot read or bound."""
+    cert_path = None if cert is None else os.fspath(cert)
+    return json.loads(
+        _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path)
+    )
 
 
 def make_env(spec: Spec, render_mode: Optional[str] = None, reward_mode: str = "train"):

@@ -21,7 +21,7 @@ pub use report::{
 pub use sets::{TopologyDecision, contractibility, decide_topology};
 pub use stage::{Slice, init_slices};
 
-use crate::certificate::{self, Certificate, Claim, Set, SpecRef};
+use crate::certificate::{self, Certificate, Claim, Envelope, Set, SpecRef};
 use crate::classes;
 use crate::geometry::Pt;
 use crate::grid::{self, Grid};
@@ -282,19 +282,17 @@ fn finish(
 }
 
 fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
-    Certificate {
-        schema: certificate::SCHEMA.into(),
-        schema_version: certificate::SCHEMA_VERSION,
-        tool_version: env!("CARGO_PKG_VERSION").into(),
-        spec: SpecRef {
+    Envelope::new(
+        SpecRef {
             path: p.source.path.to_string_lossy().into_owned(),
             sha256: p.source.sha256.clone(),
             map_sha256: p.source.map_sha256.clone(),
         },
-        verdict: r.verdict.as_str().into(),
-        reason: r.reasons.first().map(|x| x.kind.as_str().into()),
-        required_modes: r.required_modes,
-        tolerance: p.tolerance(),
+        None,
+        r.verdict,
+        r.reasons.first().map(|x| x.kind),
+        r.required_modes,
+        p.tolerance(),
         claims,
-    }
+    )
 }

@@ -9,7 +9,7 @@
 
 use super::{Reason, ReasonKind, Verdict};
 use crate::certificate::space3::{Certificate3, Claim3, check_claim3, check3};
-use crate::certificate::{self, CheckOutcome, Set, SpecRef};
+use crate::certificate::{CheckOutcome, Envelope, Set, SpecRef};
 use crate::geometry::Pt;
 use crate::grid::grid3::{Grid3, rasterize3};
 use crate::kernel::space3::{self as k3, P3};
@@ -799,20 +799,17 @@ fn finish(
 }
 
 fn make_cert(p: &Problem3, r: &Report3, claims: Vec<Claim3>) -> Certificate3 {
-    Certificate3 {
-        schema: certificate::SCHEMA.into(),
-        schema_version: certificate::SCHEMA_VERSION,
-        tool_version: env!("CARGO_PKG_VERSION").into(),
-        axes: 3,
-        spec: SpecRef {
+    Envelope::new(
+        SpecRef {
             path: p.source.path.to_string_lossy().into_owned(),
             sha256: p.source.sha256.clone(),
             map_sha256: None,
         },
-        verdict: r.verdict.as_str().into(),
-        reason: r.reasons.first().map(|x| x.kind.as_str().into()),
-        required_modes: r.required_modes,
-        tolerance: p.tolerance(),
+        Some(3),
+        r.verdict,
+        r.reasons.first().map(|x| x.kind),
+        r.required_modes,
+        p.tolerance(),
         claims,
-    }
+    )
 }

@@ -2,10 +2,13 @@
 //! versioned JSON format; and `check`, which re-verifies every claim from the
 //! spec with exact geometry, never rasterizing it.
 
+pub mod policy;
 pub mod rects;
+pub mod sequence;
 pub mod space3;
 pub mod wire;
 
+pub use sequence::modes_of;
 pub use wire::*;
 
 use crate::geometry::{Aabb, Pt, Shape, Winding, winding_number};
@@ -127,7 +130,7 @@ pub fn verdict_is_proved(verdict: &str) -> bool {
     matches!(
         Verdict::parse(verdict),
         Some(Verdict::Infeasible | Verdict::ContinuousInfeasible | Verdict::InvalidSpec)
-    )
+    ) || PolicyVerdict::parse(verdict).is_some()
 }
 
 /// Checks a certificate file into a [`CheckReport`].
@@ -205,6 +208,8 @@ fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
         schema: String,
         schema_version: u32,
         spec: SpecRef,
+        #[serde(default)]
+        policy: Option<PolicyRef>,
     }
     let format = |e: serde_json::Error| CheckError::Format {
         path: path.to_path_buf(),
@@ -253,6 +258,43 @@ fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
         }
         spec::AnyProblem::Plane(p) => *p,
     };
+    if let Some(pol) = &env.policy {
+        let cert: policy::PolicyCertificate = serde_json::from_slice(bytes).map_err(format)?;
+        if problem.source.map_sha256 != cert.spec.map_sha256 {
+            return Ok(fail(
+                "spec",
+                "sha256 of the map image does not match the certificate",
+            ));
+        }
+        let read = |f: &FileRef, cap: u64| -> Result<Result<Vec<u8>, CheckOutcome>, CheckError> {
+            let fp = base.join(&f.path);
+            let b = crate::files::read_bounded(&fp, cap).map_err(|e| CheckError::Io {
+                path: fp.clone(),
+                source: e,
+            })?;
+            if spec::sha256_hex(&b) != f.sha256 {
+                return Ok(Err(fail(
+                    "policy",
+                    format!("sha256 of {} does not match the certificate", fp.display()),
+                )));
+            }
+            Ok(Ok(b))
+        };
+        let run = match read(&pol.run, crate::files::MAX_RUN_BYTES)? {
+            Ok(b) => b,
+            Err(bad) => return Ok(bad),
+        };
+        let tensors = match read(&pol.tensors, crate::files::MAX_CERT_BYTES)? {
+            Ok(b) => b,
+            Err(bad) => return Ok(bad),
+        };
+        let net = match crate::kernel::policy::PolicyNet::from_run(&run, &tensors) {
+            Ok(n) => n,
+            Err(e) => return Ok(fail("policy", e)),
+        };
+        let pp = policy::PolicyProblem { problem, net };
+        return Ok(policy::check_policy(&pp, &cert));
+    }
     let cert: Certificate = serde_json::from_slice(bytes).map_err(format)?;
     if problem.source.map_sha256 != cert.spec.map_sha256 {
         return Ok(fail(
@@ -266,66 +308,128 @@ fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
 /// Checks every claim of `cert` against `problem`, and that the verdict
 /// follows from the claims.
 pub fn check(p: &Problem, cert: &Certificate) -> CheckOutcome {
-    if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
-        return bad;
+    sequence::check_envelope::<Plane>(p, cert)
+}
+
+/// The plane's claims in the one check sequence: the spec, and the walls
+/// claim and member of a union X_init that the class claims speak about.
+struct Plane<'a> {
+    p: &'a Problem,
+    /// X_init replaced by the member the walls claim names, if any.
+    on_member: Option<Problem>,
+    walls: Option<WallsData>,
+    cert: &'a Certificate,
+}
+
+impl Plane<'_> {
+    /// The problem the class claims speak about.
+    fn pc(&self) -> &Problem {
+        self.on_member.as_ref().unwrap_or(self.p)
     }
-    if let Err(bad) = contradictions(cert) {
-        return bad;
+}
+
+impl sequence::Claimed for Claim {
+    fn id(&self) -> &str {
+        Claim::id(self)
     }
-    if cert.schema_version < 2
-        && let Some(c) = cert
-            .claims
-            .iter()
-            .find(|c| matches!(c, Claim::PrefixInfeasible { .. }))
-    {
-        return fail(c.id(), "a prefix-infeasible claim needs schema_version 2");
+    fn kind(&self) -> &'static str {
+        match self {
+            Claim::InsideCstr { .. } => "inside-cstr",
+            Claim::Noncontractible { .. } => "noncontractible",
+            Claim::Contractible { .. } => "contractible",
+            Claim::Unreachable { .. } => "unreachable",
+            Claim::Walls { .. } => "walls",
+            Claim::ClassFeasible { .. } => "class-feasible",
+            Claim::ClassInfeasible { .. } => "class-infeasible",
+            Claim::PrefixInfeasible { .. } => "prefix-infeasible",
+        }
     }
-    let walls = cert.claims.iter().find_map(|c| match c {
-        Claim::Walls {
-            p0, walls, chains, ..
-        } => Some((*p0, walls.clone(), chains.clone())),
-        _ => None,
-    });
-    // the class claims speak about one member of a union X_init, if named
-    let member = cert.claims.iter().find_map(|c| match c {
-        Claim::Walls {
-            member: Some(j), ..
-        } => Some(*j),
-        _ => None,
-    });
-    let on_member;
-    let pc = match (member, &p.init) {
-        (None, _) => p,
-        (Some(j), Shape::Union(parts)) if j < parts.len() => {
-            on_member = Problem {
+    fn since_version(&self) -> u32 {
+        match self {
+            Claim::PrefixInfeasible { .. } => 2,
+            _ => 1,
+        }
+    }
+}
+
+impl<'a> sequence::Family<'a> for Plane<'a> {
+    type Problem = Problem;
+    type Claim = Claim;
+    const AXES: Option<u32> = None;
+
+    fn tolerance(p: &Problem) -> f64 {
+        p.tolerance()
+    }
+
+    fn prepare(p: &'a Problem, cert: &'a Certificate) -> Result<Plane<'a>, CheckOutcome> {
+        contradictions(cert)?;
+        let walls = cert.claims.iter().find_map(|c| match c {
+            Claim::Walls {
+                p0, walls, chains, ..
+            } => Some((*p0, walls.clone(), chains.clone())),
+            _ => None,
+        });
+        // the class claims speak about one member of a union X_init, if named
+        let member = cert.claims.iter().find_map(|c| match c {
+            Claim::Walls {
+                member: Some(j), ..
+            } => Some(*j),
+            _ => None,
+        });
+        let on_member = match (member, &p.init) {
+            (None, _) => None,
+            (Some(j), Shape::Union(parts)) if j < parts.len() => Some(Problem {
                 init: parts[j].clone(),
                 ..p.clone()
-            };
-            &on_member
-        }
-        (Some(j), _) => {
-            return fail(
-                "walls",
-                format!("member {j} named, but X_init has no such member of a union"),
-            );
-        }
-    };
-    for (i, c) in cert.claims.iter().enumerate() {
-        let r = match c {
+            }),
+            (Some(j), _) => {
+                return Err(fail(
+                    "walls",
+                    format!("member {j} named, but X_init has no such member of a union"),
+                ));
+            }
+        };
+        Ok(Plane {
+            p,
+            on_member,
+            walls,
+            cert,
+        })
+    }
+
+    fn check_claim(&self, c: &Claim) -> Result<(), String> {
+        match c {
             Claim::ClassInfeasible { .. }
             | Claim::ClassFeasible { .. }
-            | Claim::PrefixInfeasible { .. } => match &walls {
-                Some(w) => check_class_claim(pc, c, w),
+            | Claim::PrefixInfeasible { .. } => match &self.walls {
+                Some(w) => check_class_claim(self.pc(), c, w),
                 None => Err("no walls claim to build the class's program from".into()),
             },
-            Claim::Walls { .. } => check_claim(pc, c),
-            _ => check_claim(p, c),
-        };
-        if let Err(why) = r {
-            return fail(c.id(), why).after(i);
+            Claim::Walls { .. } => check_claim(self.pc(), c),
+            _ => check_claim(self.p, c),
         }
     }
-    check_verdict(p, pc, cert, walls.as_ref()).after(cert.claims.len())
+
+    fn verdict(&self, cert: &Envelope<Claim>) -> CheckOutcome {
+        sequence::obstruction_verdict(self, cert)
+    }
+}
+
+impl<'a> sequence::Obstructions<'a> for Plane<'a> {
+    fn proven(&self) -> Result<sequence::Proof, String> {
+        proven(self.pc(), self.cert, self.walls.as_ref())
+    }
+
+    /// `invalid-spec` says X_init or X_goal is not inside X_cstr.
+    fn overlap_shown(&self) -> Result<(), String> {
+        if Set::BOTH
+            .iter()
+            .all(|&set| check_inside(self.p, set).is_ok())
+        {
+            return Err("invalid-spec, but X_init and X_goal both lie inside X_cstr".into());
+        }
+        Ok(())
+    }
 }
 
 /// Claims that cannot both hold: a winding loop (noncontractible) and a
@@ -357,177 +461,13 @@ fn contradictions(cert: &Certificate) -> Result<(), CheckOutcome> {
     Ok(())
 }
 
-/// The strongest verdict the (already checked) claims prove, with the
-/// reasons that prove it.
-#[derive(Debug, Clone, PartialEq)]
-enum Proven {
-    /// No policy of any kind succeeds.
-    Infeasible(Vec<ReasonKind>),
-    /// Every continuous policy fails from some start.
-    ContinuousInfeasible(Vec<ReasonKind>),
-    /// No obstruction is proved.
-    Nothing,
-}
-
-/// The `required_modes` a verdict implies. Proved verdicts: 2 for
-/// continuous-infeasible (a 1-mode policy is continuous; the claims say
-/// nothing about 3), none for infeasible (no policy works). Unproved
-/// verdicts (reports, not proof claims): 1 for no-obstruction and
-/// continuous-suboptimal (a continuous policy is not ruled out), none for
-/// inconclusive and invalid-spec.
-fn modes_of(v: Verdict) -> Option<u32> {
-    match v {
-        Verdict::ContinuousInfeasible => Some(2),
-        Verdict::NoObstruction | Verdict::ContinuousSuboptimal => Some(1),
-        Verdict::Infeasible | Verdict::Inconclusive | Verdict::InvalidSpec => None,
-    }
-}
-
-/// Ties the verdict, reason and `required_modes` to exactly what the claims
-/// prove: the strongest proved verdict, one of its reasons, and the modes it
-/// implies ([`modes_of`]); an unproved verdict only when nothing is proved.
-fn check_verdict(
-    p: &Problem,
-    pc: &Problem,
-    cert: &Certificate,
-    wd: Option<&WallsData>,
-) -> CheckOutcome {
-    let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
-        Ok(v) => v,
-        Err(bad) => return bad,
-    };
-    let (proven, notes) = match proven(pc, cert, wd) {
-        Ok(x) => x,
-        Err(why) => return fail("verdict", why),
-    };
-    let (want, reasons) = match proven {
-        Proven::Infeasible(r) => (Verdict::Infeasible, r),
-        Proven::ContinuousInfeasible(r) => (Verdict::ContinuousInfeasible, r),
-        Proven::Nothing if verdict == Verdict::InvalidSpec => return check_invalid_spec(p, cert),
-        Proven::Nothing => match unproved(verdict, reason, &notes) {
-            Ok(()) => (verdict, vec![]),
-            Err(why) => return fail("verdict", why),
-        },
-    };
-    let names = || {
-        reasons
-            .iter()
-            .map(|r| r.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let shown = reason.map_or("none", ReasonKind::as_str);
-    if verdict != want {
-        return fail(
-            "verdict",
-            format!(
-                "the claims prove {} ({}), not {:?}",
-                want.as_str(),
-                names(),
-                cert.verdict
-            ),
-        );
-    }
-    if !reasons.is_empty() && !reason.is_some_and(|r| reasons.contains(&r)) {
-        return fail(
-            "verdict",
-            format!(
-                "the claims prove {} by {}, not by reason {shown:?}",
-                want.as_str(),
-                names()
-            ),
-        );
-    }
-    modes_ok(want, cert.required_modes, cert.claims.len())
-}
-
-/// The certificate's tolerance is at least the spec's.
-fn tolerance_ok(cert: f64, spec: f64) -> Result<(), CheckOutcome> {
-    if cert.is_finite() && cert >= spec * (1.0 - 1e-12) {
-        return Ok(());
-    }
-    Err(fail(
-        "tolerance",
-        format!("tolerance {cert} is below this spec's {spec}"),
-    ))
-}
-
-/// The verdict and reason a certificate names, known to this checker.
-fn parse_verdict(
-    verdict: &str,
-    reason: Option<&str>,
-) -> Result<(Verdict, Option<ReasonKind>), CheckOutcome> {
-    let Some(v) = Verdict::parse(verdict) else {
-        return Err(fail("verdict", format!("unknown verdict {verdict:?}")));
-    };
-    match reason.map(|r| (r, ReasonKind::parse(r))) {
-        None => Ok((v, None)),
-        Some((_, Some(r))) => Ok((v, Some(r))),
-        Some((r, None)) => Err(fail("verdict", format!("unknown reason {r:?}"))),
-    }
-}
-
-/// The certificate's `required_modes` is what verdict `want` implies.
-fn modes_ok(want: Verdict, modes: Option<u32>, claims: usize) -> CheckOutcome {
-    if modes != modes_of(want) {
-        return fail(
-            "verdict",
-            format!(
-                "{} implies required_modes {:?}, not {modes:?}",
-                want.as_str(),
-                modes_of(want),
-            ),
-        );
-    }
-    CheckOutcome::Valid { claims }
-}
-
-/// A verdict stated when the claims prove nothing: a report (not a proof
-/// verdict), with a reason that is not a proof's.
-fn unproved(verdict: Verdict, reason: Option<ReasonKind>, notes: &[String]) -> Result<(), String> {
-    let shown = reason.map_or("none", ReasonKind::as_str);
-    match (verdict, reason) {
-        (Verdict::Infeasible | Verdict::ContinuousInfeasible, _) => Err(format!(
-            "the claims do not prove {} (reason {shown:?}){}",
-            verdict.as_str(),
-            notes.iter().map(|n| format!(": {n}")).collect::<String>()
-        )),
-        (_, None) => Err(format!("verdict {} without a reason", verdict.as_str())),
-        (_, Some(r)) if ReasonKind::PROOFS.contains(&r) => Err(format!(
-            "verdict {} with reason {shown:?}, which the claims do not prove",
-            verdict.as_str()
-        )),
-        _ => Ok(()),
-    }
-}
-
-/// `invalid-spec` says X_init or X_goal is not inside X_cstr: re-checked,
-/// and nothing else may be claimed.
-fn check_invalid_spec(p: &Problem, cert: &Certificate) -> CheckOutcome {
-    if Set::BOTH.iter().all(|&set| check_inside(p, set).is_ok()) {
-        return fail(
-            "verdict",
-            "invalid-spec, but X_init and X_goal both lie inside X_cstr",
-        );
-    }
-    if cert.required_modes.is_some() || cert.reason.as_deref() != Some("overlap") {
-        return fail(
-            "verdict",
-            "invalid-spec has reason \"overlap\" and no required_modes",
-        );
-    }
-    CheckOutcome::Valid {
-        claims: cert.claims.len(),
-    }
-}
-
 /// What the claims prove. `Err` when the class claims are malformed for
 /// any verdict (more chains than a certificate may have).
 fn proven(
     pc: &Problem,
     cert: &Certificate,
     wd: Option<&WallsData>,
-) -> Result<(Proven, Vec<String>), String> {
+) -> Result<sequence::Proof, String> {
     let mut notes = Vec::new();
     let has = |f: &dyn Fn(&Claim) -> bool| cert.claims.iter().any(f);
     let inside = |s: Set| has(&|c| matches!(c, Claim::InsideCstr { set, .. } if *set == s));
@@ -581,14 +521,14 @@ fn proven(
             }
         }
     }
-    let proven = if !infeasible.is_empty() {
-        Proven::Infeasible(infeasible)
+    let proved = if !infeasible.is_empty() {
+        Some((Verdict::Infeasible, infeasible))
     } else if !continuous.is_empty() {
-        Proven::ContinuousInfeasible(continuous)
+        Some((Verdict::ContinuousInfeasible, continuous))
     } else {
-        Proven::Nothing
+        None
     };
-    Ok((proven, notes))
+    Ok(sequence::Proof { proved, notes })
 }
 
 /// For a region X_init (sliced), the starts of the class claims must be

@@ -4,10 +4,8 @@
 //! each claim with the kernel's exact predicates (`kernel::space3`), never
 //! a grid, and ties the verdict to what the claims prove.
 
-use super::{
-    CheckOutcome, ReasonKind, Set, SpecRef, Verdict, fail, modes_ok, parse_verdict, tolerance_ok,
-    unproved,
-};
+use super::sequence::{self, Claimed, Proof};
+use super::{CheckOutcome, Envelope, ReasonKind, Set, Verdict, fail};
 use crate::kernel::space3::{self as k3, P3};
 use crate::spec::{Extent, Problem3};
 use serde::{Deserialize, Serialize};
@@ -67,23 +65,24 @@ impl Claim3 {
     }
 }
 
-/// A three-axis certificate: the envelope of [`super::Certificate`] with
-/// [`Claim3`] claims and `axes = 3`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Certificate3 {
-    pub schema: String,
-    pub schema_version: u32,
-    pub tool_version: String,
-    /// Always 3: says which claims a reader should expect.
-    pub axes: u32,
-    pub spec: SpecRef,
-    pub verdict: String,
-    pub reason: Option<String>,
-    pub required_modes: Option<u32>,
-    pub tolerance: f64,
-    pub claims: Vec<Claim3>,
+impl Claimed for Claim3 {
+    fn id(&self) -> &str {
+        Claim3::id(self)
+    }
+    fn kind(&self) -> &'static str {
+        match self {
+            Claim3::InsideCstr { .. } => "inside-cstr",
+            Claim3::HeadingLoop { .. } => "heading-loop",
+            Claim3::LinkingLoop { .. } => "linking-loop",
+            Claim3::Convex { .. } => "convex",
+            Claim3::Lifted { .. } => "lifted",
+        }
+    }
 }
+
+/// A three-axis certificate: the one envelope with [`Claim3`] claims and
+/// `axes = 3`.
+pub type Certificate3 = Envelope<Claim3>;
 
 /// Checks one claim from the spec. `Err` says why it fails.
 pub fn check_claim3(p: &Problem3, c: &Claim3) -> Result<(), String> {
@@ -139,14 +138,19 @@ fn extent_words(e: Extent) -> String {
 }
 
 /// What the checked claims of a three-axis certificate prove.
-fn proven3(cert: &Certificate3) -> Option<ReasonKind> {
+fn proven3(cert: &Certificate3) -> Proof {
     let has = |f: &dyn Fn(&Claim3) -> bool| cert.claims.iter().any(f);
     let inside = |s: Set| has(&|c| matches!(c, Claim3::InsideCstr { set, .. } if *set == s));
     let init_noncontractible =
         has(&|c| matches!(c, Claim3::HeadingLoop { .. } | Claim3::LinkingLoop { .. }));
     let goal_contractible = has(&|c| matches!(c, Claim3::Convex { set: Set::Goal, .. }));
-    (inside(Set::Init) && inside(Set::Goal) && init_noncontractible && goal_contractible)
-        .then_some(ReasonKind::Theorem2)
+    let proved =
+        (inside(Set::Init) && inside(Set::Goal) && init_noncontractible && goal_contractible)
+            .then(|| (Verdict::ContinuousInfeasible, vec![ReasonKind::Theorem2]));
+    Proof {
+        proved,
+        notes: vec![],
+    }
 }
 
 /// Claims that cannot both hold: a noncontractibility witness of X_init
@@ -197,84 +201,64 @@ fn contradictions3(p: &Problem3, cert: &Certificate3) -> Result<(), CheckOutcome
 /// Checks every claim of `cert` against `p`, and that the verdict, reason
 /// and `required_modes` are exactly what the claims prove.
 pub fn check3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
-    if cert.axes != 3 {
-        return fail(
-            "axes",
-            format!("a three-axis spec, but axes = {}", cert.axes),
-        );
-    }
-    if let Err(bad) = tolerance_ok(cert.tolerance, p.tolerance()) {
-        return bad;
-    }
-    if let Err(bad) = contradictions3(p, cert) {
-        return bad;
-    }
-    for (i, c) in cert.claims.iter().enumerate() {
-        if let Err(why) = check_claim3(p, c) {
-            return fail(c.id(), why).after(i);
-        }
-    }
-    verdict3(p, cert).after(cert.claims.len())
+    sequence::check_envelope::<Space3>(p, cert)
 }
 
-/// The verdict, reason and `required_modes` of `cert`, whose claims have
-/// been checked, against what they prove.
-fn verdict3(p: &Problem3, cert: &Certificate3) -> CheckOutcome {
-    let (verdict, reason) = match parse_verdict(&cert.verdict, cert.reason.as_deref()) {
-        Ok(v) => v,
-        Err(bad) => return bad,
-    };
-    let want = match proven3(cert) {
-        Some(r) => {
-            if verdict != Verdict::ContinuousInfeasible || reason != Some(r) {
-                return fail(
-                    "verdict",
-                    format!(
-                        "the claims prove continuous-infeasible (theorem-2), not {:?} with reason {:?}",
-                        cert.verdict, cert.reason
-                    ),
-                );
-            }
-            verdict
+/// The three axes' claims in the one check sequence.
+struct Space3<'a> {
+    p: &'a Problem3,
+    cert: &'a Certificate3,
+}
+
+impl<'a> sequence::Family<'a> for Space3<'a> {
+    type Problem = Problem3;
+    type Claim = Claim3;
+    const AXES: Option<u32> = Some(3);
+
+    fn tolerance(p: &Problem3) -> f64 {
+        p.tolerance()
+    }
+
+    fn prepare(p: &'a Problem3, cert: &'a Certificate3) -> Result<Space3<'a>, CheckOutcome> {
+        contradictions3(p, cert)?;
+        Ok(Space3 { p, cert })
+    }
+
+    fn check_claim(&self, c: &Claim3) -> Result<(), String> {
+        check_claim3(self.p, c)
+    }
+
+    fn verdict(&self, cert: &Envelope<Claim3>) -> CheckOutcome {
+        sequence::obstruction_verdict(self, cert)
+    }
+}
+
+impl<'a> sequence::Obstructions<'a> for Space3<'a> {
+    fn proven(&self) -> Result<Proof, String> {
+        Ok(proven3(self.cert))
+    }
+
+    /// An overlap must be shown, not merely left undecided by a cover.
+    fn overlap_shown(&self) -> Result<(), String> {
+        let shown = Set::BOTH.into_iter().any(|s| {
+            let set = self.p.set(s);
+            k3::overlap_witness(self.p, &set.shape, set.extent).is_some()
+        });
+        if shown {
+            Ok(())
+        } else {
+            Err("invalid-spec, but no point of X_init or X_goal is shown in X_viol or outside space.bounds".into())
         }
-        None if verdict == Verdict::InvalidSpec => {
-            // an overlap must be shown, not merely left undecided by a cover
-            let shown: Vec<Set> = Set::BOTH
-                .into_iter()
-                .filter(|&s| {
-                    let set = p.set(s);
-                    k3::overlap_witness(p, &set.shape, set.extent).is_some()
-                })
-                .collect();
-            if shown.is_empty() {
-                return fail(
-                    "verdict",
-                    "invalid-spec, but no point of X_init or X_goal is shown in X_viol or outside space.bounds",
-                );
-            }
-            if cert.required_modes.is_some() || reason != Some(ReasonKind::Overlap) {
-                return fail(
-                    "verdict",
-                    "invalid-spec has reason \"overlap\" and no required_modes",
-                );
-            }
-            return CheckOutcome::Valid {
-                claims: cert.claims.len(),
-            };
-        }
-        // the plane's class stage has no three-axis counterpart
-        None if verdict == Verdict::ContinuousSuboptimal => {
-            return fail(
-                "verdict",
-                "continuous-suboptimal needs the class analysis, which three-axis specs do not have",
+    }
+
+    /// The plane's class stage has no three-axis counterpart.
+    fn report_allowed(v: Verdict) -> Result<(), String> {
+        if v == Verdict::ContinuousSuboptimal {
+            return Err(
+                "continuous-suboptimal needs the class analysis, which three-axis specs do not have"
+                    .into(),
             );
         }
-        None => {
-            if let Err(why) = unproved(verdict, reason, &[]) {
-                return fail("verdict", why);
-            }
-            verdict
-        }
-    };
-    modes_ok(want, cert.required_modes, cert.claims.len())
+        Ok(())
+    }
 }

@@ -6,13 +6,17 @@ use crate::geometry::{Aabb, Pt};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-pub use crate::verdict::{Method, ReasonKind, Set, SpecRef, Verdict};
+pub use crate::verdict::{
+    FileRef, Method, PolicyRef, PolicyVerdict, ReasonKind, Set, SpecRef, Verdict,
+};
 
 pub const SCHEMA: &str = "topocert-certificate";
-/// The version this tool writes: 2 added `prefix-infeasible` claims.
-pub const SCHEMA_VERSION: u32 = 2;
-/// The versions `check` reads (a version-1 certificate holds no prefix claim).
-pub const SCHEMA_VERSIONS: [u32; 2] = [1, 2];
+/// The version this tool writes: 2 added `prefix-infeasible` claims, 3 the
+/// policy certificates of `prove`.
+pub const SCHEMA_VERSION: u32 = 3;
+/// The versions `check` reads (each claim kind needs the version that
+/// introduced it).
+pub const SCHEMA_VERSIONS: [u32; 3] = [1, 2, 3];
 
 /// A rectangle `[lo0, lo1, hi0, hi1]`.
 pub type RectArr = [f64; 4];
@@ -125,20 +129,64 @@ impl Claim {
     }
 }
 
+/// The envelope every certificate shares, whatever its claims: the
+/// schema and its version, the tool, the spec by path and sha256, the
+/// verdict with its reason and `required_modes`, the tolerance, and the
+/// claims of one family ([`Claim`] in the plane, [`super::space3::Claim3`]
+/// in three axes). [`super::check`] runs one check sequence over it.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct Certificate {
+pub struct Envelope<C> {
     pub schema: String,
     pub schema_version: u32,
     pub tool_version: String,
+    /// 3 for a three-axis spec; absent in the plane (the plane's
+    /// certificates never wrote it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axes: Option<u32>,
     pub spec: SpecRef,
+    /// The policy a policy certificate (`prove`) speaks about; absent in
+    /// the verifier's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PolicyRef>,
     pub verdict: String,
     pub reason: Option<String>,
     pub required_modes: Option<u32>,
     /// The margin every "certainly" predicate keeps, in spec units.
     pub tolerance: f64,
-    pub claims: Vec<Claim>,
+    pub claims: Vec<C>,
 }
+
+impl<C> Envelope<C> {
+    /// The envelope this tool writes: the current schema version, this
+    /// tool's version, `verdict` with its first reason.
+    pub fn new(
+        spec: SpecRef,
+        axes: Option<u32>,
+        verdict: Verdict,
+        reason: Option<ReasonKind>,
+        required_modes: Option<u32>,
+        tolerance: f64,
+        claims: Vec<C>,
+    ) -> Envelope<C> {
+        Envelope {
+            schema: SCHEMA.into(),
+            schema_version: SCHEMA_VERSION,
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+            axes,
+            spec,
+            policy: None,
+            verdict: verdict.as_str().into(),
+            reason: reason.map(|r| r.as_str().into()),
+            required_modes,
+            tolerance,
+            claims,
+        }
+    }
+}
+
+/// A plane certificate.
+pub type Certificate = Envelope<Claim>;
 
 /// The spec's path as a certificate written to `cert` names it: relative to
 /// the certificate's folder (the CLI and the Python bindings).

@@ -5,6 +5,7 @@ mod act;
 mod check;
 mod confirm;
 mod gate;
+mod prove;
 mod render;
 mod train;
 mod verify;
@@ -38,6 +39,7 @@ enum Cmd {
     Act(act::Args),
     Falsify(confirm::FalsifyArgs),
     Confirm(confirm::ConfirmArgs),
+    Prove(prove::Args),
     /// Internal: loads an ONNX policy under a memory and time budget
     /// (run by `falsify` in a child process).
     #[cfg(feature = "onnx")]
@@ -169,6 +171,18 @@ exit_status!(
     }
 );
 exit_status!(
+    /// `prove`.
+    ProveExit {
+        /// All of X_init is proven.
+        Proved = 0,
+        /// `act` fails from a start found.
+        Fails = 1,
+        BadInput = 2,
+        /// Pieces are undecided and none was shown to fail.
+        Undecided = 3,
+    }
+);
+exit_status!(
     /// `confirm`.
     ConfirmExit { Confirmed = 0, NotConfirmed = 1, BadInput = 2 }
 );
@@ -215,6 +229,7 @@ pub fn run() -> ExitCode {
         Cmd::Act(a) => act::run(a).into(),
         Cmd::Falsify(a) => confirm::run_falsify(a).into(),
         Cmd::Confirm(a) => confirm::run_confirm(a).into(),
+        Cmd::Prove(a) => prove::run(a).into(),
         #[cfg(feature = "onnx")]
         Cmd::ProbeOnnx(a) => confirm::run_probe(a),
     };

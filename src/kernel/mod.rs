@@ -8,10 +8,13 @@
 //! slanted curves, regions and union members ([`starts::StartSet`], also
 //! what the falsifier sweeps). The class analysis builds its programs from
 //! the same functions, so producer and checker cannot disagree on the model.
+//! [`policy`] bounds a trained policy in closed loop, for `prove` and the
+//! policy certificates.
 
 pub mod exact;
 pub mod label;
 pub mod model;
+pub mod policy;
 pub mod rows;
 pub mod space3;
 pub mod starts;

@@ -8,7 +8,7 @@
 pub mod agent;
 pub mod buffer;
 pub mod config;
-pub mod fpu;
+pub use crate::fpu;
 pub mod nn;
 pub mod run;
 pub mod train;

@@ -57,6 +57,12 @@ fn gelu_scalar(x: f32) -> f32 {
     0.5 * x * (1.0 + erf(x * FRAC_1_SQRT_2))
 }
 
+/// The f32 GELU of one number, as the network kernels compute it (for the
+/// policy bound's conformance tests).
+pub fn gelu_f32_scalar(x: f32) -> f32 {
+    gelu_scalar(x)
+}
+
 #[inline(always)]
 fn gelu_grad_scalar(x: f32) -> f32 {
     let cdf = 0.5 * (1.0 + erf(x * FRAC_1_SQRT_2));

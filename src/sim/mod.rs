@@ -7,7 +7,7 @@
 //! scales them to its physical bounds. A start is a point of the spec's plane
 //! (a point of X_init); [`Sim::reset`] turns it into a full state.
 
-mod point_mass;
+pub mod point_mass;
 mod vehicle;
 
 pub use point_mass::PointMass;

@@ -9,9 +9,10 @@
 
 use super::{Mode, SimError, State, Step};
 use crate::geometry::{Aabb, Pt, Shape};
+use crate::kernel::policy::PointMassParams;
 use crate::spec::Problem;
 
-pub const OBS_DIM: usize = 6;
+pub const OBS_DIM: usize = crate::kernel::policy::OBS_DIM;
 /// Without `[dynamics]`, every step costs this much: the goal is a
 /// minimum-time target, so waiting next to it is worse than entering it.
 const TIME_COST: f64 = 0.05;
@@ -47,46 +48,14 @@ impl PointMass {
     pub fn new(p: &Problem) -> Result<PointMass, SimError> {
         let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
         let dynamics = p.dynamics.as_ref();
-        let max_abs = |b: [f64; 2]| b[0].abs().max(b[1].abs());
-        let dt = train.float("dt").or(dynamics.map(|d| d.dt)).unwrap_or(0.1);
-        let max_accel = train
-            .float("max_accel")
-            .or(dynamics.map(|d| max_abs(d.accel_bounds)))
-            .unwrap_or(1.0);
-        let v0 = match dynamics {
-            Some(d) => {
-                let mut v = [0.0; 2];
-                v[d.progress_axis] = d.progress_rate;
-                v[1 - d.progress_axis] = d.initial_velocity;
-                v
-            }
-            None => [0.0, 0.0],
-        };
-        let max_speed = train
-            .float("max_speed")
-            .unwrap_or_else(|| 2.0f64.max(1.5 * (v0[0].hypot(v0[1]))));
-        let steps = match train.int("episode_steps") {
-            Some(s) => s as u32,
-            None => dynamics
-                .map(|d| (d.horizon / d.dt).round() as u32)
-                .unwrap_or(200),
-        };
-        for (name, v) in [
-            ("dt", dt),
-            ("max_accel", max_accel),
-            ("max_speed", max_speed),
-        ] {
-            if v.is_nan() || v <= 0.0 {
-                return Err(SimError::Setup(format!(
-                    "[train] {name} must be positive for point-mass, got {v}"
-                )));
-            }
-        }
-        if steps == 0 {
-            return Err(SimError::Setup(
-                "[train] episode_steps must be positive".into(),
-            ));
-        }
+        let PointMassParams {
+            dt,
+            max_accel,
+            max_speed,
+            steps,
+            v0,
+            goal_center,
+        } = PointMassParams::of(p).map_err(SimError::Setup)?;
         Ok(PointMass {
             init: p.init.clone(),
             goal: p.goal.clone(),
@@ -105,7 +74,7 @@ impl PointMass {
             margin: super::DEFAULT_CONSTRAINT_MARGIN,
             goal_reward: train.float("goal_reward").unwrap_or(10.0),
             v0,
-            goal_center: p.goal.bbox().center(),
+            goal_center,
             goal_tol: 0.5 * max_speed * dt,
         })
     }

@@ -9,7 +9,7 @@
 //! denormals-are-zero (inputs) replace them by 0, as PyTorch's
 //! `torch.set_flush_denormal(True)` does; a value that small changes no
 //! learned quantity that matters, but it does change the bits, so a run
-//! records the mode ([`super::Hyper::flush_denormals`]) and resumes with it.
+//! records the mode (`rl::Hyper::flush_denormals`) and resumes with it.
 
 /// MXCSR bits: flush to zero (15) and denormals are zero (6).
 #[cfg(target_arch = "x86_64")]

@@ -1,0 +1,170 @@
+//! `topocert prove`: a certificate that a trained policy is safe and
+//! reaches the goal from every start of X_init.
+
+use super::train::{load_spec, set_threads};
+use super::{ProveExit, out, write_atomic};
+use clap::Parser;
+use std::path::{Path, PathBuf};
+use topocert::prove::{self, Options, RunPolicy, Status};
+
+#[derive(Parser)]
+#[command(
+    about = "Prove that a trained policy is safe and reaches the goal from every start of X_init",
+    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy proofs/experiments/pillar-point-default/mupo\n  topocert prove specs/pillar-point.toml --policy runs/pp-sac-s0 --max-depth 18 --json - | jq .fraction\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo-s0 --cert pp.policy.cert.json && topocert check pp.policy.cert.json\n\nX_init (a segment) is cut into dyadic pieces; each is bounded in closed loop (the f32\nnetwork act runs, the simulator's step, the motion within each step) and split when not\nproven, down to --max-depth. A piece left over is `fails` when act fails from its\nmidpoint, else `undecided`. The point mass with [dynamics] is supported; the gate is\nthe argmax (runs with mode_blend, the paper preset, are refused).\nExit codes: 0 all of X_init proven, 1 a failing start was found, 2 bad input,\n3 pieces undecided and none shown to fail."
+)]
+pub struct Args {
+    /// The spec.
+    pub spec: PathBuf,
+    /// Run directory of `train` (or its checkpoint/ folder).
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// Write the certificate to PATH (`topocert check PATH` re-verifies it).
+    #[arg(long, value_name = "PATH")]
+    pub cert: Option<PathBuf>,
+    /// Write the proof document as JSON to PATH, or `-` for stdout.
+    #[arg(long, value_name = "PATH|-")]
+    pub json: Option<String>,
+    /// Split pieces down to this depth (a piece is 2^-depth of X_init).
+    #[arg(long, value_name = "N", default_value_t = 18,
+          value_parser = super::count_in::<4, { prove::MAX_DEPTH as u64 }>)]
+    pub max_depth: usize,
+    /// Stop splitting after this many seconds; the rest is undecided.
+    #[arg(long, value_name = "S")]
+    pub time_limit: Option<f64>,
+    /// Threads for the pieces, 1 to 256.
+    #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
+    pub threads: usize,
+}
+
+pub fn run(a: Args) -> ProveExit {
+    set_threads(a.threads);
+    let outputs: Vec<(&str, &Path)> = [
+        (
+            "--json",
+            a.json.as_deref().filter(|j| *j != "-").map(Path::new),
+        ),
+        ("--cert", a.cert.as_deref()),
+    ]
+    .into_iter()
+    .filter_map(|(k, v)| v.map(|v| (k, v)))
+    .collect();
+    if let Err(e) = super::check_outputs(&outputs) {
+        eprintln!("error: {e}");
+        return ProveExit::BadInput;
+    }
+    if a.time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+        eprintln!("error: --time-limit must be a positive number of seconds");
+        return ProveExit::BadInput;
+    }
+    let Some(problem) = load_spec(&a.spec) else {
+        return ProveExit::BadInput;
+    };
+    let pol = match RunPolicy::read(&a.policy) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ProveExit::BadInput;
+        }
+    };
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    let progress = |n: usize, depth: u32| {
+        bar.set_message(format!("{n} pieces bounded, depth {depth}"));
+        bar.tick();
+    };
+    let opts = Options {
+        max_depth: a.max_depth as u32,
+        time_limit: a.time_limit,
+        ..Options::default()
+    };
+    let t0 = std::time::Instant::now();
+    let proof = match prove::prove_run(&problem, &pol, &opts, &progress) {
+        Ok(p) => p,
+        Err(e) => {
+            bar.finish_and_clear();
+            eprintln!("error: {e}");
+            return ProveExit::BadInput;
+        }
+    };
+    bar.finish_and_clear();
+    let secs = t0.elapsed().as_secs_f64();
+    let fails_n = proof.count(Status::Fails);
+    let und = proof.count(Status::Undecided);
+    out(&format!(
+        "{}: {} on {}: proved on {:.4}% of X_init ({:.6} of {:.6}), {} pieces ({} bounded) in {:.2} s\n",
+        problem.name,
+        pol.checkpoint.display(),
+        a.spec.display(),
+        100.0 * proof.fraction,
+        proof.proven_length,
+        proof.length,
+        proof.pieces.len(),
+        proof.bounded,
+        secs
+    ));
+    // runs of neighbouring pieces that are not proven, by status
+    let (a0, b0) = match &problem.init {
+        topocert::geometry::Shape::Segment(x, y) => (*x, *y),
+        _ => ([0.0; 2], [0.0; 2]),
+    };
+    let at = |s: f64| [a0[0] + s * (b0[0] - a0[0]), a0[1] + s * (b0[1] - a0[1])];
+    let mut i = 0;
+    let ps = &proof.pieces;
+    while i < ps.len() {
+        if ps[i].status == Status::Proven {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j + 1 < ps.len() && ps[j + 1].status == ps[i].status && ps[j + 1].s[0] == ps[j].s[1] {
+            j += 1;
+        }
+        let start = ps[i..=j].iter().find_map(|p| p.start);
+        out(&format!(
+            "  {} from {:?} to {:?} (s in [{:.7}, {:.7}], {} pieces){}: {}\n",
+            if ps[i].status == Status::Fails {
+                "fails    "
+            } else {
+                "undecided"
+            },
+            at(ps[i].s[0]),
+            at(ps[j].s[1]),
+            ps[i].s[0],
+            ps[j].s[1],
+            j - i + 1,
+            start
+                .map(|s| format!(", act fails from {s:?}"))
+                .unwrap_or_default(),
+            ps[i].why.as_deref().unwrap_or("")
+        ));
+        i = j + 1;
+    }
+    if proof.stopped_early {
+        out("  the time limit stopped the splitting early\n");
+    }
+    if let Some(cp) = &a.cert
+        && let Err(e) = prove::write_certificate(&problem, &a.spec, &proof, &pol, cp)
+    {
+        eprintln!("error: {e}");
+        return ProveExit::BadInput;
+    }
+    if let Some(j) = &a.json {
+        let doc = serde_json::to_string_pretty(&proof).unwrap_or_default();
+        if j == "-" {
+            out(&format!("{doc}\n"));
+        } else if let Err(e) = write_atomic(Path::new(j), doc.as_bytes()) {
+            eprintln!("error: {e}");
+            return ProveExit::BadInput;
+        }
+    }
+    if fails_n > 0 {
+        ProveExit::Fails
+    } else if und > 0 {
+        ProveExit::Undecided
+    } else {
+        ProveExit::Proved
+    }
+}

@@ -1,0 +1,377 @@
+//! `prove`: that a given policy is safe and reaches the goal from every
+//! start of X_init, piece by piece, with a certificate `check` re-verifies.
+//!
+//! X_init (a segment) is cut into dyadic pieces: piece `(depth, index)` is
+//! the starts `a + s (b - a)` with `s` in `[index / 2^depth, (index + 1) /
+//! 2^depth]`. Each piece is bounded in closed loop ([`bound::Loop`]); one
+//! that is not proven is split, down to `max_depth`. What is left is
+//! *fails* where `act`'s own code fails from a start in it, else
+//! *undecided at this depth*. The partition depends only on the depths;
+//! threads and time change neither it nor any piece's outcome (a time limit
+//! only stops the splitting early, and says so).
+//!
+//! Trusted: `kernel::policy` (the bound and the simulator parameters it
+//! reads); the search here is not: `check` re-runs the bound on every
+//! piece the certificate lists.
+
+use crate::certificate::PolicyVerdict;
+use crate::certificate::policy::{self, PolicyCertificate, PolicyClaim};
+use crate::geometry::Pt;
+use crate::kernel::policy::bound;
+use crate::spec::Problem;
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use crate::kernel::policy::{Gap, Gate, Loop, MAX_DEPTH, PolicyNet, Proven};
+
+/// How far to split.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Pieces are first `2^start_depth` equal parts.
+    pub start_depth: u32,
+    /// A piece is not split below this depth.
+    pub max_depth: u32,
+    /// Stop splitting after this many seconds (the rest is undecided).
+    pub time_limit: Option<f64>,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            start_depth: 4,
+            max_depth: 16,
+            time_limit: None,
+        }
+    }
+}
+
+/// What a piece of X_init is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    Proven,
+    /// `act` fails from a start in it.
+    Fails,
+    /// Neither proven at this depth nor shown to fail.
+    Undecided,
+}
+
+/// One piece of the partition.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Piece {
+    pub depth: u32,
+    pub index: u64,
+    /// Its parameter interval `[s0, s1]` along X_init.
+    pub s: [f64; 2],
+    pub status: Status,
+    /// A proven piece's box of last positions.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goal_box: Option<[f64; 4]>,
+    /// Why a piece is not proven (the bound's first gap at its depth).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
+    /// A failing piece's start from which `act` fails.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<Pt>,
+}
+
+impl Piece {
+    pub fn params(depth: u32, index: u64) -> [f64; 2] {
+        crate::kernel::policy::params(depth, index)
+    }
+}
+
+/// The result of [`prove`].
+#[derive(Debug, Clone, Serialize)]
+pub struct Proof {
+    /// Every piece, in order along X_init.
+    pub pieces: Vec<Piece>,
+    /// Length of X_init proven, and all of it.
+    pub proven_length: f64,
+    pub length: f64,
+    /// `proven_length / length`.
+    pub fraction: f64,
+    /// The time limit stopped the splitting.
+    pub stopped_early: bool,
+    /// Pieces bounded in all.
+    pub bounded: usize,
+}
+
+impl Proof {
+    pub fn count(&self, s: Status) -> usize {
+        self.pieces.iter().filter(|p| p.status == s).count()
+    }
+
+    /// Length of X_init in pieces of this status.
+    pub fn length_of(&self, s: Status) -> f64 {
+        self.pieces
+            .iter()
+            .filter(|p| p.status == s)
+            .map(|p| (p.s[1] - p.s[0]) * self.length)
+            .sum()
+    }
+}
+
+/// The outcome of one piece's bound, with its parameters.
+type Bounded = (u32, u64, Result<Proven, Gap>);
+
+/// `act`'s own rollouts: which of these starts fail.
+pub type Falsifier<'a> = dyn Fn(&[Pt]) -> Result<Vec<bool>, String> + Sync + 'a;
+
+/// Proves `net` on `p` piece by piece. `fails(starts)` runs `act`'s own
+/// rollouts and says which starts fail; `progress(done, depth)` is told
+/// each level's count.
+pub fn prove(
+    p: &Problem,
+    net: &PolicyNet,
+    opts: &Options,
+    fails: &Falsifier,
+    progress: &(dyn Fn(usize, u32) + Sync),
+) -> Result<Proof, String> {
+    let Some((a, b)) = bound::segment(p) else {
+        return Err(format!(
+            "prove needs X_init to be one segment; this spec's is a {}",
+            p.init.kind()
+        ));
+    };
+    if opts.start_depth > opts.max_depth || opts.max_depth > MAX_DEPTH {
+        return Err(format!(
+            "--max-depth must be at least the start depth {} and at most {MAX_DEPTH}",
+            opts.start_depth
+        ));
+    }
+    let lp = Loop::new(p, net)?;
+    let t0 = std::time::Instant::now();
+    let mut level: Vec<(u32, u64)> = (0..1u64 << opts.start_depth)
+        .map(|i| (opts.start_depth, i))
+        .collect();
+    let mut done: Vec<(u32, u64, Proven)> = Vec::new();
+    // unproven at the deepest level (None: not bounded, the time ran out)
+    let mut left: Vec<(u32, u64, Option<Gap>)> = Vec::new();
+    let mut stopped_early = false;
+    let mut bounded = 0;
+    while !level.is_empty() {
+        if opts
+            .time_limit
+            .is_some_and(|t| t0.elapsed().as_secs_f64() > t)
+        {
+            stopped_early = true;
+            left.extend(level.iter().map(|&(d, i)| (d, i, None)));
+            break;
+        }
+        let depth = level[0].0;
+        let out: Vec<Bounded> = level
+            .par_iter()
+            .map(|&(d, i)| {
+                let [s0, s1] = Piece::params(d, i);
+                (d, i, lp.bound(a, b, s0, s1))
+            })
+            .collect();
+        bounded += out.len();
+        progress(bounded, depth);
+        let mut next = Vec::new();
+        for (d, i, r) in out {
+            match r {
+                Ok(pr) => done.push((d, i, pr)),
+                Err(_) if d < opts.max_depth => {
+                    next.push((d + 1, 2 * i));
+                    next.push((d + 1, 2 * i + 1));
+                }
+                Err(g) => left.push((d, i, Some(g))),
+            }
+        }
+        level = next;
+    }
+    // what is left: fails where act fails from the piece's midpoint
+    let mids: Vec<Pt> = left
+        .iter()
+        .map(|&(d, i, _)| {
+            let [s0, s1] = Piece::params(d, i);
+            let s = 0.5 * (s0 + s1);
+            [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]
+        })
+        .collect();
+    let failed = if mids.is_empty() {
+        vec![]
+    } else {
+        fails(&mids)?
+    };
+    let mut pieces: Vec<Piece> = done
+        .into_iter()
+        .map(|(depth, index, pr)| Piece {
+            depth,
+            index,
+            s: Piece::params(depth, index),
+            status: Status::Proven,
+            goal_box: Some(crate::certificate::rect_arr(&pr.goal_box)),
+            why: None,
+            start: None,
+        })
+        .collect();
+    for (((depth, index, r), mid), f) in left.into_iter().zip(mids).zip(failed) {
+        let why = match r {
+            None => "not bounded: the time limit stopped the splitting".to_string(),
+            Some(g) => g.words(),
+        };
+        pieces.push(Piece {
+            depth,
+            index,
+            s: Piece::params(depth, index),
+            status: if f { Status::Fails } else { Status::Undecided },
+            goal_box: None,
+            why: Some(why),
+            start: f.then_some(mid),
+        });
+    }
+    pieces.sort_by(|x, y| x.s[0].total_cmp(&y.s[0]));
+    let length = crate::geometry::dist(a, b);
+    let proven: f64 = pieces
+        .iter()
+        .filter(|x| x.status == Status::Proven)
+        .map(|x| x.s[1] - x.s[0])
+        .sum();
+    Ok(Proof {
+        pieces,
+        proven_length: proven * length,
+        length,
+        fraction: proven,
+        stopped_early,
+        bounded,
+    })
+}
+
+/// The certificate of a proof: its proven pieces, with the spec and the
+/// policy named as `policy` says (paths relative to the certificate).
+pub fn certificate(
+    p: &Problem,
+    proof: &Proof,
+    steps: u32,
+    policy: crate::certificate::PolicyRef,
+    spec_path: String,
+) -> PolicyCertificate {
+    let proven: Vec<&Piece> = proof
+        .pieces
+        .iter()
+        .filter(|x| x.status == Status::Proven)
+        .collect();
+    let pieces: Vec<[u64; 2]> = proven.iter().map(|x| [x.depth as u64, x.index]).collect();
+    let fraction = policy::cover(&pieces).map_or(0.0, |c| c as f64 / (1u64 << MAX_DEPTH) as f64);
+    let verdict = if fraction == 1.0 {
+        PolicyVerdict::Proved
+    } else {
+        PolicyVerdict::Partial
+    };
+    PolicyCertificate {
+        schema: crate::certificate::SCHEMA.into(),
+        schema_version: crate::certificate::SCHEMA_VERSION,
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+        axes: None,
+        spec: crate::certificate::SpecRef {
+            path: spec_path,
+            sha256: p.source.sha256.clone(),
+            map_sha256: p.source.map_sha256.clone(),
+        },
+        policy: Some(policy),
+        verdict: verdict.as_str().into(),
+        reason: None,
+        required_modes: None,
+        tolerance: p.tolerance(),
+        claims: vec![PolicyClaim::PiecesProven {
+            id: "pieces-proven".into(),
+            steps,
+            goal_boxes: proven
+                .iter()
+                .map(|x| x.goal_box.unwrap_or([0.0; 4]))
+                .collect(),
+            pieces,
+            fraction,
+        }],
+    }
+}
+
+/// A run's policy as `prove` reads it: its checkpoint folder, the bytes of
+/// its run file and tensors (which the certificate names by sha256), and
+/// the network the bound evaluates.
+pub struct RunPolicy {
+    pub checkpoint: std::path::PathBuf,
+    pub run: Vec<u8>,
+    pub tensors: Vec<u8>,
+    pub net: PolicyNet,
+}
+
+impl RunPolicy {
+    /// Reads a run directory (or its checkpoint/ folder) of `train`.
+    pub fn read(dir: &std::path::Path) -> Result<RunPolicy, String> {
+        let ck = crate::rl::train::checkpoint_dir(dir).map_err(|e| e.to_string())?;
+        let read = |name: &str, cap: u64| {
+            let p = ck.join(name);
+            crate::files::read_bounded(&p, cap).map_err(|e| format!("{}: {e}", p.display()))
+        };
+        let run = read("run.json", crate::files::MAX_RUN_BYTES)?;
+        let tensors = read("policy.safetensors", crate::files::MAX_CERT_BYTES)?;
+        let net =
+            PolicyNet::from_run(&run, &tensors).map_err(|e| format!("{}: {e}", ck.display()))?;
+        Ok(RunPolicy {
+            checkpoint: ck,
+            run,
+            tensors,
+            net,
+        })
+    }
+
+    /// How a certificate written to `cert` names this policy.
+    pub fn reference(&self, cert: &std::path::Path) -> crate::certificate::PolicyRef {
+        let dir = cert
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        let file = |name: &str, bytes: &[u8]| crate::certificate::FileRef {
+            path: crate::certificate::relative_path(&self.checkpoint.join(name), dir),
+            sha256: crate::spec::sha256_hex(bytes),
+        };
+        crate::certificate::PolicyRef {
+            tensors: file("policy.safetensors", &self.tensors),
+            run: file("run.json", &self.run),
+            gate: self.net.gate.as_str().into(),
+        }
+    }
+}
+
+/// [`prove`] for a run of `train` on `p` (the spec it was trained on): the
+/// pieces left over are judged by `act`'s own rollouts of the run.
+pub fn prove_run(
+    p: &Problem,
+    pol: &RunPolicy,
+    opts: &Options,
+    progress: &(dyn Fn(usize, u32) + Sync),
+) -> Result<Proof, String> {
+    let loaded =
+        crate::rl::train::load_policy_on(&pol.checkpoint, p, false).map_err(|e| e.to_string())?;
+    let fails = |starts: &[Pt]| -> Result<Vec<bool>, String> {
+        let r = crate::rl::rollouts(&loaded.sim, &loaded.agent, starts, false)
+            .map_err(|e| e.to_string())?;
+        Ok(r.iter().map(|x| !(x.safe && x.reached_goal)).collect())
+    };
+    prove(p, &pol.net, opts, &fails, progress)
+}
+
+/// Writes the certificate of `proof` to `cert` (atomically), naming the
+/// spec at `spec_path` and the policy relative to it.
+pub fn write_certificate(
+    p: &Problem,
+    spec_path: &std::path::Path,
+    proof: &Proof,
+    pol: &RunPolicy,
+    cert: &std::path::Path,
+) -> Result<(), String> {
+    let steps = Loop::new(p, &pol.net)?.steps;
+    let c = certificate(
+        p,
+        proof,
+        steps,
+        pol.reference(cert),
+        crate::certificate::spec_path_for(spec_path, cert),
+    );
+    let text = serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?;
+    crate::files::write_atomic(cert, format!("{text}\n").as_bytes()).map_err(|e| e.to_string())
+}

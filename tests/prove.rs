@@ -1,0 +1,471 @@
+//! `prove`: the committed pillar-point policies (MUPO proven everywhere,
+//! SAC failing where the verifier says a continuous policy must), the
+//! policy certificate and each way it can lie, the bound against act's own
+//! rollouts sampled inside pieces, the f32 network against act's, and a
+//! constant action whose reach sets have a closed form.
+
+mod common;
+use common::{Tamper, assert_tampering_caught, root, topocert, topocert_in};
+use std::path::Path;
+use topocert::kernel::policy::affine::Af;
+use topocert::kernel::policy::net::{GELU_F32_ABS, GELU_F32_REL, gelu64};
+use topocert::kernel::policy::{Loop, PolicyNet};
+use topocert::rl::rollouts;
+use topocert::rl::train::{Controller, load_policy_on};
+
+const SPEC: &str = "specs/pillar-point.toml";
+const MUPO: &str = "proofs/experiments/pillar-point-default/mupo";
+const SAC: &str = "proofs/experiments/pillar-point-default/sac";
+
+fn problem() -> topocert::spec::Problem {
+    topocert::spec::load(&root().join(SPEC), &Default::default()).expect("spec")
+}
+
+fn net_of(run: &str) -> PolicyNet {
+    let ck = root().join(run).join("checkpoint");
+    let rj = std::fs::read(ck.join("run.json")).expect("run.json");
+    let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
+    PolicyNet::from_run(&rj, &st).expect("a net")
+}
+
+fn prove_json(run: &str, extra: &[&str]) -> (i32, serde_json::Value) {
+    let mut args = vec!["prove", SPEC, "--policy", run, "--json", "-"];
+    args.extend_from_slice(extra);
+    let r = topocert(&args);
+    let json = r
+        .stdout
+        .find("\n{")
+        .map(|i| &r.stdout[i + 1..])
+        .expect("a document");
+    (r.code, serde_json::from_str(json).expect("json"))
+}
+
+#[test]
+fn the_pillar_point_mupo_is_proven_from_every_start_and_check_accepts_it() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cert = dir.path().join("mupo.cert.json");
+    let r = topocert(&[
+        "prove",
+        SPEC,
+        "--policy",
+        MUPO,
+        "--cert",
+        cert.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
+    assert!(
+        r.stdout.contains("proved on 100.0000% of X_init"),
+        "{}",
+        r.stdout
+    );
+    let c = topocert_in(dir.path(), &["check", "mupo.cert.json", "--json", "-"]);
+    assert_eq!(c.code, 0, "{}", c.stdout);
+    let v: serde_json::Value = serde_json::from_str(&c.stdout).expect("json");
+    assert_eq!(v["valid"], true);
+    assert_eq!(v["verdict"], "proved");
+    assert_eq!(v["verdict_verified"], true);
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).expect("cert")).expect("json");
+    assert_eq!(doc["schema_version"], 3);
+    assert_eq!(doc["policy"]["gate"], "argmax");
+    assert_eq!(doc["claims"][0]["fraction"], 1.0);
+    assert_eq!(doc["claims"][0]["steps"], 33);
+    // the same pieces whatever the thread count
+    let (c1, d1) = prove_json(MUPO, &["--threads", "1"]);
+    let (c2, d2) = prove_json(MUPO, &["--threads", "2"]);
+    assert_eq!((c1, c2), (0, 0));
+    assert_eq!(d1["pieces"], d2["pieces"]);
+}
+
+/// Every lie a policy certificate can tell is refused, naming what fails.
+#[test]
+fn check_rejects_every_tampered_policy_certificate() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cert = dir.path().join("mupo.cert.json");
+    let r = topocert(&[
+        "prove",
+        SPEC,
+        "--policy",
+        MUPO,
+        "--cert",
+        cert.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).expect("cert")).expect("json");
+    let n = v["claims"][0]["pieces"].as_array().expect("pieces").len();
+    assert!(n > 16, "{n} pieces");
+    let id = "pieces-proven";
+    let cases: Vec<Tamper> = vec![
+        // a shrunken enclosure: piece 0's goal box no longer holds its end
+        (
+            id,
+            Box::new(|v| {
+                let b = &mut v["claims"][0]["goal_boxes"][0];
+                let (x, y) = (b[0].as_f64().unwrap(), b[1].as_f64().unwrap());
+                *b = serde_json::json!([x, y, x + 1e-9, y + 1e-9]);
+            }),
+        ),
+        // a goal box that misses the goal
+        (
+            id,
+            Box::new(|v| v["claims"][0]["goal_boxes"][0] = serde_json::json!([5.0, 3.0, 5.1, 3.1])),
+        ),
+        // a piece missing from the partition, the fraction kept
+        (
+            id,
+            Box::new(|v| {
+                v["claims"][0]["pieces"].as_array_mut().unwrap().remove(0);
+                v["claims"][0]["goal_boxes"]
+                    .as_array_mut()
+                    .unwrap()
+                    .remove(0);
+            }),
+        ),
+        // a piece missing, the fraction adjusted: then the verdict lies
+        (
+            "verdict",
+            Box::new(|v| {
+                let p = v["claims"][0]["pieces"].as_array_mut().unwrap().remove(0);
+                v["claims"][0]["goal_boxes"]
+                    .as_array_mut()
+                    .unwrap()
+                    .remove(0);
+                let d = p[0].as_u64().unwrap();
+                let f = 1.0 - 0.5f64.powi(d as i32);
+                v["claims"][0]["fraction"] = f.into();
+            }),
+        ),
+        // two pieces that overlap
+        (
+            id,
+            Box::new(|v| {
+                let p = v["claims"][0]["pieces"][0].clone();
+                let b = v["claims"][0]["goal_boxes"][0].clone();
+                v["claims"][0]["pieces"].as_array_mut().unwrap().push(p);
+                v["claims"][0]["goal_boxes"].as_array_mut().unwrap().push(b);
+            }),
+        ),
+        // a piece beyond the deepest depth, and one out of range
+        (
+            id,
+            Box::new(|v| v["claims"][0]["pieces"][0] = serde_json::json!([31, 0])),
+        ),
+        (
+            id,
+            Box::new(|v| v["claims"][0]["pieces"][0] = serde_json::json!([4, 16])),
+        ),
+        // a wrong step count
+        (id, Box::new(|v| v["claims"][0]["steps"] = 32.into())),
+        // a fraction that is not the pieces'
+        (id, Box::new(|v| v["claims"][0]["fraction"] = 0.5.into())),
+        // another policy file, another run file, another gate rule
+        (
+            "policy",
+            Box::new(|v| v["policy"]["tensors"]["sha256"] = "00".into()),
+        ),
+        (
+            "policy",
+            Box::new(|v| v["policy"]["run"]["sha256"] = "00".into()),
+        ),
+        (
+            "policy",
+            Box::new(|v| v["policy"]["gate"] = "single".into()),
+        ),
+        // a verdict the pieces do not give, or with a reason
+        ("verdict", Box::new(|v| v["verdict"] = "partial".into())),
+        (
+            "verdict",
+            Box::new(|v| v["verdict"] = "continuous-infeasible".into()),
+        ),
+        ("verdict", Box::new(|v| v["reason"] = "theorem-2".into())),
+        // a policy claim in a certificate of an older schema
+        (id, Box::new(|v| v["schema_version"] = 2.into())),
+        // the policy's claims without its policy, or a second claim
+        (
+            "claims",
+            Box::new(|v| {
+                let c = v["claims"][0].clone();
+                v["claims"].as_array_mut().unwrap().push(c);
+            }),
+        ),
+        ("tolerance", Box::new(|v| v["tolerance"] = 0.0.into())),
+    ];
+    assert_tampering_caught(dir.path(), &v, &cases);
+    // without its policy the certificate is not a policy certificate at all
+    let mut w = v.clone();
+    w.as_object_mut().unwrap().remove("policy");
+    std::fs::write(dir.path().join("np.cert.json"), w.to_string()).expect("write");
+    let r = topocert_in(dir.path(), &["check", "np.cert.json"]);
+    assert_ne!(r.code, 0, "{}", r.stdout);
+}
+
+#[test]
+fn the_pillar_point_sac_fails_where_certified_and_is_never_proven_there() {
+    let (code, doc) = prove_json(SAC, &["--max-depth", "20"]);
+    assert_eq!(code, 1, "a failing start was found");
+    let f = doc["fraction"].as_f64().expect("fraction");
+    // class-disjoint: proving all of X_init would contradict the verifier
+    assert!(f < 1.0 && f > 0.999, "{f}");
+    let y = |s: f64| -2.0 + 4.0 * s;
+    let pieces = doc["pieces"].as_array().expect("pieces");
+    let unproven: Vec<(f64, f64)> = pieces
+        .iter()
+        .filter(|p| p["status"] != "proven")
+        .map(|p| {
+            (
+                y(p["s"][0].as_f64().unwrap()),
+                y(p["s"][1].as_f64().unwrap()),
+            )
+        })
+        .collect();
+    let lo = unproven.iter().map(|u| u.0).fold(f64::INFINITY, f64::min);
+    let hi = unproven
+        .iter()
+        .map(|u| u.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    // the band SAC fails from (measured by act: [-0.13330, -0.13102])
+    // with at most 1.5e-4 undecided on either side
+    assert!(lo < -0.1333 && lo > -0.1335, "{lo}");
+    assert!(hi > -0.1310 && hi < -0.1307, "{hi}");
+    // every failing piece's start fails under act's own code
+    let fails: Vec<&serde_json::Value> = pieces.iter().filter(|p| p["status"] == "fails").collect();
+    assert!(fails.len() > 100, "{}", fails.len());
+    for p in fails.iter().step_by(50) {
+        let s = &p["start"];
+        let start = format!("{},{}", s[0], s[1]);
+        let r = topocert(&["act", SAC, "--spec", SPEC, "--start", &start]);
+        assert_eq!(r.code, 1, "act fails from {start}: {}", r.stdout);
+    }
+}
+
+/// Starts sampled inside pieces and rolled out by act's own code (candle,
+/// the simulator) stay inside the bound's tube at every step.
+#[test]
+fn act_rollouts_from_inside_a_piece_stay_in_its_tube() {
+    let p = problem();
+    let (a, b) = ([0.0, -2.0], [0.0, 2.0]);
+    for run in [MUPO, SAC] {
+        let net = net_of(run);
+        let lp = Loop::new(&p, &net).expect("loop");
+        let l = load_policy_on(&root().join(run), &p, false).expect("policy");
+        let mut checked = 0;
+        for (depth, index) in [
+            (6, 5),
+            (6, 20),
+            (6, 31),
+            (6, 40),
+            (8, 119),
+            (8, 200),
+            (10, 477),
+            (12, 1911),
+        ] {
+            let [s0, s1] = topocert::prove::Piece::params(depth, index);
+            let (_, tube) = lp.tube(a, b, s0, s1);
+            let starts: Vec<[f64; 2]> = (0..=250)
+                .map(|i| {
+                    let s = s0 + (s1 - s0) * i as f64 / 250.0;
+                    [0.0, -2.0 + 4.0 * s]
+                })
+                .collect();
+            let rs = rollouts(&l.sim, &l.agent, &starts, true).expect("rollouts");
+            for r in &rs {
+                for (k, st) in r.trace.as_ref().expect("trace").iter().enumerate() {
+                    if let Some(bx) = tube.get(k + 1) {
+                        checked += 1;
+                        assert!(
+                            bx.contains(st.position),
+                            "{run}: start {:?} step {} at {:?} outside {:?}",
+                            r.start,
+                            k + 1,
+                            st.position,
+                            bx
+                        );
+                    }
+                }
+            }
+        }
+        assert!(checked > 40_000, "{checked}");
+    }
+}
+
+/// The bound of the network at one observation holds act's action there.
+#[test]
+fn the_network_bound_holds_the_action_act_computes() {
+    let p = problem();
+    for run in [MUPO, SAC] {
+        let net = net_of(run);
+        let l = load_policy_on(&root().join(run), &p, false).expect("policy");
+        for i in 0..200 {
+            let t = i as f32 / 200.0;
+            let obs: Vec<f32> = vec![
+                -0.8 + t,
+                -0.6 + 1.1 * t,
+                0.5,
+                0.9 - 1.5 * t,
+                0.7 - t,
+                0.3 - 0.4 * t,
+            ];
+            let forms: Vec<Af> = obs.iter().map(|&x| Af::exact(x as f64)).collect();
+            let means = net.means(&forms);
+            let comps = match net.logits(&forms) {
+                None => vec![0],
+                Some(lg) => topocert::kernel::policy::net::candidates(&lg),
+            };
+            let (acts, modes) = l.agent.act(&obs, 1).expect("act");
+            assert!(
+                comps.contains(&modes[0]),
+                "{run}: act picks {} of {comps:?}",
+                modes[0]
+            );
+            let m = topocert::kernel::policy::net::tanh64(&means[modes[0] * net.d]);
+            let (lo, hi) = m.range();
+            assert!(
+                lo <= acts[0][0] && acts[0][0] <= hi,
+                "{run}: {} not in [{lo}, {hi}]",
+                acts[0][0]
+            );
+            // a point's bound is as wide as the order-independent f32 error
+            // bounds of three layers make it (MUPO about 1e-4, SAC 5e-4)
+            assert!(
+                hi - lo < 1e-3,
+                "{run}: the bound of a point is tight: {}",
+                hi - lo
+            );
+        }
+    }
+}
+
+#[test]
+fn the_f32_gelu_is_within_its_stated_bound() {
+    let mut worst = 0.0f64;
+    let n = 2_000_000;
+    for i in 0..=n {
+        let xf = (-12.0 + 24.0 * i as f64 / n as f64) as f32;
+        let e = (topocert::rl::nn::gelu_f32_scalar(xf) as f64 - gelu64(xf as f64)).abs();
+        if xf != 0.0 {
+            worst = worst.max(e / (xf as f64).abs());
+        }
+    }
+    for p in [-120i32, -100, -60, -30, -10] {
+        let xf = 2f32.powi(p);
+        let e = (topocert::rl::nn::gelu_f32_scalar(xf) as f64 - gelu64(xf as f64)).abs();
+        assert!(e <= GELU_F32_REL * xf as f64 + GELU_F32_ABS, "x {xf}: {e}");
+    }
+    assert!(worst < 0.5 * GELU_F32_REL, "worst relative error {worst:e}");
+}
+
+/// A policy whose mean is a constant (the last layer's weights zero): the
+/// reach set after t is X_init shifted by the closed-form motion under a
+/// constant acceleration, braking at the velocity bound once reached.
+#[test]
+fn a_constant_action_has_the_closed_form_reach_sets() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = std::fs::read_to_string(root().join(SPEC))
+        .expect("spec")
+        .replace(
+            "bounds = [[-1.0, 12.0], [-5.0, 5.0]]",
+            "bounds = [[-1.0, 12.0], [-5.0, 30.0]]",
+        )
+        .replace(
+            "center = [5.0, 0.0]\nradius = 1.0",
+            "center = [5.0, -4.5]\nradius = 0.2",
+        );
+    let sp = dir.path().join("wide.toml");
+    std::fs::write(&sp, spec).expect("write");
+    let p = topocert::spec::load(&sp, &Default::default()).expect("spec");
+    let ck = root().join(SAC).join("checkpoint");
+    let rj = std::fs::read(ck.join("run.json")).expect("run.json");
+    let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
+    for (tanh_m, brakes) in [(0.3f64, false), (0.99, true)] {
+        let m = tanh_m.atanh() as f32;
+        let edited = constant_mean(&st, m);
+        let net = PolicyNet::from_run(&rj, &edited).expect("net");
+        let lp = Loop::new(&p, &net).expect("loop");
+        let (s0, s1) = (0.25, 0.375); // y0 in [-1, -0.5]
+        let (_, tube) = lp.tube([0.0, -2.0], [0.0, 2.0], s0, s1);
+        assert_eq!(tube.len(), 34, "the tube reaches the horizon");
+        let acc = 1.69 * (m as f64).tanh();
+        let t_star = 3.0 / acc;
+        let shift = |t: f64| {
+            if t <= t_star {
+                0.5 * acc * t * t
+            } else {
+                0.5 * acc * t_star * t_star + 3.0 * (t - t_star)
+            }
+        };
+        assert_eq!(brakes, t_star < 3.3);
+        for (k, bx) in tube.iter().enumerate() {
+            let t = k as f64 * 0.1;
+            let (lo, hi) = (-1.0 + shift(t), -0.5 + shift(t));
+            assert!(
+                bx.lo[1] <= lo && hi <= bx.hi[1],
+                "step {k}: [{lo}, {hi}] not in {bx:?}"
+            );
+            // tight: the true width 0.5 grows by the float bounds only
+            // (the f32 mean's gamma_65 |m| is about 2e-6 of acceleration,
+            // which moves each end by 1e-6 t^2), and after the velocity
+            // bound by the braking step's hull
+            let w = bx.hi[1] - bx.lo[1];
+            let floats = 4e-6 * t * t + 1e-7;
+            let allowed = if t <= t_star {
+                0.5 + floats
+            } else {
+                0.5 + 0.1 * 3.0 + floats
+            };
+            assert!(w <= allowed, "step {k}: width {w} (true 0.5)");
+            let x = 3.0 * t;
+            assert!(bx.lo[0] <= x && x <= bx.hi[0] && bx.hi[0] - bx.lo[0] < 1e-9);
+        }
+    }
+}
+
+/// `st` (a SAC run's tensors) with the sub-policy's last layer replaced by
+/// the constant mean `m` (zero weights, bias `[m, 0, -1, -1]`).
+fn constant_mean(st: &[u8], m: f32) -> Vec<u8> {
+    let t = safetensors::SafeTensors::deserialize(st).expect("tensors");
+    let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    for (name, view) in t.tensors() {
+        let mut data = view.data().to_vec();
+        if name == "policy.sub.layers.2.weight" {
+            data.fill(0);
+        }
+        if name == "policy.sub.layers.2.bias" {
+            data = [m, 0.0, -1.0, -1.0]
+                .iter()
+                .flat_map(|x| x.to_le_bytes())
+                .collect();
+        }
+        owned.push((name, view.shape().to_vec(), data));
+    }
+    let views: Vec<(String, safetensors::tensor::TensorView)> = owned
+        .iter()
+        .map(|(n, s, d)| {
+            (
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), d)
+                    .expect("view"),
+            )
+        })
+        .collect();
+    safetensors::serialize(views, None).expect("serialize")
+}
+
+#[test]
+fn prove_refuses_what_it_does_not_bound() {
+    // a vehicle spec, and a bad depth
+    let r = topocert(&[
+        "prove",
+        "specs/bypass.toml",
+        "--policy",
+        "proofs/experiments/bypass-paper/mupo",
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("error:"), "{}", r.stderr);
+    let r = topocert(&["prove", SPEC, "--policy", MUPO, "--max-depth", "40"]);
+    assert_eq!(r.code, 2);
+    let r = topocert(&["prove", SPEC, "--policy", "no/such/run"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("no checkpoint"), "{}", r.stderr);
+    let _ = Path::new(".");
+}
