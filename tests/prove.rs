@@ -451,6 +451,104 @@ fn constant_mean(st: &[u8], m: f32) -> Vec<u8> {
     safetensors::serialize(views, None).expect("serialize")
 }
 
+/// confirm on the committed runs rests on the proof: "confirmed (proved)".
+#[test]
+fn confirm_on_the_committed_pillar_point_runs_is_confirmed_by_proof() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("c");
+    let r = topocert(&[
+        "confirm",
+        SPEC,
+        "--mupo",
+        MUPO,
+        "--baseline",
+        SAC,
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
+    assert!(r.stdout.contains("CONFIRMED (proved)"), "{}", r.stdout);
+    assert!(
+        r.stdout
+            .contains("proof of MUPO: proved on 100.0000% of X_init, undecided 0.0000%"),
+        "{}",
+        r.stdout
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(rep["proved"], true);
+    assert_eq!(rep["proof"]["proven"], 1.0);
+    assert!(
+        std::fs::read_to_string(out.join("report.md"))
+            .expect("md")
+            .contains("**confirmed (proved)**")
+    );
+    // without the proof it rests on the sweep, and says so
+    let r = topocert(&[
+        "confirm",
+        SPEC,
+        "--mupo",
+        MUPO,
+        "--baseline",
+        SAC,
+        "--out",
+        out.to_str().expect("utf8"),
+        "--no-prove",
+    ]);
+    assert_eq!(r.code, 0);
+    assert!(
+        r.stdout.contains("CONFIRMED (sampled)") && r.stdout.contains("not proved (--no-prove)"),
+        "{}",
+        r.stdout
+    );
+}
+
+/// `--render` draws the pieces and the tubes, in both formats.
+#[test]
+fn the_proof_picture_is_written() {
+    let dir = tempfile::tempdir().expect("tmp");
+    for ext in ["svg", "png"] {
+        let out = dir.path().join(format!("sac.{ext}"));
+        let r = topocert(&[
+            "prove",
+            SPEC,
+            "--policy",
+            SAC,
+            "--max-depth",
+            "12",
+            "--render",
+            out.to_str().expect("utf8"),
+        ]);
+        assert_eq!(r.code, 1, "{}", r.stderr);
+        let bytes = std::fs::read(&out).expect("picture");
+        assert!(bytes.len() > 5000, "{} bytes", bytes.len());
+        if ext == "svg" {
+            let s = String::from_utf8_lossy(&bytes);
+            assert!(
+                s.contains("zoom on what is not proven") && s.contains("(not proven)"),
+                "svg text"
+            );
+        } else {
+            assert_eq!(&bytes[1..4], b"PNG");
+        }
+    }
+    // an unknown extension is bad input, and nothing is left behind
+    let bad = dir.path().join("sac.gif");
+    let r = topocert(&[
+        "prove",
+        SPEC,
+        "--policy",
+        SAC,
+        "--max-depth",
+        "8",
+        "--render",
+        bad.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(!bad.exists());
+}
+
 #[test]
 fn prove_refuses_what_it_does_not_bound() {
     // a vehicle spec, and a bad depth

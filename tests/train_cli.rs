@@ -373,6 +373,11 @@ fn quick_confirm_bifurcated_policy_is_safe_everywhere_and_the_baseline_fails() {
             .expect("json");
     assert_eq!(rep["confirmed"].as_bool(), Some(true));
     assert_eq!(rep["verdict"], "continuous-infeasible");
+    // prove ran on the mixture (whether it proves all of X_init depends on
+    // the CPU's training; it did on this project's machines), and the
+    // report says which result it gives
+    assert!(rep["proof"]["not_proved"].is_null(), "{}", rep["proof"]);
+    assert_eq!(rep["proved"], rep["proof"]["proved"]);
     // MUPO: safe and at the goal from every one of the 1,001 swept starts
     // and the verifier's 5 critical states
     let mupo = &rep["mupo"]["pieces"][0];

@@ -11,7 +11,7 @@ use topocert::analysis::{self, Analysis, Verdict};
 use topocert::confirm::report::{
     ConfirmReport, Drawn, gate_pictures, pictures, training_curves, verdict_line,
 };
-use topocert::confirm::{Examined, Finding, PolicyResult, examine, summary_lines};
+use topocert::confirm::{Examined, Finding, PolicyResult, ProofSummary, examine, summary_lines};
 #[cfg(feature = "onnx")]
 use topocert::falsify::onnx::OnnxPolicy;
 use topocert::falsify::{self, Piece};
@@ -113,6 +113,63 @@ pub struct ConfirmArgs {
     /// rollouts are the same either way).
     #[arg(long, value_name = "blend|hysteresis:EPS", default_value = "blend", value_parser = GateRule::parse)]
     pub gate: GateRule,
+    /// Do not run `prove` on the mixture (the result then rests on the
+    /// sweep alone).
+    #[arg(long)]
+    pub no_prove: bool,
+    /// "confirmed (proved)" needs the undecided pieces of the proof below
+    /// this share of X_init (and clean on the sweep) [default: 0.01].
+    #[arg(long, value_name = "SHARE", default_value_t = 0.01, value_parser = parse_share)]
+    pub unproven_limit: f64,
+    /// Seconds `prove` may split for [default: 300].
+    #[arg(long, value_name = "S", default_value_t = 300.0, value_parser = parse_seconds)]
+    pub prove_time_limit: f64,
+}
+
+fn parse_share(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("expected a share of X_init in [0, 1], got {s:?}")),
+    }
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a positive number of seconds, got {s:?}")),
+    }
+}
+
+/// `prove` on the mixture confirm examined (its best policy), when the
+/// gate rule is the run's own; `Err` says why there is no proof.
+fn prove_mixture(
+    p: &Problem,
+    dir: &Path,
+    a: &ConfirmArgs,
+) -> Result<topocert::prove::Proof, String> {
+    if a.no_prove {
+        return Err("--no-prove".into());
+    }
+    if a.gate != GateRule::Blend {
+        return Err("prove bounds the run's own gate, not --gate hysteresis".into());
+    }
+    let pol = topocert::prove::RunPolicy::read(&best_dir(dir))?;
+    let opts = topocert::prove::Options {
+        time_limit: Some(a.prove_time_limit),
+        max_depth: 18,
+        ..Default::default()
+    };
+    topocert::prove::prove_run(p, &pol, &opts, &|_, _| {})
+}
+
+/// The folder of the policy confirm examines: `best/` if the run kept one.
+fn best_dir(dir: &Path) -> PathBuf {
+    let best = dir.join("best");
+    if best.join("run.json").is_file() {
+        best
+    } else {
+        dir.to_path_buf()
+    }
 }
 
 /// The address space an ONNX model may use while it is planned and run on
@@ -478,12 +535,7 @@ const DEFAULT_EVAL_STARTS: usize = 101;
 
 /// A run's best policy by evaluation when it kept one, else its checkpoint.
 fn load_best(dir: &Path, p: &Problem) -> Result<Loaded, String> {
-    let best = dir.join("best");
-    let from = if best.join("run.json").is_file() {
-        best
-    } else {
-        dir.to_path_buf()
-    };
+    let from = best_dir(dir);
     let l = load_policy(&from, p).map_err(|e| e.to_string())?;
     train::warn_unverified(&from, &l.run);
     Ok(l)
@@ -646,13 +698,35 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     };
     let (mres, bres) = (ex(&mupo, &mupo_dir)?, ex(&base, &base_dir)?);
     let sweep_s = t_sweep.elapsed().as_secs_f64();
-    let finding = Finding::of(
+    let mut finding = Finding::of(
         r.verdict == Verdict::ContinuousInfeasible,
         r.verdict.as_str(),
         &mres,
         &bres,
         Some(&mupo_training),
     );
+    let t_prove = Instant::now();
+    let proof = match prove_mixture(&p, &mupo_dir, a) {
+        Ok(pr) => {
+            let s = ProofSummary::of(
+                &pr,
+                finding.confirmed(),
+                mres.all_ok(),
+                a.unproven_limit,
+                t_prove.elapsed().as_secs_f64(),
+            );
+            // a failing start between the swept ones overrules a clean sweep
+            if let (true, Some(start)) = (finding.confirmed(), s.failing_start) {
+                finding = Finding::ProvedFails {
+                    start,
+                    length: s.failing * pr.length,
+                };
+            }
+            s
+        }
+        Err(why) => ProofSummary::none(why, a.unproven_limit),
+    };
+    let proved = finding.confirmed() && proof.proved;
     let base_name = base.run.config.algo.name();
     let (mctrl, bctrl) = (
         WithGate::new(&mupo.agent, a.gate),
@@ -691,7 +765,9 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         mupo: &mres,
         baseline: &bres,
         confirmed: finding.confirmed(),
+        proved,
         finding: &finding,
+        proof: &proof,
         mupo_training: &mupo_training,
         baseline_training: &base_training,
         trained_here: trained,
@@ -705,14 +781,15 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
             .map_err(|e| bad(format!("{}: {e}", dir.join(name).display())))?;
     }
     out(&format!(
-        "{}{}{}: {} (report in {})\n{}\n",
+        "{}{}proof of MUPO: {}\n{}: {} (report in {})\n{}\n",
         summary_lines("MUPO", &mres),
         summary_lines("baseline", &bres),
+        proof.words(),
         p.name,
-        if finding.confirmed() {
-            "CONFIRMED"
-        } else {
-            "not confirmed"
+        match (finding.confirmed(), proved) {
+            (true, true) => "CONFIRMED (proved)",
+            (true, false) => "CONFIRMED (sampled)",
+            _ => "not confirmed",
         },
         dir.display(),
         finding.words()

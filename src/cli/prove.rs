@@ -31,6 +31,10 @@ pub struct Args {
     /// Stop splitting after this many seconds; the rest is undecided.
     #[arg(long, value_name = "S")]
     pub time_limit: Option<f64>,
+    /// Draw X_init by status and the reach tubes of a few pieces to PATH
+    /// (.svg or .png).
+    #[arg(long, value_name = "PATH")]
+    pub render: Option<PathBuf>,
     /// Threads for the pieces, 1 to 256.
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
@@ -44,6 +48,7 @@ pub fn run(a: Args) -> ProveExit {
             a.json.as_deref().filter(|j| *j != "-").map(Path::new),
         ),
         ("--cert", a.cert.as_deref()),
+        ("--render", a.render.as_deref()),
     ]
     .into_iter()
     .filter_map(|(k, v)| v.map(|v| (k, v)))
@@ -151,6 +156,12 @@ pub fn run(a: Args) -> ProveExit {
         eprintln!("error: {e}");
         return ProveExit::BadInput;
     }
+    if let Some(path) = &a.render
+        && let Err(e) = render(&problem, &pol, &proof, path)
+    {
+        eprintln!("error: {e}");
+        return ProveExit::BadInput;
+    }
     if let Some(j) = &a.json {
         let doc = serde_json::to_string_pretty(&proof).unwrap_or_default();
         if j == "-" {
@@ -167,4 +178,79 @@ pub fn run(a: Args) -> ProveExit {
     } else {
         ProveExit::Proved
     }
+}
+
+/// The picture: the pieces by status, and the tubes of the first and last
+/// proven pieces and of the pieces beside what is not proven.
+fn render(
+    p: &topocert::spec::Problem,
+    pol: &RunPolicy,
+    proof: &prove::Proof,
+    path: &Path,
+) -> Result<(), String> {
+    use topocert::render::sweep::{ProofView, proof_picture};
+    let topocert::geometry::Shape::Segment(a, b) = p.init else {
+        return Err("prove draws a segment X_init".into());
+    };
+    let lp = prove::Loop::new(p, &pol.net)?;
+    let ps = &proof.pieces;
+    let mut chosen: Vec<usize> = Vec::new();
+    let mut push = |i: usize| {
+        if i < ps.len() && !chosen.contains(&i) && chosen.len() < 6 {
+            chosen.push(i);
+        }
+    };
+    // the ends, and around the first run of pieces that are not proven:
+    // the proven piece before it, one in its middle, the proven one after
+    push(0);
+    push(ps.len().saturating_sub(1));
+    if let Some(i) = ps.iter().position(|x| x.status != Status::Proven) {
+        let j = (i..ps.len())
+            .find(|&j| ps[j].status == Status::Proven)
+            .unwrap_or(ps.len());
+        if i > 0 {
+            push(i - 1);
+        }
+        push((i + j) / 2);
+        push(j);
+    }
+    chosen.sort_unstable();
+    let tubes = chosen
+        .iter()
+        .map(|&i| {
+            let pc = &ps[i];
+            let (r, tube) = lp.tube(a, b, pc.s[0], pc.s[1]);
+            (
+                format!("s in [{:.5}, {:.5}]", pc.s[0], pc.s[1]),
+                tube,
+                r.is_ok(),
+            )
+        })
+        .collect();
+    let view = ProofView {
+        init: (a, b),
+        pieces: ps
+            .iter()
+            .map(|x| {
+                let st = match x.status {
+                    Status::Proven => 0,
+                    Status::Fails => 1,
+                    Status::Undecided => 2,
+                };
+                (x.s, st)
+            })
+            .collect(),
+        tubes,
+        caption: format!(
+            "{}: proved on {:.4}% of X_init; reach tubes of {} pieces",
+            p.name,
+            100.0 * proof.fraction,
+            chosen.len()
+        ),
+    };
+    // through a temporary file beside it: nothing half-written
+    let tmp = topocert::files::Temp::beside(path);
+    proof_picture(p, &view, tmp.path()).map_err(|e| e.to_string())?;
+    tmp.persist(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

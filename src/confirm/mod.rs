@@ -257,6 +257,9 @@ pub enum Finding {
     OneClass { mode: usize, class: Option<String> },
     /// The mixture fails from swept starts away from its mode switches.
     MixtureFails { failures: usize },
+    /// The sweep was clean, but `prove` found starts between the swept ones
+    /// from which the mixture fails under `act`'s own code.
+    ProvedFails { start: Pt, length: f64 },
     /// The continuous policy is safe and at the goal from every swept start
     /// and no bisection found a failing start: that contradicts the
     /// certificate (a verifier or simulator mismatch, or a switch finer
@@ -361,6 +364,10 @@ impl Finding {
                 class.as_ref().map(|c| format!(" and one class ({c}) wherever it succeeds")).unwrap_or_default()
             ),
             Finding::MixtureFails { failures } => format!("the bifurcated policy fails from {failures} start(s) away from its mode switches (train longer or with the paper preset)."),
+            Finding::ProvedFails { start, length } => format!(
+                "the bifurcated policy is safe from every swept start, but prove found starts between them from which it fails (from ({:.9}, {:.9}); {length:.3e} of X_init in failing pieces).",
+                start[0], start[1]
+            ),
             Finding::BaselineNeverFails { jumps, envelope_exceeded } => format!(
                 "POSSIBLE VERIFIER OR SIMULATOR MISMATCH: the continuous policy is safe and at the goal from every swept start and no bisection found a failing start ({jumps} jump(s) between classes finer than the bisection tolerance), yet the certificate says every continuous policy fails somewhere{}",
                 if *envelope_exceeded > 0.0 {
@@ -432,4 +439,94 @@ pub fn summary_lines(name: &str, r: &PolicyResult) -> String {
         }
     }
     s
+}
+
+/// What `prove` added to a confirmation of the mixture.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProofSummary {
+    /// Why no proof was attempted or finished (a policy or spec `prove`
+    /// does not bound, `--no-prove`), else None.
+    pub not_proved: Option<String>,
+    /// Share of X_init proven, undecided, and in failing pieces.
+    pub proven: f64,
+    pub undecided: f64,
+    pub failing: f64,
+    /// A start from which `act` fails, found by the proof.
+    pub failing_start: Option<Pt>,
+    /// The undecided pieces' limit (`--unproven-limit`).
+    pub limit: f64,
+    /// The confirmation rests on the proof: no piece fails, the undecided
+    /// share is below the limit and the sweep (which samples them) is clean.
+    pub proved: bool,
+    pub stopped_early: bool,
+    pub seconds: f64,
+}
+
+impl ProofSummary {
+    /// A summary of no proof, with the reason.
+    pub fn none(why: String, limit: f64) -> ProofSummary {
+        ProofSummary {
+            not_proved: Some(why),
+            proven: 0.0,
+            undecided: 0.0,
+            failing: 0.0,
+            failing_start: None,
+            limit,
+            proved: false,
+            stopped_early: false,
+            seconds: 0.0,
+        }
+    }
+
+    /// From a finished proof: `confirmed` is the sampled result, `clean`
+    /// whether the mixture's sweep was clean.
+    pub fn of(
+        proof: &crate::prove::Proof,
+        confirmed: bool,
+        clean: bool,
+        limit: f64,
+        seconds: f64,
+    ) -> ProofSummary {
+        use crate::prove::Status;
+        let share = |s: Status| proof.length_of(s) / proof.length.max(f64::MIN_POSITIVE);
+        let (proven, undecided, failing) = (
+            proof.fraction,
+            share(Status::Undecided),
+            share(Status::Fails),
+        );
+        let failing_start = proof.pieces.iter().find_map(|p| p.start);
+        ProofSummary {
+            not_proved: None,
+            proven,
+            undecided,
+            failing,
+            failing_start,
+            limit,
+            proved: confirmed && clean && failing_start.is_none() && undecided < limit,
+            stopped_early: proof.stopped_early,
+            seconds,
+        }
+    }
+
+    /// "proved on X%, undecided Y% (sampled clean)", or why not.
+    pub fn words(&self) -> String {
+        match &self.not_proved {
+            Some(why) => format!("not proved ({why}): the result rests on the sweep"),
+            None => format!(
+                "proved on {:.4}% of X_init, undecided {:.4}%{}{}",
+                100.0 * self.proven,
+                100.0 * self.undecided,
+                if self.undecided > 0.0 {
+                    " (sampled clean)"
+                } else {
+                    ""
+                },
+                if self.failing > 0.0 {
+                    format!(", failing {:.4}%", 100.0 * self.failing)
+                } else {
+                    String::new()
+                }
+            ),
+        }
+    }
 }

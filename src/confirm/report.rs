@@ -197,7 +197,11 @@ pub struct ConfirmReport<'a> {
     pub mupo: &'a PolicyResult,
     pub baseline: &'a PolicyResult,
     pub confirmed: bool,
+    /// `confirmed` rests on `prove`, not only on the sweep.
+    pub proved: bool,
     pub finding: &'a Finding,
+    /// What `prove` found about the mixture.
+    pub proof: &'a super::ProofSummary,
     /// Where each run's evaluation stood against the stopping rule.
     pub mupo_training: &'a Convergence,
     pub baseline_training: &'a Convergence,
@@ -220,7 +224,7 @@ impl ConfirmReport<'_> {
         format!(
             "# confirm: {name}\n\nCommand: `{}`  \nSeed {}, {} thread(s), topocert {}; wall time {:.1} s (sweeps and bisections {:.1} s).\n\n\
              ## Verifier\n\n`{}`{}: {}\n\n## Policies\n\n```\n{}{}```\n\n\
-             ## Result\n\n**{}**: {}\n\n{}![sweep](sweep.png)\n\n![training](training.svg)\n",
+             ## Result\n\n**{}**: {}\n\nProof of the mixture: {}.\n\n{}![sweep](sweep.png)\n\n![training](training.svg)\n",
             self.command,
             self.seed,
             self.threads,
@@ -234,12 +238,13 @@ impl ConfirmReport<'_> {
             reasons_text(self.reasons),
             summary_lines("MUPO", self.mupo),
             summary_lines("baseline", self.baseline),
-            if self.confirmed {
-                "confirmed"
-            } else {
-                "not confirmed"
+            match (self.confirmed, self.proved) {
+                (true, true) => "confirmed (proved)",
+                (true, false) => "confirmed (sampled)",
+                _ => "not confirmed",
             },
             self.finding.words(),
+            self.proof.words(),
             if matches!(self.finding, Finding::SwitchFails { .. }) {
                 "![the trajectory beside the mode switch](switch.png)\n\n"
             } else {

@@ -108,7 +108,8 @@ impl Proof {
             .iter()
             .filter(|p| p.status == s)
             .map(|p| (p.s[1] - p.s[0]) * self.length)
-            .sum()
+            .sum::<f64>()
+            + 0.0
     }
 }
 
@@ -229,7 +230,8 @@ pub fn prove(
         .iter()
         .filter(|x| x.status == Status::Proven)
         .map(|x| x.s[1] - x.s[0])
-        .sum();
+        .sum::<f64>()
+        + 0.0;
     Ok(Proof {
         pieces,
         proven_length: proven * length,

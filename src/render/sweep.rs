@@ -509,6 +509,148 @@ fn curve<DB: DrawingBackend>(
     super::legend(&mut chart)
 }
 
+/// What a `prove` picture shows: X_init's pieces by status (parameter
+/// interval, 0 proven, 1 fails, 2 undecided) and the reach tubes (boxes of
+/// every step's positions) of a few pieces, each labelled and marked proven
+/// or not.
+pub struct ProofView {
+    pub init: (Pt, Pt),
+    pub pieces: Vec<([f64; 2], u8)>,
+    pub tubes: Vec<(String, Vec<crate::geometry::Aabb>, bool)>,
+    pub caption: String,
+}
+
+const PROVEN: RGBColor = RGBColor(27, 158, 119);
+const UNDECIDED: RGBColor = RGBColor(240, 180, 40);
+
+/// The plane with the tubes over the obstacles and X_init coloured by its
+/// pieces (top), and X_init's parameter as two bars, all of it and a zoom
+/// on what is not proven (bottom).
+pub fn proof_picture(p: &Problem, v: &ProofView, path: &Path) -> Result<(), RenderError> {
+    with_backend!(path, (1100, 860), proof_body(p, v))
+}
+
+fn status_color(st: u8) -> RGBColor {
+    match st {
+        0 => PROVEN,
+        1 => FAIL,
+        _ => UNDECIDED,
+    }
+}
+
+fn proof_body<DB: DrawingBackend>(
+    p: &Problem,
+    v: &ProofView,
+    root: &DrawingArea<DB, Shift>,
+) -> Result<(), RenderError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (top, bottom) = root.split_vertically(600);
+    let mut chart = plane_chart(p, &top, (&v.caption, 17))?;
+    for (i, (label, tube, ok)) in v.tubes.iter().enumerate() {
+        let c = if *ok { COLORS[i % COLORS.len()] } else { FAIL };
+        let boxes: Vec<Rectangle<(f64, f64)>> = tube
+            .iter()
+            .filter(|b| b.is_finite())
+            .map(|b| {
+                Rectangle::new(
+                    [(b.lo[0], b.lo[1]), (b.hi[0], b.hi[1])],
+                    c.mix(0.35).filled(),
+                )
+            })
+            .collect();
+        chart.draw_series(boxes).map_err(draw_err)?;
+        // the boxes of a small piece are thinner than a pixel: its centre
+        // line shows where the tube runs
+        let centres = tube.iter().filter(|b| b.is_finite()).map(|b| {
+            let m = b.center();
+            (m[0], m[1])
+        });
+        let s = chart
+            .draw_series(LineSeries::new(centres, c.stroke_width(2)))
+            .map_err(draw_err)?;
+        let name = format!("{label}{}", if *ok { " (proven)" } else { " (not proven)" });
+        s.label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+    }
+    let (a, b) = v.init;
+    let at = |s: f64| (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]));
+    for (sp, st) in &v.pieces {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![at(sp[0]), at(sp[1])],
+                status_color(*st).stroke_width(6),
+            )))
+            .map_err(draw_err)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    // the bars: all of X_init, and a zoom on the pieces not proven
+    let (full, zoom) = bottom.split_vertically(130);
+    bar(
+        &full,
+        &v.pieces,
+        (0.0, 1.0),
+        "X_init: proven (green), fails (red), undecided (amber)",
+    )?;
+    let open: Vec<&([f64; 2], u8)> = v.pieces.iter().filter(|x| x.1 != 0).collect();
+    if let (Some(lo), Some(hi)) = (
+        open.iter().map(|x| x.0[0]).reduce(f64::min),
+        open.iter().map(|x| x.0[1]).reduce(f64::max),
+    ) {
+        let pad = (hi - lo).max(1e-9) * 0.5;
+        let range = ((lo - pad).max(0.0), (hi + pad).min(1.0));
+        bar(
+            &zoom,
+            &v.pieces,
+            range,
+            &format!(
+                "zoom on what is not proven: s in [{:.6}, {:.6}]",
+                range.0, range.1
+            ),
+        )?;
+    }
+    Ok(())
+}
+
+fn bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    pieces: &[([f64; 2], u8)],
+    range: (f64, f64),
+    caption: &str,
+) -> Result<(), RenderError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 15))
+        .margin(12)
+        .x_label_area_size(30)
+        .build_cartesian_2d(range.0..range.1, 0.0..1.0)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .disable_y_axis()
+        .x_desc("s along X_init")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(draw_err)?;
+    let rects: Vec<Rectangle<(f64, f64)>> = pieces
+        .iter()
+        .filter(|(sp, _)| sp[1] >= range.0 && sp[0] <= range.1)
+        .map(|(sp, st)| {
+            Rectangle::new(
+                [(sp[0].max(range.0), 0.1), (sp[1].min(range.1), 0.9)],
+                status_color(*st).filled(),
+            )
+        })
+        .collect();
+    chart.draw_series(rects).map_err(draw_err)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
