@@ -567,3 +567,161 @@ fn prove_refuses_what_it_does_not_bound() {
     assert!(r.stderr.contains("no checkpoint"), "{}", r.stderr);
     let _ = Path::new(".");
 }
+
+/// A policy that fails only from a band of starts narrower than a
+/// 1,001-start sweep's spacing, away from any class boundary or mode
+/// switch: a straight path everywhere, but a GELU "hat" on y kicks starts
+/// within 0.4 mm of y = 0.5 upward into a wall. Every one of the 1,001
+/// swept starts is safe; prove never proves the band and reports a start
+/// in it that act's own rollout fails from.
+#[test]
+fn a_failure_band_narrower_than_the_sweep_is_found_and_never_proven() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = std::fs::read_to_string(root().join(SPEC))
+        .expect("spec")
+        .replace(
+            "[[obstacles]]\nname = \"pillar\"\nkind = \"disc\"\ncenter = [5.0, 0.0]\nradius = 1.0",
+            "[[obstacles]]\nname = \"wall\"\nkind = \"rect\"\ncenter = [6.0, 0.85]\nsize = [6.0, 0.2]",
+        )
+        .replace("from = [0.0, -2.0]\nto = [0.0, 2.0]", "from = [0.0, -1.0]\nto = [0.0, 0.6]");
+    assert!(spec.contains("wall") && spec.contains("to = [0.0, 0.6]"));
+    let sp = dir.path().join("band.toml");
+    std::fs::write(&sp, &spec).expect("spec");
+    let p = topocert::spec::load(&sp, &Default::default()).expect("spec loads");
+    // the run: the committed SAC's files, with a hand-made sub-policy
+    let run = dir.path().join("band-run");
+    let ck = run.join("checkpoint");
+    std::fs::create_dir_all(&ck).expect("dir");
+    let src = root().join(SAC).join("checkpoint");
+    let tensors = hat_policy(&std::fs::read(src.join("policy.safetensors")).expect("tensors"));
+    let mut rj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("run.json")).expect("run"))
+            .expect("json");
+    rj["checksums"]["policy"] = topocert::spec::sha256_hex(&tensors).into();
+    rj["config"]["spec_sha256"] = p.source.sha256.clone().into();
+    std::fs::write(ck.join("policy.safetensors"), &tensors).expect("write");
+    std::fs::write(ck.join("run.json"), rj.to_string()).expect("write");
+    let l = load_policy_on(&run, &p, false).expect("the run loads");
+    let y_of = |s: f64| -1.0 + 1.6 * s;
+    // the sweep's 1,001 starts are all safe and at the goal
+    let sweep: Vec<[f64; 2]> = (0..=1000).map(|i| [0.0, y_of(i as f64 / 1000.0)]).collect();
+    let rs = rollouts(&l.sim, &l.agent, &sweep, false).expect("sweep");
+    assert!(
+        rs.iter().all(|r| r.safe && r.reached_goal),
+        "the sweep misses the band"
+    );
+    // while starts within the band fail
+    let band: Vec<[f64; 2]> = (0..=400)
+        .map(|i| [0.0, 0.4995 + 0.001 * i as f64 / 400.0])
+        .collect();
+    let rb = rollouts(&l.sim, &l.agent, &band, false).expect("band");
+    let failing: Vec<f64> = rb
+        .iter()
+        .filter(|r| !(r.safe && r.reached_goal))
+        .map(|r| r.start[1])
+        .collect();
+    assert!(
+        failing.len() > 50,
+        "{} failing starts in the band",
+        failing.len()
+    );
+    let (flo, fhi) = (failing[0], *failing.last().expect("one"));
+    assert!(
+        fhi - flo < 1.6e-3 && flo > 0.4992 && fhi < 0.5008,
+        "band [{flo}, {fhi}]"
+    );
+    // prove
+    let pol = topocert::prove::RunPolicy::read(&run).expect("policy");
+    let opts = topocert::prove::Options {
+        max_depth: 16,
+        ..Default::default()
+    };
+    let proof = topocert::prove::prove_run(&p, &pol, &opts, &|_, _| {}).expect("prove");
+    use topocert::prove::Status;
+    let fails: Vec<_> = proof
+        .pieces
+        .iter()
+        .filter(|x| x.status == Status::Fails)
+        .collect();
+    assert!(!fails.is_empty(), "prove reports the band as failing");
+    for f in &fails {
+        let s = f.start.expect("a failing start");
+        assert!((s[1] - 0.5).abs() < 1e-3, "{s:?}");
+        let r = rollouts(&l.sim, &l.agent, &[s], false).expect("act");
+        assert!(!(r[0].safe && r[0].reached_goal), "act fails from {s:?}");
+    }
+    // no failing start lies in a proven piece
+    for y in &failing {
+        let s = (y + 1.0) / 1.6;
+        let hit = proof
+            .pieces
+            .iter()
+            .find(|x| x.s[0] <= s && s <= x.s[1] && x.status == Status::Proven);
+        assert!(
+            hit.is_none(),
+            "a proven piece {hit:?} holds the failing start y0 = {y}"
+        );
+    }
+    // and most of X_init is proven
+    assert!(proof.fraction > 0.95, "{}", proof.fraction);
+}
+
+/// The SAC run's tensors with the sub-policy replaced: layer 0 holds three
+/// steep GELUs of the y observation `o = y / 5` about `c = 0.1` (y = 0.5),
+/// layer 1 their second difference (a hat, 10 at its peak, 0 beyond
+/// |o - c| = A / K) thresholded at half its height, the mean is that.
+fn hat_policy(st: &[u8]) -> Vec<u8> {
+    let (k, a, b, c) = (62_500f32, 10f32, 2f32, 0.1f32);
+    let t = safetensors::SafeTensors::deserialize(st).expect("tensors");
+    let mut owned: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
+    for (name, view) in t.tensors() {
+        let mut v: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|x| f32::from_le_bytes([x[0], x[1], x[2], x[3]]))
+            .collect();
+        if name.starts_with("policy.sub.") {
+            v.fill(0.0);
+            match name.as_str() {
+                "policy.sub.layers.0.weight" => {
+                    for n in 0..3 {
+                        v[n * 6 + 1] = k;
+                    }
+                }
+                "policy.sub.layers.0.bias" => {
+                    v[0] = -k * c + a;
+                    v[1] = -k * c;
+                    v[2] = -k * c - a;
+                }
+                "policy.sub.layers.1.weight" => {
+                    v[0] = b;
+                    v[1] = -2.0 * b;
+                    v[2] = b;
+                }
+                "policy.sub.layers.1.bias" => v[0] = -b * a / 2.0,
+                "policy.sub.layers.2.weight" => v[0] = 1.0,
+                "policy.sub.layers.2.bias" => {
+                    v[2] = -1.0;
+                    v[3] = -1.0;
+                }
+                _ => {}
+            }
+        }
+        owned.push((name, view.shape().to_vec(), v));
+    }
+    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = owned
+        .into_iter()
+        .map(|(n, s, v)| (n, s, v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .collect();
+    let views: Vec<(String, safetensors::tensor::TensorView)> = bytes
+        .iter()
+        .map(|(n, s, d)| {
+            (
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), d)
+                    .expect("view"),
+            )
+        })
+        .collect();
+    safetensors::serialize(views, None).expect("serialize")
+}
