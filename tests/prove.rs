@@ -725,3 +725,102 @@ fn hat_policy(st: &[u8]) -> Vec<u8> {
         .collect();
     safetensors::serialize(views, None).expect("serialize")
 }
+
+/// Parts proven apart (`--pieces K/N`) join into one certificate that
+/// check accepts: all parts give `proved`, a gap gives `partial`, and an
+/// overlap (a part given twice, or inside another) is counted once.
+#[test]
+fn parts_of_x_init_merge_into_one_certificate() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let part = |k: &str, name: &str| {
+        let c = d.join(name);
+        let r = topocert(&[
+            "prove",
+            SPEC,
+            "--policy",
+            MUPO,
+            "--pieces",
+            k,
+            "--cert",
+            c.to_str().expect("utf8"),
+        ]);
+        // exit 0: all of the part is proven
+        assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&c).expect("cert")).expect("json");
+        assert_eq!(v["verdict"], "partial");
+        assert_eq!(
+            topocert_in(d, &["check", name]).code,
+            0,
+            "a part's certificate checks"
+        );
+        v["claims"][0]["fraction"].as_f64().expect("fraction")
+    };
+    let (f0, f1) = (part("0/2", "p0.json"), part("1/2", "p1.json"));
+    assert_eq!((f0, f1), (0.5, 0.5));
+    part("1/4", "q1.json");
+    let merge = |args: &[&str]| {
+        let mut v = vec!["merge-proofs"];
+        v.extend_from_slice(args);
+        topocert_in(d, &v)
+    };
+    let verdict = |name: &str| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(name)).expect("cert"))
+                .expect("json");
+        (
+            v["verdict"].as_str().expect("v").to_string(),
+            v["claims"][0]["fraction"].as_f64().expect("f"),
+        )
+    };
+    // both halves: all of X_init
+    assert_eq!(merge(&["p0.json", "p1.json", "-o", "all.json"]).code, 0);
+    assert_eq!(verdict("all.json"), ("proved".into(), 1.0));
+    assert_eq!(topocert_in(d, &["check", "all.json"]).code, 0);
+    // an overlap: a half twice, and a quarter inside it, counted once
+    assert_eq!(
+        merge(&[
+            "p0.json",
+            "p1.json",
+            "p1.json",
+            "q1.json",
+            "-o",
+            "over.json"
+        ])
+        .code,
+        0
+    );
+    assert_eq!(verdict("over.json"), ("proved".into(), 1.0));
+    assert_eq!(topocert_in(d, &["check", "over.json"]).code, 0);
+    // a gap: one half and a quarter of the other
+    assert_eq!(merge(&["p1.json", "q1.json", "-o", "gap.json"]).code, 0);
+    assert_eq!(verdict("gap.json"), ("partial".into(), 0.75));
+    assert_eq!(topocert_in(d, &["check", "gap.json"]).code, 0);
+    // into another folder: the paths are re-based
+    std::fs::create_dir_all(d.join("sub")).expect("dir");
+    assert_eq!(merge(&["p0.json", "p1.json", "-o", "sub/all.json"]).code, 0);
+    assert_eq!(topocert_in(d, &["check", "sub/all.json"]).code, 0);
+    // another policy's certificate does not join
+    let s = d.join("sac.json");
+    let r = topocert(&[
+        "prove",
+        SPEC,
+        "--policy",
+        SAC,
+        "--pieces",
+        "0/2",
+        "--cert",
+        s.to_str().expect("utf8"),
+    ]);
+    assert_ne!(r.code, 2, "{}", r.stderr);
+    let r = merge(&["p0.json", "sac.json", "-o", "bad.json"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("another spec, policy"), "{}", r.stderr);
+    assert!(!d.join("bad.json").exists());
+    // a bad part is a usage error
+    for k in ["3/3", "4/4", "x/2", "1"] {
+        let r = topocert(&["prove", SPEC, "--policy", MUPO, "--pieces", k]);
+        assert_eq!(r.code, 2, "{k}: {}", r.stderr);
+    }
+}

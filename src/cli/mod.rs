@@ -40,6 +40,8 @@ enum Cmd {
     Falsify(confirm::FalsifyArgs),
     Confirm(confirm::ConfirmArgs),
     Prove(prove::Args),
+    #[command(name = "merge-proofs")]
+    MergeProofs(prove::MergeArgs),
     /// Internal: loads an ONNX policy under a memory and time budget
     /// (run by `falsify` in a child process).
     #[cfg(feature = "onnx")]
@@ -230,6 +232,7 @@ pub fn run() -> ExitCode {
         Cmd::Falsify(a) => confirm::run_falsify(a).into(),
         Cmd::Confirm(a) => confirm::run_confirm(a).into(),
         Cmd::Prove(a) => prove::run(a).into(),
+        Cmd::MergeProofs(a) => prove::run_merge(a).into(),
         #[cfg(feature = "onnx")]
         Cmd::ProbeOnnx(a) => confirm::run_probe(a),
     };

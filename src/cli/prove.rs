@@ -10,7 +10,7 @@ use topocert::prove::{self, Options, RunPolicy, Status};
 #[derive(Parser)]
 #[command(
     about = "Prove that a trained policy is safe and reaches the goal from every start of X_init",
-    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy proofs/experiments/pillar-point-default/mupo\n  topocert prove specs/pillar-point.toml --policy runs/pp-sac-s0 --max-depth 18 --json - | jq .fraction\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo-s0 --cert pp.policy.cert.json && topocert check pp.policy.cert.json\n\nX_init (a segment) is cut into dyadic pieces; each is bounded in closed loop (the f32\nnetwork act runs, the simulator's step, the motion within each step) and split when not\nproven, down to --max-depth. A piece left over is `fails` when act fails from its\nmidpoint, else `undecided`. The point mass with [dynamics] is supported; the gate is\nthe argmax (runs with mode_blend, the paper preset, are refused).\nExit codes: 0 all of X_init proven, 1 a failing start was found, 2 bad input,\n3 pieces undecided and none shown to fail."
+    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy proofs/experiments/pillar-point-default/mupo\n  topocert prove specs/pillar-point.toml --policy runs/pp-sac-s0 --max-depth 18 --json - | jq .fraction\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo-s0 --cert pp.policy.cert.json && topocert check pp.policy.cert.json\n\nX_init (a segment) is cut into dyadic pieces; each is bounded in closed loop (the f32\nnetwork act runs, the simulator's step, the motion within each step) and split when not\nproven, down to --max-depth. A piece left over is `fails` when act fails from its\nmidpoint, else `undecided`. The point mass with [dynamics] is supported; the gate is\nthe argmax (runs with mode_blend, the paper preset, are refused).\nExit codes: 0 all of X_init (with --pieces: all of the part) proven, 1 a failing start\nwas found, 2 bad input, 3 pieces undecided and none shown to fail."
 )]
 pub struct Args {
     /// The spec.
@@ -35,9 +35,93 @@ pub struct Args {
     /// (.svg or .png).
     #[arg(long, value_name = "PATH")]
     pub render: Option<PathBuf>,
+    /// Prove only part K of N equal dyadic parts of X_init (K from 0, N a
+    /// power of two); `topocert merge-proofs` joins the parts' certificates.
+    #[arg(long, value_name = "K/N", value_parser = parse_part)]
+    pub pieces: Option<(u32, u64)>,
     /// Threads for the pieces, 1 to 256.
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
+}
+
+/// `K/N` with N = 2^m a power of two (at most 2^20) and K < N: `(m, K)`.
+fn parse_part(s: &str) -> Result<(u32, u64), String> {
+    let bad = || format!("expected K/N with N a power of two up to 2^20 and 0 <= K < N, got {s:?}");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if !n.is_power_of_two() || n > 1 << 20 || k >= n {
+        return Err(bad());
+    }
+    Ok((n.trailing_zeros(), k))
+}
+
+#[derive(Parser)]
+#[command(
+    about = "Join the policy certificates of parts of X_init (prove --pieces K/N) into one",
+    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo --pieces 0/2 --cert part0.json\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo --pieces 1/2 --cert part1.json\n  topocert merge-proofs part0.json part1.json -o pp.policy.cert.json && topocert check pp.policy.cert.json\n\nThe certificates must name the same spec, policy files, gate rule and step count. Their\npieces are joined; a piece inside another (dyadic pieces are nested or disjoint) is counted\nonce. The verdict is proved when the pieces cover X_init, else partial. check re-verifies\nthe result. Exit codes: 0 written, 2 bad input."
+)]
+pub struct MergeArgs {
+    /// The certificates to join.
+    #[arg(required = true)]
+    pub certs: Vec<PathBuf>,
+    /// Where to write the joined certificate.
+    #[arg(short, long, value_name = "PATH")]
+    pub out: PathBuf,
+}
+
+pub fn run_merge(a: MergeArgs) -> super::RenderExit {
+    use super::RenderExit;
+    if let Err(e) = super::check_outputs(&[("--out", a.out.as_path())]) {
+        eprintln!("error: {e}");
+        return RenderExit::BadInput;
+    }
+    let mut inputs = Vec::new();
+    for c in &a.certs {
+        let bytes = match topocert::files::read_bounded(c, topocert::files::MAX_CERT_BYTES) {
+            Ok(b) => b,
+            Err(e) => {
+                eprintln!("error: {}: {e}", c.display());
+                return RenderExit::BadInput;
+            }
+        };
+        match serde_json::from_slice::<topocert::certificate::policy::PolicyCertificate>(&bytes) {
+            Ok(cert) => inputs.push((c.clone(), cert)),
+            Err(e) => {
+                eprintln!("error: {} is not a policy certificate: {e}", c.display());
+                return RenderExit::BadInput;
+            }
+        }
+    }
+    let merged = match prove::merge(&inputs, &a.out) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return RenderExit::BadInput;
+        }
+    };
+    let text = serde_json::to_string_pretty(&merged).unwrap_or_default();
+    if let Err(e) = write_atomic(&a.out, format!("{text}\n").as_bytes()) {
+        eprintln!("error: {e}");
+        return RenderExit::BadInput;
+    }
+    let f = match merged.claims.first() {
+        Some(topocert::certificate::policy::PolicyClaim::PiecesProven {
+            fraction, pieces, ..
+        }) => (*fraction, pieces.len()),
+        None => (0.0, 0),
+    };
+    out(&format!(
+        "{}: {} certificates joined, {} pieces, {:.4}% of X_init, verdict {}\n",
+        a.out.display(),
+        a.certs.len(),
+        f.1,
+        100.0 * f.0,
+        merged.verdict
+    ));
+    RenderExit::Written
 }
 
 pub fn run(a: Args) -> ProveExit {
@@ -83,6 +167,7 @@ pub fn run(a: Args) -> ProveExit {
     let opts = Options {
         max_depth: a.max_depth as u32,
         time_limit: a.time_limit,
+        part: a.pieces,
         ..Options::default()
     };
     let t0 = std::time::Instant::now();

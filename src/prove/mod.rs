@@ -33,14 +33,18 @@ pub struct Options {
     pub max_depth: u32,
     /// Stop splitting after this many seconds (the rest is undecided).
     pub time_limit: Option<f64>,
+    /// Only part `k` of `2^m` equal dyadic parts of X_init, `(m, k)`
+    /// (`--pieces K/N` with N = 2^m): the parts' pieces meet exactly.
+    pub part: Option<(u32, u64)>,
 }
 
 impl Default for Options {
     fn default() -> Options {
         Options {
             start_depth: 4,
-            max_depth: 16,
+            max_depth: 18,
             time_limit: None,
+            part: None,
         }
     }
 }
@@ -143,9 +147,16 @@ pub fn prove(
     }
     let lp = Loop::new(p, net)?;
     let t0 = std::time::Instant::now();
-    let mut level: Vec<(u32, u64)> = (0..1u64 << opts.start_depth)
-        .map(|i| (opts.start_depth, i))
-        .collect();
+    // the first level: all of X_init, or the pieces of one part
+    let (m, k) = opts.part.unwrap_or((0, 0));
+    if m > opts.max_depth || k >= 1u64 << m {
+        return Err(format!(
+            "part {k} of 2^{m}: the part must be below 2^{m}, and 2^{m} parts need --max-depth {m} or more"
+        ));
+    }
+    let d0 = opts.start_depth.max(m);
+    let per = 1u64 << (d0 - m);
+    let mut level: Vec<(u32, u64)> = (k * per..(k + 1) * per).map(|i| (d0, i)).collect();
     let mut done: Vec<(u32, u64, Proven)> = Vec::new();
     // unproven at the deepest level (None: not bounded, the time ran out)
     let mut left: Vec<(u32, u64, Option<Gap>)> = Vec::new();
@@ -376,4 +387,114 @@ pub fn write_certificate(
     );
     let text = serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?;
     crate::files::write_atomic(cert, format!("{text}\n").as_bytes()).map_err(|e| e.to_string())
+}
+
+/// Joins policy certificates of the same spec, policy, gate and step
+/// count (parts proven on different machines, `--pieces K/N`) into one
+/// written to `out`: the union of their pieces, a piece that lies inside
+/// another counted once (dyadic pieces are nested or disjoint, so that is
+/// the only overlap). The paths are re-based to `out`'s folder. Not
+/// trusted: `check` re-verifies the result.
+pub fn merge(
+    inputs: &[(std::path::PathBuf, PolicyCertificate)],
+    out: &std::path::Path,
+) -> Result<PolicyCertificate, String> {
+    let Some((first_path, first)) = inputs.first() else {
+        return Err("no certificates to merge".into());
+    };
+    let dir_of = |p: &std::path::Path| {
+        p.parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."))
+            .to_path_buf()
+    };
+    let out_dir = dir_of(out);
+    let rebase = |cert: &std::path::Path, rel: &str| {
+        crate::certificate::relative_path(&dir_of(cert).join(rel), &out_dir)
+    };
+    // (steps, pieces, goal boxes) of a certificate's one claim
+    type Listed = (u32, Vec<[u64; 2]>, Vec<[f64; 4]>);
+    let claim = |c: &PolicyCertificate| -> Result<Listed, String> {
+        match c.claims.as_slice() {
+            [
+                PolicyClaim::PiecesProven {
+                    steps,
+                    pieces,
+                    goal_boxes,
+                    ..
+                },
+            ] => Ok((*steps, pieces.clone(), goal_boxes.clone())),
+            _ => Err("a policy certificate has one pieces-proven claim".into()),
+        }
+    };
+    let (steps, _, _) = claim(first)?;
+    let pol = first
+        .policy
+        .clone()
+        .ok_or_else(|| format!("{}: not a policy certificate", first_path.display()))?;
+    let mut all: Vec<([u64; 2], [f64; 4])> = Vec::new();
+    for (path, c) in inputs {
+        let same = c.spec.sha256 == first.spec.sha256
+            && c.spec.map_sha256 == first.spec.map_sha256
+            && c.policy.as_ref().is_some_and(|q| {
+                q.tensors.sha256 == pol.tensors.sha256
+                    && q.run.sha256 == pol.run.sha256
+                    && q.gate == pol.gate
+            })
+            && c.tolerance == first.tolerance;
+        if !same {
+            return Err(format!(
+                "{} names another spec, policy, gate rule or tolerance than {}",
+                path.display(),
+                first_path.display()
+            ));
+        }
+        let (st, pieces, boxes) = claim(c).map_err(|e| format!("{}: {e}", path.display()))?;
+        if st != steps || pieces.len() != boxes.len() {
+            return Err(format!(
+                "{}: another step count, or a piece without its goal box",
+                path.display()
+            ));
+        }
+        all.extend(pieces.into_iter().zip(boxes));
+    }
+    // coarsest first: a piece inside one already kept is counted once
+    all.sort_by_key(|(pc, _)| (pc[0], pc[1]));
+    let mut kept: Vec<([u64; 2], [f64; 4])> = Vec::new();
+    for (pc, bx) in all {
+        let inside = kept.iter().any(|(q, _)| {
+            pc[0] >= q[0] && pc[0] <= MAX_DEPTH as u64 && (pc[1] >> (pc[0] - q[0])) == q[1]
+        });
+        if !inside {
+            kept.push((pc, bx));
+        }
+    }
+    kept.sort_by(|x, y| {
+        crate::kernel::policy::params(x.0[0] as u32, x.0[1])[0]
+            .total_cmp(&crate::kernel::policy::params(y.0[0] as u32, y.0[1])[0])
+    });
+    let pieces: Vec<[u64; 2]> = kept.iter().map(|k| k.0).collect();
+    let fraction = policy::cover(&pieces)? as f64 / (1u64 << MAX_DEPTH) as f64;
+    let verdict = if fraction == 1.0 {
+        PolicyVerdict::Proved
+    } else {
+        PolicyVerdict::Partial
+    };
+    let mut m = first.clone();
+    m.schema_version = crate::certificate::SCHEMA_VERSION;
+    m.tool_version = env!("CARGO_PKG_VERSION").into();
+    m.spec.path = rebase(first_path, &first.spec.path);
+    let mut pol = pol;
+    pol.tensors.path = rebase(first_path, &pol.tensors.path);
+    pol.run.path = rebase(first_path, &pol.run.path);
+    m.policy = Some(pol);
+    m.verdict = verdict.as_str().into();
+    m.claims = vec![PolicyClaim::PiecesProven {
+        id: "pieces-proven".into(),
+        steps,
+        goal_boxes: kept.iter().map(|k| k.1).collect(),
+        pieces,
+        fraction,
+    }];
+    Ok(m)
 }
