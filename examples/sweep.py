@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Sweep verify, train and confirm over a grid of specs x seeds as Ray tasks.
+"""Sweep verify, train, confirm and prove over a grid of specs x seeds as Ray tasks.
 
 Each task is one call of the topocert CLI with --threads 1, on a local Ray
 instance (`ray.init()`) or on an existing cluster (--address). Each finished
@@ -15,6 +15,15 @@ different clusters merge into one table.
         --seeds 0 1 2 --jobs verify confirm --preset quick --out sweeps/quick
     python examples/sweep.py --address ray://head:10001 --cli /opt/topocert ...
     python examples/sweep.py --merge sweeps/a sweeps/b --out sweeps/all   # tables only
+    python examples/sweep.py --specs specs/pillar-point.toml --jobs prove \\
+        --policy proofs/experiments/pillar-point-default/mupo --parts 8 --out sweeps/proof
+
+A prove job spreads the N parts of X_init (`prove --pieces K/N`) over Ray
+tasks, one per part; the driver keeps each part's certificate in
+OUT/proofs/<spec>/, joins them with `topocert merge-proofs` into
+OUT/proofs/<spec>/proof.cert.json and re-verifies that with `topocert
+check`. The policy's run directory must be at the same path on every
+worker.
 
 A spec travels to the worker as text, so a worker needs only the CLI (on its
 PATH, or --cli). A spec with a `[map] image` needs that image at the same
@@ -37,7 +46,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-JOBS = ("verify", "train", "confirm")
+JOBS = ("verify", "train", "confirm", "prove")
 COLUMNS = (
     "job", "spec", "seed", "algo", "preset", "iterations", "outcome", "detail",
     "exit_code", "wall_s", "tool_version", "spec_sha256", "host", "report",
@@ -68,16 +77,24 @@ def run_task(task: dict) -> dict:
                    "--preset", task["preset"], "--threads", "1", "--quiet", "--out", str(out)]
             if task["algo"] != "mupo":
                 cmd.append("--force")
+        elif job == "prove":
+            part_cert = Path(tmp) / "part.cert.json"
+            cmd = [cli, "prove", str(spec), "--policy", task["policy"], "--pieces",
+                   f"{seed}/{task['parts']}", "--max-depth", str(task["max_depth"]),
+                   "--cert", str(part_cert), "--json", "-"]
         else:
             cmd = [cli, "confirm", str(spec), "--seed", str(seed), "--preset", task["preset"],
                    "--threads", "1", "--out", str(out)]
-        if job != "verify" and task["iterations"]:
+        if job in ("train", "confirm") and task["iterations"]:
             cmd += ["--iterations", str(task["iterations"])]
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
         doc = {"stdout_tail": p.stdout[-2000:], "stderr_tail": p.stderr[-2000:]}
         try:
             if job == "verify":
                 doc["report"] = json.loads(p.stdout)
+            elif job == "prove":
+                doc["report"] = json.loads(p.stdout[p.stdout.index("\n{") + 1:])
+                doc["cert"] = json.loads(part_cert.read_text())
             elif job == "train":
                 doc["report"] = train_summary(out)
             else:
@@ -90,14 +107,44 @@ def run_task(task: dict) -> dict:
         job=job, spec=task["spec"], spec_text=task["spec_text"], seed=seed,
         spec_sha256=hashlib.sha256(task["spec_text"].encode()).hexdigest(),
         algo=task["algo"] if job == "train" else ("mupo+sac" if job == "confirm" else ""),
-        preset=task["preset"] if job != "verify" else "",
-        iterations=task["iterations"] if job != "verify" else "",
+        preset=task["preset"] if job in ("train", "confirm") else "",
+        iterations=task["iterations"] if job in ("train", "confirm") else "",
+        part=f"{seed}/{task['parts']}" if job == "prove" else "",
         command=" ".join(shown).replace(tmp + "/out", "OUT"),
         exit_code=p.returncode, wall_s=round(time.time() - t0, 3),
         tool_version=task["tool_version"], host=platform.node(),
         python=platform.python_version(), machine=platform.machine(),
     )
     return doc
+
+
+def keep_part(out: Path, task: dict, cert: dict) -> None:
+    """A part's certificate in OUT/proofs/<spec>/, beside a copy of its spec,
+    its paths made relative to that folder (the worker wrote them relative
+    to its own temporary folder)."""
+    folder = out / "proofs" / Path(task["spec"]).stem
+    folder.mkdir(parents=True, exist_ok=True)
+    spec = folder / Path(task["spec"]).name
+    spec.write_text(task["spec_text"])
+    cert["spec"]["path"] = spec.name
+    ck = Path(task["policy"])
+    ck = ck if (ck / "run.json").is_file() else ck / "checkpoint"
+    for key, name in (("tensors", "policy.safetensors"), ("run", "run.json")):
+        cert["policy"][key]["path"] = os.path.relpath(ck / name, folder.resolve())
+    part = folder / f"part-{task['seed']}-of-{task['parts']}.cert.json"
+    (part.with_suffix(".tmp")).write_text(json.dumps(cert, indent=1))
+    os.replace(part.with_suffix(".tmp"), part)
+
+
+def join_parts(cli: str, folder: Path) -> None:
+    """merge-proofs of the parts in `folder`, then check of the result."""
+    parts = sorted(str(p) for p in folder.glob("part-*.cert.json"))
+    merged = folder / "proof.cert.json"
+    m = subprocess.run([cli, "merge-proofs", *parts, "-o", str(merged)], capture_output=True, text=True)
+    print(m.stdout.strip() or m.stderr.strip(), flush=True)
+    if m.returncode == 0:
+        c = subprocess.run([cli, "check", str(merged)], capture_output=True, text=True)
+        print(c.stdout.strip() or c.stderr.strip(), flush=True)
 
 
 def train_summary(run: Path) -> dict:
@@ -117,6 +164,11 @@ def outcome(doc: dict) -> tuple[str, str]:
     if doc["job"] == "verify":
         kinds = ",".join(sorted({x.get("kind", "") for x in r.get("reasons", [])}))
         return r["verdict"], f"required_modes={r.get('required_modes')} reasons={kinds}"
+    if doc["job"] == "prove":
+        fails = sum(1 for x in r["pieces"] if x["status"] == "fails")
+        undecided = sum(1 for x in r["pieces"] if x["status"] == "undecided")
+        return (f"proved {100 * r['fraction']:.4f}% of X_init",
+                f"part {doc.get('part')}; {fails} failing, {undecided} undecided pieces")
     if doc["job"] == "train":
         e = r.get("last_eval") or {}
         return (f"return {float(e.get('mean_return', 'nan')):.2f}",
@@ -159,7 +211,7 @@ def table(folders: list[Path], out: Path) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
-        description="verify / train / confirm over specs x seeds as Ray tasks",
+        description="verify / train / confirm / prove over specs x seeds as Ray tasks",
         epilog=__doc__.split("\n\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--specs", nargs="+", type=Path, default=[])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
@@ -172,7 +224,15 @@ def main(argv=None) -> int:
     ap.add_argument("--address", help="an existing Ray cluster (default: a local ray.init())")
     ap.add_argument("--num-cpus", type=int, help="CPUs of the local Ray instance [all]")
     ap.add_argument("--cli", default=default_cli(), help="the topocert binary on the workers")
+    ap.add_argument("--policy", type=Path, help="for prove jobs: the run directory to prove")
+    ap.add_argument("--parts", type=int, default=4, help="for prove jobs: parts of X_init (a power of two)")
+    ap.add_argument("--max-depth", type=int, default=18, help="for prove jobs: prove's --max-depth")
     a = ap.parse_args(argv)
+    if "prove" in a.jobs:
+        if a.policy is None:
+            ap.error("prove jobs need --policy RUN")
+        if a.parts < 1 or a.parts & (a.parts - 1):
+            ap.error(f"--parts must be a power of two, got {a.parts}")
 
     tasks = []
     for spec in a.specs:
@@ -181,9 +241,13 @@ def main(argv=None) -> int:
         except OSError as e:
             ap.error(f"{spec}: {e}")
         for job in a.jobs:
-            for seed in ([0] if job == "verify" else a.seeds):
+            # a prove job's tasks are its parts (in the seed column)
+            seeds = [0] if job == "verify" else range(a.parts) if job == "prove" else a.seeds
+            for seed in seeds:
                 tasks.append(dict(job=job, spec=str(spec), spec_text=text, seed=seed, algo=a.algo,
-                                  preset=a.preset, iterations=a.iterations, cli=a.cli))
+                                  preset=a.preset, iterations=a.iterations, cli=a.cli,
+                                  policy=str(a.policy.resolve()) if a.policy else "",
+                                  parts=a.parts, max_depth=a.max_depth))
     if tasks:
         if not a.cli:
             ap.error("no topocert binary: put it on PATH, build it (cargo build --release) or pass --cli")
@@ -205,9 +269,13 @@ def main(argv=None) -> int:
             (reports / (name + ".tmp")).write_text(json.dumps(doc, indent=1, sort_keys=True))
             os.replace(reports / (name + ".tmp"), reports / name)
             done += 1
+            if t["job"] == "prove" and doc.get("cert"):
+                keep_part(a.out, t, doc["cert"])
             print(f"[{done}/{len(tasks)}] {t['job']} {t['spec']} seed {t['seed']}: "
                   f"{outcome(doc)[0]} (exit {doc['exit_code']}, {doc['wall_s']:.1f} s)", flush=True)
         ray.shutdown()
+        for spec in {t["spec"] for t in tasks if t["job"] == "prove"}:
+            join_parts(a.cli, a.out / "proofs" / Path(spec).stem)
     rows = table([a.out, *a.merge], a.out)
     print(f"{len(rows)} rows in {a.out / 'table.csv'} and {a.out / 'table.md'}")
     return 0

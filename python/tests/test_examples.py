@@ -58,3 +58,25 @@ def test_the_ray_sweep_runs_two_tasks_and_merges_its_tables(tmp_path):
     again = list(csv.DictReader(open(merged / "table.csv")))
     assert [(r["job"], r["outcome"]) for r in again] == [(r["job"], r["outcome"]) for r in rows]
     assert (merged / "table.md").read_text().count("\n") == 4
+
+
+def test_the_ray_sweep_proves_parts_of_x_init_and_joins_them(tmp_path):
+    out = tmp_path / "proof"
+    policy = ROOT / "proofs" / "experiments" / "pillar-point-default" / "mupo"
+    p = run(
+        EXAMPLES / "sweep.py", "--specs", SPEC, "--jobs", "prove", "--policy", policy,
+        "--parts", 2, "--num-cpus", 2, "--out", out,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "[2/2]" in p.stdout
+    rows = list(csv.DictReader(open(out / "table.csv")))
+    assert sorted(r["seed"] for r in rows) == ["0", "1"]
+    assert all(r["job"] == "prove" and r["outcome"] == "proved 50.0000% of X_init" for r in rows), rows
+    folder = out / "proofs" / SPEC.stem
+    assert len(list(folder.glob("part-*.cert.json"))) == 2
+    merged = folder / "proof.cert.json"
+    doc = json.loads(merged.read_text())
+    assert doc["verdict"] == "proved" and doc["claims"][0]["fraction"] == 1.0
+    c = subprocess.run([str(ROOT / "target/release/topocert"), "check", str(merged)], capture_output=True, text=True)
+    assert c.returncode == 0, c.stdout + c.stderr
+    assert "valid" in p.stdout
