@@ -18,13 +18,23 @@ fn main() {
         .filter(|a| a != "--bench")
         .collect();
     let reps: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(5);
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(1).build_global();
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global();
     let p = topocert::spec::load(Path::new("specs/pillar-point.toml"), &Default::default())
         .expect("spec");
     let (a, b) = ([0.0, -2.0], [0.0, 2.0]);
     for (name, dir, depths) in [
-        ("mupo", "proofs/experiments/pillar-point-default/mupo", vec![12, 18]),
-        ("sac", "proofs/experiments/pillar-point-default/sac", vec![16, 18, 20]),
+        (
+            "mupo",
+            "proofs/experiments/pillar-point-default/mupo",
+            vec![12, 18],
+        ),
+        (
+            "sac",
+            "proofs/experiments/pillar-point-default/sac",
+            vec![16, 18, 20],
+        ),
     ] {
         let pol = RunPolicy::read(Path::new(dir)).expect("policy");
         for depth in depths {

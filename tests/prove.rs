@@ -549,6 +549,36 @@ fn the_proof_picture_is_written() {
     assert!(!bad.exists());
 }
 
+/// A time limit stops the splitting (within a level too) and says so; the
+/// pieces still cover X_init exactly.
+#[test]
+fn a_time_limit_stops_early_and_says_so() {
+    let (code, doc) = prove_json(SAC, &["--time-limit", "0.000001"]);
+    assert!(code == 3 || code == 1, "{code}");
+    assert_eq!(doc["stopped_early"], true);
+    let pieces = doc["pieces"].as_array().expect("pieces");
+    let mut at = 0.0;
+    for p in pieces {
+        assert_eq!(p["s"][0].as_f64().expect("s0"), at, "the pieces meet");
+        at = p["s"][1].as_f64().expect("s1");
+    }
+    assert_eq!(at, 1.0);
+    assert!(
+        pieces
+            .iter()
+            .any(|p| p["why"].as_str().is_some_and(|w| w.contains("time limit")))
+    );
+    let r = topocert(&["prove", SPEC, "--policy", SAC, "--time-limit", "0.000001"]);
+    assert!(
+        r.stdout
+            .contains("the time limit stopped the splitting early"),
+        "{}",
+        r.stdout
+    );
+    let r = topocert(&["prove", SPEC, "--policy", SAC, "--time-limit", "-1"]);
+    assert_eq!(r.code, 2);
+}
+
 #[test]
 fn prove_refuses_what_it_does_not_bound() {
     // a vehicle spec, and a bad depth

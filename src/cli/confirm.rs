@@ -121,8 +121,8 @@ pub struct ConfirmArgs {
     /// this share of X_init (and clean on the sweep) [default: 0.01].
     #[arg(long, value_name = "SHARE", default_value_t = 0.01, value_parser = parse_share)]
     pub unproven_limit: f64,
-    /// Seconds `prove` may split for [default: 300].
-    #[arg(long, value_name = "S", default_value_t = 300.0, value_parser = parse_seconds)]
+    /// Seconds `prove` may split for; what is left is undecided [default: 60].
+    #[arg(long, value_name = "S", default_value_t = 60.0, value_parser = parse_seconds)]
     pub prove_time_limit: f64,
 }
 
@@ -706,7 +706,15 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         Some(&mupo_training),
     );
     let t_prove = Instant::now();
-    let proof = match prove_mixture(&p, &mupo_dir, a) {
+    // a proof can only change a confirmation: where the sweep already
+    // failed, there is nothing for it to decide (and an untrained mixture
+    // would split to the deepest level everywhere)
+    let attempt = if finding.confirmed() {
+        prove_mixture(&p, &mupo_dir, a)
+    } else {
+        Err("the sampled result is already not confirmed".into())
+    };
+    let proof = match attempt {
         Ok(pr) => {
             let s = ProofSummary::of(
                 &pr,

@@ -117,8 +117,26 @@ impl Proof {
     }
 }
 
+/// Pieces bounded between two looks at the clock.
+const CHUNK: usize = 256;
+
 /// The outcome of one piece's bound, with its parameters.
 type Bounded = (u32, u64, Result<Proven, Gap>);
+
+/// A goal box with some room (1e-9 of the box's scale on every side) when
+/// the wider box still lies in X_goal, so that a checker whose rounding
+/// margins grow a little still finds the last positions inside it.
+fn padded(p: &Problem, b: [f64; 4]) -> [f64; 4] {
+    let pad = 1e-9 * (1.0 + b.iter().map(|x| x.abs()).fold(0.0, f64::max));
+    let w = [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad];
+    if p.goal
+        .contains_box(&crate::certificate::arr_rect(&w), 0.0, p.tolerance())
+    {
+        w
+    } else {
+        b
+    }
+}
 
 /// `act`'s own rollouts: which of these starts fail.
 pub type Falsifier<'a> = dyn Fn(&[Pt]) -> Result<Vec<bool>, String> + Sync + 'a;
@@ -162,34 +180,41 @@ pub fn prove(
     let mut left: Vec<(u32, u64, Option<Gap>)> = Vec::new();
     let mut stopped_early = false;
     let mut bounded = 0;
-    while !level.is_empty() {
-        if opts
-            .time_limit
+    let over = || {
+        opts.time_limit
             .is_some_and(|t| t0.elapsed().as_secs_f64() > t)
-        {
-            stopped_early = true;
-            left.extend(level.iter().map(|&(d, i)| (d, i, None)));
-            break;
-        }
+    };
+    'levels: while !level.is_empty() {
         let depth = level[0].0;
-        let out: Vec<Bounded> = level
-            .par_iter()
-            .map(|&(d, i)| {
-                let [s0, s1] = Piece::params(d, i);
-                (d, i, lp.bound(a, b, s0, s1))
-            })
-            .collect();
-        bounded += out.len();
-        progress(bounded, depth);
         let mut next = Vec::new();
-        for (d, i, r) in out {
-            match r {
-                Ok(pr) => done.push((d, i, pr)),
-                Err(_) if d < opts.max_depth => {
-                    next.push((d + 1, 2 * i));
-                    next.push((d + 1, 2 * i + 1));
+        // in chunks, so that a time limit stops within a deep level too
+        let mut rest = level.as_slice();
+        while !rest.is_empty() {
+            if over() {
+                stopped_early = true;
+                left.extend(rest.iter().chain(&next).map(|&(d, i)| (d, i, None)));
+                break 'levels;
+            }
+            let (chunk, tail) = rest.split_at(rest.len().min(CHUNK));
+            rest = tail;
+            let out: Vec<Bounded> = chunk
+                .par_iter()
+                .map(|&(d, i)| {
+                    let [s0, s1] = Piece::params(d, i);
+                    (d, i, lp.bound(a, b, s0, s1))
+                })
+                .collect();
+            bounded += out.len();
+            progress(bounded, depth);
+            for (d, i, r) in out {
+                match r {
+                    Ok(pr) => done.push((d, i, pr)),
+                    Err(_) if d < opts.max_depth => {
+                        next.push((d + 1, 2 * i));
+                        next.push((d + 1, 2 * i + 1));
+                    }
+                    Err(g) => left.push((d, i, Some(g))),
                 }
-                Err(g) => left.push((d, i, Some(g))),
             }
         }
         level = next;
@@ -294,7 +319,7 @@ pub fn certificate(
             steps,
             goal_boxes: proven
                 .iter()
-                .map(|x| x.goal_box.unwrap_or([0.0; 4]))
+                .map(|x| padded(p, x.goal_box.unwrap_or([0.0; 4])))
                 .collect(),
             pieces,
             fraction,

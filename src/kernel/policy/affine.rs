@@ -145,12 +145,14 @@ pub fn lin(terms: &[(f64, Af)], b: f64) -> Af {
         r += k.abs() * a.r;
         mag += k.abs() * (a.c.abs() + a.gsum());
     }
-    // 2n + 1 roundings per coefficient (a product and a sum per term)
-    let err = gamma(2 * terms.len() + 1, U64) * mag;
+    // 2n + 1 roundings per coefficient (a product and a sum per term); the
+    // sums of nonnegative terms r and mag are within gamma of exact too
+    let gm = gamma(2 * terms.len() + 1, U64);
+    let err = gm * mag * (1.0 + gm);
     Af {
         c,
         g,
-        r: up(up(r) + err),
+        r: up(up(r * (1.0 + gm)) + err),
     }
 }
 

@@ -228,15 +228,19 @@ impl<'a> Loop<'a> {
     /// `PointMass::observe` in f64, then rounded to f32.
     fn observe(&self, s: &State) -> Vec<Af> {
         let f32of = |x: Af| x.widen(U32 * x.mag() + f32::MIN_POSITIVE as f64);
+        // (x - shift) / by as lin's (1/by) x - shift/by: the two rounded
+        // coefficients err by at most 4 u (|x| + |shift|) / |by| together,
+        // which may exceed 4 u |result| where x is close to shift; then the
+        // simulator's own two roundings (lin's gamma covers them)
+        let coef = |x: &Af, shift: f64, by: f64| 4.0 * U64 * (x.mag() + shift.abs()) / by.abs();
         let scaled = |x: &Af, shift: f64, by: f64| {
-            // (x - shift) / by, with 1/by itself rounded
             let y = affine::lin(&[(1.0 / by, *x)], -shift / by);
-            f32of(y.widen(4.0 * U64 * y.mag()))
+            f32of(y.widen(coef(x, shift, by)))
         };
         let gap = |x: &Af, from: f64, by: f64| {
             // (from - x) / by
             let y = affine::lin(&[(-1.0 / by, *x)], from / by);
-            f32of(y.widen(4.0 * U64 * y.mag()))
+            f32of(y.widen(coef(x, from, by)))
         };
         vec![
             scaled(&s.p[0], self.center[0], self.half[0]),

@@ -300,6 +300,9 @@ fn sn_scale(
         mag += tm * (v[j] as f64).abs();
         t_mag += up(tm * (1.0 + gamma(out, U32)) + out as f64 * MIN_NORMAL32) * (v[j] as f64).abs();
     }
+    // the f64 sums of nonnegative terms above, made upper bounds
+    let sum_up = 1.0 + gamma(2 * out * inp + 2, U64);
+    let (mag, t_mag) = (mag * sum_up, t_mag * sum_up);
     // f32: u^T W per column (out terms), then the product with v (inp terms)
     let err32 = gamma(out, U32) * mag
         + gamma(inp, U32) * t_mag
@@ -376,6 +379,11 @@ impl Layer {
                     m32 += w.abs() * mags[j];
                     mr += rrow[j] * mags[j];
                 }
+                // the sums above are f64 sums of n nonnegative terms: each
+                // is within gamma_n of its exact value, so scaling by
+                // (1 + g64) makes them upper bounds
+                let sum_up = 1.0 + g64;
+                let (r, mr, m32, m64) = (r * sum_up, mr * sum_up, m32 * sum_up, m64 * sum_up);
                 let err = g64 * m64 + g32 * up(m32 + mr) + flush;
                 Af {
                     c,
