@@ -92,7 +92,8 @@ pub struct ClassFacts {
     pub stats: Option<ClassStats>,
 }
 
-fn ms(t: Instant) -> f64 {
+/// Milliseconds since `t`, for the timings of both pipelines.
+pub(crate) fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
@@ -263,22 +264,44 @@ fn finish(
     tm.ms.insert("total".into(), ms(tm.all));
     report.timings_ms = tm.ms;
     let certificate = make_cert(p, &report, dec.claims);
-    if let certificate::CheckOutcome::Invalid { claim, why, .. } =
-        certificate::check(p, &certificate)
-    {
-        report.verdict = Verdict::Inconclusive;
-        report.required_modes = None;
-        report.reasons.insert(
+    let outcome = certificate::check(p, &certificate);
+    let certificate = checked_or_withdrawn(
+        certificate,
+        outcome,
+        &mut report.verdict,
+        &mut report.required_modes,
+        &mut report.reasons,
+    );
+    (report, certificate)
+}
+
+/// The self-check both pipelines end with: when the independent checker
+/// rejects the certificate, the verdict becomes `inconclusive` with a
+/// `self-check-failed` reason first, and the certificate keeps its
+/// envelope (with that verdict) and no claim.
+pub(crate) fn checked_or_withdrawn<C>(
+    mut cert: Envelope<C>,
+    outcome: certificate::CheckOutcome,
+    verdict: &mut Verdict,
+    modes: &mut Option<u32>,
+    reasons: &mut Vec<Reason>,
+) -> Envelope<C> {
+    if let certificate::CheckOutcome::Invalid { claim, why, .. } = outcome {
+        *verdict = Verdict::Inconclusive;
+        *modes = None;
+        reasons.insert(
             0,
             Reason::new(
                 ReasonKind::SelfCheckFailed,
                 format!("claim `{claim}` did not re-check ({why})"),
             ),
         );
-        let certificate = make_cert(p, &report, vec![]);
-        return (report, certificate);
+        cert.verdict = verdict.as_str().into();
+        cert.reason = Some(ReasonKind::SelfCheckFailed.as_str().into());
+        cert.required_modes = None;
+        cert.claims = vec![];
     }
-    (report, certificate)
+    cert
 }
 
 fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
@@ -295,4 +318,62 @@ fn make_cert(p: &Problem, r: &Report, claims: Vec<Claim>) -> Certificate {
         p.tolerance(),
         claims,
     )
+}
+
+#[cfg(test)]
+mod self_check_tests {
+    use super::*;
+
+    /// A certificate the checker rejects is withdrawn: the verdict becomes
+    /// inconclusive with self-check-failed first, and no claim is left; one
+    /// it accepts is kept as it is.
+    #[test]
+    fn a_rejected_certificate_is_withdrawn_and_an_accepted_one_kept() {
+        let spec = SpecRef {
+            path: "x.toml".into(),
+            sha256: "0".into(),
+            map_sha256: None,
+        };
+        let claims = vec![Claim::InsideCstr {
+            id: "init-inside-cstr".into(),
+            set: Set::Init,
+        }];
+        let reason = Reason::new(ReasonKind::Theorem2, "a loop".to_string());
+        let cert = Envelope::new(
+            spec,
+            None,
+            Verdict::ContinuousInfeasible,
+            Some(ReasonKind::Theorem2),
+            Some(2),
+            1e-9,
+            claims,
+        );
+        let (mut v, mut m, mut r) = (Verdict::ContinuousInfeasible, Some(2), vec![reason]);
+        let kept = checked_or_withdrawn(
+            cert.clone(),
+            certificate::CheckOutcome::Valid { claims: 1 },
+            &mut v,
+            &mut m,
+            &mut r,
+        );
+        assert_eq!(kept, cert);
+        assert_eq!((v, m, r.len()), (Verdict::ContinuousInfeasible, Some(2), 1));
+        let bad = certificate::CheckOutcome::Invalid {
+            claim: "init-inside-cstr".into(),
+            why: "X_init meets pillar".into(),
+            verified: 0,
+        };
+        let w = checked_or_withdrawn(cert, bad, &mut v, &mut m, &mut r);
+        assert_eq!((v, m), (Verdict::Inconclusive, None));
+        assert_eq!(r[0].kind, ReasonKind::SelfCheckFailed);
+        assert!(
+            r[0].detail
+                .contains("`init-inside-cstr` did not re-check (X_init meets pillar)")
+        );
+        assert_eq!(r.len(), 2);
+        assert_eq!(w.verdict, "inconclusive");
+        assert_eq!(w.reason.as_deref(), Some("self-check-failed"));
+        assert_eq!(w.required_modes, None);
+        assert!(w.claims.is_empty());
+    }
 }

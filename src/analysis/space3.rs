@@ -9,7 +9,7 @@
 
 use super::{Reason, ReasonKind, Verdict};
 use crate::certificate::space3::{Certificate3, Claim3, check_claim3, check3};
-use crate::certificate::{CheckOutcome, Envelope, Set, SpecRef};
+use crate::certificate::{Envelope, Set, SpecRef};
 use crate::geometry::Pt;
 use crate::grid::grid3::{Grid3, rasterize3};
 use crate::kernel::space3::{self as k3, P3};
@@ -191,9 +191,7 @@ pub struct Analysis3 {
     pub outside: Vec<(Set, String)>,
 }
 
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
+use super::ms;
 
 /// Runs the whole verification of a three-axis spec.
 pub fn verify3(p: &Problem3) -> Analysis3 {
@@ -777,19 +775,15 @@ fn finish(
 ) -> Analysis3 {
     timings.insert("total".into(), ms(all));
     report.timings_ms = timings;
-    let mut cert = make_cert(p, &report, claims);
-    if let CheckOutcome::Invalid { claim, why, .. } = check3(p, &cert) {
-        report.verdict = Verdict::Inconclusive;
-        report.required_modes = None;
-        report.reasons.insert(
-            0,
-            Reason::new(
-                ReasonKind::SelfCheckFailed,
-                format!("claim `{claim}` did not re-check ({why})"),
-            ),
-        );
-        cert = make_cert(p, &report, vec![]);
-    }
+    let cert = make_cert(p, &report, claims);
+    let outcome = check3(p, &cert);
+    let cert = super::checked_or_withdrawn(
+        cert,
+        outcome,
+        &mut report.verdict,
+        &mut report.required_modes,
+        &mut report.reasons,
+    );
     Analysis3 {
         report,
         certificate: cert,
