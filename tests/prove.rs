@@ -423,20 +423,26 @@ fn a_constant_action_has_the_closed_form_reach_sets() {
 /// `st` (a SAC run's tensors) with the sub-policy's last layer replaced by
 /// the constant mean `m` (zero weights, bias `[m, 0, -1, -1]`).
 fn constant_mean(st: &[u8], m: f32) -> Vec<u8> {
+    edit_tensors(st, |name, v| match name {
+        "policy.sub.layers.2.weight" => v.fill(0.0),
+        "policy.sub.layers.2.bias" => v.copy_from_slice(&[m, 0.0, -1.0, -1.0]),
+        _ => {}
+    })
+}
+
+/// The safetensors file `st` with every tensor passed through `edit`.
+fn edit_tensors(st: &[u8], edit: impl Fn(&str, &mut Vec<f32>)) -> Vec<u8> {
     let t = safetensors::SafeTensors::deserialize(st).expect("tensors");
     let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     for (name, view) in t.tensors() {
-        let mut data = view.data().to_vec();
-        if name == "policy.sub.layers.2.weight" {
-            data.fill(0);
-        }
-        if name == "policy.sub.layers.2.bias" {
-            data = [m, 0.0, -1.0, -1.0]
-                .iter()
-                .flat_map(|x| x.to_le_bytes())
-                .collect();
-        }
-        owned.push((name, view.shape().to_vec(), data));
+        let mut v: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|x| f32::from_le_bytes([x[0], x[1], x[2], x[3]]))
+            .collect();
+        edit(&name, &mut v);
+        let bytes = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        owned.push((name, view.shape().to_vec(), bytes));
     }
     let views: Vec<(String, safetensors::tensor::TensorView)> = owned
         .iter()
@@ -451,7 +457,6 @@ fn constant_mean(st: &[u8], m: f32) -> Vec<u8> {
     safetensors::serialize(views, None).expect("serialize")
 }
 
-/// confirm on the committed runs rests on the proof: "confirmed (proved)".
 #[test]
 fn confirm_on_the_committed_pillar_point_runs_is_confirmed_by_proof() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -702,58 +707,36 @@ fn a_failure_band_narrower_than_the_sweep_is_found_and_never_proven() {
 /// |o - c| = A / K) thresholded at half its height, the mean is that.
 fn hat_policy(st: &[u8]) -> Vec<u8> {
     let (k, a, b, c) = (62_500f32, 10f32, 2f32, 0.1f32);
-    let t = safetensors::SafeTensors::deserialize(st).expect("tensors");
-    let mut owned: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
-    for (name, view) in t.tensors() {
-        let mut v: Vec<f32> = view
-            .data()
-            .chunks_exact(4)
-            .map(|x| f32::from_le_bytes([x[0], x[1], x[2], x[3]]))
-            .collect();
-        if name.starts_with("policy.sub.") {
-            v.fill(0.0);
-            match name.as_str() {
-                "policy.sub.layers.0.weight" => {
-                    for n in 0..3 {
-                        v[n * 6 + 1] = k;
-                    }
-                }
-                "policy.sub.layers.0.bias" => {
-                    v[0] = -k * c + a;
-                    v[1] = -k * c;
-                    v[2] = -k * c - a;
-                }
-                "policy.sub.layers.1.weight" => {
-                    v[0] = b;
-                    v[1] = -2.0 * b;
-                    v[2] = b;
-                }
-                "policy.sub.layers.1.bias" => v[0] = -b * a / 2.0,
-                "policy.sub.layers.2.weight" => v[0] = 1.0,
-                "policy.sub.layers.2.bias" => {
-                    v[2] = -1.0;
-                    v[3] = -1.0;
-                }
-                _ => {}
-            }
+    edit_tensors(st, |name, v| {
+        if !name.starts_with("policy.sub.") {
+            return;
         }
-        owned.push((name, view.shape().to_vec(), v));
-    }
-    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = owned
-        .into_iter()
-        .map(|(n, s, v)| (n, s, v.iter().flat_map(|x| x.to_le_bytes()).collect()))
-        .collect();
-    let views: Vec<(String, safetensors::tensor::TensorView)> = bytes
-        .iter()
-        .map(|(n, s, d)| {
-            (
-                n.clone(),
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), d)
-                    .expect("view"),
-            )
-        })
-        .collect();
-    safetensors::serialize(views, None).expect("serialize")
+        v.fill(0.0);
+        match name {
+            "policy.sub.layers.0.weight" => {
+                for n in 0..3 {
+                    v[n * 6 + 1] = k;
+                }
+            }
+            "policy.sub.layers.0.bias" => {
+                v[0] = -k * c + a;
+                v[1] = -k * c;
+                v[2] = -k * c - a;
+            }
+            "policy.sub.layers.1.weight" => {
+                v[0] = b;
+                v[1] = -2.0 * b;
+                v[2] = b;
+            }
+            "policy.sub.layers.1.bias" => v[0] = -b * a / 2.0,
+            "policy.sub.layers.2.weight" => v[0] = 1.0,
+            "policy.sub.layers.2.bias" => {
+                v[2] = -1.0;
+                v[3] = -1.0;
+            }
+            _ => {}
+        }
+    })
 }
 
 /// Parts proven apart (`--pieces K/N`) join into one certificate that
