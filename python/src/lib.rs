@@ -251,7 +251,7 @@ fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
 /// policy that cannot be read or that `prove` does not bound raises
 /// `ValueError` (`OSError` for a certificate that cannot be written).
 #[pyfunction]
-#[pyo3(signature = (path, policy, max_depth=18, time_limit=None, cert=None))]
+#[pyo3(signature = (path, policy, max_depth=18, time_limit=None, cert=None, pieces=None))]
 fn prove(
     py: Python<'_>,
     path: PathBuf,
@@ -259,6 +259,7 @@ fn prove(
     max_depth: u32,
     time_limit: Option<f64>,
     cert: Option<PathBuf>,
+    pieces: Option<String>,
 ) -> PyResult<String> {
     use topocert::prove::{self, Options, RunPolicy};
     if !(4..=prove::MAX_DEPTH).contains(&max_depth) {
@@ -272,6 +273,11 @@ fn prove(
             "time_limit must be a positive number of seconds",
         ));
     }
+    let part = pieces
+        .as_deref()
+        .map(prove::parse_part)
+        .transpose()
+        .map_err(PyValueError::new_err)?;
     py.detach(|| {
         let p = spec::load(&path, &LoadOptions::default())
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -279,6 +285,7 @@ fn prove(
         let opts = Options {
             max_depth,
             time_limit,
+            part,
             ..Options::default()
         };
         let proof = prove::prove_run(&p, &pol, &opts, &|_, _| {}).map_err(PyValueError::new_err)?;

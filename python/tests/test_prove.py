@@ -48,6 +48,14 @@ def test_prove_reports_the_failing_band_of_the_continuous_baseline():
     assert -0.1334 < min(ys) and max(ys) < -0.1309
 
 
+def test_prove_takes_a_part_of_x_init():
+    doc = topocert.prove(SPEC, MUPO, pieces="1/2")
+    assert doc["fraction"] == 0.5
+    assert min(p["s"][0] for p in doc["pieces"]) == 0.5
+    with pytest.raises(ValueError, match="K/N"):
+        topocert.prove(SPEC, MUPO, pieces="3/3")
+
+
 def test_prove_refuses_what_it_cannot_bound():
     with pytest.raises(ValueError, match="max_depth"):
         topocert.prove(SPEC, MUPO, max_depth=99)

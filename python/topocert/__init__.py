@@ -148,6 +148,7 @@ def prove(
     max_depth: int = 18,
     time_limit: Optional[float] = None,
     cert: Optional[Union[str, "os.PathLike[str]"]] = None,
+    pieces: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Proves a trained policy (a run directory of ``topocert train``) safe
     and at the goal from every start of the spec's X_init, piece by piece,
@@ -156,10 +157,12 @@ def prove(
     "length", "fraction", "stopped_early", "bounded"}``; ``status`` is
     ``proven``, ``fails`` (``act`` fails from ``start``) or ``undecided``.
     With ``cert``, writes the certificate that :func:`check` re-verifies.
-    Raises ``ValueError`` for a spec or policy it cannot read or bound."""
+    ``pieces="K/N"`` proves only part K of N dyadic parts of X_init (N a
+    power of two), as ``prove --pieces K/N``. Raises ``ValueError`` for a
+    spec or policy it cannot read or bound."""
     cert_path = None if cert is None else os.fspath(cert)
     return json.loads(
-        _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path)
+        _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path, pieces)
     )
 
 

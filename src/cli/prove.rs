@@ -37,25 +37,11 @@ pub struct Args {
     pub render: Option<PathBuf>,
     /// Prove only part K of N equal dyadic parts of X_init (K from 0, N a
     /// power of two); `topocert merge-proofs` joins the parts' certificates.
-    #[arg(long, value_name = "K/N", value_parser = parse_part)]
+    #[arg(long, value_name = "K/N", value_parser = prove::parse_part)]
     pub pieces: Option<(u32, u64)>,
     /// Threads for the pieces, 1 to 256.
     #[arg(long, default_value_t = 1, value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
     pub threads: usize,
-}
-
-/// `K/N` with N = 2^m a power of two (at most 2^20) and K < N: `(m, K)`.
-fn parse_part(s: &str) -> Result<(u32, u64), String> {
-    let bad = || format!("expected K/N with N a power of two up to 2^20 and 0 <= K < N, got {s:?}");
-    let (k, n) = s.split_once('/').ok_or_else(bad)?;
-    let (k, n): (u64, u64) = (
-        k.trim().parse().map_err(|_| bad())?,
-        n.trim().parse().map_err(|_| bad())?,
-    );
-    if !n.is_power_of_two() || n > 1 << 20 || k >= n {
-        return Err(bad());
-    }
-    Ok((n.trailing_zeros(), k))
 }
 
 #[derive(Parser)]

@@ -117,6 +117,19 @@ impl Proof {
     }
 }
 
+/// `K/N` (`--pieces`): part K of N, N a power of two up to 2^20 and
+/// K < N, as `(m, K)` with N = 2^m ([`Options::part`]).
+pub fn parse_part(s: &str) -> Result<(u32, u64), String> {
+    let bad = || format!("expected K/N with N a power of two up to 2^20 and 0 <= K < N, got {s:?}");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let k: u64 = k.trim().parse().map_err(|_| bad())?;
+    let n: u64 = n.trim().parse().map_err(|_| bad())?;
+    if !n.is_power_of_two() || n > 1 << 20 || k >= n {
+        return Err(bad());
+    }
+    Ok((n.trailing_zeros(), k))
+}
+
 /// Pieces bounded between two looks at the clock.
 const CHUNK: usize = 256;
 
