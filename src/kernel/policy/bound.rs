@@ -8,7 +8,7 @@
 //! `act` checks must stay clear of every obstacle (inflated by the
 //! footprint) and inside the box. After the last step, the position must
 //! lie in X_goal. This is the code `check` runs; the search over pieces in
-//! `crate::prove` is not trusted.
+//! the prove module is not trusted (it imports this one, never the reverse).
 
 use super::PointMassParams;
 use super::affine::{self, Af, U32, U64};
