@@ -4,39 +4,13 @@
 
 use super::{Mode, SimError, State, Step};
 use crate::geometry::{Aabb, Pt, Shape};
+use crate::kernel::policy::real::wrap_f64 as wrap;
+use crate::kernel::policy::vehicle as model;
 use crate::spec::{Dynamics, Problem};
 
-pub const OBS_DIM: usize = 14;
-pub const DT: f64 = 0.1;
-pub const K_F: f64 = -128915.5;
-pub const K_R: f64 = -85943.6;
-pub const L_F: f64 = 1.06;
-pub const L_R: f64 = 1.85;
-pub const MASS: f64 = 1412.0;
-pub const I_Z: f64 = 1536.7;
-pub const MAX_STEER: f64 = 0.5;
-pub const MAX_ACCEL: f64 = 1.5;
-pub const REF_SPEED: f64 = 3.0;
-/// Disc centres sit this far ahead of and behind the vehicle's centre.
-pub const DISC_OFFSET: f64 = 1.4;
-/// sqrt(2)/2 * width (2.0 m).
-pub const DISC_RADIUS: f64 = std::f64::consts::SQRT_2;
+pub use model::{DT, MAX_ACCEL, MAX_STEER, OBS_DIM, REF_SPEED, Task, dynamics};
 pub const PENALTY: f64 = 10.0;
 pub const FAIL_REWARD: f64 = -100.0;
-/// The published Bypass draws the parked car's distance ahead of the ego
-/// uniformly from this range at every episode.
-pub const CAR_DISTANCE: [f64; 2] = [10.0, 25.0];
-
-/// Which of the paper's two layouts the spec describes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Task {
-    /// A car parked on the reference at `car_x` (the ego starts at x = 0,
-    /// lateral offset from the spec's X_init).
-    Bypass { car_x: f64, car_y: f64 },
-    /// A car crossing from the left (13 m ahead, 15 m to the left, heading
-    /// -pi/2 at 3 m/s); the ego starts on y = 0 at an offset along the road.
-    Encounter,
-}
 
 #[derive(Debug, Clone)]
 pub struct Vehicle {
@@ -59,63 +33,12 @@ pub struct Vehicle {
 
 impl Vehicle {
     pub fn new(p: &Problem) -> Result<Vehicle, SimError> {
-        let train = p.train.as_ref().ok_or(SimError::NoTrain)?;
-        let task = match train.task.as_deref() {
-            None | Some("bypass") => {
-                let first = p.obstacles.first().ok_or_else(|| {
-                    SimError::Setup(
-                        "vehicle-3dof bypass needs an obstacle: the parked car is placed at the \
-                         centre of the first obstacle"
-                            .into(),
-                    )
-                })?;
-                let c = first.shape.bbox().center();
-                Task::Bypass {
-                    car_x: c[0],
-                    car_y: c[1],
-                }
-            }
-            Some("encounter") => Task::Encounter,
-            Some(other) => {
-                return Err(SimError::Setup(format!(
-                    "unknown vehicle-3dof task {other:?}: expected \"bypass\" or \"encounter\""
-                )));
-            }
-        };
-        let (lo, hi) = (
-            train.float("car_distance_min"),
-            train.float("car_distance_max"),
-        );
-        let car_distance = match task {
-            Task::Bypass { .. } => {
-                let d = [lo.unwrap_or(CAR_DISTANCE[0]), hi.unwrap_or(CAR_DISTANCE[1])];
-                if d[0] > d[1] {
-                    return Err(SimError::Setup(format!(
-                        "[train] car_distance_min ({}) exceeds car_distance_max ({}); set both to \
-                         the same value for a fixed car",
-                        d[0], d[1]
-                    )));
-                }
-                Some(d)
-            }
-            Task::Encounter => {
-                if lo.is_some() || hi.is_some() {
-                    return Err(SimError::Setup(
-                        "[train] car_distance_min / car_distance_max apply to the bypass task \
-                         only"
-                            .into(),
-                    ));
-                }
-                None
-            }
-        };
-        let steps = train
-            .int("episode_steps")
-            .map(|s| s as u32)
-            .unwrap_or(match task {
-                Task::Bypass { .. } => 300,
-                Task::Encounter => 150,
-            });
+        p.train.as_ref().ok_or(SimError::NoTrain)?;
+        let model::VehicleParams {
+            task,
+            steps,
+            car_distance,
+        } = model::VehicleParams::of(p).map_err(SimError::Setup)?;
         // The vehicle's world axes: bypass uses the spec's (x, y) plane
         // directly; encounter's spec plane is (t, s) and s is the world x.
         let envelope = p.dynamics.clone().map(|d| {
@@ -182,75 +105,29 @@ impl Vehicle {
     }
 
     fn reference(&self, s: &State, ahead: u32) -> [f64; 4] {
-        let t = (s.t + ahead) as f64 * DT;
-        [s.anchor + REF_SPEED * t, 0.0, 0.0, REF_SPEED]
+        [
+            model::reference_x(s.anchor, s.t, ahead),
+            0.0,
+            0.0,
+            REF_SPEED,
+        ]
     }
 
     /// The other car's pose and speed in state `s`: (x, y, heading, speed).
     pub fn other(&self, s: &State) -> [f64; 4] {
-        let t = s.t;
-        match self.task {
-            Task::Bypass { car_x, car_y } => [s.car_x.unwrap_or(car_x), car_y, 0.0, 0.0],
-            Task::Encounter => [
-                13.0,
-                15.0 - REF_SPEED * t as f64 * DT,
-                -std::f64::consts::FRAC_PI_2,
-                REF_SPEED,
-            ],
-        }
+        model::other(&self.task, s.t, s.car_x)
     }
 
     /// Two-disc constraint: 2 r - (least distance between disc centres).
     pub fn constraint(&self, s: &State) -> f64 {
-        let o = self.other(s);
-        let discs = |x: f64, y: f64, phi: f64| {
-            let (sn, cs) = phi.sin_cos();
-            [
-                [x + DISC_OFFSET * cs, y + DISC_OFFSET * sn],
-                [x - DISC_OFFSET * cs, y - DISC_OFFSET * sn],
-            ]
-        };
-        let e = discs(s.x[0], s.x[1], s.x[2]);
-        let c = discs(o[0], o[1], o[2]);
-        let mut d = f64::INFINITY;
-        for p in &e {
-            for q in &c {
-                d = d.min(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt());
-            }
-        }
-        2.0 * DISC_RADIUS - d
+        model::constraint(&s.x, self.other(s))
     }
 
     pub fn observe(&self, s: &State, out: &mut [f32]) {
-        let [x, y, phi, u, v, w] = s.x;
-        let (sn, cs) = phi.sin_cos();
-        let ego = |px: f64, py: f64| {
-            let (dx, dy) = (px - x, py - y);
-            (cs * dx + sn * dy, -sn * dx + cs * dy)
-        };
-        let mut k = 0;
-        let mut put = |val: f64| {
-            out[k] = val as f32;
-            k += 1;
-        };
-        for ahead in [0, 1] {
-            let r = self.reference(s, ahead);
-            let (dx, dy) = ego(r[0], r[1]);
-            put(dx);
-            put(dy);
-            put(wrap(r[2] - phi));
-            put(r[3] - u);
-            if ahead == 0 {
-                put(v);
-                put(w);
-            }
+        let o = model::observe(&s.x, s.t, s.anchor, self.other(s));
+        for (slot, v) in out.iter_mut().zip(o) {
+            *slot = v as f32;
         }
-        let o = self.other(s);
-        let (ox, oy) = ego(o[0], o[1]);
-        put(ox);
-        put(oy);
-        put(wrap(o[2] - phi));
-        put(o[3]);
     }
 
     pub fn step(&self, s: &mut State, a: [f64; 2], mode: Mode) -> Step {
@@ -296,14 +173,9 @@ impl Vehicle {
         if h_before > mode.threshold(self.margin) {
             reward -= PENALTY;
         }
-        let r = self.reference(s, 0);
-        let (dx, dy) = (s.x[0] - r[0], s.x[1] - r[1]);
-        let terminal = match self.task {
-            Task::Bypass { .. } => dx.abs() > 20.0 || dy.abs() > 10.0,
-            // the published Encounter ends also 20 m from the reference along
-            // the road (judge_done of pyth_encounter_data.py)
-            Task::Encounter => dx.abs() > 20.0 || dy.abs() > 2.0,
-        };
+        let (dx, dy) = model::road_offsets(&s.x, s.t, s.anchor);
+        let (along, across) = self.task.road_limits();
+        let terminal = dx.abs() > along || dy.abs() > across;
         if terminal {
             reward += FAIL_REWARD;
         }
@@ -333,42 +205,16 @@ impl Vehicle {
     }
 }
 
-/// One step of the semi-implicit model (REFERENCE.md; every right-hand side
-/// uses the state before the step). The speed is kept >= 0: the model has
-/// no reverse gear.
-pub fn dynamics(x: &[f64; 6], delta: f64, ax: f64) -> [f64; 6] {
-    let [px, py, phi, u, v, w] = *x;
-    let (sn, cs) = phi.sin_cos();
-    let lk = L_F * K_F - L_R * K_R;
-    let v_next = (MASS * v * u + DT * lk * w - DT * K_F * delta * u - DT * MASS * u * u * w)
-        / (MASS * u - DT * (K_F + K_R));
-    let w_next = (I_Z * w * u + DT * lk * v - DT * L_F * K_F * delta * u)
-        / (I_Z * u - DT * (L_F * L_F * K_F + L_R * L_R * K_R));
-    [
-        px + DT * (u * cs - v * sn),
-        py + DT * (u * sn + v * cs),
-        phi + DT * w,
-        (u + DT * ax).max(0.0),
-        v_next,
-        w_next,
-    ]
-}
-
 fn world_velocity(x: &[f64; 6]) -> [f64; 2] {
     let (sn, cs) = x[2].sin_cos();
     [x[3] * cs - x[4] * sn, x[3] * sn + x[4] * cs]
-}
-
-fn wrap(a: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let r = (a + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
-    if r.is_finite() { r } else { a }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::spec::{self, LoadOptions};
+    use model::DISC_RADIUS;
     use std::path::Path;
 
     fn bypass() -> Vehicle {

@@ -16,7 +16,7 @@ pub const U64: f64 = f64::EPSILON / 2.0;
 /// Unit roundoff of f32.
 pub const U32: f64 = (f32::EPSILON / 2.0) as f64;
 /// An absolute term for f64 underflow (gradual; flush-to-zero is off).
-const TINY64: f64 = 1e-300;
+pub const TINY64: f64 = 1e-300;
 
 /// `gamma_n = n u / (1 - n u)` for `n` roundings with unit roundoff `u`,
 /// rounded up.
@@ -35,12 +35,14 @@ pub fn up(x: f64) -> f64 {
 /// The largest f64 at or below `x` minus a margin: a lower bound of the
 /// real value `x` was computed to be (one rounding).
 #[inline]
-fn down(x: f64) -> f64 {
+pub fn down(x: f64) -> f64 {
     x - (x.abs() * 4.0 * U64 + TINY64)
 }
 
-/// Noise symbols: the start's, and one per state number renewed each step.
-pub const NS: usize = 5;
+/// Noise symbols: the start's, and one per state number renewed each step
+/// (the vehicle's six; the point mass uses four and leaves two at 0, which
+/// adds nothing to any sum).
+pub const NS: usize = 7;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Af {
@@ -77,7 +79,7 @@ impl Af {
     }
 
     /// `sum |g_k|`.
-    fn gsum(&self) -> f64 {
+    pub fn gsum(&self) -> f64 {
         self.g.iter().map(|x| x.abs()).sum()
     }
 

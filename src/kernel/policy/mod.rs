@@ -8,6 +8,8 @@
 pub mod affine;
 pub mod bound;
 pub mod net;
+pub mod real;
+pub mod vehicle;
 
 use crate::geometry::Pt;
 use crate::spec::Problem;
