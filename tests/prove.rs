@@ -7,7 +7,7 @@
 mod common;
 use common::{Tamper, assert_tampering_caught, root, topocert, topocert_in};
 use std::path::Path;
-use topocert::kernel::policy::affine::Af;
+use topocert::kernel::policy::affine::{Af, NS_POINT};
 use topocert::kernel::policy::net::{GELU_F32_ABS, GELU_F32_REL, gelu64};
 use topocert::kernel::policy::{Loop, PolicyNet};
 use topocert::rl::rollouts;
@@ -306,7 +306,7 @@ fn the_network_bound_holds_the_action_act_computes() {
                 0.7 - t,
                 0.3 - 0.4 * t,
             ];
-            let forms: Vec<Af> = obs.iter().map(|&x| Af::exact(x as f64)).collect();
+            let forms: Vec<Af<NS_POINT>> = obs.iter().map(|&x| Af::exact(x as f64)).collect();
             let means = net.means(&forms);
             let comps = match net.logits(&forms) {
                 None => vec![0],

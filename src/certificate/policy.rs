@@ -22,9 +22,13 @@ pub enum PolicyClaim {
     /// From every start of each piece `[depth, index]` (the starts `a + s
     /// (b - a)` of the segment X_init with `s` in `[index / 2^depth,
     /// (index + 1) / 2^depth]`), the closed loop of the named policy and
-    /// the simulator, `steps` steps long, is safe in continuous time and
-    /// ends in X_goal; `goal_boxes[i]` holds piece i's last positions and
-    /// lies in X_goal. `fraction` is the pieces' share of X_init.
+    /// the simulator, `steps` steps long, succeeds (THEOREMS.md §8): the
+    /// point mass is safe in continuous time and ends in X_goal, and
+    /// `goal_boxes[i]` holds piece i's last positions and lies in X_goal;
+    /// the vehicle meets the two-disc constraint at every step state,
+    /// stays within the road's limits and meets X_goal at some step, and
+    /// `goal_boxes[i]` holds the positions where it met X_goal and meets
+    /// it. `fraction` is the pieces' share of X_init.
     PiecesProven {
         id: String,
         steps: u32,
@@ -77,7 +81,6 @@ pub fn params(piece: [u64; 2]) -> [f64; 2] {
 }
 
 struct Policy<'a> {
-    pp: &'a PolicyProblem,
     lp: Loop<'a>,
     seg: (crate::geometry::Pt, crate::geometry::Pt),
     cert: &'a PolicyCertificate,
@@ -123,7 +126,7 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
                 ),
             ));
         }
-        Ok(Policy { pp, lp, seg, cert })
+        Ok(Policy { lp, seg, cert })
     }
 
     fn check_claim(&self, c: &PolicyClaim) -> Result<(), String> {
@@ -134,10 +137,10 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
             fraction,
             ..
         } = c;
-        if *steps != self.lp.steps {
+        if *steps != self.lp.steps() {
             return Err(format!(
                 "{steps} steps, but the spec's horizon is {} steps of its simulator",
-                self.lp.steps
+                self.lp.steps()
             ));
         }
         if pieces.len() != goal_boxes.len() || pieces.len() > MAX_PIECES {
@@ -152,14 +155,14 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
         if *fraction != f {
             return Err(format!("the pieces cover {f} of X_init, not {fraction}"));
         }
-        let p = &self.pp.problem;
-        let tol = p.tolerance();
         for (i, b) in goal_boxes.iter().enumerate() {
             if !b.iter().all(|x| x.is_finite()) || b[0] > b[2] || b[1] > b[3] {
                 return Err(format!("goal box {i} is not a box: {b:?}"));
             }
-            if !p.goal.contains_box(&arr_rect(b), 0.0, tol) {
-                return Err(format!("goal box {i} {b:?} does not lie in X_goal"));
+            if !self.lp.goal_box_admissible(&arr_rect(b)) {
+                return Err(format!(
+                    "goal box {i} {b:?} does not lie in X_goal (point mass) or meet it (vehicle)"
+                ));
             }
         }
         let (a, b) = self.seg;

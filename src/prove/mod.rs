@@ -415,7 +415,7 @@ pub fn write_certificate(
     pol: &RunPolicy,
     cert: &std::path::Path,
 ) -> Result<(), String> {
-    let steps = Loop::new(p, &pol.net)?.steps;
+    let steps = Loop::new(p, &pol.net)?.steps();
     let c = certificate(
         p,
         proof,

@@ -1,5 +1,5 @@
 //! Affine forms in a few noise symbols with an interval remainder: a value
-//! `c + sum g_k e_k + [-r, r]` for every `e` in [-1, 1]^NS. `e_0` is the
+//! `c + sum g_k e_k + [-r, r]` for every `e` in [-1, 1]^N. `e_0` is the
 //! start's position in its piece of X_init; the others are renewed every
 //! step for the state's remainders ([`Af::symbolize`]), so that within a
 //! step the network sees which inputs err together (without them, each
@@ -39,41 +39,43 @@ pub fn down(x: f64) -> f64 {
     x - (x.abs() * 4.0 * U64 + TINY64)
 }
 
-/// Noise symbols: the start's, and one per state number renewed each step
-/// (the vehicle's six; the point mass uses four and leaves two at 0, which
-/// adds nothing to any sum).
-pub const NS: usize = 7;
+/// Noise symbols of the point mass's forms: the start's, and one per
+/// state number renewed every step.
+pub const NS_POINT: usize = 5;
+/// Noise symbols of the vehicle's forms: the start's, the state's six, and
+/// two for each step's actions over a window of steps (`bound_vehicle`).
+pub const NS_VEHICLE: usize = 39;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Af {
+pub struct Af<const N: usize> {
     pub c: f64,
-    pub g: [f64; NS],
+    pub g: [f64; N],
     pub r: f64,
 }
 
-impl Af {
+impl<const N: usize> Af<N> {
     /// A constant known exactly.
-    pub fn exact(c: f64) -> Af {
+    pub fn exact(c: f64) -> Af<N> {
         Af {
             c,
-            g: [0.0; NS],
+            g: [0.0; N],
             r: 0.0,
         }
     }
 
     /// `c + g e_0 + [-r, r]`.
-    pub fn on_start(c: f64, g: f64, r: f64) -> Af {
-        let mut gs = [0.0; NS];
+    pub fn on_start(c: f64, g: f64, r: f64) -> Af<N> {
+        let mut gs = [0.0; N];
         gs[0] = g;
         Af { c, g: gs, r }
     }
 
     /// Any value in `[lo, hi]`.
-    pub fn interval(lo: f64, hi: f64) -> Af {
+    pub fn interval(lo: f64, hi: f64) -> Af<N> {
         let c = 0.5 * lo + 0.5 * hi;
         Af {
             c,
-            g: [0.0; NS],
+            g: [0.0; N],
             r: up((hi - c).max(c - lo)),
         }
     }
@@ -95,10 +97,10 @@ impl Af {
         self.g[1..].fill(0.0);
     }
 
-    /// The remainder as its own symbol `slot` (1..NS), which must be free:
+    /// The remainder as its own symbol `slot` (1..N), which must be free:
     /// the deviation in `[-r, r]` is `r e_slot` for some `e_slot`.
     pub fn symbolize(&mut self, slot: usize) {
-        debug_assert!((1..NS).contains(&slot) && self.g[slot] == 0.0);
+        debug_assert!((1..N).contains(&slot) && self.g[slot] == 0.0);
         self.g[slot] = self.r;
         self.r = 0.0;
     }
@@ -119,7 +121,7 @@ impl Af {
     }
 
     /// The form with `extra` more remainder.
-    pub fn widen(self, extra: f64) -> Af {
+    pub fn widen(self, extra: f64) -> Af<N> {
         Af {
             r: up(self.r + extra),
             ..self
@@ -134,9 +136,9 @@ impl Af {
 }
 
 /// `b + sum k_i a_i` for exact coefficients `k_i` and constant `b`.
-pub fn lin(terms: &[(f64, Af)], b: f64) -> Af {
+pub fn lin<const N: usize>(terms: &[(f64, Af<N>)], b: f64) -> Af<N> {
     let mut c = b;
-    let mut g = [0.0; NS];
+    let mut g = [0.0; N];
     let mut r = 0.0;
     let mut mag = b.abs();
     for &(k, a) in terms {
@@ -162,7 +164,7 @@ pub fn lin(terms: &[(f64, Af)], b: f64) -> Af {
 /// encloses `f'` on the whole range of `a`. Then `f(x) - f(c)` is `f'(xi)
 /// (x - c)`, which is `lambda (x - c)` for the midpoint slope plus at most
 /// `(dhi - dlo) / 2 |x - c|`.
-pub fn mean_value(a: &Af, fc: (f64, f64), d: (f64, f64)) -> Af {
+pub fn mean_value<const N: usize>(a: &Af<N>, fc: (f64, f64), d: (f64, f64)) -> Af<N> {
     let (fl, fh) = fc;
     let (dlo, dhi) = d;
     let c = 0.5 * fl + 0.5 * fh;
@@ -176,9 +178,138 @@ pub fn mean_value(a: &Af, fc: (f64, f64), d: (f64, f64)) -> Af {
     Af { c, g, r }
 }
 
+/// Re-expresses part of a state in fresh symbols along an orthonormal
+/// basis (Lohner's QR method against the wrapping effect): the
+/// coefficients of the symbols `cols` and the remainders of `xs` (one form
+/// per state number), which must include the output slots `1..=n` (`n =
+/// xs.len()`). The other symbols are kept as they are; `cols` beyond the
+/// output slots come back 0.
+///
+/// With `z` that part of the state's deviation, `z = G e + diag(r) d` (`G`
+/// is `n x cols.len()`), and `Q` (Householder QR of `G`'s `n` longest
+/// columns, longest first) and `A = Q^T` any f64 matrices, `z = Q (A z) +
+/// (I - Q A) z` exactly; `A z` lies in the box of half-widths `w = |A G| 1
+/// + |A| r`, so `z` is `Q diag(w) e'` for some `e'` in `[-1, 1]^n`, plus
+/// `(I - Q A) z`, which goes into the new remainders with the roundings of
+/// `A G`, `I - Q A` and `Q diag(w)`. The centres and every other symbol
+/// are kept, so the forms hold the same states for the same values of
+/// those. Nothing else may refer to the symbols `cols` afterwards.
+pub fn reorient<const N: usize>(xs: &mut [Af<N>], cols: &[usize]) {
+    let n = xs.len();
+    let m = cols.len();
+    assert!(
+        (1..=n).all(|s| cols.contains(&s)) && cols.iter().all(|&c| (1..N).contains(&c)),
+        "the output slots 1..=n are among the renewable columns"
+    );
+    let g: Vec<Vec<f64>> = xs
+        .iter()
+        .map(|x| cols.iter().map(|&c| x.g[c]).collect())
+        .collect();
+    let r: Vec<f64> = xs.iter().map(|x| x.r).collect();
+    // the n longest columns first, then Householder QR of those
+    let norm = |j: usize| (0..n).map(|i| g[i][j] * g[i][j]).sum::<f64>();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&a, &b| norm(b).total_cmp(&norm(a)));
+    let mut mm = vec![vec![0.0f64; n]; n];
+    for (i, row) in mm.iter_mut().enumerate() {
+        for (jj, &j) in order.iter().take(n).enumerate() {
+            row[jj] = g[i][j];
+        }
+    }
+    let q = householder_q(&mut mm);
+    // A = Q^T; P = A G with its rounding bound
+    let gm = gamma(n.max(m) + 1, U64);
+    let mut w = vec![0.0f64; n];
+    for (j, wj) in w.iter_mut().enumerate() {
+        let mut sum = 0.0;
+        for k in 0..m {
+            let (mut p, mut pm) = (0.0, 0.0);
+            for i in 0..n {
+                p += q[i][j] * g[i][k];
+                pm += (q[i][j] * g[i][k]).abs();
+            }
+            sum += p.abs() + gm * pm;
+        }
+        for i in 0..n {
+            sum += q[i][j].abs() * r[i];
+        }
+        *wj = up(up(sum) * (1.0 + gm));
+    }
+    // the radius of each deviation, and I - Q A with its rounding bound
+    let s: Vec<f64> = (0..n)
+        .map(|k| up(g[k].iter().map(|x| x.abs()).sum::<f64>() + r[k]))
+        .collect();
+    for (i, x) in xs.iter_mut().enumerate() {
+        let mut res = 0.0;
+        for (k, sk) in s.iter().enumerate() {
+            let delta = if i == k { 1.0 } else { 0.0 };
+            let (mut e, mut em) = (delta, delta);
+            for j in 0..n {
+                e -= q[i][j] * q[k][j];
+                em += (q[i][j] * q[k][j]).abs();
+            }
+            res += (e.abs() + gm * em) * sk;
+        }
+        let mut round = 0.0;
+        for &c in cols {
+            x.g[c] = 0.0;
+        }
+        for j in 0..n {
+            let b = q[i][j] * w[j];
+            x.g[1 + j] = b;
+            round += b.abs();
+        }
+        x.r = up(up(res * (1.0 + gm)) + 2.0 * U64 * round + TINY64);
+    }
+}
+
+/// The orthogonal factor of Householder QR of `m` (overwritten), in f64:
+/// any matrix would keep [`reorient`] sound, an orthonormal one keeps it
+/// tight.
+fn householder_q(m: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
+    let n = m.len();
+    let mut q = vec![vec![0.0f64; n]; n];
+    for (i, row) in q.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for k in 0..n {
+        let alpha2: f64 = (k..n).map(|i| m[i][k] * m[i][k]).sum();
+        let alpha = alpha2.sqrt();
+        if !(alpha > 0.0) || !alpha.is_finite() {
+            continue;
+        }
+        let sign = if m[k][k] >= 0.0 { 1.0 } else { -1.0 };
+        let mut v = vec![0.0f64; n];
+        for i in k..n {
+            v[i] = m[i][k];
+        }
+        v[k] += sign * alpha;
+        let vv: f64 = (k..n).map(|i| v[i] * v[i]).sum();
+        if !(vv > 0.0) {
+            continue;
+        }
+        // m <- (I - 2 v v^T / vv) m; q <- q (I - 2 v v^T / vv)
+        for j in 0..n {
+            let d: f64 = (k..n).map(|i| v[i] * m[i][j]).sum::<f64>() * 2.0 / vv;
+            for i in k..n {
+                m[i][j] -= d * v[i];
+            }
+        }
+        for row in q.iter_mut() {
+            let d: f64 = (k..n).map(|i| row[i] * v[i]).sum::<f64>() * 2.0 / vv;
+            for i in k..n {
+                row[i] -= d * v[i];
+            }
+        }
+    }
+    q
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    type Af = super::Af<NS_VEHICLE>;
+    const NS: usize = NS_VEHICLE;
 
     /// Samples `e` and the remainder's corners and checks the form holds
     /// the exact (here: f64 of a smooth function, well inside the slack)
@@ -238,5 +369,57 @@ mod tests {
         assert!(lo < 1.0 && lo > 1.0 - 1e-12 && hi > 3.0 && hi < 3.0 + 1e-12);
         assert!(a.mag() >= 3.0);
         assert!(Af::exact(2.0).range().0 < 2.0);
+    }
+
+    #[test]
+    fn reorient_keeps_every_state_of_a_sheared_set() {
+        // a thin sheared parallelogram in the first two numbers, plus
+        // remainders: every corner stays inside after reorienting, and the
+        // set's box does not grow by more than the remainders
+        let mut xs = [Af::exact(0.0); 6];
+        xs[0].g[1] = 1.0;
+        xs[0].g[2] = 0.01;
+        xs[1].g[1] = 0.999;
+        xs[1].g[2] = -0.01;
+        xs[0].r = 1e-4;
+        xs[2] = Af::on_start(3.0, 0.5, 1e-3);
+        let before = xs;
+        let cols: Vec<usize> = (1..NS).collect();
+        reorient(&mut xs, &cols);
+        for (x, b) in xs.iter().zip(&before) {
+            assert!(x.c == b.c && x.g[0] == b.g[0] && x.r < 1e-12, "{x:?}");
+        }
+        // the new set holds each old point: solve for e' by least squares
+        // through the box test of the coordinates A z
+        for &(a, b, d) in &[
+            (1.0, 1.0, 1.0),
+            (1.0, -1.0, -1.0),
+            (-1.0, 1.0, 1.0),
+            (0.3, -0.7, 0.0),
+        ] {
+            let z0 = before[0].g[1] * a + before[0].g[2] * b + before[0].r * d;
+            let z1 = before[1].g[1] * a + before[1].g[2] * b;
+            let z2 = before[2].r * d;
+            // coordinates along the new generators: columns are orthogonal
+            let mut ok = true;
+            for j in 1..NS {
+                let col: Vec<f64> = xs.iter().map(|x| x.g[j]).collect();
+                let n2: f64 = col.iter().map(|c| c * c).sum();
+                if n2 == 0.0 {
+                    continue;
+                }
+                let y = (col[0] * z0 + col[1] * z1 + col[2] * z2) / n2;
+                ok &= y.abs() <= 1.0 + 1e-9;
+            }
+            assert!(ok, "corner {a} {b} {d}");
+        }
+        let rad = |x: &Af| x.g[1..].iter().map(|v| v.abs()).sum::<f64>() + x.r;
+        assert!(
+            rad(&xs[0]) < 1.05 * rad(&before[0]) + 0.03,
+            "{} vs {}",
+            rad(&xs[0]),
+            rad(&before[0])
+        );
+        assert!(rad(&xs[2]) >= before[2].r);
     }
 }

@@ -11,8 +11,12 @@
 //! the prove module is not trusted (it imports this one, never the reverse).
 
 use super::PointMassParams;
-use super::affine::{self, Af, U32, U64};
+use super::affine::{self, NS_POINT, U32, U64};
 use super::net::{self, PolicyNet};
+
+/// The point mass's affine forms.
+type Af = affine::Af<NS_POINT>;
+use super::bound_vehicle::VehicleLoop;
 use crate::geometry::{Aabb, Pt, Shape};
 use crate::spec::{Dynamics, Problem, TrainEnv};
 
@@ -63,8 +67,66 @@ struct State {
     v: [Af; 2],
 }
 
-/// Everything the bound needs from the spec and the simulator.
-pub struct Loop<'a> {
+/// The closed loop of a policy and the spec's simulator: the point mass
+/// (here) or the vehicle ([`super::bound_vehicle`]).
+pub enum Loop<'a> {
+    Point(PointLoop<'a>),
+    Vehicle(VehicleLoop<'a>),
+}
+
+impl<'a> Loop<'a> {
+    /// The loop of `net` on the simulator `[train] env` names. Refuses what
+    /// the bound does not model.
+    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<Loop<'a>, String> {
+        match p.train.as_ref().and_then(|t| t.env) {
+            Some(TrainEnv::PointMass) => PointLoop::new(p, net).map(Loop::Point),
+            Some(TrainEnv::Vehicle3Dof) => VehicleLoop::new(p, net).map(Loop::Vehicle),
+            None => Err(
+                "prove bounds the spec's simulator: add [train] with env = \"point-mass\" or \"vehicle-3dof\""
+                    .into(),
+            ),
+        }
+    }
+
+    /// The episode's steps.
+    pub fn steps(&self) -> u32 {
+        match self {
+            Loop::Point(l) => l.steps,
+            Loop::Vehicle(l) => l.steps,
+        }
+    }
+
+    /// Bounds the loop from every start `a + s (b - a)`, `s` in `[s0, s1]`.
+    pub fn bound(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> Result<Proven, Gap> {
+        match self {
+            Loop::Point(l) => l.bound(a, b, s0, s1),
+            Loop::Vehicle(l) => l.bound(a, b, s0, s1),
+        }
+    }
+
+    /// [`Loop::bound`], with the box of every step's positions in the
+    /// spec's plane (over all branches), as far as the bound got.
+    pub fn tube(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> (Result<Proven, Gap>, Vec<Aabb>) {
+        match self {
+            Loop::Point(l) => l.tube(a, b, s0, s1),
+            Loop::Vehicle(l) => l.tube(a, b, s0, s1),
+        }
+    }
+
+    /// May a proven piece's goal box be this box? The point mass ends
+    /// inside X_goal; the vehicle's box (its positions where the goal was
+    /// met) meets X_goal.
+    pub fn goal_box_admissible(&self, b: &Aabb) -> bool {
+        match self {
+            Loop::Point(l) => l.p.goal.contains_box(b, 0.0, l.tol),
+            Loop::Vehicle(l) => l.meets_goal(b),
+        }
+    }
+}
+
+/// The point mass with `[dynamics]`: everything its bound needs from the
+/// spec and the simulator.
+pub struct PointLoop<'a> {
     p: &'a Problem,
     d: &'a Dynamics,
     net: &'a PolicyNet,
@@ -79,10 +141,10 @@ pub struct Loop<'a> {
     tol: f64,
 }
 
-impl<'a> Loop<'a> {
+impl<'a> PointLoop<'a> {
     /// The loop of `net` on `p`'s point mass. Refuses what the bound does
     /// not model.
-    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<Loop<'a>, String> {
+    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<PointLoop<'a>, String> {
         let Some(d) = p.dynamics.as_ref() else {
             return Err(
                 "prove needs [dynamics] (the point mass that follows the verifier's model)".into(),
@@ -90,11 +152,6 @@ impl<'a> Loop<'a> {
         };
         if p.map.is_some() {
             return Err("prove does not bound motion over an occupancy map yet".into());
-        }
-        if p.train.as_ref().and_then(|t| t.env) != Some(TrainEnv::PointMass) {
-            return Err(
-                "prove bounds the point mass ([train] env = \"point-mass\") only today".into(),
-            );
         }
         let pm = PointMassParams::of(p)?;
         if pm.dt != d.dt {
@@ -119,7 +176,7 @@ impl<'a> Loop<'a> {
             ));
         }
         let b = p.bounds;
-        Ok(Loop {
+        Ok(PointLoop {
             p,
             d,
             net,
@@ -139,7 +196,7 @@ impl<'a> Loop<'a> {
         self.bound_with(a, b, s0, s1, None)
     }
 
-    /// [`Loop::bound`], with the box of every step's positions (over all
+    /// [`PointLoop::bound`], with the box of every step's positions (over all
     /// branches) pushed to `tube`, as far as the bound got: the reach tube
     /// the pictures draw.
     pub fn tube(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> (Result<Proven, Gap>, Vec<Aabb>) {

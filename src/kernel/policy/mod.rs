@@ -7,6 +7,7 @@
 
 pub mod affine;
 pub mod bound;
+pub mod bound_vehicle;
 pub mod net;
 pub mod real;
 pub mod vehicle;

@@ -10,7 +10,7 @@
 //! `nn::gelu_scalar`'s (Abramowitz-Stegun erf), within [`GELU_F32_ERR`]
 //! of the exact GELU; the action is libm's f64 tanh of the f32 mean.
 
-use super::affine::{self, Af, NS, U32, U64, gamma, up};
+use super::affine::{self, Af, U32, U64, gamma, up};
 
 /// `|gelu_f32(x) - gelu(x)| <= GELU_F32_REL |x| + GELU_F32_ABS` for the f32
 /// GELU that `act` runs (`rl::nn`): the erf approximation's 1.5e-7, its
@@ -120,12 +120,6 @@ impl PolicyNet {
             serde_json::from_slice(run_json).map_err(|e| format!("run.json: {e}"))?;
         let c = &arch.config;
         let h = &c.hyper;
-        if h.mode_blend.is_some() {
-            return Err(
-                "the run blends its components near gate ties (mode_blend, the paper preset); prove bounds the argmax gate only today"
-                    .into(),
-            );
-        }
         for (what, v, max) in [
             ("obs_dim", c.obs_dim, MAX_WIDTH),
             ("act_dim", c.act_dim, MAX_WIDTH),
@@ -139,6 +133,13 @@ impl PolicyNet {
         }
         let algo = c.algo.as_str();
         let k = if algo == "mupo" { h.components } else { 1 };
+        // one component has nothing to blend with (mode_action returns it)
+        if h.mode_blend.is_some() && k > 1 {
+            return Err(
+                "the run blends its components near gate ties (mode_blend, the paper preset); prove bounds the argmax gate only today"
+                    .into(),
+            );
+        }
         let st = safetensors::SafeTensors::deserialize(tensors)
             .map_err(|e| format!("policy.safetensors: {e}"))?;
         let get = |name: &str, shape: &[usize]| -> Result<Vec<f32>, String> {
@@ -220,7 +221,7 @@ impl PolicyNet {
 
     /// The f32 means (pre-tanh) of every component's action, component
     /// major, for inputs that enclose the f32 observation.
-    pub fn means(&self, obs: &[Af]) -> Vec<Af> {
+    pub fn means<const N: usize>(&self, obs: &[Af<N>]) -> Vec<Af<N>> {
         let out = self.sub.eval(obs);
         let mut m = Vec::with_capacity(self.k * self.d);
         for j in 0..self.k {
@@ -239,7 +240,7 @@ impl PolicyNet {
     }
 
     /// The gate's logits (f32), None without a gate.
-    pub fn logits(&self, obs: &[Af]) -> Option<Vec<Af>> {
+    pub fn logits<const N: usize>(&self, obs: &[Af<N>]) -> Option<Vec<Af<N>>> {
         self.gate_net.as_ref().map(|g| g.eval(obs))
     }
 }
@@ -253,7 +254,7 @@ const GATE_MARGIN: f64 = 1e-4;
 /// The components the argmax gate may pick for logits in these forms:
 /// `j` is ruled out when some other component's clamped logit certainly
 /// exceeds `j`'s by the margin.
-pub fn candidates(logits: &[Af]) -> Vec<usize> {
+pub fn candidates<const N: usize>(logits: &[Af<N>]) -> Vec<usize> {
     let ranges: Vec<(f64, f64)> = logits
         .iter()
         .map(|l| {
@@ -354,7 +355,7 @@ impl Layer {
     }
 
     /// The f32 outputs `fl(W x + b)` for f32 inputs enclosed by `x`.
-    fn dense(&self, x: &[Af]) -> Vec<Af> {
+    fn dense<const N: usize>(&self, x: &[Af<N>]) -> Vec<Af<N>> {
         let n = self.inp;
         let mags: Vec<f64> = x.iter().map(Af::mag).collect();
         let g32 = gamma(n + 1, U32);
@@ -365,7 +366,7 @@ impl Layer {
                 let row = &self.wc[i * n..(i + 1) * n];
                 let rrow = &self.wr[i * n..(i + 1) * n];
                 let b = self.b[i];
-                let (mut c, mut g, mut r) = (b, [0.0; NS], 0.0);
+                let (mut c, mut g, mut r) = (b, [0.0; N], 0.0);
                 let (mut m64, mut m32, mut mr) = (b.abs(), b.abs(), 0.0);
                 for j in 0..n {
                     let w = row[j];
@@ -398,7 +399,7 @@ impl Layer {
 impl Mlp {
     /// The f32 forward pass (GELU between layers, linear output) on inputs
     /// that enclose the f32 values fed.
-    pub fn eval(&self, x: &[Af]) -> Vec<Af> {
+    pub fn eval<const N: usize>(&self, x: &[Af<N>]) -> Vec<Af<N>> {
         let mut h = x.to_vec();
         let n = self.layers.len();
         for (i, l) in self.layers.iter().enumerate() {
@@ -426,7 +427,7 @@ fn gelu_d64(x: f64) -> f64 {
 /// The f32 GELU of `act` on values enclosed by `a`. GELU' increases on
 /// [-sqrt 2, sqrt 2] and decreases outside it, so its range on an interval
 /// is at the ends and at those two points.
-pub fn gelu_f32(a: &Af) -> Af {
+pub fn gelu_f32<const N: usize>(a: &Af<N>) -> Af<N> {
     let (lo, hi) = a.range();
     let s2 = std::f64::consts::SQRT_2;
     let slack = 1e-13;
@@ -448,7 +449,7 @@ pub fn gelu_f32(a: &Af) -> Af {
 
 /// libm's f64 tanh of the f32 values enclosed by `a`: tanh' = 1 - tanh^2
 /// is largest at 0 and smallest at the end farthest from it.
-pub fn tanh64(a: &Af) -> Af {
+pub fn tanh64<const N: usize>(a: &Af<N>) -> Af<N> {
     let (lo, hi) = a.range();
     let (tl, th) = (lo.tanh(), hi.tanh());
     let dmin = 1.0 - tl.abs().max(th.abs()).powi(2);
@@ -468,6 +469,7 @@ pub fn tanh64(a: &Af) -> Af {
 #[cfg(test)]
 mod tests {
     use super::*;
+    type Af = super::Af<{ super::affine::NS_POINT }>;
 
     /// Every point's exact GELU lies within the bound's remainder less the
     /// f32 allowance (the f32 function itself: tests/prove.rs).

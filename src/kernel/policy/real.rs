@@ -14,7 +14,7 @@
 //! `cos` are taken within 8 ulp of exact (`LIBM_ULPS`), and `sqrt` is
 //! correctly rounded (IEEE 754).
 
-use super::affine::{self, Af, NS, TINY64, U64, gamma, up};
+use super::affine::{self, Af, TINY64, U64, gamma, up};
 use std::f64::consts::{PI, TAU};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -80,24 +80,24 @@ impl Real for f64 {
 
 /// A form holding `fl(v)` for every value `v` the form holds.
 #[inline]
-fn rounded(x: Af) -> Af {
+fn rounded<const N: usize>(x: Af<N>) -> Af<N> {
     x.widen(U64 * x.mag() + TINY64)
 }
 
 /// Any value, for an operation whose operands leave the bound's domain:
 /// the enclosure stops being finite and the bound gives up.
-fn unbounded() -> Af {
+fn unbounded<const N: usize>() -> Af<N> {
     Af {
         c: 0.0,
-        g: [0.0; NS],
+        g: [0.0; N],
         r: f64::INFINITY,
     }
 }
 
 /// The exact product of every pair of values the forms hold.
-fn mul_exact(a: &Af, b: &Af) -> Af {
+fn mul_exact<const N: usize>(a: &Af<N>, b: &Af<N>) -> Af<N> {
     let c = a.c * b.c;
-    let mut g = [0.0; NS];
+    let mut g = [0.0; N];
     let mut terms = (a.c * b.c).abs();
     for (k, gk) in g.iter_mut().enumerate() {
         *gk = a.c * b.g[k] + b.c * a.g[k];
@@ -117,7 +117,7 @@ fn mul_exact(a: &Af, b: &Af) -> Af {
 }
 
 /// The exact `1 / x` for every `x` the form holds (none of them 0).
-fn recip_exact(b: &Af) -> Af {
+fn recip_exact<const N: usize>(b: &Af<N>) -> Af<N> {
     let (lo, hi) = b.range();
     if !(lo > 0.0 || hi < 0.0) || !b.is_finite() {
         return unbounded();
@@ -168,24 +168,24 @@ fn extremes(lo: f64, hi: f64, shift: f64, f: fn(f64) -> f64) -> (f64, f64) {
     (mn.max(-1.0), mx.min(1.0))
 }
 
-impl Add for Af {
-    type Output = Af;
-    fn add(self, o: Af) -> Af {
+impl<const N: usize> Add for Af<N> {
+    type Output = Af<N>;
+    fn add(self, o: Af<N>) -> Af<N> {
         rounded(affine::lin(&[(1.0, self), (1.0, o)], 0.0))
     }
 }
 
-impl Sub for Af {
-    type Output = Af;
-    fn sub(self, o: Af) -> Af {
+impl<const N: usize> Sub for Af<N> {
+    type Output = Af<N>;
+    fn sub(self, o: Af<N>) -> Af<N> {
         rounded(affine::lin(&[(1.0, self), (-1.0, o)], 0.0))
     }
 }
 
-impl Neg for Af {
-    type Output = Af;
+impl<const N: usize> Neg for Af<N> {
+    type Output = Af<N>;
     /// Exact.
-    fn neg(self) -> Af {
+    fn neg(self) -> Af<N> {
         Af {
             c: -self.c,
             g: self.g.map(|x| -x),
@@ -194,26 +194,26 @@ impl Neg for Af {
     }
 }
 
-impl Mul for Af {
-    type Output = Af;
-    fn mul(self, o: Af) -> Af {
+impl<const N: usize> Mul for Af<N> {
+    type Output = Af<N>;
+    fn mul(self, o: Af<N>) -> Af<N> {
         rounded(mul_exact(&self, &o))
     }
 }
 
-impl Div for Af {
-    type Output = Af;
-    fn div(self, o: Af) -> Af {
+impl<const N: usize> Div for Af<N> {
+    type Output = Af<N>;
+    fn div(self, o: Af<N>) -> Af<N> {
         rounded(mul_exact(&self, &recip_exact(&o)))
     }
 }
 
-impl Real for Af {
-    fn c(x: f64) -> Af {
+impl<const N: usize> Real for Af<N> {
+    fn c(x: f64) -> Af<N> {
         Af::exact(x)
     }
 
-    fn sin_cos(self) -> (Af, Af) {
+    fn sin_cos(self) -> (Af<N>, Af<N>) {
         let (lo, hi) = self.range();
         let (s, c) = self.c.sin_cos();
         let fc = |y: f64| {
@@ -230,11 +230,11 @@ impl Real for Af {
         // sin' = cos, cos' = -sin; then libm's error at the point itself
         let sin = affine::mean_value(&self, fc(s), (cl, ch));
         let cos = affine::mean_value(&self, fc(c), (-sh, -sl));
-        let libm = |x: Af| x.widen(LIBM_REL * x.mag() + TINY64);
+        let libm = |x: Af<N>| x.widen(LIBM_REL * x.mag() + TINY64);
         (libm(sin), libm(cos))
     }
 
-    fn sqrt(self) -> Af {
+    fn sqrt(self) -> Af<N> {
         let (lo, hi) = self.range();
         if !(lo > 0.0) || !self.is_finite() || self.c <= 0.0 {
             return unbounded();
@@ -247,7 +247,7 @@ impl Real for Af {
         rounded(affine::mean_value(&self, (s - e, s + e), (dlo, dhi)))
     }
 
-    fn min(self, o: Af) -> Af {
+    fn min(self, o: Af<N>) -> Af<N> {
         let (al, ah) = self.range();
         let (bl, bh) = o.range();
         if ah <= bl {
@@ -259,7 +259,7 @@ impl Real for Af {
         }
     }
 
-    fn max0(self) -> Af {
+    fn max0(self) -> Af<N> {
         let (lo, hi) = self.range();
         if lo >= 0.0 {
             self
@@ -270,7 +270,7 @@ impl Real for Af {
         }
     }
 
-    fn wrap_pi(self) -> Af {
+    fn wrap_pi(self) -> Af<N> {
         let (lo, hi) = self.range();
         let m = 1e-6;
         if lo > -PI + m && hi < PI - m {
@@ -289,6 +289,8 @@ impl Real for Af {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernel::policy::affine::NS_VEHICLE as NS;
+    type Af = super::Af<NS>;
 
     /// Points of a form: the start symbol swept, the others at corners,
     /// the remainder at its ends.
