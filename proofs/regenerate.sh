@@ -12,3 +12,17 @@ for spec in specs/*.toml; do
   "$bin" verify "$spec" --cert "proofs/certs/$name.cert.json" >/dev/null || [ $? -eq 3 ]
   "$bin" check "proofs/certs/$name.cert.json"
 done
+
+# Policy certificates (prove) of committed runs; exit 1 (a failing start
+# found) and 3 (undecided pieces) still write a partial certificate.
+policy() {
+  local spec=$1 run=$2 name=$3
+  shift 3
+  local rc=0
+  "$bin" prove "$spec" --policy "$run" --cert "proofs/certs/$name.policy.cert.json" "$@" >/dev/null || rc=$?
+  if [ "$rc" -eq 2 ] || [ "$rc" -gt 3 ]; then exit "$rc"; fi
+  "$bin" check "proofs/certs/$name.policy.cert.json"
+}
+policy specs/pillar-point.toml proofs/experiments/pillar-point-default/mupo pillar-point-mupo
+policy specs/pillar-point.toml proofs/experiments/pillar-point-default/sac pillar-point-sac --max-depth 20
+policy specs/bypass.toml proofs/experiments/bypass-quick/mupo bypass-quick-mupo
