@@ -586,7 +586,8 @@ fn a_time_limit_stops_early_and_says_so() {
 
 #[test]
 fn prove_refuses_what_it_does_not_bound() {
-    // a vehicle spec, and a bad depth
+    // a mixture whose gate blends near ties (the paper preset), and a bad
+    // depth
     let r = topocert(&[
         "prove",
         "specs/bypass.toml",
@@ -594,7 +595,7 @@ fn prove_refuses_what_it_does_not_bound() {
         "proofs/experiments/bypass-paper/mupo",
     ]);
     assert_eq!(r.code, 2, "{}", r.stderr);
-    assert!(r.stderr.contains("error:"), "{}", r.stderr);
+    assert!(r.stderr.contains("mode_blend"), "{}", r.stderr);
     let r = topocert(&["prove", SPEC, "--policy", MUPO, "--max-depth", "40"]);
     assert_eq!(r.code, 2);
     let r = topocert(&["prove", SPEC, "--policy", "no/such/run"]);

@@ -265,3 +265,41 @@ pub fn surely_meets(goal: &Shape, b: &Aabb, tol: f64) -> bool {
         _ => false,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_goal_test_is_decided_exactly_on_rectangles_and_segments() {
+        let rect = Shape::rect([30.0, 0.0], [0.6, 7.0], 0.0);
+        let b = |lo: Pt, hi: Pt| Aabb::new(lo, hi);
+        assert!(surely_meets(&rect, &b([29.8, -1.0], [29.9, 1.0]), 1e-9));
+        // on the boundary: not by the stated depth
+        assert!(!surely_meets(&rect, &b([29.7, -1.0], [29.9, 1.0]), 1e-9));
+        assert!(!surely_meets(&rect, &b([29.8, -1.0], [29.9, 1.0]), 0.0));
+        let seg = Shape::Segment([15.0, 20.0], [15.0, 80.0]);
+        assert!(surely_meets(&seg, &b([15.0, 30.0], [15.0, 40.0]), 1e-9));
+        let next = f64::from_bits(15.0f64.to_bits() + 1);
+        assert!(!surely_meets(&seg, &b([15.0, 30.0], [next, 40.0]), 1e-9));
+        assert!(!surely_meets(&seg, &b([next, 30.0], [next, 40.0]), 1e-9));
+        assert!(!surely_meets(&seg, &b([15.0, 70.0], [15.0, 80.5]), 1e-9));
+        // a slanted segment has no exact criterion here
+        let slant = Shape::Segment([15.0, 20.0], [16.0, 80.0]);
+        assert!(!surely_meets(&slant, &b([15.0, 20.0], [15.0, 20.0]), 1e-9));
+        let union = Shape::Union(vec![rect.clone(), seg.clone()]);
+        assert!(surely_meets(&union, &b([15.0, 30.0], [15.0, 40.0]), 1e-9));
+        assert!(surely_meets(&union, &b([29.8, -1.0], [29.9, 1.0]), 1e-9));
+        let disc = Shape::Disc {
+            center: [30.0, 0.0],
+            radius: 2.0,
+        };
+        assert!(!surely_meets(&disc, &b([30.0, 0.0], [30.0, 0.0]), 1e-9));
+        // what the simulator's test says at those points
+        for (shape, p) in [(&rect, [29.85, 0.5]), (&seg, [15.0, 35.0])] {
+            let bb = shape.bbox();
+            assert_eq!(shape.dist_segment([p[0] - 0.3, p[1]], p), 0.0);
+            assert!(bb.contains(p));
+        }
+    }
+}
