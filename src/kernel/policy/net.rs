@@ -424,11 +424,83 @@ fn gelu_d64(x: f64) -> f64 {
     cdf + x * pdf
 }
 
-/// The f32 GELU of `act` on values enclosed by `a`. GELU' increases on
-/// [-sqrt 2, sqrt 2] and decreases outside it, so its range on an interval
-/// is at the ends and at those two points.
+/// `|GELU''(x)| = phi(x) |2 - x^2|`.
+fn gelu_d2_abs(x: f64) -> f64 {
+    (-0.5 * x * x).exp() * 0.398_942_280_401_432_7 * (2.0 - x * x).abs()
+}
+
+/// The largest `|GELU''|` on `[lo, hi]`: at an end, or at a critical point
+/// of `phi(x) (2 - x^2)` inside (0 and +-2, where its derivative `x phi(x)
+/// (x^2 - 4)` vanishes), with a margin for libm's exp.
+fn gelu_d2_max(lo: f64, hi: f64) -> f64 {
+    let mut m = gelu_d2_abs(lo).max(gelu_d2_abs(hi));
+    for c in [-2.0, 0.0, 2.0] {
+        if lo <= c && c <= hi {
+            m = m.max(gelu_d2_abs(c));
+        }
+    }
+    m * (1.0 + 1e-9) + 1e-300
+}
+/// Grid intervals of the linear relaxation of GELU ([`gelu_f32`]).
+const GELU_GRID: usize = 4;
+
+/// The f32 GELU of `act` on values enclosed by `a`: the exact GELU by its
+/// best linear fit on the form's range (below), then `act`'s f32 GELU
+/// within [`GELU_F32_REL`] of it.
+///
+/// On `[lo, hi]`, with `lambda` the secant's slope (any slope is sound),
+/// `g(x) = gelu(x) - lambda x` lies between its least and largest values on
+/// a grid of spacing `h`, widened by `M h^2 / 8` (linear interpolation of a
+/// function with `|g''| <= M` errs by at most that; `g'' = gelu''`, and `M`
+/// is its largest magnitude on the range, [`gelu_d2_max`]), so
+/// `gelu(x) = lambda x + (gmax + gmin) / 2` within `(gmax - gmin) / 2`: a
+/// quarter of the mean value theorem's remainder where GELU curves. Where
+/// the range is a point or very wide, the mean value form is used.
 pub fn gelu_f32<const N: usize>(a: &Af<N>) -> Af<N> {
     let (lo, hi) = a.range();
+    // (keeping whichever of the two has the smaller remainder proved less
+    // on the paper Bypass SAC: the secant's slope serves the next layer)
+    let exact = if hi > lo && hi - lo < 16.0 && lo.is_finite() && hi.is_finite() {
+        gelu_linear(a, lo, hi)
+    } else {
+        gelu_mean_value(a, lo, hi)
+    };
+    let m = a.mag();
+    exact.widen(GELU_F32_REL * m + GELU_F32_ABS)
+}
+
+/// The exact GELU on `[lo, hi]` by the secant slope and a grid (see
+/// [`gelu_f32`]).
+fn gelu_linear<const N: usize>(a: &Af<N>, lo: f64, hi: f64) -> Af<N> {
+    let lambda = (gelu64(hi) - gelu64(lo)) / (hi - lo);
+    let h = (hi - lo) / GELU_GRID as f64;
+    let (mut gmin, mut gmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..=GELU_GRID {
+        let x = if i == GELU_GRID {
+            hi
+        } else {
+            lo + i as f64 * h
+        };
+        let (f, lx) = (gelu64(x), lambda * x);
+        let g = f - lx;
+        // libm's erf, GELU's own roundings and those of lambda x and g
+        let e = LIBM_REL * 4.0 * x.abs() + 4.0 * U64 * (f.abs() + lx.abs()) + 1e-300;
+        gmin = gmin.min(g - e);
+        gmax = gmax.max(g + e);
+    }
+    // the grid's points cover [lo, hi] with gaps of at most h (plus the
+    // rounding of lo + i h, far below the slack)
+    let gap = up(gelu_d2_max(lo, hi) * h * h / 8.0 * (1.0 + 1e-6) + 1e-300);
+    let (gmin, gmax) = (gmin - gap, gmax + gap);
+    let mid = 0.5 * gmin + 0.5 * gmax;
+    let half = up(up(gmax - mid).max(up(mid - gmin)));
+    affine::lin(&[(lambda, *a)], mid).widen(half)
+}
+
+/// The exact GELU by the mean value theorem: GELU' increases on [-sqrt 2,
+/// sqrt 2] and decreases outside it, so its range on an interval is at
+/// the ends and at those two points.
+fn gelu_mean_value<const N: usize>(a: &Af<N>, lo: f64, hi: f64) -> Af<N> {
     let s2 = std::f64::consts::SQRT_2;
     let slack = 1e-13;
     let (dl, dh) = (gelu_d64(lo), gelu_d64(hi));
@@ -442,9 +514,7 @@ pub fn gelu_f32<const N: usize>(a: &Af<N>) -> Af<N> {
     }
     let fc = gelu64(a.c);
     let fe = LIBM_REL * 4.0 * a.c.abs() + 1e-300;
-    let out = affine::mean_value(a, (fc - fe, fc + fe), (dmin - slack, dmax + slack));
-    let m = a.mag();
-    out.widen(GELU_F32_REL * m + GELU_F32_ABS)
+    affine::mean_value(a, (fc - fe, fc + fe), (dmin - slack, dmax + slack))
 }
 
 /// libm's f64 tanh of the f32 values enclosed by `a`: tanh' = 1 - tanh^2
@@ -486,14 +556,34 @@ mod tests {
             for i in 0..=100 {
                 let e = -1.0 + i as f64 / 50.0;
                 for d in [-r, 0.0, r] {
-                    let x = (c + g * e + d) as f32;
-                    let y = gelu64(x as f64);
+                    // a value the form holds (act's f32 pre-activations
+                    // are among them: the dense bound holds their rounding)
+                    let x = c + g * e + d;
+                    let y = gelu64(x);
                     let slack = GELU_F32_REL * a.mag();
                     assert!(
                         (y - out.at(e)).abs() <= out.r - 0.9 * slack,
                         "c {c} e {e}: {y} vs {out:?}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The secant-and-grid relaxation leaves about a quarter of the mean
+    /// value theorem's remainder where GELU curves most.
+    #[test]
+    fn the_linear_gelu_relaxation_is_tighter_than_the_mean_value_form() {
+        for (c, g) in [(0.0, 0.5), (0.3, 0.1), (-1.0, 0.05)] {
+            let a = Af::on_start(c, g, 0.0);
+            let (lo, hi) = a.range();
+            let lin = gelu_linear(&a, lo, hi);
+            let mv = gelu_mean_value(&a, lo, hi);
+            assert!(lin.r < 0.4 * mv.r, "c {c} g {g}: {} vs {}", lin.r, mv.r);
+            for i in 0..=1000 {
+                let e = -1.0 + i as f64 / 500.0;
+                let y = gelu64(c + g * e);
+                assert!((y - lin.at(e)).abs() <= lin.r, "c {c} e {e}");
             }
         }
     }
