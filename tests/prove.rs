@@ -586,16 +586,10 @@ fn a_time_limit_stops_early_and_says_so() {
 
 #[test]
 fn prove_refuses_what_it_does_not_bound() {
-    // a mixture whose gate blends near ties (the paper preset), and a bad
-    // depth
-    let r = topocert(&[
-        "prove",
-        "specs/bypass.toml",
-        "--policy",
-        "proofs/experiments/bypass-paper/mupo",
-    ]);
+    // a policy trained on another spec, and a bad depth
+    let r = topocert(&["prove", "specs/ring.toml", "--policy", MUPO]);
     assert_eq!(r.code, 2, "{}", r.stderr);
-    assert!(r.stderr.contains("mode_blend"), "{}", r.stderr);
+    assert!(r.stderr.contains("error:"), "{}", r.stderr);
     let r = topocert(&["prove", SPEC, "--policy", MUPO, "--max-depth", "40"]);
     assert_eq!(r.code, 2);
     let r = topocert(&["prove", SPEC, "--policy", "no/such/run"]);

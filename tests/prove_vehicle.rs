@@ -169,3 +169,49 @@ fn a_piece_of_the_paper_encounter_sac_is_proven_on_its_segment_goal() {
         assert!(r.safe && r.reached_goal, "{:?}", r.start);
     }
 }
+
+/// The blended gate's bound (`net::blend`) holds `act`'s own
+/// `mode_action` for every mean and gate probability in the ranges:
+/// where the two squashed means are far apart (the action is the argmax
+/// component's), near the blend's band, and inside it.
+#[test]
+fn the_blend_bound_holds_act_s_mode_action() {
+    use topocert::kernel::policy::affine::{Af, NS_VEHICLE};
+    use topocert::kernel::policy::net::{blend, tanh64};
+    type A = Af<NS_VEHICLE>;
+    let (lo, hi) = (0.2, 0.3);
+    for (m1, m2, w) in [
+        ([0.9, 0.1], [-0.9, 0.2], 0.02),
+        ([0.3, 0.1], [-0.2, 0.05], 0.01),
+        ([0.2, 0.1], [0.05, 0.0], 0.02),
+        ([0.1, -0.1], [0.12, -0.08], 0.005),
+    ] {
+        let form = |c: f64| A::on_start(c, w, 1e-7);
+        let a1 = [tanh64(&form(m1[0])), tanh64(&form(m1[1]))];
+        let a2 = [tanh64(&form(m2[0])), tanh64(&form(m2[1]))];
+        let p = (0.55, 0.8);
+        let out = blend(a1, a2, p, lo, hi);
+        for i in 0..=50 {
+            let e = -1.0 + i as f64 / 25.0;
+            for q in 0..=10 {
+                let p1 = (p.0 + (p.1 - p.0) * q as f64 / 10.0) as f32;
+                let mean: Vec<f32> = [m1[0], m1[1], m2[0], m2[1]]
+                    .iter()
+                    .map(|&c| (c + w * e) as f32)
+                    .collect();
+                let (a, c1) =
+                    topocert::rl::agent::mode_action(&[p1, 1.0 - p1], &mean, Some([lo, hi]));
+                assert_eq!(c1, 0);
+                for j in 0..2 {
+                    let at = out[j].c + out[j].g[0] * e;
+                    assert!(
+                        (a[j] - at).abs() <= out[j].r,
+                        "m1 {m1:?} m2 {m2:?} e {e} p1 {p1}: {} vs {at} +- {}",
+                        a[j],
+                        out[j].r
+                    );
+                }
+            }
+        }
+    }
+}

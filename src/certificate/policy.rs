@@ -100,13 +100,13 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
         pp: &'a PolicyProblem,
         cert: &'a PolicyCertificate,
     ) -> Result<Policy<'a>, CheckOutcome> {
-        let gate = cert.policy.as_ref().map(|p| p.gate.as_str());
-        if gate != Some(pp.net.gate.as_str()) {
+        let gate = cert.policy.as_ref().map(|p| p.gate.clone());
+        if gate.as_deref() != Some(pp.net.gate.rule().as_str()) {
             return Err(fail(
                 "policy",
                 format!(
                     "the certificate's gate rule is {gate:?}, but the policy's run file gives {:?}",
-                    pp.net.gate.as_str()
+                    pp.net.gate.rule()
                 ),
             ));
         }

@@ -383,7 +383,7 @@ impl RunPolicy {
         crate::certificate::PolicyRef {
             tensors: file("policy.safetensors", &self.tensors),
             run: file("run.json", &self.run),
-            gate: self.net.gate.as_str().into(),
+            gate: self.net.gate.rule(),
         }
     }
 }

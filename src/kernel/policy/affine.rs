@@ -194,6 +194,7 @@ pub fn mean_value<const N: usize>(a: &Af<N>, fc: (f64, f64), d: (f64, f64)) -> A
 /// `A G`, `I - Q A` and `Q diag(w)`. The centres and every other symbol
 /// are kept, so the forms hold the same states for the same values of
 /// those. Nothing else may refer to the symbols `cols` afterwards.
+#[allow(clippy::needless_range_loop)] // matrix indices read as the algebra
 pub fn reorient<const N: usize>(xs: &mut [Af<N>], cols: &[usize]) {
     let n = xs.len();
     let m = cols.len();
@@ -266,6 +267,7 @@ pub fn reorient<const N: usize>(xs: &mut [Af<N>], cols: &[usize]) {
 /// The orthogonal factor of Householder QR of `m` (overwritten), in f64:
 /// any matrix would keep [`reorient`] sound, an orthonormal one keeps it
 /// tight.
+#[allow(clippy::needless_range_loop)]
 fn householder_q(m: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
     let n = m.len();
     let mut q = vec![vec![0.0f64; n]; n];
@@ -275,7 +277,7 @@ fn householder_q(m: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
     for k in 0..n {
         let alpha2: f64 = (k..n).map(|i| m[i][k] * m[i][k]).sum();
         let alpha = alpha2.sqrt();
-        if !(alpha > 0.0) || !alpha.is_finite() {
+        if alpha.is_nan() || alpha <= 0.0 || !alpha.is_finite() {
             continue;
         }
         let sign = if m[k][k] >= 0.0 { 1.0 } else { -1.0 };
@@ -285,7 +287,7 @@ fn householder_q(m: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
         }
         v[k] += sign * alpha;
         let vv: f64 = (k..n).map(|i| v[i] * v[i]).sum();
-        if !(vv > 0.0) {
+        if vv.is_nan() || vv <= 0.0 {
             continue;
         }
         // m <- (I - 2 v v^T / vv) m; q <- q (I - 2 v v^T / vv)

@@ -153,6 +153,12 @@ impl<'a> PointLoop<'a> {
         if p.map.is_some() {
             return Err("prove does not bound motion over an occupancy map yet".into());
         }
+        if let super::net::Gate::Blend { .. } = net.gate {
+            return Err(
+                "the run blends its components near gate ties (mode_blend, the paper preset); the point mass's bound takes the argmax gate only"
+                    .into(),
+            );
+        }
         let pm = PointMassParams::of(p)?;
         if pm.dt != d.dt {
             return Err(format!(

@@ -160,12 +160,24 @@ impl<'a> VehicleLoop<'a> {
                     obs.push(v.widen(U32 * v.mag() + f32::MIN_POSITIVE as f64));
                 }
                 let means = self.net.means(&obs);
-                let comps = match self.net.logits(&obs) {
+                let logits = self.net.logits(&obs);
+                let comps = match &logits {
                     None => vec![0],
-                    Some(l) => net::candidates(&l),
+                    Some(l) => net::candidates(l),
                 };
-                for c in comps {
-                    let act = |j: usize| clamp1(net::tanh64(&means[c * self.net.d + j]));
+                let squash = |c: usize| {
+                    let d = self.net.d;
+                    [net::tanh64(&means[c * d]), net::tanh64(&means[c * d + 1])]
+                };
+                let action = |c: usize| match (self.net.gate, &logits) {
+                    (net::Gate::Blend { lo, hi }, Some(l)) => {
+                        let p1 = net::argmax_probability(l, c);
+                        net::blend(squash(c), squash(1 - c), p1, lo, hi)
+                    }
+                    _ => squash(c),
+                };
+                for a in comps.iter().map(|&c| action(c)) {
+                    let act = |j: usize| clamp1(a[j]);
                     let mut delta = Af::c(MAX_STEER) * act(0);
                     let mut ax = Af::c(MAX_ACCEL) * act(1);
                     // the actions' remainders as symbols of their own, so
@@ -177,7 +189,8 @@ impl<'a> VehicleLoop<'a> {
                         return Err(Gap::Diverged { step: k });
                     }
                     let h = model::constraint(&x, model::other(&self.task, k, None));
-                    if !(h.range().1 <= 0.0) {
+                    let hmax = h.range().1;
+                    if hmax.is_nan() || hmax > 0.0 {
                         return Err(Gap::Unsafe {
                             step: k,
                             what: "the other car (two-disc constraint)".into(),

@@ -49,13 +49,19 @@ pub enum Gate {
     Single,
     /// The largest gate probability, the first on ties (`mode_blend: null`).
     Argmax,
+    /// The argmax component blended with the runner-up near gate ties
+    /// (`mode_blend: [lo, hi]`, the paper preset; two components):
+    /// `rl::agent::mode_action`.
+    Blend { lo: f64, hi: f64 },
 }
 
 impl Gate {
-    pub fn as_str(&self) -> &'static str {
+    /// The rule as certificates name it.
+    pub fn rule(&self) -> String {
         match self {
-            Gate::Single => "single",
-            Gate::Argmax => "argmax",
+            Gate::Single => "single".into(),
+            Gate::Argmax => "argmax".into(),
+            Gate::Blend { lo, hi } => format!("argmax-blend:{lo}:{hi}"),
         }
     }
 }
@@ -134,12 +140,22 @@ impl PolicyNet {
         let algo = c.algo.as_str();
         let k = if algo == "mupo" { h.components } else { 1 };
         // one component has nothing to blend with (mode_action returns it)
-        if h.mode_blend.is_some() && k > 1 {
-            return Err(
-                "the run blends its components near gate ties (mode_blend, the paper preset); prove bounds the argmax gate only today"
-                    .into(),
-            );
-        }
+        let blend = match h.mode_blend {
+            Some([lo, hi]) if k > 1 => {
+                if k != 2 {
+                    return Err(format!(
+                        "the run blends {k} components near gate ties (mode_blend); prove bounds the blend of two"
+                    ));
+                }
+                if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi) {
+                    return Err(format!(
+                        "run.json: mode_blend [{lo}, {hi}] is not 0 <= lo < hi"
+                    ));
+                }
+                Some(Gate::Blend { lo, hi })
+            }
+            _ => None,
+        };
         let st = safetensors::SafeTensors::deserialize(tensors)
             .map_err(|e| format!("policy.safetensors: {e}"))?;
         let get = |name: &str, shape: &[usize]| -> Result<Vec<f32>, String> {
@@ -211,7 +227,11 @@ impl PolicyNet {
         Ok(PolicyNet {
             sub,
             gate_net,
-            gate: if k > 1 { Gate::Argmax } else { Gate::Single },
+            gate: match blend {
+                Some(b) => b,
+                None if k > 1 => Gate::Argmax,
+                None => Gate::Single,
+            },
             k,
             d: c.act_dim,
             obs_dim: c.obs_dim,
@@ -534,6 +554,70 @@ pub fn tanh64<const N: usize>(a: &Af<N>) -> Af<N> {
     let out = affine::mean_value(a, (t - te, t + te), (dmin - slack, dmax + slack));
     // the value itself: libm's rounding of tanh at the point act evaluates
     out.widen(LIBM_REL * out.mag())
+}
+
+/// The f32 gate probability of component `c1` of two, for logits in these
+/// forms, when `c1` is the argmax (so at least one half, within the f32
+/// softmax's error): `1 / (1 + exp(l_2 - l_1))` on the clamped logits'
+/// ranges, widened by 1e-5 relative for candle's f32 softmax (its exp,
+/// sum and division err by a few f32 ulp).
+pub fn argmax_probability<const N: usize>(logits: &[Af<N>], c1: usize) -> (f64, f64) {
+    let r = |l: &Af<N>| {
+        let (lo, hi) = l.range();
+        (
+            lo.clamp(-GATE_CLAMP, GATE_CLAMP),
+            hi.clamp(-GATE_CLAMP, GATE_CLAMP),
+        )
+    };
+    let (a, b) = (r(&logits[c1]), r(&logits[1 - c1]));
+    let p = |d: f64| 1.0 / (1.0 + d.exp());
+    let (plo, phi) = (p(b.1 - a.0), p(b.0 - a.1));
+    (
+        (plo * (1.0 - 1e-5) - 1e-30).max(0.5 - 1e-5),
+        (phi * (1.0 + 1e-5) + 1e-30).min(1.0),
+    )
+}
+
+/// `rl::agent::mode_action`'s blend for two components, in the vehicle's
+/// two actions: `a1`, `a2` the squashed means of the argmax component and
+/// the other, `p1` an interval of the argmax's gate probability (at least
+/// one half). Where the actions' distance certainly reaches `hi`, `gamma`
+/// is 1, `w = p1 + (1 - p1)` is exactly 1 in f64 (`1 - p1` is exact for
+/// an f32 `p1` in [1/4, 1]) and the action is `a1` itself; else `w` is an
+/// interval and the blend `w x + (1 - w) y` runs in the forms' arithmetic.
+pub fn blend<const N: usize>(
+    a1: [Af<N>; 2],
+    a2: [Af<N>; 2],
+    p1: (f64, f64),
+    lo: f64,
+    hi: f64,
+) -> [Af<N>; 2] {
+    use super::real::Real;
+    let half = |j: usize| (a1[j] - a2[j]) / Af::c(2.0);
+    let (h0, h1) = (half(0), half(1));
+    let d2 = h0 * h0 + h1 * h1;
+    let (d2lo, d2hi) = d2.range();
+    if d2lo.max(0.0).sqrt() * (1.0 - 1e-12) >= hi {
+        return a1;
+    }
+    let dlo = d2lo.max(0.0).sqrt() * (1.0 - 1e-12);
+    let dhi = d2hi.max(0.0).sqrt() * (1.0 + 1e-12) + 1e-300;
+    let span = hi - lo;
+    let g = |d: f64| (d - lo) / span;
+    let (glo, ghi) = (
+        (g(dlo) - 1e-12).clamp(0.0, 1.0),
+        (g(dhi) + 1e-12).clamp(0.0, 1.0),
+    );
+    // w = p1 + (1 - p1) gamma grows with both
+    let wlo = (p1.0 + (1.0 - p1.0) * glo) * (1.0 - 1e-12);
+    let whi = ((p1.1 + (1.0 - p1.1) * ghi) * (1.0 + 1e-12)).min(1.0 + 1e-12);
+    if !(p1.0 >= 0.25 && p1.1 <= 1.0 && wlo <= whi) {
+        let any = Af::interval(-1.0, 1.0);
+        return [any, any];
+    }
+    let w = Af::interval(wlo, whi);
+    let one = Af::c(1.0);
+    [w * a1[0] + (one - w) * a2[0], w * a1[1] + (one - w) * a2[1]]
 }
 
 #[cfg(test)]

@@ -224,7 +224,7 @@ impl<const N: usize> Real for Af<N> {
         };
         let (cl, ch) = cos_range(lo, hi);
         let (sl, sh) = sin_range(lo, hi);
-        if !self.is_finite() || !(cl.is_finite() && sl.is_finite()) {
+        if !(self.is_finite() && cl.is_finite() && sl.is_finite()) {
             return (unbounded(), unbounded());
         }
         // sin' = cos, cos' = -sin; then libm's error at the point itself
@@ -236,7 +236,7 @@ impl<const N: usize> Real for Af<N> {
 
     fn sqrt(self) -> Af<N> {
         let (lo, hi) = self.range();
-        if !(lo > 0.0) || !self.is_finite() || self.c <= 0.0 {
+        if lo.is_nan() || lo <= 0.0 || !self.is_finite() || self.c <= 0.0 {
             return unbounded();
         }
         // sqrt' = 1 / (2 sqrt x) on [lo, hi]
@@ -352,7 +352,7 @@ mod tests {
 
     #[test]
     fn sin_cos_sqrt_and_wrap_hold_libm_at_every_point() {
-        for c in [0.0, 0.4, -1.5, 1.5707963, 3.0, -3.1] {
+        for c in [0.0, 0.4, -1.5, std::f64::consts::FRAC_PI_2 - 1e-7, 3.0, -3.1] {
             let a = form(c, 0.01, 0.005, 0.001);
             let (s, co) = a.sin_cos();
             let w = a.wrap_pi();
@@ -382,7 +382,7 @@ mod tests {
         assert_eq!(Real::min(b, a), a);
         let m = Real::min(Af::interval(1.0, 3.5), b);
         let (lo, hi) = m.range();
-        assert!(lo <= 1.0 && hi >= 3.5 && hi < 3.6);
+        assert!(lo <= 1.0 && (3.5..3.6).contains(&hi));
         assert_eq!(Af::interval(-2.0, -1.0).max0(), Af::exact(0.0));
         let (lo, hi) = Af::interval(-1.0, 2.0).max0().range();
         assert!(lo <= 0.0 && hi >= 2.0);
