@@ -1,6 +1,7 @@
 //! `prove` on the committed pillar-point policies (issue 29's targets):
 //! the MUPO proven on all of X_init, the SAC's failing band, at several
-//! depths, and `check` of the certificates, in f32 semantics on one thread.
+//! depths, and `check` of the certificates, in f32 semantics on one thread;
+//! and the committed quick Bypass MUPO on the vehicle-3dof (300 steps).
 //!
 //! usage: cargo bench --bench prove -- [REPS]
 //! Prints one JSON line per case: policy, max depth, the fraction proven,
@@ -21,21 +22,28 @@ fn main() {
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global();
-    let p = topocert::spec::load(Path::new("specs/pillar-point.toml"), &Default::default())
-        .expect("spec");
-    let (a, b) = ([0.0, -2.0], [0.0, 2.0]);
-    for (name, dir, depths) in [
+    for (spec, name, dir, depths) in [
         (
+            "specs/pillar-point.toml",
             "mupo",
             "proofs/experiments/pillar-point-default/mupo",
             vec![12, 18],
         ),
         (
+            "specs/pillar-point.toml",
             "sac",
             "proofs/experiments/pillar-point-default/sac",
             vec![16, 18, 20],
         ),
+        (
+            "specs/bypass.toml",
+            "bypass-quick-mupo",
+            "proofs/experiments/bypass-quick/mupo",
+            vec![16],
+        ),
     ] {
+        let p = topocert::spec::load(Path::new(spec), &Default::default()).expect("spec");
+        let (a, b) = topocert::kernel::policy::bound::segment(&p).expect("a segment X_init");
         let pol = RunPolicy::read(Path::new(dir)).expect("policy");
         for depth in depths {
             let opts = Options {
