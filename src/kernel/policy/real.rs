@@ -352,7 +352,14 @@ mod tests {
 
     #[test]
     fn sin_cos_sqrt_and_wrap_hold_libm_at_every_point() {
-        for c in [0.0, 0.4, -1.5, std::f64::consts::FRAC_PI_2 - 1e-7, 3.0, -3.1] {
+        for c in [
+            0.0,
+            0.4,
+            -1.5,
+            std::f64::consts::FRAC_PI_2 - 1e-7,
+            3.0,
+            -3.1,
+        ] {
             let a = form(c, 0.01, 0.005, 0.001);
             let (s, co) = a.sin_cos();
             let w = a.wrap_pi();
