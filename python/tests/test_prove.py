@@ -61,5 +61,6 @@ def test_prove_refuses_what_it_cannot_bound():
         topocert.prove(SPEC, MUPO, max_depth=99)
     with pytest.raises(ValueError, match="no checkpoint"):
         topocert.prove(SPEC, ROOT / "no-such-run")
-    with pytest.raises(ValueError):
-        topocert.prove(ROOT / "specs" / "bypass.toml", ROOT / "proofs" / "experiments" / "bypass-paper" / "mupo")
+    # a policy trained on another spec
+    with pytest.raises(ValueError, match="another spec"):
+        topocert.prove(ROOT / "specs" / "ring.toml", MUPO)
