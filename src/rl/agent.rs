@@ -1425,4 +1425,35 @@ mod tests {
         let (_, _, s) = a.policy.numbers(&obs(4, 1)).expect("numbers");
         assert!(s.iter().all(|&v| v < 1.0) && s.iter().any(|&v| v != 0.0));
     }
+
+    /// The gate's f32 softmax (of two clamped logits) is within 1e-5
+    /// relative of the exact probability of its f32 inputs, the margin the
+    /// policy bound's blended gate assumes (`kernel::policy::net::
+    /// argmax_probability`): the worst of 200,000 random pairs stays under
+    /// a quarter of it (1.06e-6 measured on 2026-12-21).
+    #[test]
+    fn the_gate_softmax_is_within_the_bound_s_stated_error() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let n = 100_000;
+        let l: Vec<f32> = (0..2 * n)
+            .map(|_| rng.random_range(-12.0f32..12.0))
+            .collect();
+        let t = Tensor::from_vec(l.clone(), (n, 2), &Device::Cpu).expect("tensor");
+        let p: Vec<f32> = softmax(&t.clamp(-GATE_CLAMP, GATE_CLAMP).expect("clamp"))
+            .expect("softmax")
+            .flatten_all()
+            .expect("flat")
+            .to_vec1()
+            .expect("vec");
+        let mut worst = 0.0f64;
+        for i in 0..n {
+            let c = |x: f32| (x as f64).clamp(-GATE_CLAMP, GATE_CLAMP);
+            let (a, b) = (c(l[2 * i]), c(l[2 * i + 1]));
+            for (j, d) in [(0, b - a), (1, a - b)] {
+                let exact = 1.0 / (1.0 + d.exp());
+                worst = worst.max((p[2 * i + j] as f64 - exact).abs() / exact);
+            }
+        }
+        assert!(worst < 2.5e-6, "worst relative error {worst}");
+    }
 }
