@@ -220,15 +220,7 @@ impl<'a> PointLoop<'a> {
         mut tube: Option<&mut Vec<Aabb>>,
     ) -> Result<Proven, Gap> {
         let _fpu = crate::fpu::Flush::here(false);
-        let sm = 0.5 * s0 + 0.5 * s1;
-        let sh = 0.5 * s1 - 0.5 * s0;
-        // the f64 start act is given lies within rounding of the segment
-        let start = |i: usize| {
-            let c = a[i] + sm * (b[i] - a[i]);
-            let g = sh * (b[i] - a[i]);
-            let r = affine::up(8.0 * U64 * (a[i].abs() + b[i].abs() + c.abs()) + 1e-300);
-            Af::on_start(c, g, r)
-        };
+        let start = |i: usize| segment_start(a, b, s0, s1, i);
         let mut branches = vec![State {
             p: [start(0), start(1)],
             v: [Af::exact(self.v0[0]), Af::exact(self.v0[1])],
@@ -452,6 +444,18 @@ fn box_of(x: &Af, y: &Af) -> Aabb {
     let (xl, xh) = x.range();
     let (yl, yh) = y.range();
     Aabb::new([xl, yl], [xh, yh])
+}
+
+/// Coordinate `i` of the starts `a + s (b - a)`, `s` in `[s0, s1]`, as a
+/// form in the start's symbol `e_0`: the f64 start `act` is given lies
+/// within rounding of the segment's point.
+pub fn segment_start<const N: usize>(a: Pt, b: Pt, s0: f64, s1: f64, i: usize) -> affine::Af<N> {
+    let sm = 0.5 * s0 + 0.5 * s1;
+    let sh = 0.5 * s1 - 0.5 * s0;
+    let c = a[i] + sm * (b[i] - a[i]);
+    let g = sh * (b[i] - a[i]);
+    let r = affine::up(8.0 * U64 * (a[i].abs() + b[i].abs() + c.abs()) + 1e-300);
+    affine::Af::on_start(c, g, r)
 }
 
 /// The segment X_init's ends, when X_init is one segment.

@@ -10,7 +10,7 @@
 //! ([`super::vehicle`]) run in affine forms ([`super::real`]). This is the
 //! code `check` runs.
 
-use super::affine::{NS_VEHICLE as NS, U32, U64};
+use super::affine::{NS_VEHICLE as NS, U32};
 use super::bound::{Gap, MAX_BRANCHES, Proven};
 use super::net::{self, PolicyNet};
 use super::real::Real;
@@ -112,15 +112,7 @@ impl<'a> VehicleLoop<'a> {
         mut tube: Option<&mut Vec<Aabb>>,
     ) -> Result<Proven, Gap> {
         let _fpu = crate::fpu::Flush::here(false);
-        let sm = 0.5 * s0 + 0.5 * s1;
-        let sh = 0.5 * s1 - 0.5 * s0;
-        // the f64 start act is given lies within rounding of the segment
-        let start = |i: usize| {
-            let c = a[i] + sm * (b[i] - a[i]);
-            let g = sh * (b[i] - a[i]);
-            let r = super::affine::up(8.0 * U64 * (a[i].abs() + b[i].abs() + c.abs()) + 1e-300);
-            Af::on_start(c, g, r)
-        };
+        let start = |i: usize| super::bound::segment_start::<NS>(a, b, s0, s1, i);
         // Vehicle::reset: heading 0, 3 m/s, no lateral speed or yaw rate
         let (px, py, anchor) = match self.task {
             Task::Bypass { .. } => (start(0), start(1), start(0)),
