@@ -492,16 +492,20 @@ pub fn gelu_f32<const N: usize>(a: &Af<N>) -> Af<N> {
 /// The exact GELU on `[lo, hi]` by the secant slope and a grid (see
 /// [`gelu_f32`]).
 fn gelu_linear<const N: usize>(a: &Af<N>, lo: f64, hi: f64) -> Af<N> {
-    let lambda = (gelu64(hi) - gelu64(lo)) / (hi - lo);
     let h = (hi - lo) / GELU_GRID as f64;
-    let (mut gmin, mut gmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    for i in 0..=GELU_GRID {
-        let x = if i == GELU_GRID {
+    // the grid's ends are lo and hi themselves: the secant reuses them
+    let xs: [f64; GELU_GRID + 1] = std::array::from_fn(|i| {
+        if i == GELU_GRID {
             hi
         } else {
             lo + i as f64 * h
-        };
-        let (f, lx) = (gelu64(x), lambda * x);
+        }
+    });
+    let fs = xs.map(gelu64);
+    let lambda = (fs[GELU_GRID] - fs[0]) / (hi - lo);
+    let (mut gmin, mut gmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (&x, &f) in xs.iter().zip(&fs) {
+        let lx = lambda * x;
         let g = f - lx;
         // libm's erf, GELU's own roundings and those of lambda x and g
         let e = LIBM_REL * 4.0 * x.abs() + 4.0 * U64 * (f.abs() + lx.abs()) + 1e-300;
