@@ -22,10 +22,7 @@ fn problem() -> topocert::spec::Problem {
 }
 
 fn net_of(run: &str) -> PolicyNet {
-    let ck = root().join(run).join("checkpoint");
-    let rj = std::fs::read(ck.join("run.json")).expect("run.json");
-    let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
-    PolicyNet::from_run(&rj, &st).expect("a net")
+    common::policy_net(run)
 }
 
 fn prove_json(run: &str, extra: &[&str]) -> (i32, serde_json::Value) {
@@ -96,21 +93,8 @@ fn check_rejects_every_tampered_policy_certificate() {
     let n = v["claims"][0]["pieces"].as_array().expect("pieces").len();
     assert!(n > 16, "{n} pieces");
     let id = "pieces-proven";
-    let cases: Vec<Tamper> = vec![
-        // a shrunken enclosure: piece 0's goal box no longer holds its end
-        (
-            id,
-            Box::new(|v| {
-                let b = &mut v["claims"][0]["goal_boxes"][0];
-                let (x, y) = (b[0].as_f64().unwrap(), b[1].as_f64().unwrap());
-                *b = serde_json::json!([x, y, x + 1e-9, y + 1e-9]);
-            }),
-        ),
-        // a goal box that misses the goal
-        (
-            id,
-            Box::new(|v| v["claims"][0]["goal_boxes"][0] = serde_json::json!([5.0, 3.0, 5.1, 3.1])),
-        ),
+    let mut cases: Vec<Tamper> = common::policy_cert_tampers();
+    cases.extend::<Vec<Tamper>>(vec![
         // a piece missing from the partition, the fraction kept
         (
             id,
@@ -136,16 +120,6 @@ fn check_rejects_every_tampered_policy_certificate() {
                 v["claims"][0]["fraction"] = f.into();
             }),
         ),
-        // two pieces that overlap
-        (
-            id,
-            Box::new(|v| {
-                let p = v["claims"][0]["pieces"][0].clone();
-                let b = v["claims"][0]["goal_boxes"][0].clone();
-                v["claims"][0]["pieces"].as_array_mut().unwrap().push(p);
-                v["claims"][0]["goal_boxes"].as_array_mut().unwrap().push(b);
-            }),
-        ),
         // a piece beyond the deepest depth, and one out of range
         (
             id,
@@ -159,18 +133,11 @@ fn check_rejects_every_tampered_policy_certificate() {
         (id, Box::new(|v| v["claims"][0]["steps"] = 32.into())),
         // a fraction that is not the pieces'
         (id, Box::new(|v| v["claims"][0]["fraction"] = 0.5.into())),
-        // another policy file, another run file, another gate rule
+        // another policy file (another run file and gate rule: the shared
+        // cases)
         (
             "policy",
             Box::new(|v| v["policy"]["tensors"]["sha256"] = "00".into()),
-        ),
-        (
-            "policy",
-            Box::new(|v| v["policy"]["run"]["sha256"] = "00".into()),
-        ),
-        (
-            "policy",
-            Box::new(|v| v["policy"]["gate"] = "single".into()),
         ),
         // a verdict the pieces do not give, or with a reason
         ("verdict", Box::new(|v| v["verdict"] = "partial".into())),
@@ -190,7 +157,7 @@ fn check_rejects_every_tampered_policy_certificate() {
             }),
         ),
         ("tolerance", Box::new(|v| v["tolerance"] = 0.0.into())),
-    ];
+    ]);
     assert_tampering_caught(dir.path(), &v, &cases);
     // without its policy the certificate is not a policy certificate at all
     let mut w = v.clone();

@@ -18,10 +18,7 @@ fn problem(spec: &str) -> topocert::spec::Problem {
 }
 
 fn net_of(run: &str) -> PolicyNet {
-    let ck = root().join(run).join("checkpoint");
-    let rj = std::fs::read(ck.join("run.json")).expect("run.json");
-    let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
-    PolicyNet::from_run(&rj, &st).expect("a net")
+    common::policy_net(run)
 }
 
 /// Pieces of the quick Bypass MUPO's X_init that its certificate lists:
@@ -91,21 +88,10 @@ fn a_vehicle_policy_certificate_is_checked_and_each_lie_caught() {
     assert_eq!(v["verdict"], "partial");
     assert_eq!(v["claims"][0]["steps"], 300);
     let id = "pieces-proven";
-    let cases: Vec<Tamper> = vec![
-        // a shrunken goal box: the piece's positions at the goal leave it
-        (
-            id,
-            Box::new(|v| {
-                let b = &mut v["claims"][0]["goal_boxes"][0];
-                let (x, y) = (b[0].as_f64().unwrap(), b[1].as_f64().unwrap());
-                *b = serde_json::json!([x, y, x + 1e-9, y + 1e-9]);
-            }),
-        ),
-        // a goal box that does not meet X_goal
-        (
-            id,
-            Box::new(|v| v["claims"][0]["goal_boxes"][0] = serde_json::json!([5.0, 3.0, 5.1, 3.1])),
-        ),
+    // the shared lies (a shrunken goal box, one missing X_goal, overlapping
+    // pieces, another run file, another gate rule), then the vehicle's own
+    let mut cases: Vec<Tamper> = common::policy_cert_tampers();
+    cases.extend::<Vec<Tamper>>(vec![
         // the simulator's 300 steps claimed as the verifier's 100
         (id, Box::new(|v| v["claims"][0]["steps"] = 100.into())),
         // a piece claimed that is not proven (next to the mode switch, at
@@ -117,26 +103,8 @@ fn a_vehicle_policy_certificate_is_checked_and_each_lie_caught() {
                 v["claims"][0]["fraction"] = (7.0 / 128.0 + 1.0 / 16.0).into();
             }),
         ),
-        // overlapping pieces
-        (
-            id,
-            Box::new(|v| {
-                let p = v["claims"][0]["pieces"][0].clone();
-                let b = v["claims"][0]["goal_boxes"][0].clone();
-                v["claims"][0]["pieces"].as_array_mut().unwrap().push(p);
-                v["claims"][0]["goal_boxes"].as_array_mut().unwrap().push(b);
-            }),
-        ),
-        (
-            "policy",
-            Box::new(|v| v["policy"]["run"]["sha256"] = "00".into()),
-        ),
-        (
-            "policy",
-            Box::new(|v| v["policy"]["gate"] = "single".into()),
-        ),
         ("verdict", Box::new(|v| v["verdict"] = "proved".into())),
-    ];
+    ]);
     assert_tampering_caught(dir.path(), &v, &cases);
 }
 

@@ -179,3 +179,50 @@ pub fn assert_decides(p: &topocert::spec::Problem, a: &topocert::analysis::Analy
         }
     );
 }
+
+/// The policy network of a committed run, as `prove` and `check` read it.
+pub fn policy_net(run: &str) -> topocert::kernel::policy::PolicyNet {
+    let ck = root().join(run).join("checkpoint");
+    let rj = std::fs::read(ck.join("run.json")).expect("run.json");
+    let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
+    topocert::kernel::policy::PolicyNet::from_run(&rj, &st).expect("a net")
+}
+
+/// The lies every policy certificate must be caught in, whatever its
+/// simulator: a shrunken goal box (piece 0's positions leave it), a goal
+/// box far from X_goal, two overlapping pieces, another run file, another
+/// gate rule.
+pub fn policy_cert_tampers() -> Vec<Tamper<'static>> {
+    let id = "pieces-proven";
+    vec![
+        (
+            id,
+            Box::new(|v| {
+                let b = &mut v["claims"][0]["goal_boxes"][0];
+                let (x, y) = (b[0].as_f64().unwrap(), b[1].as_f64().unwrap());
+                *b = serde_json::json!([x, y, x + 1e-9, y + 1e-9]);
+            }),
+        ),
+        (
+            id,
+            Box::new(|v| v["claims"][0]["goal_boxes"][0] = serde_json::json!([5.0, 3.0, 5.1, 3.1])),
+        ),
+        (
+            id,
+            Box::new(|v| {
+                let p = v["claims"][0]["pieces"][0].clone();
+                let b = v["claims"][0]["goal_boxes"][0].clone();
+                v["claims"][0]["pieces"].as_array_mut().unwrap().push(p);
+                v["claims"][0]["goal_boxes"].as_array_mut().unwrap().push(b);
+            }),
+        ),
+        (
+            "policy",
+            Box::new(|v| v["policy"]["run"]["sha256"] = "00".into()),
+        ),
+        (
+            "policy",
+            Box::new(|v| v["policy"]["gate"] = "single".into()),
+        ),
+    ]
+}
