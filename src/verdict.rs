@@ -215,13 +215,45 @@ pub struct FileRef {
     pub sha256: String,
 }
 
-/// The policy a policy certificate speaks about: its tensors, the run file
-/// that gives its architecture, and the gate rule the proof assumed.
+/// The policy a policy certificate speaks about: a run of `train` (its
+/// tensors and the run file that gives its architecture) or an ONNX model
+/// (schema version 4), and the gate rule the proof assumed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PolicyRef {
-    pub tensors: FileRef,
-    pub run: FileRef,
-    /// `single` (one component) or `argmax`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tensors: Option<FileRef>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<FileRef>,
+    /// An ONNX model (instead of `tensors` and `run`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<FileRef>,
+    /// `single` (one component), `argmax`, `argmax-blend:LO:HI`, or
+    /// `onnx-action` (the model's first output).
     pub gate: String,
+}
+
+impl PolicyRef {
+    /// The files it names, by form: `Ok(Some(model))` for an ONNX model,
+    /// `Ok(None)` for a run (both `tensors` and `run`), `Err` for any other
+    /// mix.
+    pub fn form(&self) -> Result<PolicyForm<'_>, String> {
+        match (&self.tensors, &self.run, &self.model) {
+            (Some(t), Some(r), None) => Ok(PolicyForm::Run { tensors: t, run: r }),
+            (None, None, Some(m)) => Ok(PolicyForm::Model(m)),
+            _ => Err(
+                "a policy names either its tensors and run file (a run) or a model (ONNX), not another mix"
+                    .into(),
+            ),
+        }
+    }
+}
+
+/// The files of a [`PolicyRef`].
+pub enum PolicyForm<'a> {
+    Run {
+        tensors: &'a FileRef,
+        run: &'a FileRef,
+    },
+    Model(&'a FileRef),
 }

@@ -33,7 +33,7 @@ fn forest_cert(dir: &Path) -> serde_json::Value {
 fn the_forest_is_class_disjoint_by_prefix_claims_that_check_accepts() {
     let dir = tempfile::tempdir().expect("tmp");
     let v = forest_cert(dir.path());
-    assert_eq!(v["schema_version"], 3);
+    assert_eq!(v["schema_version"], 4);
     let chains = v["claims"]
         .as_array()
         .expect("claims")

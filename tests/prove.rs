@@ -9,7 +9,7 @@ use common::{Tamper, assert_tampering_caught, root, topocert, topocert_in};
 use std::path::Path;
 use topocert::kernel::policy::affine::{Af, NS_POINT};
 use topocert::kernel::policy::net::{GELU_F32_ABS, GELU_F32_REL, gelu64};
-use topocert::kernel::policy::{Loop, PolicyNet};
+use topocert::kernel::policy::{Loop, Policy, PolicyNet};
 use topocert::rl::rollouts;
 use topocert::rl::train::{Controller, load_policy_on};
 
@@ -63,7 +63,7 @@ fn the_pillar_point_mupo_is_proven_from_every_start_and_check_accepts_it() {
     assert_eq!(v["verdict_verified"], true);
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&cert).expect("cert")).expect("json");
-    assert_eq!(doc["schema_version"], 3);
+    assert_eq!(doc["schema_version"], 4);
     assert_eq!(doc["policy"]["gate"], "argmax");
     assert_eq!(doc["claims"][0]["fraction"], 1.0);
     assert_eq!(doc["claims"][0]["steps"], 33);
@@ -214,7 +214,8 @@ fn act_rollouts_from_inside_a_piece_stay_in_its_tube() {
     let (a, b) = ([0.0, -2.0], [0.0, 2.0]);
     for run in [MUPO, SAC] {
         let net = net_of(run);
-        let lp = Loop::new(&p, &net).expect("loop");
+        let pol = Policy::Run(net.clone());
+        let lp = Loop::new(&p, &pol).expect("loop");
         let l = load_policy_on(&root().join(run), &p, false).expect("policy");
         let mut checked = 0;
         for (depth, index) in [
@@ -348,7 +349,8 @@ fn a_constant_action_has_the_closed_form_reach_sets() {
         let m = tanh_m.atanh() as f32;
         let edited = constant_mean(&st, m);
         let net = PolicyNet::from_run(&rj, &edited).expect("net");
-        let lp = Loop::new(&p, &net).expect("loop");
+        let pol = Policy::Run(net.clone());
+        let lp = Loop::new(&p, &pol).expect("loop");
         let (s0, s1) = (0.25, 0.375); // y0 in [-1, -0.5]
         let (_, tube) = lp.tube([0.0, -2.0], [0.0, 2.0], s0, s1);
         assert_eq!(tube.len(), 34, "the tube reaches the horizon");

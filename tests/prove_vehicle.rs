@@ -6,7 +6,7 @@
 
 mod common;
 use common::{Tamper, assert_tampering_caught, root, topocert};
-use topocert::kernel::policy::{Loop, PolicyNet};
+use topocert::kernel::policy::{Loop, Policy, PolicyNet};
 use topocert::rl::rollouts;
 use topocert::rl::train::load_policy_on;
 
@@ -29,7 +29,8 @@ fn net_of(run: &str) -> PolicyNet {
 fn act_rollouts_from_proven_vehicle_pieces_stay_in_their_tubes() {
     let p = problem(BYPASS);
     let net = net_of(QUICK_MUPO);
-    let lp = Loop::new(&p, &net).expect("loop");
+    let pol = Policy::Run(net.clone());
+    let lp = Loop::new(&p, &pol).expect("loop");
     assert_eq!(lp.steps(), 300);
     let l = load_policy_on(&root().join(QUICK_MUPO), &p, false).expect("policy");
     let (a, b) = ([0.0, -3.0], [0.0, 3.0]);
@@ -118,7 +119,8 @@ fn a_piece_of_the_paper_encounter_sac_is_proven_on_its_segment_goal() {
     let run = "proofs/experiments/encounter-paper/sac";
     let p = problem(spec);
     let net = net_of(run);
-    let lp = Loop::new(&p, &net).expect("loop");
+    let pol = Policy::Run(net.clone());
+    let lp = Loop::new(&p, &pol).expect("loop");
     assert_eq!(lp.steps(), 150);
     let (a, b) = ([0.0, -8.0], [0.0, 8.0]);
     let [s0, s1] = topocert::prove::Piece::params(10, 512);

@@ -64,3 +64,22 @@ def test_prove_refuses_what_it_cannot_bound():
     # a policy trained on another spec
     with pytest.raises(ValueError, match="another spec"):
         topocert.prove(ROOT / "specs" / "ring.toml", MUPO)
+
+
+def test_an_onnx_mlp_is_proven_here_as_on_the_cli_and_its_certificate_checks(tmp_path):
+    # the lane MLP of test_onnx (MatMul, Tanh, MatMul, Clip; its mode output
+    # is off the action's path); this package has no ONNX runtime, so what
+    # the CLI shows failing is undecided here, and the proven pieces agree
+    from test_onnx import lane_model
+
+    model = lane_model(tmp_path / "lane.onnx", modes=True)
+    doc = topocert.prove(SPEC, model, max_depth=10, cert=tmp_path / "lane.cert.json")
+    code, cli = cli_doc(model, 10)
+    assert code == 1, "the CLI finds the continuous policy's failing start"
+    proven = lambda d: [(p["depth"], p["index"]) for p in d["pieces"] if p["status"] == "proven"]
+    assert proven(doc) == proven(cli) and doc["fraction"] == cli["fraction"]
+    assert 0.5 < doc["fraction"] < 1.0
+    assert not any(p["status"] == "fails" for p in doc["pieces"])
+    assert any(p["status"] == "fails" for p in cli["pieces"])
+    c = topocert.check(tmp_path / "lane.cert.json")
+    assert c["valid"] and c["verdict"] == "partial" and c["verdict_verified"]

@@ -150,7 +150,8 @@ def prove(
     cert: Optional[Union[str, "os.PathLike[str]"]] = None,
     pieces: Optional[str] = None,
 ) -> Dict[str, Any]:
-    """Proves a trained policy (a run directory of ``topocert train``) safe
+    """Proves a trained policy (a run directory of ``topocert train``, or an
+    ONNX MLP ``*.onnx`` of Gemm, MatMul, Add, Relu, Tanh and Clip nodes) safe
     and at the goal from every start of the spec's X_init, piece by piece,
     as ``topocert prove --json -`` does, and returns that document:
     ``{"pieces": [{"depth", "index", "s", "status", ...}], "proven_length",
@@ -158,8 +159,10 @@ def prove(
     ``proven``, ``fails`` (``act`` fails from ``start``) or ``undecided``.
     With ``cert``, writes the certificate that :func:`check` re-verifies.
     ``pieces="K/N"`` proves only part K of N dyadic parts of X_init (N a
-    power of two), as ``prove --pieces K/N``. Raises ``ValueError`` for a
-    spec or policy it cannot read or bound."""
+    power of two), as ``prove --pieces K/N``. This package has no ONNX
+    runtime, so an ONNX policy's unproven pieces are ``undecided``; the CLI
+    (``topocert prove``, with tract) tells ``fails`` apart. Raises
+    ``ValueError`` for a spec or policy it cannot read or bound."""
     cert_path = None if cert is None else os.fspath(cert)
     return json.loads(
         _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path, pieces)

@@ -280,17 +280,41 @@ fn check_bytes(path: &Path, bytes: &[u8]) -> Result<CheckOutcome, CheckError> {
             }
             Ok(Ok(b))
         };
-        let run = match read(&pol.run, crate::files::MAX_RUN_BYTES)? {
-            Ok(b) => b,
-            Err(bad) => return Ok(bad),
-        };
-        let tensors = match read(&pol.tensors, crate::files::MAX_CERT_BYTES)? {
-            Ok(b) => b,
-            Err(bad) => return Ok(bad),
-        };
-        let net = match crate::kernel::policy::PolicyNet::from_run(&run, &tensors) {
-            Ok(n) => n,
+        let net = match pol.form() {
             Err(e) => return Ok(fail("policy", e)),
+            Ok(PolicyForm::Run { tensors, run }) => {
+                let run = match read(run, crate::files::MAX_RUN_BYTES)? {
+                    Ok(b) => b,
+                    Err(bad) => return Ok(bad),
+                };
+                let tensors = match read(tensors, crate::files::MAX_CERT_BYTES)? {
+                    Ok(b) => b,
+                    Err(bad) => return Ok(bad),
+                };
+                match crate::kernel::policy::PolicyNet::from_run(&run, &tensors) {
+                    Ok(n) => crate::kernel::policy::Policy::Run(n),
+                    Err(e) => return Ok(fail("policy", e)),
+                }
+            }
+            Ok(PolicyForm::Model(model)) => {
+                if env.schema_version < 4 {
+                    return Ok(fail(
+                        "policy",
+                        format!(
+                            "an ONNX model in a policy certificate needs schema_version 4, not {}",
+                            env.schema_version
+                        ),
+                    ));
+                }
+                let bytes = match read(model, crate::kernel::policy::onnx::MAX_BYTES)? {
+                    Ok(b) => b,
+                    Err(bad) => return Ok(bad),
+                };
+                match crate::kernel::policy::OnnxNet::from_bytes(&bytes) {
+                    Ok(n) => crate::kernel::policy::Policy::Onnx(n),
+                    Err(e) => return Ok(fail("policy", format!("{}: {e}", model.path))),
+                }
+            }
         };
         let pp = policy::PolicyProblem { problem, net };
         return Ok(policy::check_policy(&pp, &cert));

@@ -1,5 +1,6 @@
 //! Policy certificates (`prove`): the envelope names the spec and the
-//! policy (its tensors and run file by sha256, and the gate rule), and one
+//! policy (its tensors and run file, or its ONNX model, by sha256, and the
+//! gate rule), and one
 //! claim lists the pieces of X_init proven. `check` reads the policy files
 //! itself ([`crate::kernel::policy::net`], no candle), re-runs the closed-loop bound
 //! ([`crate::kernel::policy::bound`]) on every piece, and ties the verdict to the
@@ -7,7 +8,7 @@
 
 use super::sequence::{self, Claimed};
 use super::{CheckOutcome, Envelope, PolicyVerdict, RectArr, arr_rect, fail};
-use crate::kernel::policy::{Loop, MAX_DEPTH, PolicyNet, bound};
+use crate::kernel::policy::{Loop, MAX_DEPTH, bound};
 use crate::spec::Problem;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -59,7 +60,7 @@ pub type PolicyCertificate = Envelope<PolicyClaim>;
 /// as `check` read it from the named files.
 pub struct PolicyProblem {
     pub problem: Problem,
-    pub net: PolicyNet,
+    pub net: crate::kernel::policy::Policy,
 }
 
 /// Pieces as integer ranges at the deepest depth: `[lo, hi)` of `2^30`.
@@ -101,12 +102,12 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
         cert: &'a PolicyCertificate,
     ) -> Result<Policy<'a>, CheckOutcome> {
         let gate = cert.policy.as_ref().map(|p| p.gate.clone());
-        if gate.as_deref() != Some(pp.net.gate.rule().as_str()) {
+        if gate.as_deref() != Some(pp.net.rule().as_str()) {
             return Err(fail(
                 "policy",
                 format!(
-                    "the certificate's gate rule is {gate:?}, but the policy's run file gives {:?}",
-                    pp.net.gate.rule()
+                    "the certificate's gate rule is {gate:?}, but the policy's files give {:?}",
+                    pp.net.rule()
                 ),
             ));
         }

@@ -7,16 +7,17 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 pub use crate::verdict::{
-    FileRef, Method, PolicyRef, PolicyVerdict, ReasonKind, Set, SpecRef, Verdict,
+    FileRef, Method, PolicyForm, PolicyRef, PolicyVerdict, ReasonKind, Set, SpecRef, Verdict,
 };
 
 pub const SCHEMA: &str = "topocert-certificate";
 /// The version this tool writes: 2 added `prefix-infeasible` claims, 3 the
-/// policy certificates of `prove`.
-pub const SCHEMA_VERSION: u32 = 3;
+/// policy certificates of `prove`, 4 policy certificates of an ONNX model
+/// (`policy.model`).
+pub const SCHEMA_VERSION: u32 = 4;
 /// The versions `check` reads (each claim kind needs the version that
 /// introduced it).
-pub const SCHEMA_VERSIONS: [u32; 3] = [1, 2, 3];
+pub const SCHEMA_VERSIONS: [u32; 4] = [1, 2, 3, 4];
 
 /// A rectangle `[lo0, lo1, hi0, hi1]`.
 pub type RectArr = [f64; 4];

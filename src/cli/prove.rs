@@ -10,12 +10,13 @@ use topocert::prove::{self, Options, RunPolicy, Status};
 #[derive(Parser)]
 #[command(
     about = "Prove that a trained policy is safe and reaches the goal from every start of X_init",
-    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy proofs/experiments/pillar-point-default/mupo\n  topocert prove specs/pillar-point.toml --policy runs/pp-sac-s0 --max-depth 18 --json - | jq .fraction\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo-s0 --cert pp.policy.cert.json && topocert check pp.policy.cert.json\n\nX_init (a segment) is cut into dyadic pieces; each is bounded in closed loop (the f32\nnetwork act runs, the simulator's step, the motion within each step) and split when not\nproven, down to --max-depth. A piece left over is `fails` when act fails from its\nmidpoint, else `undecided`. The point mass with [dynamics] is supported; the gate is\nthe argmax (runs with mode_blend, the paper preset, are refused).\nExit codes: 0 all of X_init (with --pieces: all of the part) proven, 1 a failing start\nwas found, 2 bad input, 3 pieces undecided and none shown to fail."
+    after_help = "Examples:\n  topocert prove specs/pillar-point.toml --policy proofs/experiments/pillar-point-default/mupo\n  topocert prove specs/pillar-point.toml --policy policy.onnx --cert onnx.policy.cert.json\n  topocert prove specs/pillar-point.toml --policy runs/pp-sac-s0 --max-depth 18 --json - | jq .fraction\n  topocert prove specs/pillar-point.toml --policy runs/pp-mupo-s0 --cert pp.policy.cert.json && topocert check pp.policy.cert.json\n\nX_init (a segment) is cut into dyadic pieces; each is bounded in closed loop (the f32\nnetwork act runs, the simulator's step, the motion within each step) and split when not\nproven, down to --max-depth. A piece left over is `fails` when act fails from its\nmidpoint, else `undecided`. The point mass with [dynamics] and the vehicle-3dof are\nsupported; runs with the argmax gate, and on the vehicle with mode_blend. An ONNX file\n(*.onnx) is read as an MLP: Gemm, MatMul, Add, Relu, Tanh, Clip on the action's path.\nExit codes: 0 all of X_init (with --pieces: all of the part) proven, 1 a failing start\nwas found, 2 bad input, 3 pieces undecided and none shown to fail."
 )]
 pub struct Args {
     /// The spec.
     pub spec: PathBuf,
-    /// Run directory of `train` (or its checkpoint/ folder).
+    /// Run directory of `train` (or its checkpoint/ folder), or an ONNX
+    /// MLP (`*.onnx`) of the contract `falsify` runs.
     #[arg(long)]
     pub policy: PathBuf,
     /// Write the certificate to PATH (`topocert check PATH` re-verifies it).
@@ -172,7 +173,7 @@ pub fn run(a: Args) -> ProveExit {
     out(&format!(
         "{}: {} on {}: proved on {:.4}% of X_init ({:.6} of {:.6}), {} pieces ({} bounded) in {:.2} s\n",
         problem.name,
-        pol.checkpoint.display(),
+        a.policy.display(),
         a.spec.display(),
         100.0 * proof.fraction,
         proof.proven_length,

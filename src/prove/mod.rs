@@ -22,7 +22,7 @@ use crate::spec::Problem;
 use rayon::prelude::*;
 use serde::Serialize;
 
-pub use crate::kernel::policy::{Gap, Gate, Loop, MAX_DEPTH, PolicyNet, Proven};
+pub use crate::kernel::policy::{Gap, Gate, Loop, MAX_DEPTH, Policy, PolicyNet, Proven};
 
 /// How far to split.
 #[derive(Debug, Clone)]
@@ -159,7 +159,7 @@ pub type Falsifier<'a> = dyn Fn(&[Pt]) -> Result<Vec<bool>, String> + Sync + 'a;
 /// each level's count.
 pub fn prove(
     p: &Problem,
-    net: &PolicyNet,
+    net: &Policy,
     opts: &Options,
     fails: &Falsifier,
     progress: &(dyn Fn(usize, u32) + Sync),
@@ -340,19 +340,51 @@ pub fn certificate(
     }
 }
 
-/// A run's policy as `prove` reads it: its checkpoint folder, the bytes of
-/// its run file and tensors (which the certificate names by sha256), and
-/// the network the bound evaluates.
+/// Where a policy `prove` reads comes from: a run's checkpoint folder
+/// (the bytes of its run file and tensors) or an ONNX file (its bytes).
+/// The certificate names these bytes by sha256.
+pub enum Source {
+    Run {
+        checkpoint: std::path::PathBuf,
+        run: Vec<u8>,
+        tensors: Vec<u8>,
+    },
+    Onnx {
+        path: std::path::PathBuf,
+        bytes: Vec<u8>,
+    },
+}
+
+/// A policy as `prove` reads it: its files and the network the bound
+/// evaluates.
 pub struct RunPolicy {
-    pub checkpoint: std::path::PathBuf,
-    pub run: Vec<u8>,
-    pub tensors: Vec<u8>,
-    pub net: PolicyNet,
+    pub source: Source,
+    pub net: Policy,
+}
+
+/// Whether a policy path names an ONNX file (by its extension).
+pub fn is_onnx(path: &std::path::Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("onnx"))
 }
 
 impl RunPolicy {
-    /// Reads a run directory (or its checkpoint/ folder) of `train`.
+    /// Reads a run directory (or its checkpoint/ folder) of `train`, or an
+    /// ONNX file (`*.onnx`).
     pub fn read(dir: &std::path::Path) -> Result<RunPolicy, String> {
+        if is_onnx(dir) {
+            let bytes = crate::files::read_bounded(dir, crate::kernel::policy::onnx::MAX_BYTES)
+                .map_err(|e| format!("{}: {e}", dir.display()))?;
+            let net = crate::kernel::policy::OnnxNet::from_bytes(&bytes)
+                .map_err(|e| format!("{}: {e}", dir.display()))?;
+            return Ok(RunPolicy {
+                source: Source::Onnx {
+                    path: dir.to_path_buf(),
+                    bytes,
+                },
+                net: Policy::Onnx(net),
+            });
+        }
         let ck = crate::rl::train::checkpoint_dir(dir).map_err(|e| e.to_string())?;
         let read = |name: &str, cap: u64| {
             let p = ck.join(name);
@@ -363,10 +395,12 @@ impl RunPolicy {
         let net =
             PolicyNet::from_run(&run, &tensors).map_err(|e| format!("{}: {e}", ck.display()))?;
         Ok(RunPolicy {
-            checkpoint: ck,
-            run,
-            tensors,
-            net,
+            source: Source::Run {
+                checkpoint: ck,
+                run,
+                tensors,
+            },
+            net: Policy::Run(net),
         })
     }
 
@@ -376,34 +410,77 @@ impl RunPolicy {
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
-        let file = |name: &str, bytes: &[u8]| crate::certificate::FileRef {
-            path: crate::certificate::relative_path(&self.checkpoint.join(name), dir),
+        let file = |path: &std::path::Path, bytes: &[u8]| crate::certificate::FileRef {
+            path: crate::certificate::relative_path(path, dir),
             sha256: crate::spec::sha256_hex(bytes),
         };
-        crate::certificate::PolicyRef {
-            tensors: file("policy.safetensors", &self.tensors),
-            run: file("run.json", &self.run),
-            gate: self.net.gate.rule(),
+        let gate = self.net.rule();
+        match &self.source {
+            Source::Run {
+                checkpoint,
+                run,
+                tensors,
+            } => crate::certificate::PolicyRef {
+                tensors: Some(file(&checkpoint.join("policy.safetensors"), tensors)),
+                run: Some(file(&checkpoint.join("run.json"), run)),
+                model: None,
+                gate,
+            },
+            Source::Onnx { path, bytes } => crate::certificate::PolicyRef {
+                tensors: None,
+                run: None,
+                model: Some(file(path, bytes)),
+                gate,
+            },
         }
     }
 }
 
-/// [`prove`] for a run of `train` on `p` (the spec it was trained on): the
-/// pieces left over are judged by `act`'s own rollouts of the run.
+/// [`prove`] for a run of `train` on `p` (the spec it was trained on) or
+/// an ONNX policy: the pieces left over are judged by `act`'s own rollouts
+/// (candle for a run, tract for an ONNX file; a build without the "onnx"
+/// feature leaves an ONNX policy's pieces undecided).
 pub fn prove_run(
     p: &Problem,
     pol: &RunPolicy,
     opts: &Options,
     progress: &(dyn Fn(usize, u32) + Sync),
 ) -> Result<Proof, String> {
-    let loaded =
-        crate::rl::train::load_policy_on(&pol.checkpoint, p, false).map_err(|e| e.to_string())?;
-    let fails = |starts: &[Pt]| -> Result<Vec<bool>, String> {
-        let r = crate::rl::rollouts(&loaded.sim, &loaded.agent, starts, false)
-            .map_err(|e| e.to_string())?;
-        Ok(r.iter().map(|x| !(x.safe && x.reached_goal)).collect())
-    };
-    prove(p, &pol.net, opts, &fails, progress)
+    // what the bound refuses, before any runtime loads the policy
+    Loop::new(p, &pol.net)?;
+    match &pol.source {
+        Source::Run { checkpoint, .. } => {
+            let loaded = crate::rl::train::load_policy_on(checkpoint, p, false)
+                .map_err(|e| e.to_string())?;
+            let fails = |starts: &[Pt]| -> Result<Vec<bool>, String> {
+                let r = crate::rl::rollouts(&loaded.sim, &loaded.agent, starts, false)
+                    .map_err(|e| e.to_string())?;
+                Ok(r.iter().map(|x| !(x.safe && x.reached_goal)).collect())
+            };
+            prove(p, &pol.net, opts, &fails, progress)
+        }
+        Source::Onnx { path, .. } => {
+            #[cfg(feature = "onnx")]
+            {
+                let sim = crate::sim::Sim::from_problem(p).map_err(|e| e.to_string())?;
+                let model =
+                    crate::falsify::onnx::OnnxPolicy::load(path, sim.obs_dim(), sim.act_dim())?;
+                let fails = |starts: &[Pt]| -> Result<Vec<bool>, String> {
+                    let r = crate::rl::rollouts(&sim, &model, starts, false)
+                        .map_err(|e| e.to_string())?;
+                    Ok(r.iter().map(|x| !(x.safe && x.reached_goal)).collect())
+                };
+                prove(p, &pol.net, opts, &fails, progress)
+            }
+            #[cfg(not(feature = "onnx"))]
+            {
+                let _ = path;
+                let none =
+                    |starts: &[Pt]| -> Result<Vec<bool>, String> { Ok(vec![false; starts.len()]) };
+                prove(p, &pol.net, opts, &none, progress)
+            }
+        }
+    }
 }
 
 /// Writes the certificate of `proof` to `cert` (atomically), naming the
@@ -475,8 +552,11 @@ pub fn merge(
         let same = c.spec.sha256 == first.spec.sha256
             && c.spec.map_sha256 == first.spec.map_sha256
             && c.policy.as_ref().is_some_and(|q| {
-                q.tensors.sha256 == pol.tensors.sha256
-                    && q.run.sha256 == pol.run.sha256
+                let sha =
+                    |f: &Option<crate::certificate::FileRef>| f.as_ref().map(|f| f.sha256.clone());
+                sha(&q.tensors) == sha(&pol.tensors)
+                    && sha(&q.run) == sha(&pol.run)
+                    && sha(&q.model) == sha(&pol.model)
                     && q.gate == pol.gate
             })
             && c.tolerance == first.tolerance;
@@ -523,8 +603,12 @@ pub fn merge(
     m.tool_version = env!("CARGO_PKG_VERSION").into();
     m.spec.path = rebase(first_path, &first.spec.path);
     let mut pol = pol;
-    pol.tensors.path = rebase(first_path, &pol.tensors.path);
-    pol.run.path = rebase(first_path, &pol.run.path);
+    for f in [&mut pol.tensors, &mut pol.run, &mut pol.model]
+        .into_iter()
+        .flatten()
+    {
+        f.path = rebase(first_path, &f.path);
+    }
     m.policy = Some(pol);
     m.verdict = verdict.as_str().into();
     m.claims = vec![PolicyClaim::PiecesProven {

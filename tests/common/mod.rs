@@ -190,8 +190,8 @@ pub fn policy_net(run: &str) -> topocert::kernel::policy::PolicyNet {
 
 /// The lies every policy certificate must be caught in, whatever its
 /// simulator: a shrunken goal box (piece 0's positions leave it), a goal
-/// box far from X_goal, two overlapping pieces, another run file, another
-/// gate rule.
+/// box far from X_goal, two overlapping pieces, another run file (or
+/// model), another gate rule.
 pub fn policy_cert_tampers() -> Vec<Tamper<'static>> {
     let id = "pieces-proven";
     vec![
@@ -218,7 +218,15 @@ pub fn policy_cert_tampers() -> Vec<Tamper<'static>> {
         ),
         (
             "policy",
-            Box::new(|v| v["policy"]["run"]["sha256"] = "00".into()),
+            Box::new(|v| {
+                // the run file, or an ONNX policy's model
+                let key = if v["policy"].get("model").is_some() {
+                    "model"
+                } else {
+                    "run"
+                };
+                v["policy"][key]["sha256"] = "00".into()
+            }),
         ),
         (
             "policy",

@@ -11,8 +11,8 @@
 //! the prove module is not trusted (it imports this one, never the reverse).
 
 use super::PointMassParams;
+use super::Policy;
 use super::affine::{self, NS_POINT, U32, U64};
-use super::net::{self, PolicyNet};
 
 /// The point mass's affine forms.
 type Af = affine::Af<NS_POINT>;
@@ -77,7 +77,7 @@ pub enum Loop<'a> {
 impl<'a> Loop<'a> {
     /// The loop of `net` on the simulator `[train] env` names. Refuses what
     /// the bound does not model.
-    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<Loop<'a>, String> {
+    pub fn new(p: &'a Problem, net: &'a Policy) -> Result<Loop<'a>, String> {
         match p.train.as_ref().and_then(|t| t.env) {
             Some(TrainEnv::PointMass) => PointLoop::new(p, net).map(Loop::Point),
             Some(TrainEnv::Vehicle3Dof) => VehicleLoop::new(p, net).map(Loop::Vehicle),
@@ -129,7 +129,7 @@ impl<'a> Loop<'a> {
 pub struct PointLoop<'a> {
     p: &'a Problem,
     d: &'a Dynamics,
-    net: &'a PolicyNet,
+    net: &'a Policy,
     pub steps: u32,
     dt: f64,
     /// The observation's scaling (`PointMass::observe`).
@@ -144,7 +144,7 @@ pub struct PointLoop<'a> {
 impl<'a> PointLoop<'a> {
     /// The loop of `net` on `p`'s point mass. Refuses what the bound does
     /// not model.
-    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<PointLoop<'a>, String> {
+    pub fn new(p: &'a Problem, net: &'a Policy) -> Result<PointLoop<'a>, String> {
         let Some(d) = p.dynamics.as_ref() else {
             return Err(
                 "prove needs [dynamics] (the point mass that follows the verifier's model)".into(),
@@ -153,7 +153,7 @@ impl<'a> PointLoop<'a> {
         if p.map.is_some() {
             return Err("prove does not bound motion over an occupancy map yet".into());
         }
-        if let super::net::Gate::Blend { .. } = net.gate {
+        if let Some(super::net::Gate::Blend { .. }) = net.gate() {
             return Err(
                 "the run blends its components near gate ties (mode_blend, the paper preset); the point mass's bound takes the argmax gate only"
                     .into(),
@@ -173,11 +173,11 @@ impl<'a> PointLoop<'a> {
                 d.horizon, pm.steps, d.dt
             ));
         }
-        if net.obs_dim != super::OBS_DIM || net.d != 2 {
+        if net.obs_dim() != super::OBS_DIM || net.act_dim() != 2 {
             return Err(format!(
                 "the policy reads {} numbers and writes {}: the point mass's are {} and 2",
-                net.obs_dim,
-                net.d,
+                net.obs_dim(),
+                net.act_dim(),
                 super::OBS_DIM
             ));
         }
@@ -246,13 +246,8 @@ impl<'a> PointLoop<'a> {
                 }
                 let s = &s;
                 let obs = self.observe(s);
-                let means = self.net.means(&obs);
-                let comps = match self.net.logits(&obs) {
-                    None => vec![0],
-                    Some(l) => net::candidates(&l),
-                };
-                for c in comps {
-                    let mut e = self.step(s, &means[c * self.net.d], k)?;
+                for a in self.net.actions(&obs) {
+                    let mut e = self.step(s, &a[0], k)?;
                     for x in e.p.iter_mut().chain(e.v.iter_mut()) {
                         x.fold();
                     }
@@ -307,15 +302,16 @@ impl<'a> PointLoop<'a> {
         ]
     }
 
-    /// One simulator step under the action `tanh(mean)` (the first action;
-    /// the second is unused with `[dynamics]`), and the motion within it.
-    fn step(&self, s: &State, mean: &Af, k: u32) -> Result<State, Gap> {
+    /// One simulator step under the action `a` (the first action, in
+    /// `[-1, 1]`: [`Policy::actions`]; the second is unused with
+    /// `[dynamics]`), and the motion within it.
+    fn step(&self, s: &State, a: &Af, k: u32) -> Result<State, Gap> {
         let d = self.d;
         let dt = self.dt;
         let (ca, pa) = (1 - d.progress_axis, d.progress_axis);
-        let a = net::tanh64(mean);
-        // acc = lo + 0.5 (a + 1) (hi - lo); tanh is inside [-1, 1], so
-        // the clamp does nothing
+        let a = *a;
+        // acc = lo + 0.5 (a + 1) (hi - lo); the action is inside [-1, 1],
+        // so the clamp does nothing
         let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
         let w = 0.5 * (hi - lo);
         let acc = affine::lin(&[(w, a)], lo + w);

@@ -10,9 +10,9 @@
 //! ([`super::vehicle`]) run in affine forms ([`super::real`]). This is the
 //! code `check` runs.
 
+use super::Policy;
 use super::affine::{NS_VEHICLE as NS, U32};
 use super::bound::{Gap, MAX_BRANCHES, Proven};
-use super::net::{self, PolicyNet};
 use super::real::Real;
 use super::vehicle::{self as model, MAX_ACCEL, MAX_STEER, Task, VehicleParams};
 use crate::geometry::{Aabb, Pt, Shape};
@@ -43,20 +43,20 @@ struct Branch {
 /// Everything the vehicle bound needs from the spec.
 pub struct VehicleLoop<'a> {
     p: &'a Problem,
-    net: &'a PolicyNet,
+    net: &'a Policy,
     task: Task,
     pub steps: u32,
     tol: f64,
 }
 
 impl<'a> VehicleLoop<'a> {
-    pub fn new(p: &'a Problem, net: &'a PolicyNet) -> Result<VehicleLoop<'a>, String> {
+    pub fn new(p: &'a Problem, net: &'a Policy) -> Result<VehicleLoop<'a>, String> {
         let vp = VehicleParams::of(p)?;
-        if net.obs_dim != model::OBS_DIM || net.d != 2 {
+        if net.obs_dim() != model::OBS_DIM || net.act_dim() != 2 {
             return Err(format!(
                 "the policy reads {} numbers and writes {}: the vehicle's are {} and 2",
-                net.obs_dim,
-                net.d,
+                net.obs_dim(),
+                net.act_dim(),
                 model::OBS_DIM
             ));
         }
@@ -151,24 +151,7 @@ impl<'a> VehicleLoop<'a> {
                     }
                     obs.push(v.widen(U32 * v.mag() + f32::MIN_POSITIVE as f64));
                 }
-                let means = self.net.means(&obs);
-                let logits = self.net.logits(&obs);
-                let comps = match &logits {
-                    None => vec![0],
-                    Some(l) => net::candidates(l),
-                };
-                let squash = |c: usize| {
-                    let d = self.net.d;
-                    [net::tanh64(&means[c * d]), net::tanh64(&means[c * d + 1])]
-                };
-                let action = |c: usize| match (self.net.gate, &logits) {
-                    (net::Gate::Blend { lo, hi }, Some(l)) => {
-                        let p1 = net::argmax_probability(l, c);
-                        net::blend(squash(c), squash(1 - c), p1, lo, hi)
-                    }
-                    _ => squash(c),
-                };
-                for a in comps.iter().map(|&c| action(c)) {
+                for a in self.net.actions(&obs) {
                     let act = |j: usize| clamp1(a[j]);
                     let mut delta = Af::c(MAX_STEER) * act(0);
                     let mut ax = Af::c(MAX_ACCEL) * act(1);

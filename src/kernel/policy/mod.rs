@@ -9,6 +9,7 @@ pub mod affine;
 pub mod bound;
 pub mod bound_vehicle;
 pub mod net;
+pub mod onnx;
 pub mod real;
 pub mod vehicle;
 
@@ -17,6 +18,86 @@ use crate::spec::Problem;
 
 pub use bound::{Gap, Loop, Proven};
 pub use net::{Gate, PolicyNet};
+pub use onnx::OnnxNet;
+
+/// A policy as the bound reads it: a run of `train` (its network and gate
+/// rule) or an ONNX MLP (its first output is the action).
+#[derive(Debug, Clone)]
+pub enum Policy {
+    Run(PolicyNet),
+    Onnx(OnnxNet),
+}
+
+impl Policy {
+    pub fn obs_dim(&self) -> usize {
+        match self {
+            Policy::Run(n) => n.obs_dim,
+            Policy::Onnx(n) => n.obs_dim,
+        }
+    }
+
+    pub fn act_dim(&self) -> usize {
+        match self {
+            Policy::Run(n) => n.d,
+            Policy::Onnx(n) => n.act_dim,
+        }
+    }
+
+    /// The run's gate (none for an ONNX policy).
+    pub fn gate(&self) -> Option<Gate> {
+        match self {
+            Policy::Run(n) => Some(n.gate),
+            Policy::Onnx(_) => None,
+        }
+    }
+
+    /// The rule certificates name: the run's gate rule, or
+    /// [`onnx::RULE`].
+    pub fn rule(&self) -> String {
+        match self {
+            Policy::Run(n) => n.gate.rule(),
+            Policy::Onnx(_) => onnx::RULE.into(),
+        }
+    }
+
+    /// Every action the policy's deterministic rule may give (one per gate
+    /// branch), for inputs that enclose the f32 observation, as the
+    /// simulator takes it: in `[-1, 1]`. A run squashes its means with
+    /// libm's tanh (inside `[-1, 1]`, so the simulator's clamp does
+    /// nothing), with its gate's candidates as branches and the blend
+    /// near ties; an ONNX policy's output is clamped to `[-1, 1]` as the
+    /// simulator does. Needs `act_dim() == 2`.
+    pub fn actions<const N: usize>(&self, obs: &[affine::Af<N>]) -> Vec<[affine::Af<N>; 2]> {
+        match self {
+            Policy::Onnx(n) => {
+                let out = n.eval(obs);
+                let clip = |x: &affine::Af<N>| onnx::piecewise_linear(x, -1.0, 1.0);
+                vec![[clip(&out[0]), clip(&out[1])]]
+            }
+            Policy::Run(net) => {
+                let means = net.means(obs);
+                let logits = net.logits(obs);
+                let comps = match &logits {
+                    None => vec![0],
+                    Some(l) => net::candidates(l),
+                };
+                let d = net.d;
+                let squash =
+                    |c: usize| [net::tanh64(&means[c * d]), net::tanh64(&means[c * d + 1])];
+                comps
+                    .iter()
+                    .map(|&c| match (net.gate, &logits) {
+                        (Gate::Blend { lo, hi }, Some(l)) => {
+                            let p1 = net::argmax_probability(l, c);
+                            net::blend(squash(c), squash(1 - c), p1, lo, hi)
+                        }
+                        _ => squash(c),
+                    })
+                    .collect()
+            }
+        }
+    }
+}
 
 /// The point mass's observation: position and velocity scaled to the box
 /// and the speed bound, and the offset to the goal's centre.

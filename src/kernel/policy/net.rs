@@ -344,7 +344,7 @@ fn sn_scale(
 
 impl Layer {
     /// Effective weights `fl(w * s)` for the f32 scale `s` in `scale`.
-    fn new(w: &[f32], b: &[f32], inp: usize, out: usize, scale: (f64, f64)) -> Layer {
+    pub(super) fn new(w: &[f32], b: &[f32], inp: usize, out: usize, scale: (f64, f64)) -> Layer {
         let (slo, shi) = scale;
         let sc = 0.5 * slo + 0.5 * shi;
         let srad = up(shi - sc).max(up(sc - slo));
@@ -375,7 +375,7 @@ impl Layer {
     }
 
     /// The f32 outputs `fl(W x + b)` for f32 inputs enclosed by `x`.
-    fn dense<const N: usize>(&self, x: &[Af<N>]) -> Vec<Af<N>> {
+    pub(super) fn dense<const N: usize>(&self, x: &[Af<N>]) -> Vec<Af<N>> {
         let n = self.inp;
         let mags: Vec<f64> = x.iter().map(Af::mag).collect();
         let g32 = gamma(n + 1, U32);
