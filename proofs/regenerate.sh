@@ -26,3 +26,6 @@ policy() {
 policy specs/pillar-point.toml proofs/experiments/pillar-point-default/mupo pillar-point-mupo
 policy specs/pillar-point.toml proofs/experiments/pillar-point-default/sac pillar-point-sac --max-depth 20
 policy specs/bypass.toml proofs/experiments/bypass-quick/mupo bypass-quick-mupo
+# an ONNX MLP exported by PyTorch (examples/export_onnx.py): a continuous
+# policy, proven where it is safe, its failing band left out
+policy specs/pillar-point.toml tests/data/pillar-point-mlp.onnx pillar-point-mlp-onnx

@@ -551,6 +551,37 @@ fn graphs_the_bound_does_not_read_are_refused_with_their_reason() {
     );
     // not ONNX at all
     refused(d, "junk.onnx", b"not a model", "not a readable ONNX model");
+    // an opset before Clip took its bounds as inputs
+    let mut m = ModelProto::decode(one("Relu").as_slice()).expect("decode");
+    m.opset_import[0].version = 9;
+    refused(d, "opset9.onnx", &m.encode_to_vec(), "opsets 11 to 25");
+    // alpha given as an integer (a reader that took its default would
+    // bound another function than the runtime's)
+    let mut gemm = node("Gemm", &["obs", "w", "b"], "act");
+    gemm.attribute.push(AttributeProto {
+        name: "alpha".into(),
+        r#type: attribute_proto::AttributeType::Int as i32,
+        i: 2,
+        ..Default::default()
+    });
+    refused(
+        d,
+        "alpha-int.onnx",
+        &model(6, vec![gemm], vec![w.clone(), b.clone()], DataType::Float),
+        "is not a float",
+    );
+    // a weight that is also a graph input (a runtime may override it)
+    let mut m = ModelProto::decode(one("Relu").as_slice()).expect("decode");
+    let g = m.graph.as_mut().expect("graph");
+    let mut wi = g.input[0].clone();
+    wi.name = "w".into();
+    g.input.push(wi);
+    refused(
+        d,
+        "winput.onnx",
+        &m.encode_to_vec(),
+        "an initializer and a graph input",
+    );
     // an action that does not depend on the observation
     refused(
         d,

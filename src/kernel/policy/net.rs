@@ -6,7 +6,8 @@
 //! The bound speaks about the f32 arithmetic of `act` whatever the order of
 //! its sums (gemm's kernels differ by CPU and batch size): every dot
 //! product of n terms is within `gamma_{n+1} (sum |w||x| + |b|)` of the
-//! exact one, plus `(2n + 2) 2^-126` for results flushed to zero. GELU is
+//! exact one, plus `(2n + 2) 2^-126` for results flushed to zero and
+//! `sum |w| 2^-126` for subnormal inputs read as zero. GELU is
 //! `nn::gelu_scalar`'s (Abramowitz-Stegun erf), within [`GELU_F32_ERR`]
 //! of the exact GELU; the action is libm's f64 tanh of the f32 mean.
 
@@ -352,9 +353,15 @@ impl Layer {
         let mut wr = Vec::with_capacity(w.len());
         for &x in w {
             let x = x as f64;
+            // a subnormal weight reads as 0 under denormals-are-zero
+            let daz = if x != 0.0 && x.abs() < MIN_NORMAL32 {
+                up(x.abs() * shi.max(1.0) * (1.0 + 4.0 * U64))
+            } else {
+                0.0
+            };
             if slo == 1.0 && shi == 1.0 {
                 wc.push(x);
-                wr.push(0.0);
+                wr.push(daz);
             } else {
                 let c = x * sc;
                 wc.push(c);
@@ -362,7 +369,8 @@ impl Layer {
                 // flush to zero), and this product's own rounding
                 wr.push(up(x.abs() * srad
                     + (c.abs() + x.abs() * srad) * (U32 + 2.0 * U64)
-                    + MIN_NORMAL32));
+                    + MIN_NORMAL32
+                    + daz));
             }
         }
         Layer {
@@ -388,8 +396,12 @@ impl Layer {
                 let b = self.b[i];
                 let (mut c, mut g, mut r) = (b, [0.0; N], 0.0);
                 let (mut m64, mut m32, mut mr) = (b.abs(), b.abs(), 0.0);
+                // sum |w|: a subnormal input reads as 0 under
+                // denormals-are-zero, which moves its term by |w| 2^-126
+                let mut wsum = 0.0;
                 for j in 0..n {
                     let w = row[j];
+                    wsum += w.abs() + rrow[j];
                     let a = &x[j];
                     c += w * a.c;
                     for (gk, ak) in g.iter_mut().zip(&a.g) {
@@ -405,7 +417,8 @@ impl Layer {
                 // (1 + g64) makes them upper bounds
                 let sum_up = 1.0 + g64;
                 let (r, mr, m32, m64) = (r * sum_up, mr * sum_up, m32 * sum_up, m64 * sum_up);
-                let err = g64 * m64 + g32 * up(m32 + mr) + flush;
+                let daz = wsum * sum_up * MIN_NORMAL32;
+                let err = g64 * m64 + g32 * up(m32 + mr) + flush + daz;
                 Af {
                     c,
                     g,

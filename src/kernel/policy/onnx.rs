@@ -54,6 +54,15 @@ mod pb {
     pub struct Model {
         #[prost(message, optional, tag = "7")]
         pub graph: Option<Graph>,
+        #[prost(message, repeated, tag = "8")]
+        pub opset_import: Vec<OpsetId>,
+    }
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct OpsetId {
+        #[prost(string, tag = "1")]
+        pub domain: String,
+        #[prost(int64, tag = "2")]
+        pub version: i64,
     }
     #[derive(Clone, PartialEq, prost::Message)]
     pub struct Graph {
@@ -163,6 +172,9 @@ mod pb {
 
 /// ONNX's FLOAT element type.
 const FLOAT: i32 = 1;
+/// The default domain's opsets read: from 11 (Clip takes its bounds as
+/// inputs) to 25; the ops read have kept their semantics through them.
+const OPSETS: std::ops::RangeInclusive<i64> = 11..=25;
 
 /// One step of the chain.
 #[derive(Debug, Clone)]
@@ -273,6 +285,28 @@ impl OnnxNet {
             return Err(format!("the model is above {MAX_BYTES} bytes"));
         }
         let m = pb::Model::decode(bytes).map_err(|e| format!("not a readable ONNX model: {e}"))?;
+        let opsets: Vec<i64> = m
+            .opset_import
+            .iter()
+            .filter(|o| o.domain.is_empty() || o.domain == "ai.onnx")
+            .map(|o| o.version)
+            .collect();
+        match opsets.as_slice() {
+            [v] if OPSETS.contains(v) => {}
+            [v] => {
+                return Err(format!(
+                    "the model imports opset {v}; prove reads opsets {} to {}",
+                    OPSETS.start(),
+                    OPSETS.end()
+                ));
+            }
+            _ => {
+                return Err(format!(
+                    "the model imports the default opset {} times; prove reads one",
+                    opsets.len()
+                ));
+            }
+        }
         let g = m.graph.ok_or("the model has no graph")?;
         if g.node.len() > MAX_NODES {
             return Err(format!("more than {MAX_NODES} nodes"));
@@ -307,17 +341,28 @@ impl OnnxNet {
                 }
             }
         }
-        let inputs: Vec<&pb::ValueInfo> = g
+        if let Some(v) = g
             .input
             .iter()
-            .filter(|v| !consts.contains_key(v.name.as_str()))
-            .collect();
-        let [obs] = inputs.as_slice() else {
+            .find(|v| g.initializer.iter().any(|t| t.name == v.name))
+        {
+            return Err(format!(
+                "{:?} is an initializer and a graph input, which a runtime may override: export without it among the inputs",
+                v.name
+            ));
+        }
+        let [obs] = g.input.as_slice() else {
             return Err(format!(
                 "the policy must have exactly one input (the observation), it has {}",
-                inputs.len()
+                g.input.len()
             ));
         };
+        if producer.contains_key(obs.name.as_str()) || consts.contains_key(obs.name.as_str()) {
+            return Err(format!(
+                "the input {:?} is also computed in the graph",
+                obs.name
+            ));
+        }
         let declared_obs = match dims_of(obs) {
             Some((FLOAT, d)) if d.len() == 2 => d[1],
             Some((FLOAT, d)) => {
@@ -404,7 +449,35 @@ impl OnnxNet {
                 .ok_or_else(|| format!("{what}: {name:?} is not a constant"))?;
             constant(t, &format!("{what} ({name:?})"))
         };
-        let attr = |n: &pb::Node, key: &str| n.attribute.iter().find(|a| a.name == key).cloned();
+        // an attribute by name, once, of the type it is read as
+        let attr = |n: &pb::Node, key: &str| -> Result<Option<pb::Attribute>, String> {
+            let mut it = n.attribute.iter().filter(|a| a.name == key);
+            let a = it.next().cloned();
+            if it.next().is_some() {
+                return Err(format!("node {:?} has the attribute {key} twice", n.name));
+            }
+            Ok(a)
+        };
+        let float_attr = |n: &pb::Node, key: &str| -> Result<Option<f32>, String> {
+            match attr(n, key)? {
+                None => Ok(None),
+                Some(a) if a.f.is_some() && a.i.is_none() && a.t.is_none() => Ok(a.f),
+                Some(_) => Err(format!(
+                    "node {:?}: its attribute {key} is not a float",
+                    n.name
+                )),
+            }
+        };
+        let int_attr = |n: &pb::Node, key: &str| -> Result<Option<i64>, String> {
+            match attr(n, key)? {
+                None => Ok(None),
+                Some(a) if a.i.is_some() && a.f.is_none() && a.t.is_none() => Ok(a.i),
+                Some(_) => Err(format!(
+                    "node {:?}: its attribute {key} is not an integer",
+                    n.name
+                )),
+            }
+        };
         let mut ops: Vec<Op> = Vec::new();
         let mut names: Vec<&str> = Vec::new();
         let mut width: Option<usize> = declared_obs.and_then(|d| usize::try_from(d).ok());
@@ -455,10 +528,10 @@ impl OnnxNet {
             };
             match n.op_type.as_str() {
                 "Gemm" => {
-                    let ta = attr(n, "transA").and_then(|a| a.i).unwrap_or(0);
-                    let tb = attr(n, "transB").and_then(|a| a.i).unwrap_or(0);
-                    let alpha = attr(n, "alpha").and_then(|a| a.f).unwrap_or(1.0);
-                    let beta = attr(n, "beta").and_then(|a| a.f).unwrap_or(1.0);
+                    let ta = int_attr(n, "transA")?.unwrap_or(0);
+                    let tb = int_attr(n, "transB")?.unwrap_or(0);
+                    let alpha = float_attr(n, "alpha")?.unwrap_or(1.0);
+                    let beta = float_attr(n, "beta")?.unwrap_or(1.0);
                     if ta != 0 || !(tb == 0 || tb == 1) || alpha != 1.0 || beta != 1.0 {
                         return Err(format!(
                             "{what}: prove reads Gemm with transA = 0, transB 0 or 1 and alpha = beta = 1 (torch.nn.Linear's), not transA {ta}, transB {tb}, alpha {alpha}, beta {beta}"
@@ -522,7 +595,7 @@ impl OnnxNet {
                 "Tanh" => ops.push(Op::Tanh),
                 "Identity" => {}
                 "Flatten" => {
-                    let axis = attr(n, "axis").and_then(|a| a.i).unwrap_or(1);
+                    let axis = int_attr(n, "axis")?.unwrap_or(1);
                     if axis != 1 {
                         return Err(format!(
                             "{what}: axis {axis}; prove reads Flatten of axis 1"
@@ -530,16 +603,26 @@ impl OnnxNet {
                     }
                 }
                 "Clip" => {
+                    if !n.attribute.is_empty() {
+                        return Err(format!(
+                            "{what} has attributes; from opset 11 Clip takes its bounds as inputs"
+                        ));
+                    }
                     let bound = |i: usize, key: &str, inf: f64| -> Result<f64, String> {
                         match n.input.get(i).filter(|s| !s.is_empty()) {
                             Some(s) => {
                                 let c = get(s, &what)?;
                                 match c.v[..] {
+                                    // a subnormal bound reads as 0 under
+                                    // denormals-are-zero
+                                    [x] if x != 0.0 && x.abs() < f32::MIN_POSITIVE => {
+                                        Err(format!("{what}: its {key} {x:e} is subnormal"))
+                                    }
                                     [x] => Ok(x as f64),
                                     _ => Err(format!("{what}: its {key} is not one number")),
                                 }
                             }
-                            None => Ok(attr(n, key).and_then(|a| a.f).map_or(inf, |x| x as f64)),
+                            None => Ok(inf),
                         }
                     };
                     let lo = bound(1, "min", f64::NEG_INFINITY)?;
