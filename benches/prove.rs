@@ -1,7 +1,9 @@
 //! `prove` on the committed pillar-point policies (issue 29's targets):
 //! the MUPO proven on all of X_init, the SAC's failing band, at several
 //! depths, and `check` of the certificates, in f32 semantics on one thread;
-//! and the committed quick Bypass MUPO on the vehicle-3dof (300 steps).
+//! the committed quick Bypass MUPO on the vehicle-3dof (300 steps); the
+//! PyTorch MLP of tests/data as an ONNX file; and the pillar-region SAC on
+//! its rectangle X_init.
 //!
 //! usage: cargo bench --bench prove -- [REPS]
 //! Prints one JSON line per case: policy, max depth, the fraction proven,
@@ -41,9 +43,21 @@ fn main() {
             "proofs/experiments/bypass-quick/mupo",
             vec![16],
         ),
+        (
+            "specs/pillar-point.toml",
+            "pytorch-mlp-onnx",
+            "tests/data/pillar-point-mlp.onnx",
+            vec![18],
+        ),
+        (
+            "specs/pillar-region.toml",
+            "region-sac",
+            "proofs/experiments/pillar-region/sac",
+            vec![16],
+        ),
     ] {
         let p = topocert::spec::load(Path::new(spec), &Default::default()).expect("spec");
-        let (a, b) = topocert::kernel::policy::bound::segment(&p).expect("a segment X_init");
+        let init = topocert::kernel::policy::Init::of(&p).expect("an X_init prove partitions");
         let pol = RunPolicy::read(Path::new(dir)).expect("policy");
         for depth in depths {
             let opts = Options {
@@ -61,7 +75,8 @@ fn main() {
                 let lp = Loop::new(&p, &pol.net).expect("loop");
                 let t = Instant::now();
                 for x in proof.pieces.iter().filter(|x| x.status == Status::Proven) {
-                    lp.bound(a, b, x.s[0], x.s[1]).expect("proven again");
+                    lp.bound_starts(&init.starts(x.depth, x.index))
+                        .expect("proven again");
                 }
                 checks.push(t.elapsed().as_secs_f64());
                 last = Some(proof);

@@ -8,7 +8,7 @@
 
 use super::sequence::{self, Claimed};
 use super::{CheckOutcome, Envelope, PolicyVerdict, RectArr, arr_rect, fail};
-use crate::kernel::policy::{Loop, MAX_DEPTH, bound};
+use crate::kernel::policy::{Loop, MAX_DEPTH};
 use crate::spec::Problem;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -83,7 +83,7 @@ pub fn params(piece: [u64; 2]) -> [f64; 2] {
 
 struct Policy<'a> {
     lp: Loop<'a>,
-    seg: (crate::geometry::Pt, crate::geometry::Pt),
+    init: crate::kernel::policy::Init,
     cert: &'a PolicyCertificate,
 }
 
@@ -112,12 +112,7 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
             ));
         }
         let lp = Loop::new(&pp.problem, &pp.net).map_err(|e| fail("policy", e))?;
-        let Some(seg) = bound::segment(&pp.problem) else {
-            return Err(fail(
-                "policy",
-                "policy certificates speak about a segment X_init",
-            ));
-        };
+        let init = crate::kernel::policy::Init::of(&pp.problem).map_err(|e| fail("policy", e))?;
         if cert.claims.len() != 1 {
             return Err(fail(
                 "claims",
@@ -127,7 +122,7 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
                 ),
             ));
         }
-        Ok(Policy { lp, seg, cert })
+        Ok(Policy { lp, init, cert })
     }
 
     fn check_claim(&self, c: &PolicyClaim) -> Result<(), String> {
@@ -166,14 +161,12 @@ impl<'a> sequence::Family<'a> for Policy<'a> {
                 ));
             }
         }
-        let (a, b) = self.seg;
         let bad = pieces
             .par_iter()
             .zip(goal_boxes)
             .enumerate()
             .find_map_first(|(i, (pc, gb))| {
-                let [s0, s1] = params(*pc);
-                match self.lp.bound(a, b, s0, s1) {
+                match self.lp.bound_starts(&self.init.starts(pc[0] as u32, pc[1])) {
                     Err(g) => Some(format!("piece {i} {pc:?} is not proven: {}", g.words())),
                     Ok(pr) if !arr_rect(gb).contains_box(&pr.goal_box) => Some(format!(
                         "piece {i} {pc:?}: its last positions {:?} leave its goal box {gb:?}",

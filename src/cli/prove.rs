@@ -171,53 +171,101 @@ pub fn run(a: Args) -> ProveExit {
     let fails_n = proof.count(Status::Fails);
     let und = proof.count(Status::Undecided);
     out(&format!(
-        "{}: {} on {}: proved on {:.4}% of X_init ({:.6} of {:.6}), {} pieces ({} bounded) in {:.2} s\n",
+        "{}: {} on {}: proved on {:.4}% of X_init ({:.6} of {:.6}, {}), {} pieces ({} bounded) in {:.2} s\n",
         problem.name,
         a.policy.display(),
         a.spec.display(),
         100.0 * proof.fraction,
         proof.proven_length,
         proof.length,
+        proof.measure,
         proof.pieces.len(),
         proof.bounded,
         secs
     ));
-    // runs of neighbouring pieces that are not proven, by status
-    let (a0, b0) = match &problem.init {
-        topocert::geometry::Shape::Segment(x, y) => (*x, *y),
-        _ => ([0.0; 2], [0.0; 2]),
+    let init = match prove::Init::of(&problem) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ProveExit::BadInput;
+        }
     };
-    let at = |s: f64| [a0[0] + s * (b0[0] - a0[0]), a0[1] + s * (b0[1] - a0[1])];
-    let mut i = 0;
-    let ps = &proof.pieces;
-    while i < ps.len() {
-        if ps[i].status == Status::Proven {
-            i += 1;
-            continue;
+    let label = |st: Status| {
+        if st == Status::Fails {
+            "fails    "
+        } else {
+            "undecided"
         }
-        let mut j = i;
-        while j + 1 < ps.len() && ps[j + 1].status == ps[i].status && ps[j + 1].s[0] == ps[j].s[1] {
-            j += 1;
+    };
+    if let prove::Init::Segment(a0, b0) = init {
+        // runs of neighbouring pieces that are not proven, by status
+        let at = |s: f64| [a0[0] + s * (b0[0] - a0[0]), a0[1] + s * (b0[1] - a0[1])];
+        let mut i = 0;
+        let ps = &proof.pieces;
+        while i < ps.len() {
+            if ps[i].status == Status::Proven {
+                i += 1;
+                continue;
+            }
+            let mut j = i;
+            while j + 1 < ps.len()
+                && ps[j + 1].status == ps[i].status
+                && ps[j + 1].s[0] == ps[j].s[1]
+            {
+                j += 1;
+            }
+            let start = ps[i..=j].iter().find_map(|p| p.start);
+            out(&format!(
+                "  {} from {:?} to {:?} (s in [{:.7}, {:.7}], {} pieces){}: {}\n",
+                label(ps[i].status),
+                at(ps[i].s[0]),
+                at(ps[j].s[1]),
+                ps[i].s[0],
+                ps[j].s[1],
+                j - i + 1,
+                start
+                    .map(|s| format!(", act fails from {s:?}"))
+                    .unwrap_or_default(),
+                ps[i].why.as_deref().unwrap_or("")
+            ));
+            i = j + 1;
         }
-        let start = ps[i..=j].iter().find_map(|p| p.start);
-        out(&format!(
-            "  {} from {:?} to {:?} (s in [{:.7}, {:.7}], {} pieces){}: {}\n",
-            if ps[i].status == Status::Fails {
-                "fails    "
-            } else {
-                "undecided"
-            },
-            at(ps[i].s[0]),
-            at(ps[j].s[1]),
-            ps[i].s[0],
-            ps[j].s[1],
-            j - i + 1,
-            start
-                .map(|s| format!(", act fails from {s:?}"))
-                .unwrap_or_default(),
-            ps[i].why.as_deref().unwrap_or("")
-        ));
-        i = j + 1;
+    } else {
+        // a rectangle: the pieces that are not proven, as boxes
+        let left: Vec<&prove::Piece> = proof
+            .pieces
+            .iter()
+            .filter(|p| p.status != Status::Proven)
+            .collect();
+        for p in left.iter().take(12) {
+            let bx = match init.starts(p.depth, p.index) {
+                topocert::kernel::policy::Starts::Box { lo, hi, s, t } => [
+                    lo[0] + s[0] * (hi[0] - lo[0]),
+                    lo[1] + t[0] * (hi[1] - lo[1]),
+                    lo[0] + s[1] * (hi[0] - lo[0]),
+                    lo[1] + t[1] * (hi[1] - lo[1]),
+                ],
+                topocert::kernel::policy::Starts::Segment { .. } => [0.0; 4],
+            };
+            out(&format!(
+                "  {} x in [{:.5}, {:.5}], y in [{:.5}, {:.5}]{}: {}\n",
+                label(p.status),
+                bx[0],
+                bx[2],
+                bx[1],
+                bx[3],
+                p.start
+                    .map(|s| format!(", act fails from {s:?}"))
+                    .unwrap_or_default(),
+                p.why.as_deref().unwrap_or("")
+            ));
+        }
+        if left.len() > 12 {
+            out(&format!(
+                "  ... and {} more pieces not proven\n",
+                left.len() - 12
+            ));
+        }
     }
     if proof.stopped_early {
         out("  the time limit stopped the splitting early\n");

@@ -17,12 +17,11 @@
 use crate::certificate::PolicyVerdict;
 use crate::certificate::policy::{self, PolicyCertificate, PolicyClaim};
 use crate::geometry::Pt;
-use crate::kernel::policy::bound;
 use crate::spec::Problem;
 use rayon::prelude::*;
 use serde::Serialize;
 
-pub use crate::kernel::policy::{Gap, Gate, Loop, MAX_DEPTH, Policy, PolicyNet, Proven};
+pub use crate::kernel::policy::{Gap, Gate, Init, Loop, MAX_DEPTH, Policy, PolicyNet, Proven};
 
 /// How far to split.
 #[derive(Debug, Clone)]
@@ -65,8 +64,11 @@ pub enum Status {
 pub struct Piece {
     pub depth: u32,
     pub index: u64,
-    /// Its parameter interval `[s0, s1]` along X_init.
+    /// Its parameter interval `[s0, s1]` along X_init (a rectangle's x).
     pub s: [f64; 2],
+    /// A rectangle X_init's y parameter interval.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t: Option<[f64; 2]>,
     pub status: Status,
     /// A proven piece's box of last positions.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -90,9 +92,12 @@ impl Piece {
 pub struct Proof {
     /// Every piece, in order along X_init.
     pub pieces: Vec<Piece>,
-    /// Length of X_init proven, and all of it.
+    /// Length of X_init proven, and all of it (areas for a rectangle, as
+    /// `measure` says).
     pub proven_length: f64,
     pub length: f64,
+    /// `length` or `area`.
+    pub measure: &'static str,
     /// `proven_length / length`.
     pub fraction: f64,
     /// The time limit stopped the splitting.
@@ -130,6 +135,22 @@ pub fn parse_part(s: &str) -> Result<(u32, u64), String> {
     Ok((n.trailing_zeros(), k))
 }
 
+/// A piece's `s` interval (a rectangle's x).
+fn piece_s(init: &Init, depth: u32, index: u64) -> [f64; 2] {
+    match init.starts(depth, index) {
+        crate::kernel::policy::Starts::Segment { s, .. }
+        | crate::kernel::policy::Starts::Box { s, .. } => s,
+    }
+}
+
+/// A rectangle's piece's `t` interval (its y).
+fn piece_t(init: &Init, depth: u32, index: u64) -> Option<[f64; 2]> {
+    match init.starts(depth, index) {
+        crate::kernel::policy::Starts::Segment { .. } => None,
+        crate::kernel::policy::Starts::Box { t, .. } => Some(t),
+    }
+}
+
 /// Pieces bounded between two looks at the clock.
 const CHUNK: usize = 256;
 
@@ -164,12 +185,7 @@ pub fn prove(
     fails: &Falsifier,
     progress: &(dyn Fn(usize, u32) + Sync),
 ) -> Result<Proof, String> {
-    let Some((a, b)) = bound::segment(p) else {
-        return Err(format!(
-            "prove needs X_init to be one segment; this spec's is a {}",
-            p.init.kind()
-        ));
-    };
+    let init = Init::of(p)?;
     if opts.start_depth > opts.max_depth || opts.max_depth > MAX_DEPTH {
         return Err(format!(
             "--max-depth must be at least the start depth {} and at most {MAX_DEPTH}",
@@ -212,10 +228,7 @@ pub fn prove(
             rest = tail;
             let out: Vec<Bounded> = chunk
                 .par_iter()
-                .map(|&(d, i)| {
-                    let [s0, s1] = Piece::params(d, i);
-                    (d, i, lp.bound(a, b, s0, s1))
-                })
+                .map(|&(d, i)| (d, i, lp.bound_starts(&init.starts(d, i))))
                 .collect();
             bounded += out.len();
             progress(bounded, depth);
@@ -235,11 +248,7 @@ pub fn prove(
     // what is left: fails where act fails from the piece's midpoint
     let mids: Vec<Pt> = left
         .iter()
-        .map(|&(d, i, _)| {
-            let [s0, s1] = Piece::params(d, i);
-            let s = 0.5 * (s0 + s1);
-            [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]
-        })
+        .map(|&(d, i, _)| init.starts(d, i).middle())
         .collect();
     let failed = if mids.is_empty() {
         vec![]
@@ -251,7 +260,8 @@ pub fn prove(
         .map(|(depth, index, pr)| Piece {
             depth,
             index,
-            s: Piece::params(depth, index),
+            s: piece_s(&init, depth, index),
+            t: piece_t(&init, depth, index),
             status: Status::Proven,
             goal_box: Some(crate::certificate::rect_arr(&pr.goal_box)),
             why: None,
@@ -266,25 +276,33 @@ pub fn prove(
         pieces.push(Piece {
             depth,
             index,
-            s: Piece::params(depth, index),
+            s: piece_s(&init, depth, index),
+            t: piece_t(&init, depth, index),
             status: if f { Status::Fails } else { Status::Undecided },
             goal_box: None,
             why: Some(why),
             start: f.then_some(mid),
         });
     }
-    pieces.sort_by(|x, y| x.s[0].total_cmp(&y.s[0]));
-    let length = crate::geometry::dist(a, b);
+    pieces.sort_by(|x, y| {
+        x.s[0].total_cmp(&y.s[0]).then(
+            x.t.map(|t| t[0])
+                .unwrap_or(0.0)
+                .total_cmp(&y.t.map(|t| t[0]).unwrap_or(0.0)),
+        )
+    });
+    let length = init.measure();
     let proven: f64 = pieces
         .iter()
         .filter(|x| x.status == Status::Proven)
-        .map(|x| x.s[1] - x.s[0])
+        .map(|x| 0.5f64.powi(x.depth as i32))
         .sum::<f64>()
         + 0.0;
     Ok(Proof {
         pieces,
         proven_length: proven * length,
         length,
+        measure: init.measure_kind(),
         fraction: proven,
         stopped_early,
         bounded,

@@ -230,7 +230,15 @@ pub fn policy_cert_tampers() -> Vec<Tamper<'static>> {
         ),
         (
             "policy",
-            Box::new(|v| v["policy"]["gate"] = "single".into()),
+            Box::new(|v| {
+                // another rule than the one proven
+                let other = if v["policy"]["gate"] == "single" {
+                    "argmax"
+                } else {
+                    "single"
+                };
+                v["policy"]["gate"] = other.into()
+            }),
         ),
     ]
 }

@@ -98,19 +98,42 @@ impl<'a> Loop<'a> {
 
     /// Bounds the loop from every start `a + s (b - a)`, `s` in `[s0, s1]`.
     pub fn bound(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> Result<Proven, Gap> {
-        match self {
-            Loop::Point(l) => l.bound(a, b, s0, s1),
-            Loop::Vehicle(l) => l.bound(a, b, s0, s1),
-        }
+        self.bound_starts(&Starts::Segment { a, b, s: [s0, s1] })
+    }
+
+    /// Bounds the loop from every start of a piece of X_init.
+    pub fn bound_starts(&self, st: &Starts) -> Result<Proven, Gap> {
+        self.tube_with(st, false).0
+    }
+
+    /// [`Loop::tube`] from every start of a piece of X_init.
+    pub fn tube_starts(&self, st: &Starts) -> (Result<Proven, Gap>, Vec<Aabb>) {
+        self.tube_with(st, true)
+    }
+
+    fn tube_with(&self, st: &Starts, tube: bool) -> (Result<Proven, Gap>, Vec<Aabb>) {
+        let mut t = Vec::new();
+        let out = tube.then_some(&mut t);
+        let r = match (self, *st) {
+            (Loop::Point(l), _) => l.bound_with(st, out),
+            (Loop::Vehicle(l), Starts::Segment { a, b, s }) => {
+                return if tube {
+                    l.tube(a, b, s[0], s[1])
+                } else {
+                    (l.bound(a, b, s[0], s[1]), t)
+                };
+            }
+            // VehicleLoop::new refuses an X_init other than a segment, and
+            // the pieces come from the spec's own X_init ([`Init::of`])
+            (Loop::Vehicle(_), Starts::Box { .. }) => Err(Gap::Diverged { step: 0 }),
+        };
+        (r, t)
     }
 
     /// [`Loop::bound`], with the box of every step's positions in the
     /// spec's plane (over all branches), as far as the bound got.
     pub fn tube(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> (Result<Proven, Gap>, Vec<Aabb>) {
-        match self {
-            Loop::Point(l) => l.tube(a, b, s0, s1),
-            Loop::Vehicle(l) => l.tube(a, b, s0, s1),
-        }
+        self.tube_starts(&Starts::Segment { a, b, s: [s0, s1] })
     }
 
     /// May a proven piece's goal box be this box? The point mass ends
@@ -197,32 +220,13 @@ impl<'a> PointLoop<'a> {
         })
     }
 
-    /// Bounds the loop from every start `a + s (b - a)`, `s` in `[s0, s1]`.
-    pub fn bound(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> Result<Proven, Gap> {
-        self.bound_with(a, b, s0, s1, None)
-    }
-
-    /// [`PointLoop::bound`], with the box of every step's positions (over all
-    /// branches) pushed to `tube`, as far as the bound got: the reach tube
-    /// the pictures draw.
-    pub fn tube(&self, a: Pt, b: Pt, s0: f64, s1: f64) -> (Result<Proven, Gap>, Vec<Aabb>) {
-        let mut t = Vec::new();
-        let r = self.bound_with(a, b, s0, s1, Some(&mut t));
-        (r, t)
-    }
-
-    fn bound_with(
-        &self,
-        a: Pt,
-        b: Pt,
-        s0: f64,
-        s1: f64,
-        mut tube: Option<&mut Vec<Aabb>>,
-    ) -> Result<Proven, Gap> {
+    /// The loop from every start of `st`, with the box of every step's
+    /// positions (over all branches) pushed to `tube`, as far as the bound
+    /// got: the reach tube the pictures draw.
+    fn bound_with(&self, st: &Starts, mut tube: Option<&mut Vec<Aabb>>) -> Result<Proven, Gap> {
         let _fpu = crate::fpu::Flush::here(false);
-        let start = |i: usize| segment_start(a, b, s0, s1, i);
         let mut branches = vec![State {
-            p: [start(0), start(1)],
+            p: st.forms(),
             v: [Af::exact(self.v0[0]), Af::exact(self.v0[1])],
         }];
         let mut most = 1;
@@ -452,6 +456,58 @@ pub fn segment_start<const N: usize>(a: Pt, b: Pt, s0: f64, s1: f64, i: usize) -
     let g = sh * (b[i] - a[i]);
     let r = affine::up(8.0 * U64 * (a[i].abs() + b[i].abs() + c.abs()) + 1e-300);
     affine::Af::on_start(c, g, r)
+}
+
+/// The starts of one piece of X_init ([`super::Init::starts`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Starts {
+    /// `a + s (b - a)` for `s` in `[s[0], s[1]]`.
+    Segment { a: Pt, b: Pt, s: [f64; 2] },
+    /// `lo + (s (hi - lo)_0, t (hi - lo)_1)` for `s` in `[s[0], s[1]]` and
+    /// `t` in `[t[0], t[1]]`: a box of an axis-aligned rectangle X_init.
+    Box {
+        lo: Pt,
+        hi: Pt,
+        s: [f64; 2],
+        t: [f64; 2],
+    },
+}
+
+impl Starts {
+    /// The start positions as forms: a segment's along the start symbol;
+    /// a box's longer side along it and the other side in the remainder
+    /// (both hold the f64 rounding of `lo + s (hi - lo)` at the piece's
+    /// ends, so that neighbouring pieces meet and the outer ones reach the
+    /// rectangle's sides).
+    pub fn forms<const N: usize>(&self) -> [affine::Af<N>; 2] {
+        match *self {
+            Starts::Segment { a, b, s } => [
+                segment_start(a, b, s[0], s[1], 0),
+                segment_start(a, b, s[0], s[1], 1),
+            ],
+            Starts::Box { lo, hi, s, t } => {
+                let x = segment_start::<N>(lo, hi, s[0], s[1], 0);
+                let y = segment_start::<N>(lo, hi, t[0], t[1], 1);
+                let flat = |f: affine::Af<N>| {
+                    affine::Af::on_start(f.c, 0.0, affine::up(f.r + f.g[0].abs()))
+                };
+                if x.g[0].abs() >= y.g[0].abs() {
+                    [x, flat(y)]
+                } else {
+                    [flat(x), y]
+                }
+            }
+        }
+    }
+
+    /// The piece's middle start.
+    pub fn middle(&self) -> Pt {
+        let at = |a: f64, b: f64, s: [f64; 2]| a + (0.5 * s[0] + 0.5 * s[1]) * (b - a);
+        match *self {
+            Starts::Segment { a, b, s } => [at(a[0], b[0], s), at(a[1], b[1], s)],
+            Starts::Box { lo, hi, s, t } => [at(lo[0], hi[0], s), at(lo[1], hi[1], t)],
+        }
+    }
 }
 
 /// The segment X_init's ends, when X_init is one segment.

@@ -16,7 +16,7 @@ pub mod vehicle;
 use crate::geometry::Pt;
 use crate::spec::Problem;
 
-pub use bound::{Gap, Loop, Proven};
+pub use bound::{Gap, Loop, Proven, Starts};
 pub use net::{Gate, PolicyNet};
 pub use onnx::OnnxNet;
 
@@ -104,6 +104,91 @@ impl Policy {
 pub const OBS_DIM: usize = 6;
 /// Deepest split of X_init a piece may have (its parameters stay exact).
 pub const MAX_DEPTH: u32 = 30;
+
+/// X_init as `prove` partitions it into dyadic pieces `(depth, index)`:
+/// the children of `(d, i)` are `(d + 1, 2 i)` and `(d + 1, 2 i + 1)`, so
+/// pieces are nested or disjoint, and a piece of depth `d` is `2^-d` of
+/// X_init's measure (its length or area).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Init {
+    /// A segment: piece `(d, i)` is `s` in [`params`]`(d, i)`.
+    Segment(Pt, Pt),
+    /// An axis-aligned rectangle `[lo, hi]` (a `rect` of angle 0): each
+    /// split halves a piece along its longer side, x on ties (all pieces
+    /// of one depth have the same sides, so the axis is a function of the
+    /// depth alone), and `index`'s bits, most significant first, choose
+    /// the halves.
+    Rect(Pt, Pt),
+}
+
+impl Init {
+    /// The spec's X_init, if prove partitions it.
+    pub fn of(p: &Problem) -> Result<Init, String> {
+        match &p.init {
+            crate::geometry::Shape::Segment(a, b) => Ok(Init::Segment(*a, *b)),
+            crate::geometry::Shape::Rect {
+                center,
+                size,
+                angle,
+                ..
+            } if *angle == 0.0 => {
+                // the corners as the spec's shape computes them
+                let (hx, hy) = (0.5 * size[0], 0.5 * size[1]);
+                Ok(Init::Rect(
+                    [center[0] - hx, center[1] - hy],
+                    [center[0] + hx, center[1] + hy],
+                ))
+            }
+            other => Err(format!(
+                "prove partitions a segment or an axis-aligned rectangle X_init; this spec's is a {}",
+                other.kind()
+            )),
+        }
+    }
+
+    /// Its length, or area.
+    pub fn measure(&self) -> f64 {
+        match *self {
+            Init::Segment(a, b) => crate::geometry::dist(a, b),
+            Init::Rect(lo, hi) => (hi[0] - lo[0]) * (hi[1] - lo[1]),
+        }
+    }
+
+    /// `length` or `area`.
+    pub fn measure_kind(&self) -> &'static str {
+        match self {
+            Init::Segment(..) => "length",
+            Init::Rect(..) => "area",
+        }
+    }
+
+    /// The starts of piece `(depth, index)`.
+    pub fn starts(&self, depth: u32, index: u64) -> bound::Starts {
+        match *self {
+            Init::Segment(a, b) => bound::Starts::Segment {
+                a,
+                b,
+                s: params(depth, index),
+            },
+            Init::Rect(lo, hi) => {
+                let (mut s, mut t) = ([0.0, 1.0], [0.0, 1.0]);
+                let (wx, wy) = (hi[0] - lo[0], hi[1] - lo[1]);
+                for level in 0..depth {
+                    let bit = (index >> (depth - 1 - level)) & 1;
+                    let along_x = wx * (s[1] - s[0]) >= wy * (t[1] - t[0]);
+                    let iv = if along_x { &mut s } else { &mut t };
+                    let mid = 0.5 * iv[0] + 0.5 * iv[1];
+                    if bit == 0 {
+                        iv[1] = mid;
+                    } else {
+                        iv[0] = mid;
+                    }
+                }
+                bound::Starts::Box { lo, hi, s, t }
+            }
+        }
+    }
+}
 
 /// The parameter interval `[index / 2^depth, (index + 1) / 2^depth]` of a
 /// dyadic piece of X_init.

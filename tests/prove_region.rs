@@ -1,0 +1,221 @@
+//! `prove` on a rectangle X_init (`specs/pillar-region.toml`): the dyadic
+//! boxes tile the rectangle, each split halving the longer side; the start
+//! forms hold their boxes; act's rollouts from a grid inside proven boxes
+//! stay in their tubes and succeed; the certificate checks, and check
+//! rejects its lies.
+
+mod common;
+use common::{Tamper, assert_tampering_caught, root, topocert};
+use topocert::kernel::policy::affine::{Af, NS_POINT};
+use topocert::kernel::policy::{Init, Loop, Policy, Starts};
+use topocert::rl::rollouts;
+use topocert::rl::train::load_policy_on;
+
+const SPEC: &str = "specs/pillar-region.toml";
+const SAC: &str = "proofs/experiments/pillar-region/sac";
+
+fn problem() -> topocert::spec::Problem {
+    topocert::spec::load(&root().join(SPEC), &Default::default()).expect("spec")
+}
+
+fn boxed(st: &Starts) -> ([f64; 2], [f64; 2], [f64; 2], [f64; 2]) {
+    match *st {
+        Starts::Box { lo, hi, s, t } => (lo, hi, s, t),
+        Starts::Segment { .. } => panic!("a rectangle's piece is a box"),
+    }
+}
+
+#[test]
+fn the_boxes_of_a_depth_tile_the_rectangle_halving_the_longer_side() {
+    let init = Init::of(&problem()).expect("a rectangle");
+    let Init::Rect(lo, hi) = init else {
+        panic!("pillar-region's X_init is a rectangle")
+    };
+    assert_eq!((lo, hi), ([-0.25, -2.0], [0.0, 2.0]));
+    assert_eq!(init.measure(), 1.0);
+    for depth in [0u32, 1, 4, 5, 9] {
+        let n = 1u64 << depth;
+        let mut area = 0.0;
+        let mut sides = None;
+        let boxes: Vec<_> = (0..n).map(|i| boxed(&init.starts(depth, i))).collect();
+        for (_, _, s, t) in &boxes {
+            let side = ((s[1] - s[0]) * 0.25, (t[1] - t[0]) * 4.0);
+            assert!(sides.is_none_or(|x| x == side), "one size per depth");
+            sides = Some(side);
+            area += side.0 * side.1;
+        }
+        assert_eq!(area, 1.0, "depth {depth}");
+        // disjoint: no two share an interior point (dyadic boxes of one size)
+        for (i, a) in boxes.iter().enumerate() {
+            for b in &boxes[i + 1..] {
+                let apart =
+                    a.2[1] <= b.2[0] || b.2[1] <= a.2[0] || a.3[1] <= b.3[0] || b.3[1] <= a.3[0];
+                assert!(apart, "{a:?} and {b:?} overlap");
+            }
+        }
+        // the longer side is halved first: 4 m -> 0.25 m in four splits,
+        // then x and y in turn
+        let (sx, sy) = sides.expect("a size");
+        let expect = match depth {
+            0 => (0.25, 4.0),
+            1 => (0.25, 2.0),
+            4 => (0.25, 0.25),
+            5 => (0.125, 0.25),
+            9 => (0.03125, 0.0625),
+            _ => unreachable!(),
+        };
+        assert_eq!((sx, sy), expect, "depth {depth}");
+    }
+    // children halve their parent
+    for (d, i) in [(3u32, 5u64), (7, 100)] {
+        let p = boxed(&init.starts(d, i));
+        let (a, b) = (
+            boxed(&init.starts(d + 1, 2 * i)),
+            boxed(&init.starts(d + 1, 2 * i + 1)),
+        );
+        let inside = |c: &([f64; 2], [f64; 2], [f64; 2], [f64; 2])| {
+            p.2[0] <= c.2[0] && c.2[1] <= p.2[1] && p.3[0] <= c.3[0] && c.3[1] <= p.3[1]
+        };
+        assert!(inside(&a) && inside(&b));
+    }
+}
+
+#[test]
+fn a_box_pieces_start_forms_hold_its_box() {
+    let init = Init::of(&problem()).expect("a rectangle");
+    for (d, i) in [(0u32, 0u64), (6, 17), (11, 1234)] {
+        let st = init.starts(d, i);
+        let (lo, hi, s, t) = boxed(&st);
+        let f: [Af<NS_POINT>; 2] = st.forms();
+        for (k, iv) in [(0usize, s), (1, t)] {
+            let (a, b) = (
+                lo[k] + iv[0] * (hi[k] - lo[k]),
+                lo[k] + iv[1] * (hi[k] - lo[k]),
+            );
+            let (l, h) = f[k].range();
+            assert!(l <= a && b <= h, "axis {k}: [{a}, {b}] in [{l}, {h}]");
+            assert!(
+                h - l <= (b - a) * (1.0 + 1e-12) + 1e-12,
+                "tight: {} vs {}",
+                h - l,
+                b - a
+            );
+        }
+        // one axis on the start symbol, the other in the remainder
+        assert_eq!(f.iter().filter(|x| x.g[0] != 0.0).count(), 1);
+        let m = st.middle();
+        assert!(m[0] > lo[0] && m[0] < hi[0] && m[1] > lo[1] && m[1] < hi[1]);
+    }
+}
+
+#[test]
+fn act_rollouts_from_a_grid_inside_proven_boxes_stay_in_their_tubes() {
+    let p = problem();
+    let init = Init::of(&p).expect("a rectangle");
+    let pol = Policy::Run(common::policy_net(SAC));
+    let lp = Loop::new(&p, &pol).expect("loop");
+    let l = load_policy_on(&root().join(SAC), &p, false).expect("policy");
+    let mut checked = 0;
+    let mut pieces = 0;
+    for i in (0..4096u64).step_by(131) {
+        let st = init.starts(12, i);
+        let (r, tube) = lp.tube_starts(&st);
+        if r.is_err() {
+            continue;
+        }
+        pieces += 1;
+        let (lo, hi, s, t) = boxed(&st);
+        let mut starts = Vec::new();
+        for a in 0..=20 {
+            for b in 0..=20 {
+                let u = s[0] + (s[1] - s[0]) * a as f64 / 20.0;
+                let v = t[0] + (t[1] - t[0]) * b as f64 / 20.0;
+                starts.push([lo[0] + u * (hi[0] - lo[0]), lo[1] + v * (hi[1] - lo[1])]);
+            }
+        }
+        let rs = rollouts(&l.sim, &l.agent, &starts, true).expect("rollouts");
+        for r in &rs {
+            assert!(
+                r.safe && r.reached_goal,
+                "{:?}: proven, yet it fails",
+                r.start
+            );
+            for (k, x) in r.trace.as_ref().expect("trace").iter().enumerate() {
+                if let Some(bx) = tube.get(k + 1) {
+                    checked += 1;
+                    assert!(
+                        bx.contains(x.position),
+                        "{:?} step {}: {:?} outside {bx:?}",
+                        r.start,
+                        k + 1,
+                        x.position
+                    );
+                }
+            }
+        }
+    }
+    assert!(
+        pieces >= 8 && checked > 100_000,
+        "{pieces} pieces, {checked} positions"
+    );
+}
+
+#[test]
+fn the_region_certificate_checks_and_its_lies_are_caught() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cert = dir.path().join("region.cert.json");
+    let r = topocert(&[
+        "prove",
+        SPEC,
+        "--policy",
+        SAC,
+        "--max-depth",
+        "10",
+        "--cert",
+        cert.to_str().expect("utf8"),
+        "--json",
+        "-",
+    ]);
+    assert!(r.code == 1 || r.code == 3, "{}{}", r.stdout, r.stderr);
+    let doc: serde_json::Value =
+        serde_json::from_str(&r.stdout[r.stdout.find("\n{").expect("doc") + 1..]).expect("json");
+    assert_eq!(doc["measure"], "area");
+    let f = doc["fraction"].as_f64().expect("fraction");
+    // (a box's shorter side rides in the forms' remainder, so at this
+    // depth about half is proven; depth 16 proves 99.33%)
+    assert!(f > 0.5 && f < 1.0, "{f}");
+    assert!(
+        (doc["proven_length"].as_f64().expect("area") - f).abs() < 1e-12,
+        "X_init's area is 1"
+    );
+    assert!(
+        doc["pieces"][0]["t"].is_array(),
+        "a box piece has its y interval"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).expect("cert")).expect("json");
+    let c = common::topocert_in(dir.path(), &["check", "region.cert.json"]);
+    assert_eq!(c.code, 0, "{}", c.stdout);
+    let mut cases: Vec<Tamper> = common::policy_cert_tampers();
+    // a piece that is not proven claimed (its sibling's index shifted)
+    let pieces = v["claims"][0]["pieces"].as_array().expect("pieces").clone();
+    let proven: std::collections::HashSet<(u64, u64)> = pieces
+        .iter()
+        .map(|p| (p[0].as_u64().unwrap(), p[1].as_u64().unwrap()))
+        .collect();
+    let missing = doc["pieces"]
+        .as_array()
+        .expect("pieces")
+        .iter()
+        .find(|p| p["status"] != "proven")
+        .map(|p| (p["depth"].as_u64().unwrap(), p["index"].as_u64().unwrap()))
+        .expect("an unproven piece");
+    assert!(!proven.contains(&missing));
+    cases.push((
+        "pieces-proven",
+        Box::new(move |v| {
+            v["claims"][0]["pieces"][0] = serde_json::json!([missing.0, missing.1]);
+        }),
+    ));
+    assert_tampering_caught(dir.path(), &v, &cases);
+}
