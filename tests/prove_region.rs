@@ -219,3 +219,28 @@ fn the_region_certificate_checks_and_its_lies_are_caught() {
     ));
     assert_tampering_caught(dir.path(), &v, &cases);
 }
+
+#[test]
+fn the_region_proof_picture_is_written() {
+    let dir = tempfile::tempdir().expect("tmp");
+    for ext in ["png", "svg"] {
+        let out = dir.path().join(format!("region.{ext}"));
+        let r = topocert(&[
+            "prove",
+            SPEC,
+            "--policy",
+            SAC,
+            "--max-depth",
+            "8",
+            "--render",
+            out.to_str().expect("utf8"),
+        ]);
+        assert!(r.code == 1 || r.code == 3, "{}", r.stderr);
+        let bytes = std::fs::read(&out).expect("the picture");
+        assert!(bytes.len() > 10_000, "{ext}: {} bytes", bytes.len());
+        if ext == "svg" {
+            let text = String::from_utf8(bytes).expect("svg text");
+            assert!(text.contains("X_init&apos;s boxes") || text.contains("X_init's boxes"));
+        }
+    }
+}

@@ -308,10 +308,13 @@ fn render(
     proof: &prove::Proof,
     path: &Path,
 ) -> Result<(), String> {
+    use topocert::kernel::policy::Starts;
     use topocert::render::sweep::{ProofView, proof_picture};
-    let topocert::geometry::Shape::Segment(a, b) = p.init else {
-        return Err("prove draws a segment X_init".into());
+    let init = prove::Init::of(p)?;
+    let (a, b) = match init {
+        prove::Init::Segment(a, b) | prove::Init::Rect(a, b) => (a, b),
     };
+    let starts = |x: &prove::Piece| init.starts(x.depth, x.index);
     let lp = prove::Loop::new(p, &pol.net)?;
     let ps = &proof.pieces;
     let mut chosen: Vec<usize> = Vec::new();
@@ -339,16 +342,45 @@ fn render(
         .iter()
         .map(|&i| {
             let pc = &ps[i];
-            let (r, tube) = lp.tube(a, b, pc.s[0], pc.s[1]);
-            (
-                format!("s in [{:.5}, {:.5}]", pc.s[0], pc.s[1]),
-                tube,
-                r.is_ok(),
-            )
+            let (r, tube) = lp.tube_starts(&starts(pc));
+            let label = match pc.t {
+                None => format!("s in [{:.5}, {:.5}]", pc.s[0], pc.s[1]),
+                Some(t) => format!(
+                    "s in [{:.4}, {:.4}], t in [{:.4}, {:.4}]",
+                    pc.s[0], pc.s[1], t[0], t[1]
+                ),
+            };
+            (label, tube, r.is_ok())
         })
         .collect();
+    let status = |x: &prove::Piece| match x.status {
+        Status::Proven => 0,
+        Status::Fails => 1,
+        Status::Undecided => 2,
+    };
+    let boxes = matches!(init, prove::Init::Rect(..)).then(|| {
+        ps.iter()
+            .map(|x| {
+                let bx = match starts(x) {
+                    Starts::Box { lo, hi, s, t } => topocert::geometry::Aabb::new(
+                        [
+                            lo[0] + s[0] * (hi[0] - lo[0]),
+                            lo[1] + t[0] * (hi[1] - lo[1]),
+                        ],
+                        [
+                            lo[0] + s[1] * (hi[0] - lo[0]),
+                            lo[1] + t[1] * (hi[1] - lo[1]),
+                        ],
+                    ),
+                    Starts::Segment { .. } => topocert::geometry::Aabb::empty(),
+                };
+                (bx, status(x))
+            })
+            .collect()
+    });
     let view = ProofView {
         init: (a, b),
+        boxes,
         pieces: ps
             .iter()
             .map(|x| {

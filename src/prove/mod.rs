@@ -464,8 +464,6 @@ pub fn prove_run(
     opts: &Options,
     progress: &(dyn Fn(usize, u32) + Sync),
 ) -> Result<Proof, String> {
-    // what the bound refuses, before any runtime loads the policy
-    Loop::new(p, &pol.net)?;
     match &pol.source {
         Source::Run { checkpoint, .. } => {
             let loaded = crate::rl::train::load_policy_on(checkpoint, p, false)
@@ -478,6 +476,8 @@ pub fn prove_run(
             prove(p, &pol.net, opts, &fails, progress)
         }
         Source::Onnx { path, .. } => {
+            // what the bound refuses, before tract loads the model
+            Loop::new(p, &pol.net)?;
             #[cfg(feature = "onnx")]
             {
                 let sim = crate::sim::Sim::from_problem(p).map_err(|e| e.to_string())?;

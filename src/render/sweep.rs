@@ -516,6 +516,9 @@ fn curve<DB: DrawingBackend>(
 pub struct ProofView {
     pub init: (Pt, Pt),
     pub pieces: Vec<([f64; 2], u8)>,
+    /// A rectangle X_init's pieces as boxes of starts, with their status
+    /// (then `init` is the rectangle's corners and `pieces` unused).
+    pub boxes: Option<Vec<(crate::geometry::Aabb, u8)>>,
     pub tubes: Vec<(String, Vec<crate::geometry::Aabb>, bool)>,
     pub caption: String,
 }
@@ -573,6 +576,45 @@ fn proof_body<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
     }
     let (a, b) = v.init;
+    if let Some(boxes) = &v.boxes {
+        let filled = |bs: &[(crate::geometry::Aabb, u8)]| -> Vec<Rectangle<(f64, f64)>> {
+            bs.iter()
+                .map(|(bx, st)| {
+                    Rectangle::new(
+                        [(bx.lo[0], bx.lo[1]), (bx.hi[0], bx.hi[1])],
+                        status_color(*st).filled(),
+                    )
+                })
+                .collect()
+        };
+        chart.draw_series(filled(boxes)).map_err(draw_err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(draw_err)?;
+        // the rectangle itself, its boxes at full size
+        let mut zoom = ChartBuilder::on(&bottom)
+            .caption(
+                "X_init's boxes: proven (green), fails (red), undecided (amber)",
+                ("sans-serif", 15),
+            )
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(48)
+            .build_cartesian_2d(a[0]..b[0], a[1]..b[1])
+            .map_err(draw_err)?;
+        zoom.configure_mesh()
+            .x_desc(p.axes[0].as_str())
+            .y_desc(p.axes[1].as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(draw_err)?;
+        zoom.draw_series(filled(boxes)).map_err(draw_err)?;
+        return Ok(());
+    }
     let at = |s: f64| (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]));
     for (sp, st) in &v.pieces {
         chart
