@@ -539,3 +539,42 @@ fn far_bypass_reports_the_gap_of_a_continuous_policy() {
             .any(|q| q[1].as_f64().expect("y").abs() < 0.05)
     );
 }
+
+/// `verify --threads N`: the report does not depend on the thread count
+/// (timings masked), and a count outside 1..=256 is refused.
+#[test]
+fn verify_gives_the_same_report_on_one_thread_and_on_two() {
+    fn masked(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|k, _| k != "timings_ms" && !k.ends_with("per_s") && k != "ms");
+                m.values_mut().for_each(masked);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(masked),
+            _ => {}
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut docs = Vec::new();
+    for t in ["1", "2"] {
+        let out = dir.path().join(format!("r{t}.json"));
+        let r = common::topocert(&[
+            "verify",
+            "specs/pillar-point.toml",
+            "--threads",
+            t,
+            "--json",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(v["verdict"], "continuous-infeasible");
+        assert!(v["class_stats"]["solves"].as_u64().unwrap() > 100);
+        masked(&mut v);
+        docs.push(v);
+    }
+    assert_eq!(docs[0], docs[1]);
+    let r = common::topocert(&["verify", "specs/pillar-point.toml", "--threads", "0"]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+}

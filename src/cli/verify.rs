@@ -49,6 +49,10 @@ pub struct Args {
     /// With [dynamics]: starts in the coarse sweep along X_init, 2 to 10,000 (bisection refines).
     #[arg(long, value_name = "N", default_value_t = 21, value_parser = super::count_in::<2, 10_000>)]
     starts: usize,
+    /// Threads for the convex programs and the grid, 1 to 256 [default: one per core]. The
+    /// report is the same for every count.
+    #[arg(long, value_name = "N", value_parser = super::count_in::<1, { super::MAX_THREADS }>)]
+    threads: Option<usize>,
 }
 
 /// What `verify` prints on stdout.
@@ -439,6 +443,9 @@ fn write_cert(path: &std::path::Path, cert: &impl serde::Serialize) -> Result<()
 }
 
 pub fn run(a: Args) -> VerifyExit {
+    if let Some(n) = a.threads {
+        super::train::set_threads(n);
+    }
     if json_stdout(&a) && a.format != Format::Human {
         eprintln!(
             "error: --json - and --format {} both write to stdout; give --json a file",
