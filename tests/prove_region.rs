@@ -244,3 +244,26 @@ fn the_region_proof_picture_is_written() {
         }
     }
 }
+
+/// The proof's measures by status add up to X_init's area (a box of depth
+/// d is 2^-d of it; confirm's undecided share is read from these).
+#[test]
+fn the_measures_by_status_add_up_to_the_area() {
+    use topocert::prove::{self, Options, RunPolicy, Status};
+    let p = problem();
+    let pol = RunPolicy::read(&root().join(SAC)).expect("policy");
+    let opts = Options {
+        max_depth: 9,
+        ..Options::default()
+    };
+    let proof = prove::prove_run(&p, &pol, &opts, &|_, _| {}).expect("prove");
+    assert_eq!(proof.measure, "area");
+    let parts: Vec<f64> = [Status::Proven, Status::Fails, Status::Undecided]
+        .iter()
+        .map(|&s| proof.length_of(s))
+        .collect();
+    assert!(parts.iter().all(|x| (0.0..=1.0).contains(x)), "{parts:?}");
+    assert!((parts.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{parts:?}");
+    assert_eq!(parts[0], proof.proven_length);
+    assert!(parts[1] + parts[2] > 0.0, "something is left at depth 9");
+}

@@ -111,12 +111,13 @@ impl Proof {
         self.pieces.iter().filter(|p| p.status == s).count()
     }
 
-    /// Length of X_init in pieces of this status.
+    /// Length (or area) of X_init in pieces of this status: a piece of
+    /// depth `d` is `2^-d` of it.
     pub fn length_of(&self, s: Status) -> f64 {
         self.pieces
             .iter()
             .filter(|p| p.status == s)
-            .map(|p| (p.s[1] - p.s[0]) * self.length)
+            .map(|p| 0.5f64.powi(p.depth as i32) * self.length)
             .sum::<f64>()
             + 0.0
     }
