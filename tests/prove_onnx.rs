@@ -646,3 +646,70 @@ fn tracts_tanh_kernels_are_within_the_stated_bound() {
     }
     assert!(kernels >= 1, "this CPU runs a tract tanh kernel");
 }
+
+/// Empty input names: tract drops them before it counts an op's inputs
+/// (Clip's optional inputs excepted), so `Gemm(obs, W, "", B)` adds B and
+/// `Add(z, "", c)` adds c; the bound must read them the same way. A
+/// constant without a name is refused.
+#[test]
+fn empty_input_names_are_read_as_tract_wires_them() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let w: Vec<f32> = (0..12).map(|i| 0.05 * i as f32 - 0.3).collect();
+    let gemm = model(
+        6,
+        vec![node("Gemm", &["obs", "w", "", "b"], "act")],
+        vec![floats("w", &[6, 2], &w), floats("b", &[2], &[0.7, -0.4])],
+        DataType::Float,
+    );
+    let add = model(
+        6,
+        vec![
+            node("MatMul", &["obs", "w"], "z"),
+            node("Add", &["z", "", "b"], "act"),
+        ],
+        vec![floats("w", &[6, 2], &w), floats("b", &[2], &[0.7, -0.4])],
+        DataType::Float,
+    );
+    for (name, bytes) in [("gemm.onnx", gemm), ("add.onnx", add)] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, &bytes).expect("write");
+        let net = OnnxNet::from_bytes(&bytes).expect("read");
+        let pol = OnnxPolicy::load(&path, 6, 2).expect("tract loads it");
+        for i in 0..20 {
+            let obs: Vec<f32> = (0..6)
+                .map(|j| ((i * 7 + j * 3) % 11) as f32 / 11.0 - 0.5)
+                .collect();
+            let forms: Vec<Af<NS_POINT>> = obs.iter().map(|&x| Af::exact(x as f64)).collect();
+            let out = net.eval(&forms);
+            let (acts, _) = pol.act(&obs, 1).expect("act");
+            for j in 0..2 {
+                let (lo, hi) = out[j].range();
+                assert!(
+                    lo <= acts[0][j] && acts[0][j] <= hi,
+                    "{name}: {} not in [{lo}, {hi}]",
+                    acts[0][j]
+                );
+            }
+            // the bias is there: without it the action would be 0.7 off
+            assert!((acts[0][0] - (out[0].c)).abs() < 1e-5, "{name}");
+        }
+    }
+    // a constant named "" (tract would load it and wire nothing to it)
+    let mut m = ModelProto::decode(
+        model(
+            6,
+            vec![node("MatMul", &["obs", "w"], "act")],
+            vec![floats("w", &[6, 2], &w)],
+            DataType::Float,
+        )
+        .as_slice(),
+    )
+    .expect("decode");
+    m.graph
+        .as_mut()
+        .expect("graph")
+        .initializer
+        .push(floats("", &[2], &[1.0, 1.0]));
+    let err = OnnxNet::from_bytes(&m.encode_to_vec()).expect_err("refused");
+    assert!(err.contains("has no name"), "{err}");
+}

@@ -479,6 +479,12 @@ pub fn prove_run(
         Source::Onnx { path, .. } => {
             // what the bound refuses, before tract loads the model
             Loop::new(p, &pol.net)?;
+            if std::env::var_os("TRACT_AMX_BF16").is_some() {
+                return Err(
+                    "TRACT_AMX_BF16 is set: tract would run f32 matrix products in bf16, which the proof does not bound; unset it"
+                        .into(),
+                );
+            }
             #[cfg(feature = "onnx")]
             {
                 let sim = crate::sim::Sim::from_problem(p).map_err(|e| e.to_string())?;

@@ -18,7 +18,8 @@
 //! The f32 semantics: a dense layer is bounded as [`super::net`]'s
 //! (`gamma_{n+1} (sum |w||x| + |b|)` in any summation order, fused bias or
 //! not, plus the flush of results to zero); Add one f32 rounding; Relu and
-//! Clip are exact in f32; tract's f32 tanh kernels are within
+//! Clip are exact in f32 (plus `2^-126` for a subnormal input that
+//! denormals-are-zero reads as 0); tract's f32 tanh kernels are within
 //! [`TANH_REL`] `|tanh x|` + [`TANH_ABS`] of the exact tanh.
 
 use super::affine::{self, Af, U32, U64, up};
@@ -317,7 +318,12 @@ impl OnnxNet {
         // constants: initializers and Constant nodes
         let mut consts: HashMap<&str, &pb::Tensor> = HashMap::new();
         for t in &g.initializer {
-            consts.insert(t.name.as_str(), t);
+            if t.name.is_empty() {
+                return Err("an initializer has no name".into());
+            }
+            if consts.insert(t.name.as_str(), t).is_some() {
+                return Err(format!("the initializer {:?} is given twice", t.name));
+            }
         }
         let mut producer: HashMap<&str, usize> = HashMap::new();
         for (i, n) in g.node.iter().enumerate() {
@@ -336,8 +342,13 @@ impl OnnxNet {
                     .find(|a| a.name == "value")
                     .and_then(|a| a.t.as_ref())
                     .ok_or_else(|| format!("Constant node {:?} has no tensor value", n.name))?;
-                if let Some(o) = n.output.first() {
-                    consts.insert(o.as_str(), t);
+                match n.output.first().map(String::as_str) {
+                    Some("") | None => {
+                        return Err(format!("Constant node {:?} has no output name", n.name));
+                    }
+                    Some(o) => {
+                        consts.insert(o, t);
+                    }
                 }
             }
         }
@@ -489,7 +500,33 @@ impl OnnxNet {
             if !(n.domain.is_empty() || n.domain == "ai.onnx") {
                 return Err(format!("{what} is of the domain {:?}", n.domain));
             }
-            let first_is_var = n.input.first().is_some_and(|s| !is_const(s));
+            // the inputs as tract wires them: empty names dropped before the
+            // slots are counted, except for Clip, whose optional inputs are
+            // positional (tract-onnx's model.rs and clip.rs)
+            let ins: Vec<&str> = if n.op_type == "Clip" {
+                n.input.iter().map(String::as_str).collect()
+            } else {
+                n.input
+                    .iter()
+                    .map(String::as_str)
+                    .filter(|x| !x.is_empty())
+                    .collect()
+            };
+            let arity = match n.op_type.as_str() {
+                "Gemm" => 2..=3,
+                "MatMul" | "Add" => 2..=2,
+                "Clip" => 1..=3,
+                _ => 1..=1,
+            };
+            if !arity.contains(&ins.len()) {
+                return Err(format!(
+                    "{what} takes {} inputs; prove reads {} to {}",
+                    ins.len(),
+                    arity.start(),
+                    arity.end()
+                ));
+            }
+            let first_is_var = ins.first().is_some_and(|s| !is_const(s));
             let dense = |w: &Const, b: Option<&Const>, trans: bool, width: Option<usize>| {
                 // w: [inp, out] (or [out, inp] with trans)
                 let [d0, d1] = w.dims[..] else {
@@ -537,11 +574,11 @@ impl OnnxNet {
                             "{what}: prove reads Gemm with transA = 0, transB 0 or 1 and alpha = beta = 1 (torch.nn.Linear's), not transA {ta}, transB {tb}, alpha {alpha}, beta {beta}"
                         ));
                     }
-                    if !first_is_var || n.input.len() < 2 {
+                    if !first_is_var {
                         return Err(format!("{what}: the computed value must be Gemm's A"));
                     }
-                    let w = get(&n.input[1], &what)?;
-                    let b = match n.input.get(2).filter(|s| !s.is_empty()) {
+                    let w = get(ins[1], &what)?;
+                    let b = match ins.get(2) {
                         Some(c) => Some(get(c, &what)?),
                         None => None,
                     };
@@ -550,16 +587,21 @@ impl OnnxNet {
                     width = Some(o);
                 }
                 "MatMul" => {
-                    if !first_is_var || n.input.len() != 2 {
+                    if !first_is_var {
                         return Err(format!(
                             "{what}: prove reads MatMul of the computed value by a constant matrix"
                         ));
                     }
-                    let w = get(&n.input[1], &what)?;
+                    let w = get(ins[1], &what)?;
                     // an Add of a constant right after it is the layer's bias
+                    // (two inputs, as tract wires them)
                     let bias = match chain.get(k + 1) {
-                        Some(a) if a.op_type == "Add" && a.domain.is_empty() => {
-                            let c = a.input.iter().find(|s| is_const(s));
+                        Some(a)
+                            if a.op_type == "Add"
+                                && a.domain.is_empty()
+                                && a.input.iter().filter(|x| !x.is_empty()).count() == 2 =>
+                        {
+                            let c = a.input.iter().find(|s| !s.is_empty() && is_const(s));
                             match c {
                                 Some(c) => Some(get(c, &format!("node {:?} (Add)", a.name))?),
                                 None => None,
@@ -577,8 +619,7 @@ impl OnnxNet {
                     }
                 }
                 "Add" => {
-                    let c = n
-                        .input
+                    let c = ins
                         .iter()
                         .find(|s| is_const(s))
                         .ok_or_else(|| format!("{what} adds no constant"))?;
@@ -609,7 +650,7 @@ impl OnnxNet {
                         ));
                     }
                     let bound = |i: usize, key: &str, inf: f64| -> Result<f64, String> {
-                        match n.input.get(i).filter(|s| !s.is_empty()) {
+                        match ins.get(i).filter(|s| !s.is_empty()) {
                             Some(s) => {
                                 let c = get(s, &what)?;
                                 match c.v[..] {
@@ -682,8 +723,10 @@ impl OnnxNet {
                     .iter()
                     .zip(b)
                     .map(|(x, &b)| {
+                        // one rounding, and a subnormal operand read as 0
+                        // (tract's kernels run with denormals-are-zero)
                         let y = affine::lin(&[(1.0, *x)], b);
-                        y.widen(U32 * y.mag() + MIN_NORMAL32)
+                        y.widen(U32 * y.mag() + 2.0 * MIN_NORMAL32)
                     })
                     .collect(),
                 Op::Relu => h
