@@ -5,6 +5,12 @@ splitting depth, for benches/README.md.
 
     bash benches/setup_immrax_venv.sh
     benches/.venv-immrax/bin/python benches/immrax_pillar.py --policy sac --max-depth 18
+    benches/.venv-immrax/bin/python benches/immrax_pillar.py --policy onnx --max-depth 12
+
+`--policy onnx` is the PyTorch tanh MLP of tests/data/pillar-point-mlp.onnx
+(Gemm and Tanh only: no GELU to register by hand, the loop immrax can
+express as it is; topocert proves the same file with `prove --policy
+tests/data/pillar-point-mlp.onnx`). Its last Tanh is the action.
 
 The loop, in f64 (immrax's semantics; topocert's is the f32 network act runs):
 the state (y, vy) of the point mass with x = 3 t; per step, immrax's `crown`
@@ -142,12 +148,28 @@ def layers(t: dict, prefix: str, sn: float | None):
     return [(jnp.asarray(w), jnp.asarray(b)) for w, b in out]
 
 
-def mlp(ls, x):
+def mlp(ls, x, act=None):
     for i, (w, b) in enumerate(ls):
         x = w @ x + b
         if i + 1 < len(ls):
-            x = gelu(x)
+            x = (act or gelu)(x)
     return x
+
+
+def onnx_layers(path: Path):
+    """The Gemm layers (transB = 1, torch.nn.Linear) of a Gemm/Tanh chain."""
+    import onnx
+    from onnx import numpy_helper
+
+    m = onnx.load(str(path))
+    init = {t.name: numpy_helper.to_array(t).astype(np.float64) for t in m.graph.initializer}
+    out = []
+    for n in m.graph.node:
+        if n.op_type == "Gemm":
+            out.append((jnp.asarray(init[n.input[1]]), jnp.asarray(init[n.input[2]])))
+        elif n.op_type != "Tanh":
+            raise SystemExit(f"{path}: {n.op_type} is not a Gemm/Tanh chain")
+    return out
 
 
 # --- the loop ---------------------------------------------------------------
@@ -172,16 +194,20 @@ STEP_P = jnp.array([[1.0, DT], [0.0, 1.0]])
 STEP_Q = jnp.array([0.5 * DT * DT, DT])
 
 
-def make_steps(sub, gate, comp):
-    """The next state (y', vy') at step k under component comp's mean."""
+def make_steps(sub, gate, comp, tanh_mlp=False):
+    """The next state (y', vy') at step k under component comp's mean (or,
+    for the tanh MLP, its first output, already the action)."""
 
     def f(k):
         out = sub[-1][0].shape[0]
         sel = jnp.zeros((1, out)).at[0, comp * 4].set(1.0)
 
         def g(z):
-            m = sel @ mlp(sub, obs(k, z))
-            acc = AMAX * jnp.tanh(m)
+            if tanh_mlp:
+                acc = AMAX * jnp.tanh(sel @ mlp(sub, obs(k, z), jnp.tanh))
+            else:
+                m = sel @ mlp(sub, obs(k, z))
+                acc = AMAX * jnp.tanh(m)
             return STEP_P @ z + STEP_Q * acc
 
         return g
@@ -191,16 +217,21 @@ def make_steps(sub, gate, comp):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--policy", choices=("sac", "mupo"), default="sac")
+    ap.add_argument("--policy", choices=("sac", "mupo", "onnx"), default="sac")
     ap.add_argument("--max-depth", type=int, default=18)
     ap.add_argument("--start-depth", type=int, default=4)
     a = ap.parse_args()
-    run = ROOT / "proofs/experiments/pillar-point-default" / a.policy / "checkpoint"
-    t = tensors(run / "policy.safetensors")
-    k = 2 if a.policy == "mupo" else 1
-    sub = layers(t, "policy.sub", 2.0 if a.policy == "mupo" else None)
-    gate = layers(t, "policy.gate", None) if k == 2 else None
-    steps = [make_steps(sub, gate, c) for c in range(k)]
+    if a.policy == "onnx":
+        k, gate = 1, None
+        sub = onnx_layers(ROOT / "tests/data/pillar-point-mlp.onnx")
+        steps = [make_steps(sub, None, 0, tanh_mlp=True)]
+    else:
+        run = ROOT / "proofs/experiments/pillar-point-default" / a.policy / "checkpoint"
+        t = tensors(run / "policy.safetensors")
+        k = 2 if a.policy == "mupo" else 1
+        sub = layers(t, "policy.sub", 2.0 if a.policy == "mupo" else None)
+        gate = layers(t, "policy.gate", None) if k == 2 else None
+        steps = [make_steps(sub, gate, c) for c in range(k)]
     bounders = {}
 
     def next_box(c, kk, lo, hi):
