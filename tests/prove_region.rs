@@ -267,3 +267,123 @@ fn the_measures_by_status_add_up_to_the_area() {
     assert_eq!(parts[0], proof.proven_length);
     assert!(parts[1] + parts[2] > 0.0, "something is left at depth 9");
 }
+
+/// A polyline X_init (pillar-point's segment bent at its middle): pieces
+/// by arc length cover it, a piece on one segment is that segment's part
+/// and one over the vertex a box around it; act's rollouts from points of
+/// proven pieces stay in their tubes; the certificate checks.
+#[test]
+fn a_polyline_x_init_is_partitioned_by_arc_length_and_proven() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = std::fs::read_to_string(root().join("specs/pillar-point.toml"))
+        .expect("spec")
+        .replace(
+            "kind = \"segment\"\nfrom = [0.0, -2.0]\nto = [0.0, 2.0]",
+            "kind = \"polyline\"\npoints = [[0.0, -2.0], [-0.2, 0.0], [0.0, 2.0]]",
+        );
+    assert!(spec.contains("polyline"));
+    let sp = dir.path().join("bent.toml");
+    std::fs::write(&sp, &spec).expect("write");
+    let p = topocert::spec::load(&sp, &Default::default()).expect("spec");
+    let init = Init::of(&p).expect("a polyline");
+    let half = (0.04f64 + 4.0).sqrt();
+    assert!((init.measure() - 2.0 * half).abs() < 1e-12);
+    // depth 1: one piece per segment, exactly its two ends
+    for (i, (a, b)) in [([0.0, -2.0], [-0.2, 0.0]), ([-0.2, 0.0], [0.0, 2.0])]
+        .into_iter()
+        .enumerate()
+    {
+        match init.starts(1, i as u64) {
+            Starts::Segment { a: x, b: y, s } => {
+                assert_eq!((x, y), (a, b));
+                assert!(s[0] <= 0.0 && s[1] >= 1.0 - 1e-15, "{s:?}");
+            }
+            other => panic!("piece {i} lies on one segment: {other:?}"),
+        }
+    }
+    // depth 0 spans the vertex: a box holding the whole polyline
+    let (lo, hi, _, _) = boxed(&init.starts(0, 0));
+    assert!(lo[0] <= -0.2 && hi[0] >= 0.0 && lo[1] <= -2.0 && hi[1] >= 2.0);
+    // every point of the polyline lies in a piece's start forms at depth 7
+    let forms: Vec<[Af<NS_POINT>; 2]> = (0..128).map(|i| init.starts(7, i).forms()).collect();
+    for k in 0..=2000 {
+        let u = k as f64 / 2000.0 * 2.0 * half;
+        let pt = if u <= half {
+            let t = u / half;
+            [-0.2 * t, -2.0 + 2.0 * t]
+        } else {
+            let t = (u - half) / half;
+            [-0.2 + 0.2 * t, 2.0 * t]
+        };
+        let inside = forms.iter().any(|f| {
+            let (x0, x1) = f[0].range();
+            let (y0, y1) = f[1].range();
+            x0 <= pt[0] && pt[0] <= x1 && y0 <= pt[1] && pt[1] <= y1
+        });
+        assert!(inside, "{pt:?} is in no piece");
+    }
+    // the SAC proven on most of it, rollouts inside proven pieces' tubes
+    let pol = Policy::Run(common::policy_net(
+        "proofs/experiments/pillar-point-default/sac",
+    ));
+    let lp = Loop::new(&p, &pol).expect("loop");
+    let l = load_policy_on(
+        &root().join("proofs/experiments/pillar-point-default/sac"),
+        &p,
+        true,
+    )
+    .expect("policy");
+    let mut checked = 0;
+    for i in (0..256u64).step_by(23) {
+        let st = init.starts(8, i);
+        let (r, tube) = lp.tube_starts(&st);
+        let Starts::Segment { a, b, s } = st else {
+            continue;
+        };
+        if r.is_err() {
+            continue;
+        }
+        let starts: Vec<[f64; 2]> = (0..=40)
+            .map(|k| {
+                let t = s[0].max(0.0) + (s[1].min(1.0) - s[0].max(0.0)) * k as f64 / 40.0;
+                [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            })
+            .collect();
+        let rs = rollouts(&l.sim, &l.agent, &starts, true).expect("rollouts");
+        for r in &rs {
+            assert!(r.safe && r.reached_goal, "{:?}", r.start);
+            for (k, x) in r.trace.as_ref().expect("trace").iter().enumerate() {
+                if let Some(bx) = tube.get(k + 1) {
+                    checked += 1;
+                    assert!(bx.contains(x.position), "{:?} step {}", r.start, k + 1);
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked}");
+    // (the run was trained on the straight segment, so the proof is made
+    // here with act's rollouts on this spec, then written and checked)
+    let run = topocert::prove::RunPolicy::read(
+        &root().join("proofs/experiments/pillar-point-default/sac"),
+    )
+    .expect("run");
+    let fails = |starts: &[[f64; 2]]| -> Result<Vec<bool>, String> {
+        let r = rollouts(&l.sim, &l.agent, starts, false).map_err(|e| e.to_string())?;
+        Ok(r.iter().map(|x| !(x.safe && x.reached_goal)).collect())
+    };
+    let opts = topocert::prove::Options {
+        max_depth: 14,
+        ..Default::default()
+    };
+    let proof = topocert::prove::prove(&p, &run.net, &opts, &fails, &|_, _| {}).expect("prove");
+    assert_eq!(proof.measure, "length");
+    assert!(
+        proof.fraction > 0.9 && proof.fraction < 1.0,
+        "{}",
+        proof.fraction
+    );
+    let cert = dir.path().join("bent.cert.json");
+    topocert::prove::write_certificate(&p, &sp, &proof, &run, &cert).expect("written");
+    let c = common::topocert_in(dir.path(), &["check", "bent.cert.json"]);
+    assert_eq!(c.code, 0, "{}", c.stdout);
+}

@@ -197,9 +197,11 @@ pub fn run(a: Args) -> ProveExit {
             "undecided"
         }
     };
-    if let prove::Init::Segment(a0, b0) = init {
-        // runs of neighbouring pieces that are not proven, by status
-        let at = |s: f64| [a0[0] + s * (b0[0] - a0[0]), a0[1] + s * (b0[1] - a0[1])];
+    if !matches!(init, prove::Init::Rect(..)) {
+        // runs of neighbouring pieces that are not proven, by status, from
+        // the first piece's first start to the last's last
+        let first = |p: &prove::Piece| piece_ends(&init, p).0;
+        let last = |p: &prove::Piece| piece_ends(&init, p).1;
         let mut i = 0;
         let ps = &proof.pieces;
         while i < ps.len() {
@@ -218,8 +220,8 @@ pub fn run(a: Args) -> ProveExit {
             out(&format!(
                 "  {} from {:?} to {:?} (s in [{:.7}, {:.7}], {} pieces){}: {}\n",
                 label(ps[i].status),
-                at(ps[i].s[0]),
-                at(ps[j].s[1]),
+                first(&ps[i]),
+                last(&ps[j]),
                 ps[i].s[0],
                 ps[j].s[1],
                 j - i + 1,
@@ -300,6 +302,18 @@ pub fn run(a: Args) -> ProveExit {
     }
 }
 
+/// A piece's first and last start: a segment's ends, or a box's corners.
+fn piece_ends(init: &prove::Init, p: &prove::Piece) -> ([f64; 2], [f64; 2]) {
+    use topocert::kernel::policy::Starts;
+    match init.starts(p.depth, p.index) {
+        Starts::Segment { a, b, s } => {
+            let at = |s: f64| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
+            (at(s[0]), at(s[1]))
+        }
+        Starts::Box { lo, hi, .. } => (lo, hi),
+    }
+}
+
 /// The picture: the pieces by status, and the tubes of the first and last
 /// proven pieces and of the pieces beside what is not proven.
 fn render(
@@ -311,8 +325,9 @@ fn render(
     use topocert::kernel::policy::Starts;
     use topocert::render::sweep::{ProofView, proof_picture};
     let init = prove::Init::of(p)?;
-    let (a, b) = match init {
-        prove::Init::Segment(a, b) | prove::Init::Rect(a, b) => (a, b),
+    let (a, b) = match &init {
+        prove::Init::Segment(a, b) | prove::Init::Rect(a, b) => (*a, *b),
+        prove::Init::Polyline { pts, .. } => (pts[0], pts[pts.len() - 1]),
     };
     let starts = |x: &prove::Piece| init.starts(x.depth, x.index);
     let lp = prove::Loop::new(p, &pol.net)?;
@@ -378,9 +393,20 @@ fn render(
             })
             .collect()
     });
+    let paths = if matches!(init, prove::Init::Rect(..)) {
+        Vec::new()
+    } else {
+        ps.iter()
+            .map(|x| {
+                let (p0, p1) = piece_ends(&init, x);
+                (p0, p1, status(x))
+            })
+            .collect()
+    };
     let view = ProofView {
         init: (a, b),
         boxes,
+        paths,
         pieces: ps
             .iter()
             .map(|x| {

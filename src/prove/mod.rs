@@ -136,19 +136,20 @@ pub fn parse_part(s: &str) -> Result<(u32, u64), String> {
     Ok((n.trailing_zeros(), k))
 }
 
-/// A piece's `s` interval (a rectangle's x).
+/// A piece's `s` interval: its share of X_init's parameter (a segment's,
+/// a polyline's arc length), or a rectangle's x.
 fn piece_s(init: &Init, depth: u32, index: u64) -> [f64; 2] {
     match init.starts(depth, index) {
-        crate::kernel::policy::Starts::Segment { s, .. }
-        | crate::kernel::policy::Starts::Box { s, .. } => s,
+        crate::kernel::policy::Starts::Box { s, .. } if matches!(init, Init::Rect(..)) => s,
+        _ => crate::kernel::policy::params(depth, index),
     }
 }
 
 /// A rectangle's piece's `t` interval (its y).
 fn piece_t(init: &Init, depth: u32, index: u64) -> Option<[f64; 2]> {
     match init.starts(depth, index) {
-        crate::kernel::policy::Starts::Segment { .. } => None,
-        crate::kernel::policy::Starts::Box { t, .. } => Some(t),
+        crate::kernel::policy::Starts::Box { t, .. } if matches!(init, Init::Rect(..)) => Some(t),
+        _ => None,
     }
 }
 

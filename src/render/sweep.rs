@@ -519,6 +519,9 @@ pub struct ProofView {
     /// A rectangle X_init's pieces as boxes of starts, with their status
     /// (then `init` is the rectangle's corners and `pieces` unused).
     pub boxes: Option<Vec<(crate::geometry::Aabb, u8)>>,
+    /// Each piece of a curve X_init from its first start to its last, with
+    /// its status (drawn on the plane).
+    pub paths: Vec<(Pt, Pt, u8)>,
     pub tubes: Vec<(String, Vec<crate::geometry::Aabb>, bool)>,
     pub caption: String,
 }
@@ -615,11 +618,10 @@ fn proof_body<DB: DrawingBackend>(
         zoom.draw_series(filled(boxes)).map_err(draw_err)?;
         return Ok(());
     }
-    let at = |s: f64| (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]));
-    for (sp, st) in &v.pieces {
+    for (p0, p1, st) in &v.paths {
         chart
             .draw_series(std::iter::once(PathElement::new(
-                vec![at(sp[0]), at(sp[1])],
+                vec![(p0[0], p0[1]), (p1[0], p1[1])],
                 status_color(*st).stroke_width(6),
             )))
             .map_err(draw_err)?;

@@ -109,10 +109,15 @@ pub const MAX_DEPTH: u32 = 30;
 /// the children of `(d, i)` are `(d + 1, 2 i)` and `(d + 1, 2 i + 1)`, so
 /// pieces are nested or disjoint, and a piece of depth `d` is `2^-d` of
 /// X_init's measure (its length or area).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Init {
     /// A segment: piece `(d, i)` is `s` in [`params`]`(d, i)`.
     Segment(Pt, Pt),
+    /// A polyline, by arc length: piece `(d, i)` is the points at arc
+    /// length `u` in `params(d, i)` times the length (the f64 sums of its
+    /// segments' lengths, `cum`). A piece on one segment is that
+    /// segment's part; a piece over a vertex, the box around its points.
+    Polyline { pts: Vec<Pt>, cum: Vec<f64> },
     /// An axis-aligned rectangle `[lo, hi]` (a `rect` of angle 0): each
     /// split halves a piece along its longer side, x on ties (all pieces
     /// of one depth have the same sides, so the axis is a function of the
@@ -139,8 +144,22 @@ impl Init {
                     [center[0] + hx, center[1] + hy],
                 ))
             }
+            crate::geometry::Shape::Polyline(pts) if pts.len() >= 2 => {
+                let mut cum = vec![0.0];
+                for w in pts.windows(2) {
+                    let l = crate::geometry::dist(w[0], w[1]);
+                    if !(l > 0.0 && l.is_finite()) {
+                        return Err("X_init's polyline has a segment of length 0".into());
+                    }
+                    cum.push(cum[cum.len() - 1] + l);
+                }
+                Ok(Init::Polyline {
+                    pts: pts.clone(),
+                    cum,
+                })
+            }
             other => Err(format!(
-                "prove partitions a segment or an axis-aligned rectangle X_init; this spec's is a {}",
+                "prove partitions a segment, a polyline or an axis-aligned rectangle X_init; this spec's is a {}",
                 other.kind()
             )),
         }
@@ -148,8 +167,9 @@ impl Init {
 
     /// Its length, or area.
     pub fn measure(&self) -> f64 {
-        match *self {
-            Init::Segment(a, b) => crate::geometry::dist(a, b),
+        match self {
+            Init::Segment(a, b) => crate::geometry::dist(*a, *b),
+            Init::Polyline { cum, .. } => cum[cum.len() - 1],
             Init::Rect(lo, hi) => (hi[0] - lo[0]) * (hi[1] - lo[1]),
         }
     }
@@ -157,7 +177,7 @@ impl Init {
     /// `length` or `area`.
     pub fn measure_kind(&self) -> &'static str {
         match self {
-            Init::Segment(..) => "length",
+            Init::Segment(..) | Init::Polyline { .. } => "length",
             Init::Rect(..) => "area",
         }
     }
@@ -170,6 +190,7 @@ impl Init {
                 b,
                 s: params(depth, index),
             },
+            Init::Polyline { ref pts, ref cum } => polyline_piece(pts, cum, params(depth, index)),
             Init::Rect(lo, hi) => {
                 let (mut s, mut t) = ([0.0, 1.0], [0.0, 1.0]);
                 let (wx, wy) = (hi[0] - lo[0], hi[1] - lo[1]);
@@ -187,6 +208,62 @@ impl Init {
                 bound::Starts::Box { lo, hi, s, t }
             }
         }
+    }
+}
+
+/// The starts of a polyline's piece `s` (a fraction of its length): on one
+/// segment, that segment's part, its local parameters widened by their own
+/// rounding (so the forms hold every point whose arc length lies in the
+/// piece); over a vertex, the box of the piece's ends and the vertices
+/// inside, widened by the rounding of the ends' points.
+fn polyline_piece(pts: &[Pt], cum: &[f64], s: [f64; 2]) -> bound::Starts {
+    let total = cum[cum.len() - 1];
+    let (u0, u1) = (s[0] * total, s[1] * total);
+    // the segment holding u0 (the last one for u0 = total)
+    let i = (0..pts.len() - 1)
+        .find(|&i| u0 < cum[i + 1])
+        .unwrap_or(pts.len() - 2);
+    let len = cum[i + 1] - cum[i];
+    // |rounding of (u - cum_i) / len| <= 4 u (|u| + |cum_i|) / len, and
+    // more for u itself (s total) and the sums in cum
+    let err = |u: f64| 8.0 * affine::U64 * (u.abs() + cum[i].abs() + total) / len;
+    if u1 <= cum[i + 1] {
+        let t0 = ((u0 - cum[i]) / len - err(u0)).max(0.0);
+        let t1 = ((u1 - cum[i]) / len + err(u1)).min(1.0);
+        return bound::Starts::Segment {
+            a: pts[i],
+            b: pts[i + 1],
+            s: [t0, t1],
+        };
+    }
+    let at = |u: f64| {
+        let j = (0..pts.len() - 1)
+            .find(|&j| u <= cum[j + 1])
+            .unwrap_or(pts.len() - 2);
+        let t = ((u - cum[j]) / (cum[j + 1] - cum[j])).clamp(0.0, 1.0);
+        let (a, b) = (pts[j], pts[j + 1]);
+        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+    };
+    let mut bx = crate::geometry::Aabb::empty();
+    bx.add(at(u0));
+    bx.add(at(u1));
+    for (k, &c) in cum.iter().enumerate() {
+        if u0 < c && c < u1 {
+            bx.add(pts[k]);
+        }
+    }
+    // an end point's rounding: its parameter's (as above, times the
+    // segment's length) and a + t (b - a)'s
+    let scale = pts
+        .iter()
+        .map(|p| p[0].abs().max(p[1].abs()))
+        .fold(0.0, f64::max);
+    let pad = affine::up(16.0 * affine::U64 * (scale + total));
+    bound::Starts::Box {
+        lo: [bx.lo[0] - pad, bx.lo[1] - pad],
+        hi: [bx.hi[0] + pad, bx.hi[1] + pad],
+        s: [0.0, 1.0],
+        t: [0.0, 1.0],
     }
 }
 
