@@ -329,19 +329,7 @@ fn the_f32_gelu_is_within_its_stated_bound() {
 #[test]
 fn a_constant_action_has_the_closed_form_reach_sets() {
     let dir = tempfile::tempdir().expect("tmp");
-    let spec = std::fs::read_to_string(root().join(SPEC))
-        .expect("spec")
-        .replace(
-            "bounds = [[-1.0, 12.0], [-5.0, 5.0]]",
-            "bounds = [[-1.0, 12.0], [-5.0, 30.0]]",
-        )
-        .replace(
-            "center = [5.0, 0.0]\nradius = 1.0",
-            "center = [5.0, -4.5]\nradius = 0.2",
-        );
-    let sp = dir.path().join("wide.toml");
-    std::fs::write(&sp, spec).expect("write");
-    let p = topocert::spec::load(&sp, &Default::default()).expect("spec");
+    let p = common::wide_pillar_point(dir.path());
     let ck = root().join(SAC).join("checkpoint");
     let rj = std::fs::read(ck.join("run.json")).expect("run.json");
     let st = std::fs::read(ck.join("policy.safetensors")).expect("tensors");
@@ -356,13 +344,7 @@ fn a_constant_action_has_the_closed_form_reach_sets() {
         assert_eq!(tube.len(), 34, "the tube reaches the horizon");
         let acc = 1.69 * (m as f64).tanh();
         let t_star = 3.0 / acc;
-        let shift = |t: f64| {
-            if t <= t_star {
-                0.5 * acc * t * t
-            } else {
-                0.5 * acc * t_star * t_star + 3.0 * (t - t_star)
-            }
-        };
+        let shift = |t: f64| common::climb(acc, t);
         assert_eq!(brakes, t_star < 3.3);
         for (k, bx) in tube.iter().enumerate() {
             let t = k as f64 * 0.1;

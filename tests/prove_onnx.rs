@@ -367,19 +367,7 @@ fn saturated_feedback(k: f32, c: f32) -> Vec<u8> {
 #[test]
 fn a_relu_network_of_a_saturated_feedback_has_the_closed_form_reach_sets() {
     let dir = tempfile::tempdir().expect("tmp");
-    let spec = std::fs::read_to_string(root().join(SPEC))
-        .expect("spec")
-        .replace(
-            "bounds = [[-1.0, 12.0], [-5.0, 5.0]]",
-            "bounds = [[-1.0, 12.0], [-5.0, 30.0]]",
-        )
-        .replace(
-            "center = [5.0, 0.0]\nradius = 1.0",
-            "center = [5.0, -4.5]\nradius = 0.2",
-        );
-    let sp = dir.path().join("wide.toml");
-    std::fs::write(&sp, spec).expect("write");
-    let p = topocert::spec::load(&sp, &Default::default()).expect("spec");
+    let p = common::wide_pillar_point(dir.path());
     let (s0, s1) = (0.25, 0.375); // y0 in [-1, -0.5]
     // active: z = 5 everywhere, so the action is 1 (acceleration 1.69)
     let pol = onnx_policy(&saturated_feedback(0.0, 5.0));
@@ -388,13 +376,7 @@ fn a_relu_network_of_a_saturated_feedback_has_the_closed_form_reach_sets() {
     assert_eq!(tube.len(), 34, "the tube reaches the horizon");
     let acc = 1.69;
     let t_star = 3.0 / acc;
-    let shift = |t: f64| {
-        if t <= t_star {
-            0.5 * acc * t * t
-        } else {
-            0.5 * acc * t_star * t_star + 3.0 * (t - t_star)
-        }
-    };
+    let shift = |t: f64| common::climb(acc, t);
     for (k, bx) in tube.iter().enumerate() {
         let t = k as f64 * 0.1;
         let (lo, hi) = (-1.0 + shift(t), -0.5 + shift(t));
@@ -602,49 +584,22 @@ fn graphs_the_bound_does_not_read_are_refused_with_their_reason() {
 #[test]
 fn tracts_tanh_kernels_are_within_the_stated_bound() {
     use topocert::kernel::policy::onnx::{TANH_ABS, TANH_REL};
-    use tract_linalg::element_wise::ElementWise;
-    use tract_onnx::prelude::tract_linalg;
-    let isa = tract_linalg::isa::native();
-    let mut kernels = 0;
-    for r in tract_linalg::routines::declared() {
-        if !(r.name().contains("tanh_f32") && r.runnable_on(&isa)) {
-            continue;
-        }
-        let tract_linalg::routines::RoutineFactory::F32(make) = r.factory else {
-            continue;
-        };
-        let k: Box<dyn ElementWise<f32>> = make();
-        kernels += 1;
-        for flush in [false, true] {
-            let _mode = topocert::fpu::Flush::here(flush);
-            let mut xs: Vec<f32> = (0..u32::MAX / 4099)
-                .map(|i| f32::from_bits(i * 4099))
-                .filter(|x| x.is_finite())
-                .flat_map(|x| [x, -x])
-                .collect();
-            let inputs = xs.clone();
-            k.run(&mut xs).expect("kernel");
-            let mut worst = 0f64;
-            for (x, y) in inputs.iter().zip(&xs) {
-                let t = (*x as f64).tanh();
-                let e = (*y as f64 - t).abs();
-                assert!(
-                    e <= TANH_REL * t.abs() + TANH_ABS,
-                    "{}: tanh({x:e}) = {y:e}",
-                    r.name()
-                );
-                assert!(y.abs() <= 1.0);
-                worst = worst.max((e - TANH_ABS).max(0.0) / t.abs().max(1e-300));
-            }
-            // the worst is at the kernels' clamp (|x| > 7.5), about 6e-7
-            assert!(
-                worst > 1e-7 && worst < 0.5 * TANH_REL,
-                "{}: {worst:e}",
-                r.name()
-            );
-        }
+    let scans = topocert::falsify::onnx::tanh_kernel_errors(4099, TANH_ABS);
+    assert!(
+        scans.len() >= 2,
+        "this CPU runs a tract tanh kernel, in both modes"
+    );
+    for s in &scans {
+        assert!(s.inside, "{}: a result outside [-1, 1]", s.kernel);
+        // the worst is at the kernels' clamp (|x| > 7.5), about 6e-7
+        assert!(
+            s.worst > 1e-7 && s.worst < 0.5 * TANH_REL,
+            "{}: {:e} at {:e}",
+            s.kernel,
+            s.worst,
+            s.at
+        );
     }
-    assert!(kernels >= 1, "this CPU runs a tract tanh kernel");
 }
 
 /// Empty input names: tract drops them before it counts an op's inputs

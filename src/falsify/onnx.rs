@@ -22,15 +22,13 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tract_onnx::prelude::*;
 
-/// Largest ONNX file read (a policy network is kilobytes to megabytes; the
-/// paper's 3 x 256 MLP is 0.6 MB).
-pub const MAX_BYTES: u64 = 64 << 20;
-/// Most nodes in the graph, subgraphs included (a policy has tens).
-pub const MAX_NODES: usize = 10_000;
-/// Most elements of one tensor written in the file or computed from
-/// constants in it (an initializer, a `Constant`, the shape a
+/// The caps `prove`'s reader has too: the largest ONNX file read (a policy
+/// network is kilobytes to megabytes; the paper's 3 x 256 MLP is 0.6 MB),
+/// the most nodes in the graph (subgraphs included here; a policy has
+/// tens), and the most elements of one tensor written in the file or
+/// computed from constants in it (an initializer, a `Constant`, the shape a
 /// `ConstantOfShape`, `Expand`, `Tile` or `Range` makes): 16 M.
-pub const MAX_ELEMENTS: u64 = 1 << 24;
+pub use crate::kernel::policy::onnx::{MAX_BYTES, MAX_ELEMENTS, MAX_NODES};
 /// The largest batch the falsifier runs at once (its sweep's chunk); larger
 /// calls are split. Sizes in a model grow with the batch, so a model that
 /// plans and runs at this batch within a budget does so at every smaller one.
@@ -247,18 +245,7 @@ pub fn static_checks(m: &tract_onnx::pb::ModelProto) -> Result<(), String> {
         if t.data_location == Some(tract_onnx::pb::tensor_proto::DataLocation::External as i32) {
             return Err(format!("{what} keeps its data in another file"));
         }
-        t.dims.iter().try_fold(1u64, |acc, &d| {
-            u64::try_from(d)
-                .ok()
-                .and_then(|d| acc.checked_mul(d))
-                .filter(|v| *v <= MAX_ELEMENTS)
-                .ok_or_else(|| {
-                    format!(
-                        "{what} has dims {:?}, above {MAX_ELEMENTS} elements",
-                        t.dims
-                    )
-                })
-        })
+        crate::kernel::policy::onnx::elements(&t.dims, what)
     }
     /// The integer values of a small constant tensor.
     fn ints(t: &TensorProto) -> Option<Vec<i64>> {
@@ -389,4 +376,81 @@ impl Controller for OnnxPolicy {
     fn act(&self, obs: &[f32], n: usize) -> Result<(Vec<[f64; 2]>, Vec<usize>), TrainError> {
         self.run(obs, n).map_err(TrainError::Policy)
     }
+}
+
+/// What [`tanh_kernel_errors`] measured for one kernel in one mode.
+#[derive(Debug, Clone)]
+pub struct TanhScan {
+    pub kernel: String,
+    pub flush: bool,
+    /// The worst `(e - abs).max(0) / |tanh x|`, `e = |kernel(x) - tanh(x)|`
+    /// (libm's f64 tanh), and the `x` where it occurs.
+    pub worst: f64,
+    pub at: f32,
+    /// Every result lay in [-1, 1].
+    pub inside: bool,
+    pub seconds: f64,
+}
+
+/// Every `step`-th f32 bit pattern, both signs, through each of tract's
+/// f32 tanh kernels this CPU runs, with flush-to-zero off and on: the
+/// measurement behind `kernel::policy::onnx::TANH_REL` (with `abs` its
+/// `TANH_ABS`).
+pub fn tanh_kernel_errors(step: u32, abs: f64) -> Vec<TanhScan> {
+    use tract_linalg::element_wise::ElementWise;
+    use tract_onnx::prelude::tract_linalg;
+    let isa = tract_linalg::isa::native();
+    let mut out = Vec::new();
+    for r in tract_linalg::routines::declared() {
+        if !(r.name().contains("tanh_f32") && r.runnable_on(&isa)) {
+            continue;
+        }
+        let tract_linalg::routines::RoutineFactory::F32(make) = r.factory else {
+            continue;
+        };
+        let k: Box<dyn ElementWise<f32>> = make();
+        for flush in [false, true] {
+            let _mode = crate::fpu::Flush::here(flush);
+            let t0 = std::time::Instant::now();
+            let (mut worst, mut at, mut inside) = (0f64, 0f32, true);
+            let (mut buf, mut xs): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
+            let end = f32::INFINITY.to_bits();
+            for sign in [1f32, -1.0] {
+                let mut bits = 0u32;
+                while bits < end {
+                    buf.clear();
+                    xs.clear();
+                    while bits < end && buf.len() < (1 << 20) {
+                        let x = sign * f32::from_bits(bits);
+                        buf.push(x);
+                        xs.push(x);
+                        bits = bits.saturating_add(step.max(1));
+                    }
+                    if k.run(&mut buf).is_err() {
+                        inside = false;
+                        break;
+                    }
+                    for (x, y) in xs.iter().zip(&buf) {
+                        let t = (*x as f64).tanh();
+                        let e = (*y as f64 - t).abs();
+                        let rel = (e - abs).max(0.0) / t.abs().max(1e-300);
+                        if rel > worst {
+                            worst = rel;
+                            at = *x;
+                        }
+                        inside &= y.abs() <= 1.0;
+                    }
+                }
+            }
+            out.push(TanhScan {
+                kernel: r.name().to_string(),
+                flush,
+                worst,
+                at,
+                inside,
+                seconds: t0.elapsed().as_secs_f64(),
+            });
+        }
+    }
+    out
 }

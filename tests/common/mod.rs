@@ -242,3 +242,34 @@ pub fn policy_cert_tampers() -> Vec<Tamper<'static>> {
         ),
     ]
 }
+
+/// pillar-point with a tall box (y up to 30) and the pillar moved out of
+/// the way (a disc of radius 0.2 at y = -4.5): the closed-form reach-set
+/// tests of `prove`, which let the point mass climb for 3.3 s.
+pub fn wide_pillar_point(dir: &Path) -> topocert::spec::Problem {
+    let spec = std::fs::read_to_string(root().join("specs/pillar-point.toml"))
+        .expect("spec")
+        .replace(
+            "bounds = [[-1.0, 12.0], [-5.0, 5.0]]",
+            "bounds = [[-1.0, 12.0], [-5.0, 30.0]]",
+        )
+        .replace(
+            "center = [5.0, 0.0]\nradius = 1.0",
+            "center = [5.0, -4.5]\nradius = 0.2",
+        );
+    let sp = dir.join("wide.toml");
+    std::fs::write(&sp, spec).expect("write");
+    topocert::spec::load(&sp, &Default::default()).expect("spec")
+}
+
+/// How far the point mass of pillar-point moves along y in `t` seconds from
+/// rest under a constant acceleration `acc > 0`, braking at the velocity
+/// bound 3 m/s once reached.
+pub fn climb(acc: f64, t: f64) -> f64 {
+    let t_star = 3.0 / acc;
+    if t <= t_star {
+        0.5 * acc * t * t
+    } else {
+        0.5 * acc * t_star * t_star + 3.0 * (t - t_star)
+    }
+}

@@ -26,11 +26,11 @@ use super::affine::{self, Af, U32, U64, up};
 use super::net::Layer;
 use std::collections::HashMap;
 
-/// Largest ONNX file read (as `falsify`'s cap).
+/// Largest ONNX file read (`falsify` has the same cap).
 pub const MAX_BYTES: u64 = 64 << 20;
 /// Most nodes in the graph.
 pub const MAX_NODES: usize = 10_000;
-/// Most elements of one constant tensor (16 M).
+/// Most elements of one tensor (16 M).
 pub const MAX_ELEMENTS: u64 = 1 << 24;
 /// `|tract_tanh(x) - tanh(x)| <= TANH_REL |tanh(x)| + TANH_ABS` for every
 /// f32 `x`, for each of tract 0.23.10's f32 tanh kernels (generic, AVX,
@@ -204,6 +204,19 @@ struct Const {
     v: Vec<f32>,
 }
 
+/// The number of elements of a tensor of these dims, refused above
+/// [`MAX_ELEMENTS`] or for a negative dim (`falsify`'s static checks use it
+/// too).
+pub fn elements(dims: &[i64], what: &str) -> Result<u64, String> {
+    dims.iter().try_fold(1u64, |acc, &d| {
+        u64::try_from(d)
+            .ok()
+            .and_then(|d| acc.checked_mul(d))
+            .filter(|v| *v <= MAX_ELEMENTS)
+            .ok_or_else(|| format!("{what} has dims {dims:?}, above {MAX_ELEMENTS} elements"))
+    })
+}
+
 fn constant(t: &pb::Tensor, what: &str) -> Result<Const, String> {
     if t.data_location == Some(1) || !t.external_data.is_empty() {
         return Err(format!("{what} keeps its data in another file"));
@@ -211,18 +224,7 @@ fn constant(t: &pb::Tensor, what: &str) -> Result<Const, String> {
     if t.segment.is_some() {
         return Err(format!("{what} is a segment of a tensor"));
     }
-    let n = t.dims.iter().try_fold(1u64, |acc, &d| {
-        u64::try_from(d)
-            .ok()
-            .and_then(|d| acc.checked_mul(d))
-            .filter(|v| *v <= MAX_ELEMENTS)
-            .ok_or_else(|| {
-                format!(
-                    "{what} has dims {:?} (at most {MAX_ELEMENTS} elements)",
-                    t.dims
-                )
-            })
-    })? as usize;
+    let n = elements(&t.dims, what)? as usize;
     if t.data_type != FLOAT {
         return Err(format!(
             "{what} has element type {} (ONNX's FLOAT is 1); prove reads float32 networks",
