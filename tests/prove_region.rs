@@ -101,8 +101,9 @@ fn a_box_pieces_start_forms_hold_its_box() {
                 b - a
             );
         }
-        // one axis on the start symbol, the other in the remainder
-        assert_eq!(f.iter().filter(|x| x.g[0] != 0.0).count(), 1);
+        // x on the start symbol, y on the second start symbol (the last)
+        assert!(f[0].g[0] != 0.0 && f[0].g[1..].iter().all(|g| *g == 0.0));
+        assert!(f[1].g[NS_POINT - 1] != 0.0 && f[1].g[..NS_POINT - 1].iter().all(|g| *g == 0.0));
         let m = st.middle();
         assert!(m[0] > lo[0] && m[0] < hi[0] && m[1] > lo[1] && m[1] < hi[1]);
     }
@@ -181,9 +182,8 @@ fn the_region_certificate_checks_and_its_lies_are_caught() {
         serde_json::from_str(&r.stdout[r.stdout.find("\n{").expect("doc") + 1..]).expect("json");
     assert_eq!(doc["measure"], "area");
     let f = doc["fraction"].as_f64().expect("fraction");
-    // (a box's shorter side rides in the forms' remainder, so at this
-    // depth about half is proven; depth 16 proves 99.33%)
-    assert!(f > 0.5 && f < 1.0, "{f}");
+    // (96.5% at this depth, 99.59% at depth 16)
+    assert!(f > 0.9 && f < 1.0, "{f}");
     assert!(
         (doc["proven_length"].as_f64().expect("area") - f).abs() < 1e-12,
         "X_init's area is 1"

@@ -39,9 +39,10 @@ pub fn down(x: f64) -> f64 {
     x - (x.abs() * 4.0 * U64 + TINY64)
 }
 
-/// Noise symbols of the point mass's forms: the start's, and one per
-/// state number renewed every step.
-pub const NS_POINT: usize = 5;
+/// Noise symbols of the point mass's forms: the start's, one per state
+/// number renewed every step, and a second start symbol (a rectangle
+/// X_init's shorter side; zero on a segment).
+pub const NS_POINT: usize = 6;
 /// Noise symbols of the vehicle's forms: the start's, the state's six, and
 /// two for each step's actions over a window of steps (`bound_vehicle`).
 pub const NS_VEHICLE: usize = 39;
@@ -90,11 +91,13 @@ impl<const N: usize> Af<N> {
         up(self.gsum() + self.r)
     }
 
-    /// Folds the renewable symbols (all but `e_0`) into the remainder.
+    /// Folds the renewable symbols (all but `e_0` and the last, the
+    /// second start symbol) into the remainder.
     pub fn fold(&mut self) {
-        let extra: f64 = self.g[1..].iter().map(|x| x.abs()).sum();
+        let renew = 1..N - 1;
+        let extra: f64 = self.g[renew.clone()].iter().map(|x| x.abs()).sum();
         self.r = up(self.r + extra);
-        self.g[1..].fill(0.0);
+        self.g[renew].fill(0.0);
     }
 
     /// The remainder as its own symbol `slot` (1..N), which must be free:

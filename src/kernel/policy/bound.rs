@@ -474,11 +474,12 @@ pub enum Starts {
 }
 
 impl Starts {
-    /// The start positions as forms: a segment's along the start symbol;
-    /// a box's longer side along it and the other side in the remainder
-    /// (both hold the f64 rounding of `lo + s (hi - lo)` at the piece's
-    /// ends, so that neighbouring pieces meet and the outer ones reach the
-    /// rectangle's sides).
+    /// The start positions as forms: a segment's along the start symbol
+    /// `e_0`; a box's x along `e_0` and its y along the last symbol, the
+    /// second start symbol, which the steps never renew (both hold the f64
+    /// rounding of `lo + s (hi - lo)` at the piece's ends, so that
+    /// neighbouring pieces meet and the outer ones reach the rectangle's
+    /// sides).
     pub fn forms<const N: usize>(&self) -> [affine::Af<N>; 2] {
         match *self {
             Starts::Segment { a, b, s } => [
@@ -487,15 +488,10 @@ impl Starts {
             ],
             Starts::Box { lo, hi, s, t } => {
                 let x = segment_start::<N>(lo, hi, s[0], s[1], 0);
-                let y = segment_start::<N>(lo, hi, t[0], t[1], 1);
-                let flat = |f: affine::Af<N>| {
-                    affine::Af::on_start(f.c, 0.0, affine::up(f.r + f.g[0].abs()))
-                };
-                if x.g[0].abs() >= y.g[0].abs() {
-                    [x, flat(y)]
-                } else {
-                    [flat(x), y]
-                }
+                let mut y = segment_start::<N>(lo, hi, t[0], t[1], 1);
+                y.g[N - 1] = y.g[0];
+                y.g[0] = 0.0;
+                [x, y]
             }
         }
     }
