@@ -29,3 +29,5 @@ policy specs/bypass.toml proofs/experiments/bypass-quick/mupo bypass-quick-mupo
 # an ONNX MLP exported by PyTorch (examples/export_onnx.py): a continuous
 # policy, proven where it is safe, its failing band left out
 policy specs/pillar-point.toml tests/data/pillar-point-mlp.onnx pillar-point-mlp-onnx
+# a rectangle X_init (boxes, area): the continuous baseline, partial
+policy specs/pillar-region.toml proofs/experiments/pillar-region/sac pillar-region-sac --max-depth 12
