@@ -164,7 +164,11 @@ fn bisection_finds_the_failing_start_of_a_steep_continuous_controller() {
     let f = falsify::falsify(&p, &sim, &ctrl, &piece, &sweep, 1e-9).expect("falsify");
     assert_eq!(f.failures.len(), 1, "{:?}", f.jumps);
     let fail = &f.failures[0];
-    assert!(fail.found_by.starts_with("bisection"), "{}", fail.found_by);
+    assert!(
+        matches!(fail.found_by, topocert::falsify::FoundBy::Bisection { .. }),
+        "{}",
+        fail.found_by
+    );
     assert!(!fail.safe && fail.worst_h > 0.0);
     // the failing start lies where the lane target cannot clear the pillar
     assert!(fail.start[1].abs() < 0.02, "{:?}", fail.start);
@@ -481,4 +485,26 @@ fn a_latched_gate_switches_at_most_once_where_its_argmax_chatters() {
         "1: t = {:.2} s: mode {} -&gt; {}",
         c.t, c.from, c.to
     )));
+}
+
+/// `found_by` keeps its words on the wire (the JSON documents and the
+/// reports print them) and reads them back; other words are refused.
+#[test]
+fn found_by_reads_and_writes_the_words_the_reports_print() {
+    use topocert::falsify::FoundBy;
+    let b = FoundBy::Bisection {
+        from: "pillar: right (-y)".into(),
+        to: "pillar: left (+y)".into(),
+    };
+    for (f, words) in [
+        (FoundBy::Sweep, "\"sweep\""),
+        (
+            b,
+            "\"bisection between `pillar: right (-y)` and `pillar: left (+y)`\"",
+        ),
+    ] {
+        assert_eq!(serde_json::to_string(&f).unwrap(), words);
+        assert_eq!(serde_json::from_str::<FoundBy>(words).unwrap(), f);
+    }
+    assert!(serde_json::from_str::<FoundBy>("\"luck\"").is_err());
 }

@@ -75,7 +75,7 @@ pub fn focus(results: &[&PolicyResult]) -> f64 {
             pc.falsified
                 .failures
                 .iter()
-                .find(|f| f.found_by != "sweep")
+                .find(|f| f.found_by != crate::falsify::FoundBy::Sweep)
                 .map(|f| f.s)
         })
     })

@@ -284,12 +284,55 @@ pub struct Failure {
     pub violation_time: Option<f64>,
     pub violation_place: Option<Pt>,
     pub worst_h: f64,
-    /// How it was found: `sweep` or `bisection between <class> and <class>`.
-    pub found_by: String,
+    /// How it was found (in JSON: `sweep` or `bisection between `A` and
+    /// `B``).
+    pub found_by: FoundBy,
     pub trajectory: Vec<TraceStep>,
 }
 
-fn failure(o: &Outcome, r: &Rollout, found_by: String) -> Failure {
+/// How a failing start was found: in the sweep itself, or by bisecting
+/// between two neighbouring swept starts that pass an obstacle in different
+/// classes. It reads and writes as the words the reports print.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub enum FoundBy {
+    Sweep,
+    Bisection { from: String, to: String },
+}
+
+impl std::fmt::Display for FoundBy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FoundBy::Sweep => write!(f, "sweep"),
+            FoundBy::Bisection { from, to } => write!(f, "bisection between `{from}` and `{to}`"),
+        }
+    }
+}
+
+impl From<FoundBy> for String {
+    fn from(f: FoundBy) -> String {
+        f.to_string()
+    }
+}
+
+impl TryFrom<String> for FoundBy {
+    type Error = String;
+    fn try_from(s: String) -> Result<FoundBy, String> {
+        if s == "sweep" {
+            return Ok(FoundBy::Sweep);
+        }
+        s.strip_prefix("bisection between `")
+            .and_then(|r| r.strip_suffix('`'))
+            .and_then(|r| r.split_once("` and `"))
+            .map(|(a, b)| FoundBy::Bisection {
+                from: a.to_string(),
+                to: b.to_string(),
+            })
+            .ok_or_else(|| format!("found_by {s:?} is neither `sweep` nor a bisection"))
+    }
+}
+
+fn failure(o: &Outcome, r: &Rollout, found_by: FoundBy) -> Failure {
     let tr = r.trace.clone().unwrap_or_default();
     let first = tr.iter().find(|t| t.h > 0.0);
     Failure {
@@ -388,13 +431,16 @@ pub fn falsify(
         let (mut os, mut rs) = run(p, sim, ctrl, piece, &[o.s])?;
         out.rollouts += 1;
         out.failures
-            .push(failure(&os.remove(0), &rs.remove(0), "sweep".into()));
+            .push(failure(&os.remove(0), &rs.remove(0), FoundBy::Sweep));
     }
     for (a, b) in neighbours(piece, sweep) {
         if !(a.ok() && b.ok() && a.other_class(&b)) {
             continue;
         }
-        let how = format!("bisection between `{}` and `{}`", a.class, b.class);
+        let how = FoundBy::Bisection {
+            from: a.class.clone(),
+            to: b.class.clone(),
+        };
         match bisect((p, sim, ctrl, piece), a, b, tol, &mut out.rollouts)? {
             Err((o, r)) => out.failures.push(failure(&o, &r, how)),
             Ok(j) => out.jumps.push(j),
