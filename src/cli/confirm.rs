@@ -78,8 +78,8 @@ pub struct ConfirmArgs {
     #[arg(long, default_value = "sac")]
     pub baseline_algo: String,
     /// Preset for the runs trained here: paper or quick.
-    #[arg(long, default_value = "paper")]
-    pub preset: String,
+    #[arg(long, default_value = "paper", value_parser = Preset::parse)]
+    pub preset: Preset,
     /// Iteration budget of the runs trained here; each stops early once
     /// its evaluation has converged (--stop-after-ok-evals) [default: 60,000].
     #[arg(long)]
@@ -512,15 +512,7 @@ fn parse_choices(a: &ConfirmArgs) -> Result<(Algo, Preset), ConfirmExit> {
         );
         return Err(ConfirmExit::BadInput);
     };
-    let preset = match a.preset.as_str() {
-        "paper" => Preset::Paper,
-        "quick" => Preset::Quick,
-        other => {
-            eprintln!("error: --preset must be paper or quick, got {other:?}");
-            return Err(ConfirmExit::BadInput);
-        }
-    };
-    Ok((base_algo, preset))
+    Ok((base_algo, a.preset))
 }
 
 /// The iteration budget of a run trained by `confirm`.

@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
     /// Hyper-parameter preset: paper (the paper's table) or quick (small nets, short run).
-    #[arg(long, default_value = "paper", value_parser = parse_preset)]
+    #[arg(long, default_value = "paper", value_parser = Preset::parse)]
     pub preset: Preset,
     /// Mixture components for mupo [default: 2].
     #[arg(long)]
@@ -70,14 +70,6 @@ pub struct Args {
 
 fn parse_algo(s: &str) -> Result<Algo, String> {
     Algo::parse(s).ok_or_else(|| format!("expected mupo, sac or dsac, got {s:?}"))
-}
-
-fn parse_preset(s: &str) -> Result<Preset, String> {
-    match s {
-        "paper" => Ok(Preset::Paper),
-        "quick" => Ok(Preset::Quick),
-        _ => Err(format!("expected paper or quick, got {s:?}")),
-    }
 }
 
 fn parse_fwd_kl(s: &str) -> Result<FwdKl, String> {
@@ -276,10 +268,7 @@ pub fn run(a: Args) -> TrainExit {
                 Ok(r) => r,
                 Err(code) => return code,
             };
-            let preset = match a.preset {
-                Preset::Paper => "paper",
-                Preset::Quick => "quick",
-            };
+            let preset = a.preset.name();
             let dir = a.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/{}-{}-s{seed}", problem.name, algo.name()))
             });

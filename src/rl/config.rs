@@ -59,6 +59,26 @@ pub enum Preset {
     Quick,
 }
 
+impl Preset {
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Quick];
+
+    /// The name `--preset` takes and run.json records.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Quick => "quick",
+        }
+    }
+
+    /// `--preset`'s value (one parser for `train` and `confirm`).
+    pub fn parse(s: &str) -> Result<Preset, String> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("expected paper or quick, got {s:?}"))
+    }
+}
+
 /// Every hyper-parameter of a run. Defaults are the paper's; where the
 /// paper's table and the published implementation differ, the
 /// implementation's value is used (Lipschitz bound 2.0, initial log alpha 1,
