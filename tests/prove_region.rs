@@ -387,3 +387,35 @@ fn a_polyline_x_init_is_partitioned_by_arc_length_and_proven() {
     let c = common::topocert_in(dir.path(), &["check", "bent.cert.json"]);
     assert_eq!(c.code, 0, "{}", c.stdout);
 }
+
+/// X_init shapes prove does not partition are refused with the reason: a
+/// disc, and a rectangle turned by an angle.
+#[test]
+fn other_x_init_shapes_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let base = std::fs::read_to_string(root().join(SPEC)).expect("spec");
+    let old = "kind = \"rect\"\ncenter = [-0.125, 0.0]\nsize = [0.25, 4.0]";
+    assert!(base.contains(old));
+    for (name, init, kind) in [
+        (
+            "disc",
+            "kind = \"disc\"\ncenter = [-0.125, 0.0]\nradius = 0.1",
+            "disc",
+        ),
+        (
+            "turned",
+            "kind = \"rect\"\ncenter = [-0.125, 0.0]\nsize = [0.25, 4.0]\nangle = 0.1",
+            "rect",
+        ),
+    ] {
+        let sp = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&sp, base.replace(old, init)).expect("write");
+        let p = topocert::spec::load(&sp, &Default::default()).expect("spec");
+        let err = Init::of(&p).expect_err("refused");
+        assert!(
+            err.contains("a segment, a polyline or an axis-aligned rectangle")
+                && err.contains(kind),
+            "{err}"
+        );
+    }
+}
