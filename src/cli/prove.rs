@@ -200,8 +200,8 @@ pub fn run(a: Args) -> ProveExit {
     if !matches!(init, prove::Init::Rect(..)) {
         // runs of neighbouring pieces that are not proven, by status, from
         // the first piece's first start to the last's last
-        let first = |p: &prove::Piece| piece_ends(&init, p).0;
-        let last = |p: &prove::Piece| piece_ends(&init, p).1;
+        let first = |p: &prove::Piece| init.starts(p.depth, p.index).ends().0;
+        let last = |p: &prove::Piece| init.starts(p.depth, p.index).ends().1;
         let mut i = 0;
         let ps = &proof.pieces;
         while i < ps.len() {
@@ -240,15 +240,8 @@ pub fn run(a: Args) -> ProveExit {
             .filter(|p| p.status != Status::Proven)
             .collect();
         for p in left.iter().take(12) {
-            let bx = match init.starts(p.depth, p.index) {
-                topocert::kernel::policy::Starts::Box { lo, hi, s, t } => [
-                    lo[0] + s[0] * (hi[0] - lo[0]),
-                    lo[1] + t[0] * (hi[1] - lo[1]),
-                    lo[0] + s[1] * (hi[0] - lo[0]),
-                    lo[1] + t[1] * (hi[1] - lo[1]),
-                ],
-                topocert::kernel::policy::Starts::Segment { .. } => [0.0; 4],
-            };
+            let (a, b) = init.starts(p.depth, p.index).ends();
+            let bx = [a[0], a[1], b[0], b[1]];
             out(&format!(
                 "  {} x in [{:.5}, {:.5}], y in [{:.5}, {:.5}]{}: {}\n",
                 label(p.status),
@@ -302,18 +295,6 @@ pub fn run(a: Args) -> ProveExit {
     }
 }
 
-/// A piece's first and last start: a segment's ends, or a box's corners.
-fn piece_ends(init: &prove::Init, p: &prove::Piece) -> ([f64; 2], [f64; 2]) {
-    use topocert::kernel::policy::Starts;
-    match init.starts(p.depth, p.index) {
-        Starts::Segment { a, b, s } => {
-            let at = |s: f64| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
-            (at(s[0]), at(s[1]))
-        }
-        Starts::Box { lo, hi, .. } => (lo, hi),
-    }
-}
-
 /// The picture: the pieces by status, and the tubes of the first and last
 /// proven pieces and of the pieces beside what is not proven.
 fn render(
@@ -322,7 +303,6 @@ fn render(
     proof: &prove::Proof,
     path: &Path,
 ) -> Result<(), String> {
-    use topocert::kernel::policy::Starts;
     use topocert::render::sweep::{ProofView, proof_picture};
     let init = prove::Init::of(p)?;
     let (a, b) = match &init {
@@ -376,20 +356,8 @@ fn render(
     let boxes = matches!(init, prove::Init::Rect(..)).then(|| {
         ps.iter()
             .map(|x| {
-                let bx = match starts(x) {
-                    Starts::Box { lo, hi, s, t } => topocert::geometry::Aabb::new(
-                        [
-                            lo[0] + s[0] * (hi[0] - lo[0]),
-                            lo[1] + t[0] * (hi[1] - lo[1]),
-                        ],
-                        [
-                            lo[0] + s[1] * (hi[0] - lo[0]),
-                            lo[1] + t[1] * (hi[1] - lo[1]),
-                        ],
-                    ),
-                    Starts::Segment { .. } => topocert::geometry::Aabb::empty(),
-                };
-                (bx, status(x))
+                let (lo, hi) = starts(x).ends();
+                (topocert::geometry::Aabb::new(lo, hi), status(x))
             })
             .collect()
     });
@@ -398,7 +366,7 @@ fn render(
     } else {
         ps.iter()
             .map(|x| {
-                let (p0, p1) = piece_ends(&init, x);
+                let (p0, p1) = starts(x).ends();
                 (p0, p1, status(x))
             })
             .collect()

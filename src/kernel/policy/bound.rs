@@ -496,6 +496,22 @@ impl Starts {
         }
     }
 
+    /// The piece's first and last start: a segment piece's ends, a box's
+    /// lower and upper corners (as `lo + s (hi - lo)` at its parameters).
+    pub fn ends(&self) -> (Pt, Pt) {
+        let at = |a: f64, b: f64, s: f64| a + s * (b - a);
+        match *self {
+            Starts::Segment { a, b, s } => (
+                [at(a[0], b[0], s[0]), at(a[1], b[1], s[0])],
+                [at(a[0], b[0], s[1]), at(a[1], b[1], s[1])],
+            ),
+            Starts::Box { lo, hi, s, t } => (
+                [at(lo[0], hi[0], s[0]), at(lo[1], hi[1], t[0])],
+                [at(lo[0], hi[0], s[1]), at(lo[1], hi[1], t[1])],
+            ),
+        }
+    }
+
     /// The piece's middle start.
     pub fn middle(&self) -> Pt {
         let at = |a: f64, b: f64, s: [f64; 2]| a + (0.5 * s[0] + 0.5 * s[1]) * (b - a);
