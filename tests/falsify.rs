@@ -2,6 +2,9 @@
 //! switches are known: a steep but continuous controller must be caught
 //! failing between its two classes; a discontinuous one switches safely.
 
+mod common;
+
+use common::{state_of, toward};
 use std::path::Path;
 use topocert::confirm::{Examined, Finding, examine};
 use topocert::falsify::{self, Piece};
@@ -41,24 +44,6 @@ impl Side {
             Side::Chatter(_) => sign,
         }
     }
-}
-
-/// Position and velocity from an observation: normalized by the space
-/// (centre (6, 0), half extents (8, 4)) and the speed limit 2.
-fn state_of(o: &[f32]) -> (f64, f64, f64, f64) {
-    (
-        6.0 + 8.0 * o[0] as f64,
-        4.0 * o[1] as f64,
-        2.0 * o[2] as f64,
-        2.0 * o[3] as f64,
-    )
-}
-
-/// The action that holds 1 m/s along x and steers toward the lane y = target.
-fn toward(target: f64, y: f64, vx: f64, vy: f64) -> [f64; 2] {
-    let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
-    let ax = (1.0 - vx) * 2.0 / 2.0;
-    [ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]
 }
 
 impl Controller for Lane {

@@ -5,6 +5,7 @@
 //! The CLI's `falsify` and `confirm` are argument handling and printing
 //! around [`examine`], [`Finding::of`] and the reports here.
 
+pub mod repair;
 pub mod report;
 
 use crate::falsify::{self, Falsified, Outcome, Piece, Switch};
@@ -74,12 +75,15 @@ impl PolicyResult {
         self.pieces.iter().map(|p| p.falsified.failures.len()).sum()
     }
 
-    /// Safe and at the goal from every swept start, and on both sides of
-    /// every mode switch.
+    /// Safe and at the goal from every swept start and on both sides of
+    /// every mode switch, with no failing start found between the swept
+    /// ones by bisection.
     pub fn all_ok(&self) -> bool {
-        self.pieces
-            .iter()
-            .all(|p| p.ok == p.starts && p.switches.iter().all(|s| s.both_safe))
+        self.pieces.iter().all(|p| {
+            p.ok == p.starts
+                && p.switches.iter().all(|s| s.both_safe)
+                && p.falsified.failures.is_empty()
+        })
     }
 
     /// The one mode the gate picks at every swept start, if it never picks
@@ -123,6 +127,34 @@ pub fn examine(
     n: usize,
     tol: f64,
 ) -> Result<PolicyResult, TrainError> {
+    examine_grid(p, sim, critical, pieces, policy, (n, 0.0), tol)
+}
+
+/// [`examine`] on the sweep grid of `n` starts moved by `offset` of a grid
+/// step ([`falsify::grid`]), without the critical states: starts a sweep of
+/// that density never rolled out, for judging a policy on starts it was
+/// not repaired on.
+pub fn examine_held_out(
+    p: &Problem,
+    sim: &Sim,
+    pieces: &[Piece],
+    policy: &Examined,
+    n: usize,
+    offset: f64,
+    tol: f64,
+) -> Result<PolicyResult, TrainError> {
+    examine_grid(p, sim, &[], pieces, policy, (n, offset), tol)
+}
+
+fn examine_grid(
+    p: &Problem,
+    sim: &Sim,
+    critical: &[Pt],
+    pieces: &[Piece],
+    policy: &Examined,
+    (n, offset): (usize, f64),
+    tol: f64,
+) -> Result<PolicyResult, TrainError> {
     let ctrl = policy.ctrl;
     let mut res = PolicyResult {
         run: policy.run.display().to_string(),
@@ -132,7 +164,7 @@ pub fn examine(
         pieces: Vec::new(),
     };
     for piece in pieces {
-        let mut sweep = falsify::sweep(p, sim, ctrl, piece, n)?;
+        let mut sweep = falsify::sweep_shifted(p, sim, ctrl, piece, n, offset)?;
         let extra: Vec<f64> = critical
             .iter()
             .filter_map(|c| fraction_on(piece, *c))

@@ -255,18 +255,39 @@ pub fn sweep(
     piece: &Piece,
     n: usize,
 ) -> Result<Vec<Outcome>, TrainError> {
+    sweep_shifted(p, sim, ctrl, piece, n, 0.0)
+}
+
+/// The fractions of [`sweep`]'s grid of `n` starts moved by `offset` of a
+/// grid step (in [0, 1)): with an offset above 0 none of them is a start
+/// of the grid itself, and an open piece has one start fewer (its end is
+/// not passed).
+pub fn grid(piece: &Piece, n: usize, offset: f64) -> Vec<f64> {
     let n = n.max(2);
-    let ss: Vec<f64> = (0..n)
-        .map(|i| {
-            if piece.closed {
-                i as f64 / n as f64
-            } else {
-                i as f64 / (n - 1) as f64
-            }
-        })
-        .collect();
+    // i / steps exactly as before offsets existed, so a sweep's starts
+    // are bit for bit those of earlier versions
+    let steps = if piece.closed { n } else { n - 1 } as f64;
+    let m = if piece.closed || offset == 0.0 {
+        n
+    } else {
+        n - 1
+    };
+    (0..m).map(|i| (i as f64 + offset) / steps).collect()
+}
+
+/// [`sweep`] on the grid moved by `offset` of a step ([`grid`]): starts
+/// that a sweep of the same density never rolled out.
+pub fn sweep_shifted(
+    p: &Problem,
+    sim: &Sim,
+    ctrl: &dyn Controller,
+    piece: &Piece,
+    n: usize,
+    offset: f64,
+) -> Result<Vec<Outcome>, TrainError> {
+    let ss = grid(piece, n, offset);
     // in chunks, so memory for traces stays small
-    let mut out = Vec::with_capacity(n);
+    let mut out = Vec::with_capacity(ss.len());
     for chunk in ss.chunks(256) {
         out.extend(run(p, sim, ctrl, piece, chunk)?.0);
     }

@@ -11,6 +11,7 @@ pub mod config;
 pub use crate::fpu;
 pub mod nn;
 pub mod run;
+pub mod starts;
 pub mod train;
 
 pub use agent::Agent;

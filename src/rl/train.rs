@@ -5,6 +5,7 @@ use super::agent::{Agent, Losses, Policy};
 use super::buffer::Replay;
 use super::config::{Algo, Hyper};
 use super::fpu::Flush;
+use super::starts::StartMix;
 use crate::geometry::Pt;
 use crate::sim::{self, Mode, Sim, State};
 use crate::spec::Problem;
@@ -80,6 +81,42 @@ pub struct RunConfig {
     pub obs_dim: usize,
     pub act_dim: usize,
     pub gate: Option<GateRecord>,
+    /// Where episodes start, when not uniformly over X_init (a repair
+    /// round's mixture).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub starts: Option<StartMix>,
+    /// The trained policy this run continued from (a repair round), and
+    /// what of its training state came with it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<WarmStart>,
+}
+
+/// A run that began from another run's networks ([`Trainer::warm_start`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WarmStart {
+    /// The checkpoint folder the networks came from, its iteration, and
+    /// the sha256 of its `policy.safetensors`.
+    pub from: String,
+    pub from_iteration: u64,
+    pub policy_sha256: String,
+    /// The optimizer moments and the replay buffer came from that
+    /// checkpoint's `state.safetensors`. False: it had none, so the
+    /// optimizers start fresh and the buffer is refilled by `warmup`
+    /// transitions of the loaded policy before the first update.
+    pub state_restored: bool,
+    pub warmup: usize,
+}
+
+/// What a run continued from another one changes ([`Trainer::warm_start`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Continuation {
+    pub iterations: u64,
+    pub seed: u64,
+    pub threads: usize,
+    pub starts: Option<StartMix>,
+    /// Transitions of the loaded policy collected before the first update
+    /// when the buffer starts empty (at least the run's own warm-up).
+    pub warmup: usize,
 }
 
 /// The seeded generator's position.
@@ -640,6 +677,8 @@ impl Trainer {
             act_dim: sim.act_dim(),
             hyper: hyper.clone(),
             gate,
+            starts: None,
+            warm_start: None,
         };
         let eval_starts = sim::even_starts(sim.init(), hyper.eval_starts);
         let behaviour = if hyper.sync_every > 1 {
@@ -719,7 +758,7 @@ impl Trainer {
                     self.recent.pop_front();
                 }
                 self.episodes += 1;
-                let s = self.sim.sample_start(&mut self.rng);
+                let s = self.draw_start();
                 self.envs[i] = self.sim.reset_episode(s, &mut self.rng);
                 self.env_return[i] = 0.0;
                 self.env_worst_h[i] = f64::NEG_INFINITY;
@@ -752,6 +791,119 @@ impl Trainer {
         }
         self.iteration += 1;
         Ok(stats)
+    }
+
+    /// An episode's start: from the run's start mixture if it has one,
+    /// else uniformly over X_init.
+    fn draw_start(&mut self) -> Pt {
+        match &self.config.starts {
+            Some(m) => m.draw(self.sim.init(), &mut self.rng).0,
+            None => self.sim.sample_start(&mut self.rng),
+        }
+    }
+
+    /// Starts the run's episodes from `mix` (recorded in run.json): the
+    /// running episodes are drawn again from it.
+    pub fn with_starts(mut self, mix: StartMix) -> Result<Trainer, TrainError> {
+        mix.check(self.sim.init())
+            .map_err(|e| TrainError::Hyper(format!("start mixture: {e}")))?;
+        self.config.starts = Some(mix);
+        for i in 0..self.envs.len() {
+            let s = self.draw_start();
+            self.envs[i] = self.sim.reset_episode(s, &mut self.rng);
+        }
+        Ok(self)
+    }
+
+    /// A new run that continues the trained policy in `from` (a run
+    /// directory or checkpoint folder): its networks and temperature, and
+    /// its optimizer moments and replay buffer when the checkpoint has a
+    /// `state.safetensors`; else fresh optimizers and an empty buffer that
+    /// the loaded policy refills for `c.warmup` transitions. The schedule
+    /// is a fine-tuning one: the learning rate stays at the run's final
+    /// one, the forward-KL term is off, and the run goes `c.iterations`
+    /// to the end (no early stop, no `best/`).
+    pub fn warm_start(
+        problem: &Problem,
+        from: &Path,
+        c: &Continuation,
+    ) -> Result<Trainer, TrainError> {
+        let ck = checkpoint_dir(from)?;
+        let run = read_run(&ck)?;
+        if run.config.spec_sha256 != problem.source.sha256 {
+            return Err(TrainError::Checkpoint(format!(
+                "{} was trained on a different spec: a run continues on its own spec",
+                ck.display()
+            )));
+        }
+        let mut h = run.config.hyper.clone();
+        h.iterations = c.iterations;
+        h.lr = h.lr_final;
+        h.lr_final_baseline = None;
+        h.fwd_kl = 0.0;
+        h.stop_after_ok_evals = 0;
+        h.keep_best = false;
+        h.warmup = h.warmup.max(c.warmup);
+        h.warmup_policy = true;
+        let mut t = Trainer::new(
+            problem,
+            run.config.algo,
+            h,
+            c.seed,
+            c.threads,
+            &run.config.preset,
+            run.config.gate.clone(),
+        )?;
+        if (t.config.obs_dim, t.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
+            return Err(TrainError::Checkpoint(format!(
+                "{} has observations of {} and actions of {}; this spec's environment has {} and {}",
+                ck.display(),
+                run.config.obs_dim,
+                run.config.act_dim,
+                t.config.obs_dim,
+                t.config.act_dim
+            )));
+        }
+        load_networks(&mut t.agent, &ck, &run)?;
+        let p = &run.progress;
+        t.agent.log_alpha = p.log_alpha;
+        t.agent.mean_std = p.mean_std;
+        let sp = ck.join("state.safetensors");
+        let state_restored = sp.is_file();
+        if state_restored {
+            verify_checksum(&sp, run.checksums.as_ref().map(|c| c.state.as_str()))?;
+            let state = candle_core::safetensors::load(&sp, t.agent.device())
+                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
+            t.agent
+                .policy_opt
+                .load("adam.policy", &state, p.policy_adam_step)?;
+            t.agent
+                .critic_opt
+                .load("adam.critic", &state, p.critic_adam_step)?;
+            t.replay.load(&state, p.replay_len, p.replay_pos)?;
+            t.agent.alpha_m = p.alpha_m;
+            t.agent.alpha_v = p.alpha_v;
+        }
+        // the environments act with the loaded policy from the start
+        if let Some((b, _)) = &mut t.behaviour {
+            *b = t.agent.policy.duplicate()?;
+        }
+        let pp = ck.join("policy.safetensors");
+        t.config.warm_start = Some(WarmStart {
+            from: ck.display().to_string(),
+            from_iteration: p.iteration,
+            policy_sha256: crate::spec::sha256_hex(&std::fs::read(&pp).map_err(io(&pp))?),
+            state_restored,
+            warmup: if state_restored {
+                0
+            } else {
+                t.config.hyper.warmup
+            },
+        });
+        match &c.starts {
+            Some(m) => t.with_starts(m.clone()),
+            None => Ok(t),
+        }
     }
 
     /// The running episodes' states, one per environment.
@@ -938,6 +1090,10 @@ impl Trainer {
             &run.config.preset,
             run.config.gate.clone(),
         )?;
+        if let Some(m) = &run.config.starts {
+            t = t.with_starts(m.clone())?;
+        }
+        t.config.warm_start = run.config.warm_start.clone();
         if (t.config.obs_dim, t.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
             return Err(TrainError::Checkpoint(format!(
                 "{} declares observations of {} and actions of {}; this spec's environment has {} and {}",

@@ -273,3 +273,23 @@ pub fn climb(acc: f64, t: f64) -> f64 {
         0.5 * acc * t_star * t_star + 3.0 * (t - t_star)
     }
 }
+
+// tests/data/pass-pillar.toml's point mass, for hand-written controllers
+
+/// Position and velocity from an observation: normalized by the space
+/// (centre (6, 0), half extents (8, 4)) and the speed limit 2.
+pub fn state_of(o: &[f32]) -> (f64, f64, f64, f64) {
+    (
+        6.0 + 8.0 * o[0] as f64,
+        4.0 * o[1] as f64,
+        2.0 * o[2] as f64,
+        2.0 * o[3] as f64,
+    )
+}
+
+/// The action that holds 1 m/s along x and steers toward the lane y = target.
+pub fn toward(target: f64, y: f64, vx: f64, vy: f64) -> [f64; 2] {
+    let ay = (4.0 * (target - y) - 3.0 * vy) / 2.0;
+    let ax = (1.0 - vx) * 2.0 / 2.0;
+    [ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]
+}
