@@ -775,3 +775,97 @@ fn a_latched_gate_runs_the_agents_components_and_keeps_its_mode() {
         assert!(tr.iter().all(|s| s.mode == r.first_mode));
     }
 }
+
+#[test]
+fn a_warm_start_continues_the_networks_with_its_start_mixture_and_resumes_exactly() {
+    use topocert::rl::starts::StartMix;
+    use topocert::rl::train::Continuation;
+    let p = topocert::spec::load(Path::new("specs/ring.toml"), &Default::default()).expect("spec");
+    let mut src = ring_trainer();
+    for _ in 0..40 {
+        src.iterate().expect("iterate");
+    }
+    let with_state = tempfile::tempdir().expect("tmp");
+    src.save(with_state.path()).expect("save");
+    // a committed run as the paper-size ones are: no state.safetensors
+    let without = tempfile::tempdir().expect("tmp");
+    src.save(without.path()).expect("save");
+    std::fs::remove_file(without.path().join("checkpoint/state.safetensors")).expect("rm");
+    let focus = topocert::sim::even_starts(src.sim.init(), 1)[0];
+    let mix = StartMix {
+        share: 0.5,
+        radius: 0.3,
+        focus: vec![focus],
+    };
+    let c = Continuation {
+        iterations: 40,
+        seed: 8,
+        threads: 1,
+        starts: Some(mix.clone()),
+        warmup: 60,
+    };
+    // without state: the networks and temperature, fresh optimizers, an
+    // empty buffer that the loaded policy refills for 60 transitions
+    let mut w = Trainer::warm_start(&p, without.path(), &c).expect("warm start");
+    assert_eq!(tensors(&w), tensors(&src));
+    assert_eq!(w.agent.log_alpha, src.agent.log_alpha);
+    assert_eq!((w.replay.len, w.agent.policy_opt.step), (0, 0));
+    let ws = w.config.warm_start.clone().expect("recorded");
+    assert!(!ws.state_restored);
+    assert_eq!((ws.warmup, ws.from_iteration), (60, 40));
+    assert_eq!(w.config.starts.as_ref(), Some(&mix));
+    let h = &w.config.hyper;
+    assert_eq!(
+        (h.lr, h.fwd_kl, h.iterations),
+        (src.config.hyper.lr_final, 0.0, 40)
+    );
+    assert!(h.warmup_policy && !h.keep_best && h.stop_after_ok_evals == 0);
+    // 4 environments: 60 transitions after 15 iterations, then updates
+    for i in 0..20 {
+        let s = w.iterate().expect("iterate");
+        assert_eq!(s.losses.is_some(), i >= 14, "iteration {i}");
+    }
+    // with state: the optimizer moments and the replay buffer come along
+    let r = Trainer::warm_start(&p, with_state.path(), &c).expect("warm start");
+    assert!(r.config.warm_start.as_ref().expect("ws").state_restored);
+    assert_eq!(r.replay.len, src.replay.len);
+    assert_eq!(r.agent.policy_opt.step, src.agent.policy_opt.step);
+    // resume of a warm-started run is bit for bit, its mixture restored
+    let mut straight = Trainer::warm_start(&p, without.path(), &c).expect("warm start");
+    for _ in 0..40 {
+        straight.iterate().expect("iterate");
+    }
+    let mut half = Trainer::warm_start(&p, without.path(), &c).expect("warm start");
+    for _ in 0..20 {
+        half.iterate().expect("iterate");
+    }
+    let d = tempfile::tempdir().expect("tmp");
+    half.save(d.path()).expect("save");
+    let run: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.path().join("checkpoint/run.json")).expect("run"),
+    )
+    .expect("json");
+    assert_eq!(run["config"]["starts"]["share"], 0.5);
+    assert_eq!(run["config"]["warm_start"]["state_restored"], false);
+    let mut resumed = Trainer::resume(d.path(), &p).expect("resume");
+    assert_eq!(resumed.config.starts.as_ref(), Some(&mix));
+    assert_eq!(resumed.config.warm_start, Some(ws));
+    for _ in 0..20 {
+        resumed.iterate().expect("iterate");
+    }
+    assert!(straight.agent.updates > 0);
+    assert_eq!(tensors(&resumed), tensors(&straight));
+    assert_eq!(resumed.env_steps, straight.env_steps);
+    // a mixture off X_init is refused with the reason
+    let bad = Continuation {
+        starts: Some(StartMix {
+            focus: vec![[focus[0] + 5.0, focus[1]]],
+            ..mix
+        }),
+        ..c
+    };
+    let e = Trainer::warm_start(&p, without.path(), &bad)
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("outside X_init"), "{e}");
+}

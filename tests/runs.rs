@@ -208,6 +208,7 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         "400",
         "--starts",
         "101",
+        "--no-repair",
         "--baseline",
         sac.to_str().expect("utf8"),
         "--out",
@@ -232,6 +233,7 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         "quick",
         "--starts",
         "101",
+        "--no-repair",
         "--baseline",
         sac.to_str().expect("utf8"),
         "--out",
@@ -263,5 +265,117 @@ fn confirm_resumes_an_interrupted_run_and_refuses_a_mixture_as_the_baseline() {
         r.stderr.contains("the baseline must be continuous"),
         "{}",
         r.stderr
+    );
+}
+
+#[test]
+fn confirm_repairs_a_failing_mixture_in_rounds_judged_on_held_out_starts() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (m, sac) = (tmp.path().join("mupo"), tmp.path().join("sac"));
+    train(&m, "mupo", 300);
+    train(&sac, "sac", 200);
+    let out = tmp.path().join("confirm");
+    let args = |share: &'static str| {
+        vec![
+            "confirm".to_string(),
+            SPEC.into(),
+            "--mupo".into(),
+            m.display().to_string(),
+            "--baseline".into(),
+            sac.display().to_string(),
+            "--starts".into(),
+            "101".into(),
+            "--repair-rounds".into(),
+            "2".into(),
+            "--repair-iterations".into(),
+            "300".into(),
+            "--repair-share".into(),
+            share.into(),
+            "--no-prove".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let run = |a: &[String]| topocert(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let r = run(&args("0.5"));
+    assert!(r.code == 0 || r.code == 1, "{}", r.stderr);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    // a 300-iteration mixture fails somewhere: the examination before repair
+    // says where, and the rounds train near it
+    let before = &rep["mupo_before_repair"];
+    assert_eq!(before["run"], m.display().to_string(), "{}", r.stderr);
+    let repair = &rep["repair"];
+    assert_eq!(repair["options"]["rounds"], 2);
+    assert_eq!(repair["options"]["iterations"], 300);
+    assert_eq!(repair["options"]["share"], 0.5);
+    // pillar-point's X_init is 4 m long: the default radius is 1% of it
+    let radius = repair["options"]["radius"].as_f64().expect("radius");
+    assert!((radius - 0.04).abs() < 1e-12, "{radius}");
+    let rounds = repair["rounds"].as_array().expect("rounds");
+    let stop = repair["stop"].as_str().expect("stop");
+    assert!(!rounds.is_empty() && rounds.len() <= 2);
+    assert_eq!(
+        stop == "round-cap",
+        rounds.len() == 2 && rounds[1]["clean"] == false
+    );
+    let mut focus = Vec::new();
+    for (k, round) in rounds.iter().enumerate() {
+        let rd = out.join(format!("repair/round-{}", k + 1));
+        assert_eq!(round["training"]["run"], rd.display().to_string());
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(rd.join("checkpoint/run.json")).expect("round run"),
+        )
+        .expect("json");
+        // the run records its mixture and what it continued from
+        focus.extend(round["added"].as_array().expect("added").iter().cloned());
+        assert_eq!(
+            v["config"]["starts"]["focus"].as_array().expect("f"),
+            &focus
+        );
+        assert_eq!(v["config"]["starts"]["share"], 0.5);
+        assert_eq!(v["config"]["starts"]["radius"], round["radius"]);
+        assert_eq!(v["config"]["warm_start"]["state_restored"], true);
+        assert_eq!(v["progress"]["iteration"], 300);
+        assert_eq!(round["focus"].as_u64(), Some(focus.len() as u64));
+        let off = round["held_out"]["offset"].as_f64().expect("offset");
+        assert!((off - topocert::confirm::repair::offset(k + 1)).abs() < 1e-15);
+        assert_eq!(round["held_out"]["starts"], 100);
+    }
+    // the report confirms the last round's policy and shows the rounds
+    let last = rounds.last().expect("a round");
+    assert_eq!(rep["mupo"]["run"], last["training"]["run"]);
+    let md = std::fs::read_to_string(out.join("report.md")).expect("md");
+    assert!(
+        md.contains("## Repair") && md.contains("Before repair:"),
+        "{md}"
+    );
+    // a second confirm trains nothing again and judges the same
+    let again = run(&args("0.5"));
+    assert_eq!(again.code, r.code, "{}", again.stderr);
+    assert!(
+        again
+            .stderr
+            .contains("repair round 1: using the finished run"),
+        "{}",
+        again.stderr
+    );
+    let rep2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(
+        rep2["repair"]["rounds"][0]["held_out"],
+        rounds[0]["held_out"]
+    );
+    // other starts in the same folder are refused, not mixed in
+    let other = run(&args("0.3"));
+    assert_eq!(other.code, 2, "{}", other.stderr);
+    assert!(
+        other
+            .stderr
+            .contains("holds a repair round of another policy or other starts"),
+        "{}",
+        other.stderr
     );
 }

@@ -308,6 +308,7 @@ fn evaluation_starts_come_from_the_flag_then_the_spec_then_the_default() {
             "quick",
             "--iterations",
             "500",
+            "--no-repair",
             "--out",
             out.to_str().expect("utf8"),
         ];
@@ -564,6 +565,7 @@ fn act_falsify_and_confirm_take_a_latched_gate() {
         sac,
         "--gate",
         "hysteresis:0.1",
+        "--no-repair",
         "--out",
         out.to_str().expect("utf8"),
     ]);

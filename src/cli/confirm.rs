@@ -124,6 +124,56 @@ pub struct ConfirmArgs {
     /// Seconds `prove` may split for; what is left is undecided [default: 60].
     #[arg(long, value_name = "S", default_value_t = 60.0, value_parser = parse_seconds)]
     pub prove_time_limit: f64,
+    /// Judge the mixture as trained: no repair rounds when it fails.
+    #[arg(long)]
+    pub no_repair: bool,
+    /// The most repair rounds: each trains on from the mixture with a share
+    /// of its episodes near the failing starts and mode switches, and is
+    /// judged on starts no round trained near (1 to 100).
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = super::count_in::<1, 100>)]
+    pub repair_rounds: usize,
+    /// Iterations of each repair round [default: 5,000 for a paper-preset
+    /// run, 1,000 for a quick one].
+    #[arg(long, value_name = "N", value_parser = parse_iterations)]
+    pub repair_iterations: Option<u64>,
+    /// Share of a repair round's episodes that start near the failing
+    /// starts and mode switches; the rest start over X_init as in training.
+    #[arg(long, value_name = "SHARE", default_value_t = 0.5, value_parser = parse_unit)]
+    pub repair_share: f64,
+    /// Radius of those neighbourhoods (arc length along X_init, in the
+    /// spec's units) [default: 1% of the swept length of X_init].
+    #[arg(long, value_name = "R", value_parser = parse_radius)]
+    pub repair_radius: Option<f64>,
+}
+
+fn parse_iterations(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<u64>() {
+        Ok(v) if (1..=10_000_000).contains(&v) => Ok(v),
+        _ => Err(format!("expected 1 to 10,000,000 iterations, got {s:?}")),
+    }
+}
+
+fn parse_unit(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("expected a share in [0, 1], got {s:?}")),
+    }
+}
+
+fn parse_radius(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a positive radius, got {s:?}")),
+    }
+}
+
+/// Iterations of a repair round of a run of `preset` (its run.json's word).
+fn repair_iterations(preset: &str) -> u64 {
+    if preset == Preset::Quick.name() {
+        1_000
+    } else {
+        5_000
+    }
 }
 
 fn parse_share(s: &str) -> Result<f64, String> {
@@ -660,7 +710,8 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         &mut trained,
     )?;
     let load = |d: &Path| load_best(d, &p).map_err(bad);
-    let (mupo, base) = (load(&mupo_dir)?, load(&base_dir)?);
+    let (mut mupo, base) = (load(&mupo_dir)?, load(&base_dir)?);
+    let mut mupo_dir = mupo_dir;
     let k = a.stop_after_ok_evals;
     let (mupo_training, base_training) = (
         training_of(&mupo_dir, &mupo, k),
@@ -688,15 +739,85 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     let ex = |l: &Loaded, d: &Path| {
         examine_loaded(&p, &analysis, &pieces, l, d, a.starts, tol, a.gate).map_err(bad)
     };
-    let (mres, bres) = (ex(&mupo, &mupo_dir)?, ex(&base, &base_dir)?);
-    let sweep_s = t_sweep.elapsed().as_secs_f64();
+    let (mut mres, bres) = (ex(&mupo, &mupo_dir)?, ex(&base, &base_dir)?);
+    let mut sweep_s = t_sweep.elapsed().as_secs_f64();
+    let must_fail = r.verdict == Verdict::ContinuousInfeasible;
     let mut finding = Finding::of(
-        r.verdict == Verdict::ContinuousInfeasible,
+        must_fail,
         r.verdict.as_str(),
         &mres,
         &bres,
         Some(&mupo_training),
     );
+    // the mixture fails: train on near where it fails (the baseline's
+    // failure is the point and gets no repair)
+    let mut before_repair = None;
+    let repair = if must_fail && !mres.all_ok() && !a.no_repair {
+        let t_repair = Instant::now();
+        let radius = a
+            .repair_radius
+            .unwrap_or_else(|| 0.01 * pieces.iter().map(Piece::length).sum::<f64>());
+        let opts = topocert::confirm::repair::Options {
+            rounds: a.repair_rounds,
+            iterations: a
+                .repair_iterations
+                .unwrap_or_else(|| repair_iterations(&mupo.run.config.preset)),
+            share: a.repair_share,
+            radius,
+            starts: a.starts,
+            tol,
+        };
+        let mut rounds = super::repair::Rounds {
+            problem: &p,
+            dir: dir.join("repair"),
+            from: best_dir(&mupo_dir),
+            current: load(&mupo_dir)?,
+            seed: mupo.run.config.seed,
+            threads: a.threads,
+            iterations: opts.iterations,
+            gate: a.gate,
+        };
+        let rep = topocert::confirm::repair::repair(
+            &p,
+            &mupo.sim,
+            &pieces,
+            &mres,
+            &opts,
+            &mut rounds,
+            &mut |round| {
+                let h = &round.held_out;
+                eprintln!(
+                    "repair round {}: held-out sweep (grid offset {:.3}): {}/{} safe and at the goal, {} failing start(s), {} of {} mode switch(es) failing{}",
+                    round.round,
+                    h.offset,
+                    h.ok,
+                    h.starts,
+                    h.failures,
+                    h.switches_failing,
+                    h.switches,
+                    if round.clean { ": clean" } else { "" }
+                )
+            },
+        )
+        .map_err(bad)?;
+        if let Some(last) = rep.last() {
+            // the repaired policy is judged like the original, on the
+            // confirmation's own grid, and by the proof below
+            mupo_dir = PathBuf::from(&last.training.run);
+            mupo = rounds.current;
+            before_repair = Some(std::mem::replace(&mut mres, ex(&mupo, &mupo_dir)?));
+            finding = Finding::of(must_fail, r.verdict.as_str(), &mres, &bres, None);
+            // a clean sweep of the grid the first round trained on does not
+            // overrule failures on the last round's held-out starts
+            if finding.confirmed() && !last.clean {
+                finding = Finding::of(must_fail, r.verdict.as_str(), &last.result, &bres, None);
+            }
+        }
+        sweep_s += t_repair.elapsed().as_secs_f64();
+        Some(rep)
+    } else {
+        None
+    };
     let t_prove = Instant::now();
     // a proof can only change a confirmation: where the sweep already
     // failed, there is nothing for it to decide (and an untrained mixture
@@ -745,7 +866,21 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     if let Finding::SwitchFails { gate } = &finding {
         pics.extend(gate_pictures(&p, gate, &dir).map_err(bad)?);
     }
-    training_curves(&[("mupo", &mupo_dir), (base_name, &base_dir)], &dir).map_err(bad)?;
+    let mut curves: Vec<(String, PathBuf)> = vec![
+        ("mupo".into(), a.mupo.clone().unwrap_or(dir.join("mupo"))),
+        (base_name.into(), base_dir.clone()),
+    ];
+    for round in repair.iter().flat_map(|r| &r.rounds) {
+        curves.push((
+            format!("mupo repair {}", round.round),
+            PathBuf::from(&round.training.run),
+        ));
+    }
+    let curves: Vec<(&str, &Path)> = curves
+        .iter()
+        .map(|(n, d)| (n.as_str(), d.as_path()))
+        .collect();
+    training_curves(&curves, &dir).map_err(bad)?;
     // the command as a user types it, whatever path the binary ran from
     let command: Vec<String> = std::iter::once("topocert".to_string())
         .chain(std::env::args().skip(1))
@@ -763,6 +898,8 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         required_modes: r.required_modes,
         critical_states: &r.critical_states,
         mupo: &mres,
+        mupo_before_repair: before_repair.as_ref(),
+        repair: repair.as_ref(),
         baseline: &bres,
         confirmed: finding.confirmed(),
         proved,

@@ -7,6 +7,7 @@ mod confirm;
 mod gate;
 mod prove;
 mod render;
+mod repair;
 mod train;
 mod verify;
 

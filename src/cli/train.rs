@@ -370,7 +370,7 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
 }
 
 /// Progress on the bar, or one line per evaluation without one.
-fn show(bar: &ProgressBar, p: Progress) {
+pub fn show(bar: &ProgressBar, p: Progress) {
     match p {
         Progress::Log {
             iteration,

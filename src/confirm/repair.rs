@@ -75,7 +75,8 @@ pub struct HeldOut {
     pub ok: usize,
     pub unsafe_starts: usize,
     pub missed_goal: usize,
-    /// Failing starts found by the sweep and the bisections.
+    /// Failing starts: the swept ones, and those found by bisection
+    /// between them.
     pub failures: usize,
     pub switches: usize,
     pub switches_failing: usize,
@@ -175,7 +176,14 @@ fn held_out(r: &PolicyResult, offset: f64) -> HeldOut {
         ok: sum(&|p| p.ok),
         unsafe_starts: sum(&|p| p.unsafe_starts),
         missed_goal: sum(&|p| p.missed_goal),
-        failures: r.failures(),
+        failures: sum(&|p| {
+            p.starts - p.ok
+                + p.falsified
+                    .failures
+                    .iter()
+                    .filter(|f| f.found_by != crate::falsify::FoundBy::Sweep)
+                    .count()
+        }),
         switches: sum(&|p| p.switches.len()),
         switches_failing: sum(&|p| p.switches.iter().filter(|w| !w.both_safe).count()),
     }

@@ -194,7 +194,11 @@ pub struct ConfirmReport<'a> {
     pub reasons: &'a [Reason],
     pub required_modes: Option<u32>,
     pub critical_states: &'a [Pt],
+    /// The mixture confirmed: the repaired one when repair ran.
     pub mupo: &'a PolicyResult,
+    /// The mixture as trained, when repair ran.
+    pub mupo_before_repair: Option<&'a PolicyResult>,
+    pub repair: Option<&'a super::repair::Repair>,
     pub baseline: &'a PolicyResult,
     pub confirmed: bool,
     /// `confirmed` rests on `prove`, not only on the sweep.
@@ -223,7 +227,7 @@ impl ConfirmReport<'_> {
     pub fn markdown(&self, name: &str) -> String {
         format!(
             "# confirm: {name}\n\nCommand: `{}`  \nSeed {}, {} thread(s), topocert {}; wall time {:.1} s (sweeps and bisections {:.1} s).\n\n\
-             ## Verifier\n\n`{}`{}: {}\n\n## Policies\n\n```\n{}{}```\n\n\
+             ## Verifier\n\n`{}`{}: {}\n\n## Policies\n\n```\n{}{}```\n\n{}\
              ## Result\n\n**{}**: {}\n\nProof of the mixture: {}.\n\n{}![sweep](sweep.png)\n\n![training](training.svg)\n",
             self.command,
             self.seed,
@@ -238,6 +242,7 @@ impl ConfirmReport<'_> {
             reasons_text(self.reasons),
             summary_lines("MUPO", self.mupo),
             summary_lines("baseline", self.baseline),
+            self.repair_text(),
             match (self.confirmed, self.proved) {
                 (true, true) => "confirmed (proved)",
                 (true, false) => "confirmed (sampled)",
@@ -251,6 +256,77 @@ impl ConfirmReport<'_> {
                 ""
             },
         )
+    }
+}
+
+impl ConfirmReport<'_> {
+    /// The report's repair section: how the rounds ran and what each
+    /// found on its held-out starts (empty without repair).
+    fn repair_text(&self) -> String {
+        let Some(rep) = self.repair else {
+            return String::new();
+        };
+        let o = &rep.options;
+        let stop = match rep.stop {
+            super::repair::Stop::NothingToRepair => "nothing to repair",
+            super::repair::Stop::Clean => "clean on its held-out starts",
+            super::repair::Stop::RoundCap => "the round cap, not clean",
+        };
+        let mut t = format!(
+            "## Repair\n\n{} round(s) (cap {}), stopped at: {stop}. Each round trains {} iterations on from the previous policy, \
+             {:.0}% of its episodes starting within {} (arc length along X_init) of the starts listed, the rest over X_init as in training; \
+             it is judged on the sweep grid of {} starts moved by frac(k phi) of a step, starts no round trained near.\n\n",
+            rep.rounds.len(),
+            o.rounds,
+            o.iterations,
+            100.0 * o.share,
+            o.radius,
+            o.starts
+        );
+        if let Some(b) = self.mupo_before_repair {
+            t.push_str(&format!(
+                "Before repair:\n\n```\n{}```\n\n",
+                summary_lines("MUPO", b)
+            ));
+        }
+        t.push_str("| round | starts added | trained near | iterations | state | held-out offset | safe and at the goal | failing starts | switches failing | clean |\n|---|---|---:|---:|---|---:|---:|---:|---:|---|\n");
+        for r in &rep.rounds {
+            let added: Vec<String> = r
+                .added
+                .iter()
+                .take(6)
+                .map(|q| format!("({:.4}, {:.4})", q[0], q[1]))
+                .collect();
+            let more = r.added.len().saturating_sub(6);
+            let state = match &r.training.warm_start {
+                Some(w) if w.state_restored => "optimizer and replay restored".to_string(),
+                Some(w) => format!("fresh optimizer, {} warm-up transitions", w.warmup),
+                None => "-".into(),
+            };
+            let h = &r.held_out;
+            t.push_str(&format!(
+                "| {} | {}{} | {} | {}{} | {state} | {:.3} | {}/{} | {} | {}/{} | {} |\n",
+                r.round,
+                added.join(", "),
+                if more > 0 {
+                    format!(" and {more} more")
+                } else {
+                    String::new()
+                },
+                r.focus,
+                r.training.iterations,
+                if r.training.reused { " (reused)" } else { "" },
+                h.offset,
+                h.ok,
+                h.starts,
+                h.failures,
+                h.switches_failing,
+                h.switches,
+                if r.clean { "yes" } else { "no" }
+            ));
+        }
+        t.push('\n');
+        t
     }
 }
 
