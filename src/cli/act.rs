@@ -90,28 +90,25 @@ pub fn run(a: Args) -> ActExit {
     if problem.init.dist_point(a.start) > problem.tolerance() {
         eprintln!("note: start {:?} is not in X_init", a.start);
     }
-    let json = serde_json::json!({
-        "checkpoint": a.checkpoint.display().to_string(),
-        "algo": loaded.run.config.algo.name(),
-        "iteration": loaded.run.progress.iteration,
-        "spec": a.spec.display().to_string(),
-        "start": r.start,
-        "reached_goal": r.reached_goal,
-        "safe": r.safe,
-        "worst_h": r.worst_h,
-        "return": r.ret,
-        "steps": r.steps,
-        "terminal": r.terminal,
-        "first_mode": r.first_mode,
-        "gate": a.gate,
-        "mode_changes": changes,
-        "envelope_exceeded": r.envelope_exceeded,
-        "trajectory": r.trace,
-    });
-    let text = format!(
-        "{}\n",
-        serde_json::to_string_pretty(&json).unwrap_or_default()
-    );
+    let text = topocert::rl::train::ActDocument {
+        checkpoint: a.checkpoint.display().to_string(),
+        algo: loaded.run.config.algo.name(),
+        iteration: loaded.run.progress.iteration,
+        spec: a.spec.display().to_string(),
+        start: r.start,
+        reached_goal: r.reached_goal,
+        safe: r.safe,
+        worst_h: r.worst_h,
+        ret: r.ret,
+        steps: r.steps,
+        terminal: r.terminal,
+        first_mode: r.first_mode,
+        gate: a.gate,
+        mode_changes: changes,
+        envelope_exceeded: r.envelope_exceeded,
+        trajectory: r.trace.as_deref(),
+    }
+    .json();
     match a.json.as_deref() {
         Some("-") => out(&text),
         other => {

@@ -350,22 +350,19 @@ fn train_loop(t: &mut Trainer, dir: &Path, quiet: bool) -> Result<(), TrainError
     );
     let summary = topocert::rl::run::run(t, dir, &mut |p| show(&bar, p))?;
     bar.finish_and_clear();
-    let json = serde_json::json!({
-        "run": dir.display().to_string(),
-        "algo": t.config.algo.name(),
-        "iterations": summary.iterations,
-        "env_steps": summary.env_steps,
-        "wall_s": summary.wall_s,
-        "median_ms_per_update": summary.median_ms_per_update,
-        "eval": summary.eval,
-        "converged": summary.converged,
-        "best": summary.best,
-        "gate": t.config.gate,
-    });
-    out(&format!(
-        "{}\n",
-        serde_json::to_string_pretty(&json).unwrap_or_default()
-    ));
+    let doc = topocert::rl::run::TrainDocument {
+        run: dir.display().to_string(),
+        algo: t.config.algo.name(),
+        iterations: summary.iterations,
+        env_steps: summary.env_steps,
+        wall_s: summary.wall_s,
+        median_ms_per_update: summary.median_ms_per_update,
+        eval: summary.eval.as_ref(),
+        converged: summary.converged,
+        best: summary.best.as_ref(),
+        gate: t.config.gate.as_ref(),
+    };
+    out(&doc.json());
     Ok(())
 }
 

@@ -218,8 +218,7 @@ pub struct ConfirmReport<'a> {
 
 impl ConfirmReport<'_> {
     pub fn json(&self) -> String {
-        let v = serde_json::to_value(self).unwrap_or_default();
-        format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
+        crate::files::sorted_json(self)
     }
 
     /// `report.md`: the command, the verdict, both summaries, the finding

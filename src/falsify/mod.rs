@@ -514,17 +514,28 @@ pub fn mode_switches(
 /// The JSON document of `topocert falsify --json` and of the Python
 /// `topocert.falsify`: the spec, the verifier's verdict and critical states,
 /// what the policy did (`policy`), and the wall time.
+#[derive(Debug, Clone, Serialize)]
+pub struct Document<'a, P: Serialize> {
+    pub spec: String,
+    pub verdict: &'a str,
+    pub critical_states: &'a [Pt],
+    pub policy: &'a P,
+    pub wall_s: f64,
+}
+
+/// [`Document`] as a JSON value (keys sorted).
 pub fn document(
     spec: &std::path::Path,
     report: &Report,
     policy: &impl Serialize,
     wall_s: f64,
 ) -> serde_json::Value {
-    serde_json::json!({
-        "spec": spec.display().to_string(),
-        "verdict": report.verdict.as_str(),
-        "critical_states": report.critical_states,
-        "policy": policy,
-        "wall_s": wall_s,
+    serde_json::to_value(Document {
+        spec: spec.display().to_string(),
+        verdict: report.verdict.as_str(),
+        critical_states: &report.critical_states,
+        policy,
+        wall_s,
     })
+    .unwrap_or_default()
 }

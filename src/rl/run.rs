@@ -46,6 +46,29 @@ pub struct RunSummary {
     pub best: Option<EvalSummary>,
 }
 
+/// The JSON document `topocert train` prints when a run ends (keys
+/// sorted, as every document of the CLI).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TrainDocument<'a> {
+    pub run: String,
+    pub algo: &'a str,
+    pub iterations: u64,
+    pub env_steps: u64,
+    pub wall_s: f64,
+    pub median_ms_per_update: f64,
+    pub eval: Option<&'a EvalSummary>,
+    pub converged: bool,
+    pub best: Option<&'a EvalSummary>,
+    pub gate: Option<&'a super::train::GateRecord>,
+}
+
+impl TrainDocument<'_> {
+    /// Pretty JSON with a final newline.
+    pub fn json(&self) -> String {
+        crate::files::sorted_json(self)
+    }
+}
+
 /// Safe and at the goal from every fixed evaluation start.
 pub fn eval_ok(e: &EvalSummary) -> bool {
     e.goal_rate >= 1.0 && e.safe_rate >= 1.0

@@ -288,6 +288,36 @@ fn verify_checksum(path: &Path, want: Option<&str>) -> Result<(), TrainError> {
     Ok(())
 }
 
+/// The JSON document of `topocert act --json`: one rollout of a trained
+/// policy from one start (keys sorted).
+#[derive(Debug, Clone, Serialize)]
+pub struct ActDocument<'a> {
+    pub checkpoint: String,
+    pub algo: &'a str,
+    pub iteration: u64,
+    pub spec: String,
+    pub start: Pt,
+    pub reached_goal: bool,
+    pub safe: bool,
+    pub worst_h: f64,
+    #[serde(rename = "return")]
+    pub ret: f64,
+    pub steps: u32,
+    pub terminal: bool,
+    pub first_mode: usize,
+    pub gate: GateRule,
+    pub mode_changes: usize,
+    pub envelope_exceeded: f64,
+    pub trajectory: Option<&'a [TraceStep]>,
+}
+
+impl ActDocument<'_> {
+    /// Pretty JSON with a final newline.
+    pub fn json(&self) -> String {
+        crate::files::sorted_json(self)
+    }
+}
+
 /// One closed-loop rollout of the deterministic policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Rollout {
