@@ -232,6 +232,30 @@ fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
     // the focus only grows
     let sizes: Vec<usize> = s.mixes.iter().map(|m| m.focus.len()).collect();
     assert!(sizes.windows(2).all(|w| w[0] <= w[1]), "{sizes:?}");
+    // more rounds than the offsets keep apart are refused
+    let too_many = Options {
+        rounds: repair::MAX_ROUNDS + 1,
+        ..options()
+    };
+    let e = repair::repair(
+        &p,
+        &sim,
+        std::slice::from_ref(&piece),
+        &first,
+        &too_many,
+        &mut s,
+        &mut |_| {},
+    )
+    .expect_err("refused");
+    assert!(e.contains("1 to 10 rounds"), "{e}");
+    // the first ten offsets are 0.055 of a step apart and from 0 and 1
+    let all: Vec<f64> = (1..=repair::MAX_ROUNDS).map(repair::offset).collect();
+    for (i, a) in all.iter().enumerate() {
+        assert!(a.min(1.0 - a) >= 0.055, "{a}");
+        for b in &all[i + 1..] {
+            assert!((a - b).abs() >= 0.055, "{a} {b}");
+        }
+    }
 }
 
 #[test]

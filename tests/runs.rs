@@ -337,6 +337,8 @@ fn confirm_repairs_a_failing_mixture_in_rounds_judged_on_held_out_starts() {
         assert_eq!(v["config"]["starts"]["share"], 0.5);
         assert_eq!(v["config"]["starts"]["radius"], round["radius"]);
         assert_eq!(v["config"]["warm_start"]["state_restored"], true);
+        // a version that cannot honour the mixture refuses the run
+        assert_eq!(v["format_version"], 2);
         assert_eq!(v["progress"]["iteration"], 300);
         assert_eq!(round["focus"].as_u64(), Some(focus.len() as u64));
         let off = round["held_out"]["offset"].as_f64().expect("offset");
@@ -368,13 +370,23 @@ fn confirm_repairs_a_failing_mixture_in_rounds_judged_on_held_out_starts() {
         rep2["repair"]["rounds"][0]["held_out"],
         rounds[0]["held_out"]
     );
-    // other starts in the same folder are refused, not mixed in
+    // other starts, or another round length, in the same folder are
+    // refused, not mixed in
+    let mut longer = args("0.5");
+    let at = longer
+        .iter()
+        .position(|a| a == "--repair-iterations")
+        .expect("flag");
+    longer[at + 1] = "400".into();
+    let r = run(&longer);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("another length"), "{}", r.stderr);
     let other = run(&args("0.3"));
     assert_eq!(other.code, 2, "{}", other.stderr);
     assert!(
         other
             .stderr
-            .contains("holds a repair round of another policy or other starts"),
+            .contains("holds a repair round of another policy, other starts, another length"),
         "{}",
         other.stderr
     );

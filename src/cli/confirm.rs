@@ -64,7 +64,7 @@ pub struct FalsifyArgs {
 #[command(
     about = "Confirm the verifier's prediction: the bifurcated policy succeeds where a continuous one must fail",
     after_help = "Examples:\n  topocert confirm specs/bypass.toml --preset quick\n  topocert confirm specs/ring.toml --preset quick --out proofs/experiments/ring\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0 --gate hysteresis:0.1\n  topocert confirm specs/bypass.toml --mupo runs/bypass-mupo-s0 --baseline runs/bypass-sac-s0 --repair-rounds 5\n\nVerifies the spec; trains (or loads) MUPO and a continuous baseline (SAC by default), each
-until its evaluation converges or the budget runs out, and keeps its best policy; sweeps\nX_init densely with both in closed loop; bisects to the failing start of the continuous\npolicy and to MUPO's mode switch. When MUPO fails, repair rounds (DIR/repair/round-K, up to\n--repair-rounds) train it on with half of its episodes near where it failed, each judged on a\nsweep grid no round trained near (--no-repair to judge it as trained). Writes DIR/report.json, DIR/report.md, DIR/sweep.svg|png\nand DIR/training.svg. Exit codes: 0 confirmed (MUPO safe and at the goal from every swept\nstart, a failing start of the continuous policy found, as certified), 1 not confirmed,\n2 bad input."
+until its evaluation converges or the budget runs out, and keeps its best policy; sweeps\nX_init densely with both in closed loop; bisects to the failing start of the continuous\npolicy and to MUPO's mode switch. When MUPO fails, repair rounds (DIR/repair/round-K, up to\n--repair-rounds) train it on with half of its episodes near where it failed, each judged on a\nsweep grid none of whose starts an earlier sweep rolled out (--no-repair to judge it as trained). Writes DIR/report.json, DIR/report.md, DIR/sweep.svg|png\nand DIR/training.svg. Exit codes: 0 confirmed (MUPO safe and at the goal from every swept\nstart, a failing start of the continuous policy found, as certified), 1 not confirmed,\n2 bad input."
 )]
 pub struct ConfirmArgs {
     pub spec: PathBuf,
@@ -129,8 +129,9 @@ pub struct ConfirmArgs {
     pub no_repair: bool,
     /// The most repair rounds: each trains on from the mixture with a share
     /// of its episodes near the failing starts and mode switches, and is
-    /// judged on starts no round trained near (1 to 100).
-    #[arg(long, value_name = "N", default_value_t = 3, value_parser = super::count_in::<1, 100>)]
+    /// judged on a sweep grid none of whose starts an earlier sweep rolled
+    /// out (1 to 10).
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = super::count_in::<1, 10>)]
     pub repair_rounds: usize,
     /// Iterations of each repair round [default: 5,000 for a paper-preset
     /// run, 1,000 for a quick one].
@@ -138,7 +139,7 @@ pub struct ConfirmArgs {
     pub repair_iterations: Option<u64>,
     /// Share of a repair round's episodes that start near the failing
     /// starts and mode switches; the rest start over X_init as in training.
-    #[arg(long, value_name = "SHARE", default_value_t = 0.5, value_parser = parse_unit)]
+    #[arg(long, value_name = "SHARE", default_value_t = 0.5, value_parser = parse_share_of_episodes)]
     pub repair_share: f64,
     /// Radius of those neighbourhoods (arc length along X_init, in the
     /// spec's units) [default: 1% of the swept length of X_init].
@@ -153,10 +154,12 @@ fn parse_iterations(s: &str) -> Result<u64, String> {
     }
 }
 
-fn parse_unit(s: &str) -> Result<f64, String> {
+fn parse_share_of_episodes(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
-        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
-        _ => Err(format!("expected a share in [0, 1], got {s:?}")),
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        _ => Err(format!(
+            "expected a share of the episodes in (0, 1] (--no-repair for none), got {s:?}"
+        )),
     }
 }
 
@@ -711,6 +714,8 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     )?;
     let load = |d: &Path| load_best(d, &p).map_err(bad);
     let (mut mupo, base) = (load(&mupo_dir)?, load(&base_dir)?);
+    // the run as trained (its curve is drawn even when repair replaces it)
+    let trained_mupo = mupo_dir.clone();
     let mut mupo_dir = mupo_dir;
     let k = a.stop_after_ok_evals;
     let (mupo_training, base_training) = (
@@ -740,7 +745,8 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         examine_loaded(&p, &analysis, &pieces, l, d, a.starts, tol, a.gate).map_err(bad)
     };
     let (mut mres, bres) = (ex(&mupo, &mupo_dir)?, ex(&base, &base_dir)?);
-    let mut sweep_s = t_sweep.elapsed().as_secs_f64();
+    let sweep_s = t_sweep.elapsed().as_secs_f64();
+    let mut repair_s = 0.0;
     let must_fail = r.verdict == Verdict::ContinuousInfeasible;
     let mut finding = Finding::of(
         must_fail,
@@ -813,7 +819,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
                 finding = Finding::of(must_fail, r.verdict.as_str(), &last.result, &bres, None);
             }
         }
-        sweep_s += t_repair.elapsed().as_secs_f64();
+        repair_s = t_repair.elapsed().as_secs_f64();
         Some(rep)
     } else {
         None
@@ -867,7 +873,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         pics.extend(gate_pictures(&p, gate, &dir).map_err(bad)?);
     }
     let mut curves: Vec<(String, PathBuf)> = vec![
-        ("mupo".into(), a.mupo.clone().unwrap_or(dir.join("mupo"))),
+        ("mupo".into(), trained_mupo.clone()),
         (base_name.into(), base_dir.clone()),
     ];
     for round in repair.iter().flat_map(|r| &r.rounds) {
@@ -910,6 +916,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
         trained_here: trained,
         pictures: pics,
         sweep_s,
+        repair_s,
         wall_s: t0.elapsed().as_secs_f64(),
     };
     let (js, md) = (report.json(), report.markdown(&p.name));

@@ -57,10 +57,12 @@ impl Rounds<'_> {
                     .config
                     .warm_start
                     .as_ref()
-                    .is_some_and(|w| w.policy_sha256 == sha);
+                    .is_some_and(|w| w.policy_sha256 == sha)
+                && run.config.hyper.iterations == self.iterations
+                && run.config.seed == self.seed.wrapping_add(k as u64);
             if !same {
                 return Err(format!(
-                    "{} holds a repair round of another policy or other starts; remove {} to repair again",
+                    "{} holds a repair round of another policy, other starts, another length or another seed; remove {} to repair again",
                     rd.display(),
                     self.dir.display()
                 ));

@@ -4,11 +4,16 @@
 //! trained near, and repeat until it is clean or the rounds run out.
 //!
 //! The judging grid of round k is the sweep grid moved by frac(k phi) of a
-//! grid step (phi the golden ratio): never the confirmation's own grid,
-//! which supplied round 1's starts, and never an earlier round's, which
-//! supplied the later ones. Each round's failures (swept, bisected, and
-//! both sides of every mode switch) are added to the starts the next round
-//! trains near; the earlier ones stay, so a round does not undo the last.
+//! grid step (phi the golden ratio): none of its starts is one of the
+//! confirmation's own grid, which supplied round 1's starts, nor of an
+//! earlier round's grid, which supplied the later ones, so a round is never
+//! judged on the very starts it was sent to. (Its starts do lie inside the
+//! neighbourhoods it trained in, where the judgement matters.) Each round's
+//! failures (swept, bisected, and both sides of every mode switch) are
+//! added to the starts the next round trains near; the earlier ones stay,
+//! so a round does not undo the last. At most [`MAX_ROUNDS`] rounds: the
+//! offsets of the first ten are at least 0.055 of a step from each other
+//! and from the confirmation's grid; later ones come closer.
 //!
 //! The training itself is behind [`Retrain`], so that the loop is tested
 //! with scripted controllers and run by `confirm` with real training.
@@ -21,6 +26,9 @@ use crate::rl::train::{TrainError, WarmStart};
 use crate::sim::Sim;
 use crate::spec::Problem;
 use serde::Serialize;
+
+/// The most rounds a repair may have ([`offset`]'s spacing).
+pub const MAX_ROUNDS: usize = 10;
 
 /// How a repair runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -75,8 +83,9 @@ pub struct HeldOut {
     pub ok: usize,
     pub unsafe_starts: usize,
     pub missed_goal: usize,
-    /// Failing starts: the swept ones, and those found by bisection
-    /// between them.
+    /// Failing starts: every failing swept start, and every failing start
+    /// found by bisection between swept ones (not only the worst few that
+    /// the examination keeps in full).
     pub failures: usize,
     pub switches: usize,
     pub switches_failing: usize,
@@ -210,10 +219,17 @@ pub fn repair(
     if first.all_ok() || added.is_empty() {
         return Ok(rep);
     }
+    if !(1..=MAX_ROUNDS).contains(&opts.rounds) {
+        return Err(format!(
+            "a repair has 1 to {MAX_ROUNDS} rounds, not {}",
+            opts.rounds
+        ));
+    }
     let mut focus: Vec<Pt> = Vec::new();
     for k in 1..=opts.rounds {
+        // what the cap leaves is what the round trains near and reports
+        added.truncate(MAX_FOCUS - focus.len());
         focus.extend(added.iter().copied());
-        focus.truncate(MAX_FOCUS);
         let mix = StartMix {
             share: opts.share,
             radius: opts.radius,

@@ -212,7 +212,10 @@ pub struct ConfirmReport<'a> {
     /// (algorithm, run directory) of the runs this command trained.
     pub trained_here: Vec<(String, String)>,
     pub pictures: Vec<String>,
+    /// The first sweeps and bisections of both policies.
     pub sweep_s: f64,
+    /// The repair rounds: training, judging and the repaired policy's sweep.
+    pub repair_s: f64,
     pub wall_s: f64,
 }
 
@@ -225,7 +228,7 @@ impl ConfirmReport<'_> {
     /// and the pictures.
     pub fn markdown(&self, name: &str) -> String {
         format!(
-            "# confirm: {name}\n\nCommand: `{}`  \nSeed {}, {} thread(s), topocert {}; wall time {:.1} s (sweeps and bisections {:.1} s).\n\n\
+            "# confirm: {name}\n\nCommand: `{}`  \nSeed {}, {} thread(s), topocert {}; wall time {:.1} s (sweeps and bisections {:.1} s{}).\n\n\
              ## Verifier\n\n`{}`{}: {}\n\n## Policies\n\n```\n{}{}```\n\n{}\
              ## Result\n\n**{}**: {}\n\nProof of the mixture: {}.\n\n{}![sweep](sweep.png)\n\n![training](training.svg)\n",
             self.command,
@@ -234,6 +237,11 @@ impl ConfirmReport<'_> {
             self.tool_version,
             self.wall_s,
             self.sweep_s,
+            if self.repair.is_some() {
+                format!(", repair {:.1} s", self.repair_s)
+            } else {
+                String::new()
+            },
             self.verdict,
             self.required_modes
                 .map(|m| format!(" (required_modes {m})"))
@@ -274,7 +282,7 @@ impl ConfirmReport<'_> {
         let mut t = format!(
             "## Repair\n\n{} round(s) (cap {}), stopped at: {stop}. Each round trains {} iterations on from the previous policy, \
              {:.0}% of its episodes starting within {} (arc length along X_init) of the starts listed, the rest over X_init as in training; \
-             it is judged on the sweep grid of {} starts moved by frac(k phi) of a step, starts no round trained near.\n\n",
+             it is judged on the sweep grid of {} starts moved by frac(k phi) of a step, none of whose starts an earlier sweep rolled out.\n\n",
             rep.rounds.len(),
             o.rounds,
             o.iterations,

@@ -11,7 +11,8 @@ use num_traits::{Signed, Zero};
 /// products of dyadics are dyadic, so the check never needs the gcd that a
 /// general rational normalizes by after every operation (it was a quarter of
 /// `verify`'s time on Bypass).
-#[derive(Debug, Clone, PartialEq)]
+/// (Not normalized, so no equality: 2 2^0 and 1 2^1 are one value.)
+#[derive(Debug, Clone)]
 pub struct Dyadic {
     m: BigInt,
     e: i64,
@@ -125,6 +126,9 @@ pub fn verify_ray(rows: &Rows, y: &[f64], bounds: &[f64]) -> Result<(), String> 
     let mut total = bty;
     for (ri, m) in r.iter().zip(bounds) {
         let mq = Dyadic::of(*m).ok_or("variable bound is not finite")?;
+        if mq.is_negative() {
+            return Err("a variable bound is negative".into());
+        }
         total.add(&ri.abs().mul(&mq));
     }
     if total.is_negative() {
@@ -208,6 +212,14 @@ mod tests {
         let mut r = Rows::new(1);
         r.le(vec![(0, f64::MIN_POSITIVE)], -1.0);
         assert!(verify_ray(&r, &[1.0], &[2f64.powi(1023)]).is_err());
+        // a negative bound would turn the slack into credit
+        let mut r = Rows::new(1);
+        r.le(vec![(0, 1.0)], -1.0);
+        assert!(
+            verify_ray(&r, &[1.0], &[-1.0])
+                .unwrap_err()
+                .contains("negative")
+        );
         // a variable outside the program is an error, not a panic
         let mut r = Rows::new(1);
         r.le(vec![(3, 1.0)], -1.0);

@@ -12,13 +12,15 @@ pub const MAX_FOCUS: usize = 1024;
 
 /// A start distribution that mixes X_init with neighbourhoods of `focus`:
 /// with probability `share` an episode starts near one of the focus
-/// points (each equally likely), otherwise where the spec's X_init puts it
-/// (uniform by arc length on curves, by area on regions).
+/// points (each equally likely), otherwise where training puts it
+/// ([`sample_shape`]: by arc length on a curve, by area on a region, a
+/// part chosen uniformly on a union of curves).
 ///
-/// "Near" is, on a curve, uniform by arc length on the part of the curve
-/// within arc distance `radius` of the focus point (its nearest point on
-/// the curve); on a region, uniform on the disc of radius `radius` about
-/// it, intersected with X_init.
+/// "Near" is within the part of X_init nearest the focus point (X_init
+/// itself unless it is a union): on a curve, uniform by arc length on the
+/// stretch within arc distance `radius` of the focus point's nearest
+/// point; on a region, uniform on the disc of radius `radius` about it,
+/// intersected with the region.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StartMix {
     pub share: f64,
@@ -78,14 +80,14 @@ impl StartMix {
 
 /// A start drawn from the neighbourhood of `f` ([`StartMix`]'s "near").
 fn near<R: Rng>(init: &Shape, f: Pt, r: f64, rng: &mut R) -> Pt {
-    let curve = match init {
-        Shape::Union(parts) if parts.iter().all(Shape::is_curve) => parts
+    if let Shape::Union(parts) = init
+        && let Some(part) = parts
             .iter()
-            .filter_map(chain)
-            .min_by(|a, b| arc_of(&a.0, f).1.total_cmp(&arc_of(&b.0, f).1)),
-        other => chain(other),
-    };
-    if let Some((pts, closed)) = curve {
+            .min_by(|a, b| a.signed_dist_point(f).total_cmp(&b.signed_dist_point(f)))
+    {
+        return near(part, f, r, rng);
+    }
+    if let Some((pts, closed)) = chain(init) {
         let total: f64 = pts.windows(2).map(|w| dist(w[0], w[1])).sum();
         if total <= 0.0 {
             return pts[0];
@@ -99,7 +101,8 @@ fn near<R: Rng>(init: &Shape, f: Pt, r: f64, rng: &mut R) -> Pt {
         };
         return point_along(&pts, v / total);
     }
-    // a region: rejection from the disc about f
+    // a region: rejection from the disc about f (f lies in it, so draws
+    // land inside unless the region is thin about f; then f itself)
     for _ in 0..10_000 {
         let (rho, phi) = (
             r * rng.random::<f64>().sqrt(),
@@ -204,6 +207,36 @@ mod tests {
             assert!(near);
             assert!(q[0] >= 0.0 && q[1] >= 0.0 && q[0].hypot(q[1]) <= 0.2 + 1e-12);
         }
+    }
+
+    #[test]
+    fn a_union_draws_near_the_focus_on_the_part_it_lies_on() {
+        // a segment and a box: a focus on the segment is spread along it
+        let init = Shape::Union(vec![
+            Shape::Segment([0.0, -2.0], [0.0, 2.0]),
+            Shape::rect([5.0, 0.0], [1.0, 1.0], 0.0),
+        ]);
+        let mix = StartMix {
+            share: 1.0,
+            radius: 0.1,
+            focus: vec![[0.0, 1.0]],
+        };
+        mix.check(&init).expect("valid");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let ys: Vec<f64> = (0..500)
+            .map(|_| mix.draw(&init, &mut rng).0)
+            .map(|q| {
+                assert_eq!(q[0], 0.0, "{q:?} is on the segment");
+                q[1]
+            })
+            .collect();
+        assert!(ys.iter().all(|y| (y - 1.0).abs() <= 0.1 + 1e-12));
+        let distinct: std::collections::BTreeSet<u64> = ys.iter().map(|y| y.to_bits()).collect();
+        assert!(
+            distinct.len() > 400,
+            "spread, not the focus itself: {}",
+            distinct.len()
+        );
     }
 
     #[test]

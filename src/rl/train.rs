@@ -101,9 +101,10 @@ pub struct WarmStart {
     pub policy_sha256: String,
     /// The optimizer moments and the replay buffer came from that
     /// checkpoint's `state.safetensors`. False: it had none, so the
-    /// optimizers start fresh and the buffer is refilled by `warmup`
-    /// transitions of the loaded policy before the first update.
+    /// optimizers start fresh and the buffer starts empty.
     pub state_restored: bool,
+    /// Transitions of the loaded policy collected before the first update
+    /// (what the buffer lacks of the run's warm-up).
     pub warmup: usize,
 }
 
@@ -176,8 +177,11 @@ pub struct Progress {
 /// The format of `run.json` this version writes. From version 1 on, a run
 /// file carries `checksums` and a file without them is refused; a file
 /// without `format_version` (written before it) loads with a warning
-/// ([`RunFile::unverified`]).
-pub const RUN_FORMAT_VERSION: u32 = 1;
+/// ([`RunFile::unverified`]). Version 2 is written only by runs with a
+/// start mixture or a warm start (`config.starts`, `config.warm_start`), so
+/// that a version of topocert that cannot honour them refuses such a run
+/// rather than resuming it with uniform starts; every other run stays 1.
+pub const RUN_FORMAT_VERSION: u32 = 2;
 
 /// `checkpoint/run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -924,11 +928,8 @@ impl Trainer {
             from_iteration: p.iteration,
             policy_sha256: crate::spec::sha256_hex(&std::fs::read(&pp).map_err(io(&pp))?),
             state_restored,
-            warmup: if state_restored {
-                0
-            } else {
-                t.config.hyper.warmup
-            },
+            // the transitions collected before the first update
+            warmup: t.config.hyper.warmup.saturating_sub(t.replay.len),
         });
         match &c.starts {
             Some(m) => t.with_starts(m.clone()),
@@ -1056,7 +1057,13 @@ impl Trainer {
             Ok(crate::spec::sha256_hex(&std::fs::read(&p).map_err(io(&p))?))
         };
         let run = RunFile {
-            format_version: Some(RUN_FORMAT_VERSION),
+            format_version: Some(
+                if self.config.starts.is_some() || self.config.warm_start.is_some() {
+                    2
+                } else {
+                    1
+                },
+            ),
             config: self.config.clone(),
             progress: self.progress(),
             checksums: Some(Checksums {
