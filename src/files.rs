@@ -200,6 +200,14 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, String> {
     }
 }
 
+/// A document as pretty JSON with a final newline, through
+/// `serde_json::Value`, so that its keys come out sorted as in every JSON
+/// document of the CLI.
+pub fn sorted_json(doc: &impl serde::Serialize) -> String {
+    let v = serde_json::to_value(doc).unwrap_or_default();
+    format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,12 +225,4 @@ mod tests {
         let e = read_bounded(&f, 100).expect_err("too big");
         assert!(e.to_string().contains("limit of 100 bytes"), "{e}");
     }
-}
-
-/// A document as pretty JSON with a final newline, through
-/// `serde_json::Value`, so that its keys come out sorted as in every JSON
-/// document of the CLI.
-pub fn sorted_json(doc: &impl serde::Serialize) -> String {
-    let v = serde_json::to_value(doc).unwrap_or_default();
-    format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
 }
