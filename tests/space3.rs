@@ -1504,3 +1504,52 @@ fn witness_vertices_are_bounded_operands_too() {
         CheckOutcome::Valid { claims: 4 }
     );
 }
+
+/// Every cell of the indexed rasterization equals the one that asks every
+/// obstacle (`rasterize3_plain`): the index only ever leaves out
+/// obstacles the predicates would not look at.
+fn assert_same_cells(p: &Problem3) {
+    let (a, b) = (rasterize3(p), topocert::grid::grid3::rasterize3_plain(p));
+    assert_eq!(a.n, b.n);
+    let [nx, ny, nz] = a.n;
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                assert_eq!(
+                    a.cstr(i, j, k),
+                    b.cstr(i, j, k),
+                    "{}: cell ({i}, {j}, {k})",
+                    p.name
+                );
+            }
+        }
+    }
+    // the scenes are not trivial: each has cells of all three kinds
+    assert!(
+        a.counts().iter().all(|&c| c > 0),
+        "{}: {:?}",
+        p.name,
+        a.counts()
+    );
+}
+
+#[test]
+fn the_obstacle_index_gives_the_same_cells_on_shipped_specs_crowds_and_parking_lots() {
+    for name in [
+        "walker.toml",
+        "barrier-removed.toml",
+        "park-any-heading.toml",
+        "straddle-any-heading.toml",
+    ] {
+        assert_same_cells(&load3(name));
+    }
+    // users' scenes, coarser cells so that the oracle stays quick
+    for seed in 0..3 {
+        let p = load3_text(&scenes::hall(40, seed, [20.0, 12.0, 10.0], 4.0)).expect("hall");
+        assert_eq!(p.obstacles.len(), 40);
+        assert_same_cells(&p);
+        let p = load3_text(&scenes::lot(12, seed, [30.0, 20.0], 4.0)).expect("lot");
+        assert_eq!(p.obstacles.len(), 12);
+        assert_same_cells(&p);
+    }
+}

@@ -7,7 +7,9 @@
 //! (grid never calls topology).
 
 use super::{Cstr, cells_along};
-use crate::kernel::space3::{Box3, box_is_free, box_violation};
+use crate::kernel::space3::{
+    Box3, box_is_free, box_is_free_among, box_violation, box_violation_among, touch_box,
+};
 use crate::spec::{Problem3, Third};
 use rayon::prelude::*;
 
@@ -112,23 +114,101 @@ impl Grid3 {
     }
 }
 
-/// Rasterizes the problem: in parallel over cells, each one decided by
-/// [`box_is_free`] and [`box_violation`].
-pub fn rasterize3(p: &Problem3) -> Grid3 {
+/// The grid's cells and edges, without their values.
+fn unfilled(p: &Problem3) -> Grid3 {
     let mut n: [usize; 3] = std::array::from_fn(|a| cells_along(p.hi[a] - p.lo[a], p.cell[a]));
     let periodic = p.third == Third::Heading;
     if periodic {
         // a circle of fewer than 3 cells wraps onto itself
         n[2] = n[2].max(3);
     }
-    let h: [f64; 3] = std::array::from_fn(|a| (p.hi[a] - p.lo[a]) / n[a] as f64);
-    let mut g = Grid3 {
+    Grid3 {
         n,
         lo: p.lo,
-        h,
+        h: std::array::from_fn(|a| (p.hi[a] - p.lo[a]) / n[a] as f64),
         periodic,
         cells: Vec::new(),
+    }
+}
+
+/// Cells per side of the square tiles the obstacle index buckets by.
+const TILE: usize = 8;
+
+/// The obstacles that may matter to each tile of one layer (`k`): those
+/// whose [`touch_box`] for the layer meets the tile's cells, with a cell
+/// of margin against rounding. Tiles x fastest.
+fn layer_index(p: &Problem3, g: &Grid3, k: usize) -> Vec<Vec<u32>> {
+    let [nx, ny, _] = g.n;
+    let (tx, ty) = (nx.div_ceil(TILE), ny.div_ceil(TILE));
+    let mut tiles = vec![Vec::new(); tx * ty];
+    let layer = g.cell_box(0, 0, k);
+    // the cells (clamped to the grid) a plane interval may meet on axis a
+    let span = |lo: f64, hi: f64, a: usize, n: usize| -> Option<(usize, usize)> {
+        let f = |v: f64| ((v - g.lo[a]) / g.h[a]).floor();
+        let (i0, i1) = (f(lo) - 1.0, f(hi) + 1.0);
+        if i1 < 0.0 || i0 > (n - 1) as f64 || i0.is_nan() || i1.is_nan() {
+            return None;
+        }
+        Some((i0.max(0.0) as usize, (i1.min((n - 1) as f64)) as usize))
     };
+    for (o, ob) in p.obstacles.iter().enumerate() {
+        let Some(q) = touch_box(p, ob, layer.lo[2], layer.hi[2]) else {
+            continue;
+        };
+        let (Some((i0, i1)), Some((j0, j1))) =
+            (span(q.lo[0], q.hi[0], 0, nx), span(q.lo[1], q.hi[1], 1, ny))
+        else {
+            continue;
+        };
+        for tj in j0 / TILE..=j1 / TILE {
+            for ti in i0 / TILE..=i1 / TILE {
+                tiles[ti + tx * tj].push(o as u32);
+            }
+        }
+    }
+    tiles
+}
+
+/// Rasterizes the problem: each cell decided by [`box_is_free`] and
+/// [`box_violation`], in parallel over cells. Per layer of the third axis,
+/// an index of the obstacles by square tiles of cells ([`touch_box`])
+/// gives each cell only the obstacles that can matter to it, so the cost
+/// grows with the cells plus the cells each obstacle's sweep can touch,
+/// not with cells times obstacles; the predicates give the same answer
+/// with those obstacles as with all ([`box_is_free_among`]).
+pub fn rasterize3(p: &Problem3) -> Grid3 {
+    let mut g = unfilled(p);
+    let n = g.n;
+    let index: Vec<Vec<Vec<u32>>> = (0..n[2])
+        .into_par_iter()
+        .map(|k| layer_index(p, &g, k))
+        .collect();
+    let tx = n[0].div_ceil(TILE);
+    let total = n[0] * n[1] * n[2];
+    g.cells = (0..total)
+        .into_par_iter()
+        .map(|c| {
+            let (i, j, k) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
+            let b = g.cell_box(i, j, k);
+            let near = &index[k][i / TILE + tx * (j / TILE)];
+            let obs = || near.iter().map(|&o| &p.obstacles[o as usize]);
+            if box_is_free_among(p, &b, obs()) {
+                Cstr::Free
+            } else if box_violation_among(p, &b, obs()).is_some() {
+                Cstr::Blocked
+            } else {
+                Cstr::Mixed
+            }
+        })
+        .collect();
+    g
+}
+
+/// [`rasterize3`] without the index: every obstacle for every cell (the
+/// oracle the index is tested against).
+pub fn rasterize3_plain(p: &Problem3) -> Grid3 {
+    let mut g = unfilled(p);
+    let n = g.n;
     let total = n[0] * n[1] * n[2];
     g.cells = (0..total)
         .into_par_iter()

@@ -106,6 +106,16 @@ fn relative(ob: &Obstacle3, b: &Box3, t: Option<[f64; 2]>, tol: f64) -> Aabb {
 /// the box of the first two axes (and the time bounds), and the footprint,
 /// at every heading and time of the box, meets no obstacle?
 pub fn box_is_free(p: &Problem3, b: &Box3) -> bool {
+    box_is_free_among(p, b, p.obstacles.iter())
+}
+
+/// [`box_is_free`] with only the obstacles `obs` (the same answer as with
+/// all of them when every other obstacle's [`touch_box`] misses the box).
+pub fn box_is_free_among<'a>(
+    p: &Problem3,
+    b: &Box3,
+    obs: impl Iterator<Item = &'a Obstacle3>,
+) -> bool {
     let tol = p.tolerance();
     if !(0..2).all(|a| p.lo[a] <= b.lo[a] && b.hi[a] <= p.hi[a]) {
         return false;
@@ -118,7 +128,7 @@ pub fn box_is_free(p: &Problem3, b: &Box3) -> bool {
     }
     let (mid, half) = turn(p, b);
     let reach = p.footprint.reach();
-    for ob in &p.obstacles {
+    for ob in obs {
         let t = match times(p, b) {
             Some([a, c]) => match ob.alive(a, c) {
                 None => continue,
@@ -167,9 +177,19 @@ pub fn box_is_free(p: &Problem3, b: &Box3) -> bool {
 /// every time of the box, holds a footprint point at every point of it),
 /// that obstacle's name.
 pub fn box_violation(p: &Problem3, b: &Box3) -> Option<String> {
+    box_violation_among(p, b, p.obstacles.iter())
+}
+
+/// [`box_violation`] with only the obstacles `obs` (see
+/// [`box_is_free_among`]).
+pub fn box_violation_among<'a>(
+    p: &Problem3,
+    b: &Box3,
+    obs: impl Iterator<Item = &'a Obstacle3>,
+) -> Option<String> {
     let tol = p.tolerance();
     let (mid, half) = turn(p, b);
-    for ob in &p.obstacles {
+    for ob in obs {
         let t = times(p, b);
         if let Some([a, c]) = t
             && !ob.alive_throughout(a, c)
@@ -197,6 +217,48 @@ pub fn box_violation(p: &Problem3, b: &Box3) -> Option<String> {
         }
     }
     None
+}
+
+/// For the boxes whose third axis spans `[lo, hi]` (one layer of the
+/// grid): a plane box that a box's first two axes must meet for
+/// [`box_is_free`] or [`box_violation`] to look at `ob` past their cheap
+/// tests; `None` when neither looks at it for any such box (on a time
+/// axis, an obstacle that does not exist then).
+///
+/// It is the bound [`box_is_free`] skips by, solved for the box instead of
+/// the obstacle: the obstacle's box inflated by the footprint's reach, its
+/// heading sweep and twice the tolerance, moved by the offsets over the
+/// interval the obstacle lives in, widened by the tolerance, and padded by
+/// `1e-9` of its magnitude so that rounding cannot make it smaller than
+/// the predicate's. [`box_violation`] looks only at obstacles alive over
+/// all of the interval whose shape, moved by a footprint point (within the
+/// reach), meets the box: inside the same bound.
+pub fn touch_box(p: &Problem3, ob: &Obstacle3, lo: f64, hi: f64) -> Option<Aabb> {
+    let tol = p.tolerance();
+    let layer = Box3::new([0.0, 0.0, lo], [0.0, 0.0, hi]);
+    let (_, half) = turn(p, &layer);
+    let off = match times(p, &layer) {
+        Some([a, c]) => {
+            let [a, c] = ob.alive(a, c)?;
+            ob.motion.offset_box(a, c)
+        }
+        None => Aabb::new([0.0, 0.0], [0.0, 0.0]),
+    };
+    let reach = p.footprint.reach();
+    let x = ob.shape.bbox().inflate(reach + reach * half + 2.0 * tol);
+    let q = Aabb::new(
+        [x.lo[0] + off.lo[0] - tol, x.lo[1] + off.lo[1] - tol],
+        [x.hi[0] + off.hi[0] + tol, x.hi[1] + off.hi[1] + tol],
+    );
+    let size = q.lo.iter().chain(&q.hi).fold(1.0f64, |m, v| m.max(v.abs()));
+    if !q.lo.iter().chain(&q.hi).all(|v| v.is_finite()) {
+        // nothing to index by: the obstacle may touch every box
+        return Some(Aabb::new(
+            [f64::NEG_INFINITY, f64::NEG_INFINITY],
+            [f64::INFINITY, f64::INFINITY],
+        ));
+    }
+    Some(q.inflate(1e-9 * size))
 }
 
 /// Footprint points whose presence inside an obstacle means a collision:

@@ -2,6 +2,8 @@
 //! JSON with our own types (as a consumer would).
 #![allow(dead_code)]
 
+pub mod scenes;
+
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
