@@ -7,7 +7,8 @@
 # Two runners may share the list (one per core, in different orders): each
 # run is claimed with a lock folder first. A run left without report.json
 # (an interrupted session) is started again from scratch.
-# usage: proofs/seeds/run.sh [BIN] [SPEC...]   (seeds: SEEDS="0 1 2 3 4")
+# usage: proofs/seeds/run.sh [BIN] [SPEC...]   (seeds: SEEDS="0 1 2 3 4";
+# the folder: OUT=proofs/seeds by default)
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 bin=${1:-target/release/topocert}
@@ -16,12 +17,13 @@ shift || true
 specs=${*:-pillar-point ring pillar-region pillar-slanted bypass-point encounter bypass}
 for spec in $specs; do
   for s in ${SEEDS:-0 1 2 3 4}; do
-    out=proofs/seeds/$spec-s$s
+    root=${OUT:-proofs/seeds}
+    out=$root/$spec-s$s
     [ -f "$out/report.json" ] && continue
     mkdir "$out.lock" 2>/dev/null || continue
     rm -rf "$out"
     "$bin" confirm "specs/$spec.toml" --preset quick --seed "$s" --threads 1 \
-      --out "$out" > "proofs/seeds/$spec-s$s.log" 2>&1
+      --out "$out" > "$root/$spec-s$s.log" 2>&1
     # keep the swept (best) policies, the curves and the report; drop the
     # replay buffers and optimizer states (state.safetensors), ~14 MB a run
     find "$out" -name state.safetensors -delete 2>/dev/null
@@ -29,4 +31,4 @@ for spec in $specs; do
     rmdir "$out.lock"
   done
 done
-python3 proofs/seeds/table.py proofs/seeds > proofs/seeds/table.md
+python3 proofs/seeds/table.py "${OUT:-proofs/seeds}" > "${OUT:-proofs/seeds}/table.md"

@@ -134,7 +134,7 @@ pub struct ConfirmArgs {
     #[arg(long, value_name = "N", default_value_t = 3, value_parser = super::count_in::<1, 10>)]
     pub repair_rounds: usize,
     /// Iterations of each repair round [default: 5,000 for a paper-preset
-    /// run, 1,000 for a quick one].
+    /// run, 20,000 for a quick one].
     #[arg(long, value_name = "N", value_parser = parse_iterations)]
     pub repair_iterations: Option<u64>,
     /// Share of a repair round's episodes that start near the failing
@@ -170,10 +170,13 @@ fn parse_radius(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Iterations of a repair round of a run of `preset` (its run.json's word).
+/// Iterations of a repair round of a run of `preset` (its run.json's
+/// word). Quick: on the quick Bypass MUPO of seed 0 (754/1006 swept starts
+/// clean), three rounds of 1,000 left it at 637/1000 held out, two of
+/// 20,000 (about 50 s each on one core) made it clean and confirmed.
 fn repair_iterations(preset: &str) -> u64 {
     if preset == Preset::Quick.name() {
-        1_000
+        20_000
     } else {
         5_000
     }
