@@ -47,6 +47,8 @@ struct Scripted {
     holes: Vec<Option<(f64, f64)>>,
     now: Holed,
     mixes: Vec<StartMix>,
+    /// The rounds it was told to continue from.
+    restarts: Vec<usize>,
 }
 
 impl Retrain for Scripted {
@@ -62,6 +64,18 @@ impl Retrain for Scripted {
             warm_start: None,
             reused: false,
         })
+    }
+
+    fn restart_from(&mut self, round: usize) -> Result<(), String> {
+        self.restarts.push(round);
+        self.now = Holed {
+            hole: if round == 0 {
+                Some(HOLE)
+            } else {
+                self.holes[round - 1]
+            },
+        };
+        Ok(())
     }
 
     fn judge(
@@ -140,6 +154,7 @@ fn a_failing_start_is_trained_near_and_the_round_is_judged_on_starts_it_never_sw
         holes: vec![Some(HOLE), None, None],
         now: Holed { hole: Some(HOLE) },
         mixes: Vec::new(),
+        restarts: Vec::new(),
     };
     let mut heard = Vec::new();
     let rep = repair::repair(
@@ -153,6 +168,8 @@ fn a_failing_start_is_trained_near_and_the_round_is_judged_on_starts_it_never_sw
     )
     .expect("repair");
     assert_eq!(rep.stop, Stop::Clean);
+    assert_eq!(rep.chosen, Some(2));
+    assert!(s.restarts.is_empty());
     assert_eq!(heard, vec![(1, false), (2, true)]);
     assert_eq!(rep.rounds.len(), 2);
     // round 1 trains near the failing swept start y = 0.32 and the mode
@@ -201,6 +218,7 @@ fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
         holes: vec![Some(HOLE); 3],
         now: Holed { hole: Some(HOLE) },
         mixes: Vec::new(),
+        restarts: Vec::new(),
     };
     let rep = repair::repair(
         &p,
@@ -267,6 +285,7 @@ fn a_clean_policy_is_not_retrained() {
         holes: vec![],
         now: Holed { hole: None },
         mixes: Vec::new(),
+        restarts: Vec::new(),
     };
     let rep = repair::repair(
         &p,
@@ -280,4 +299,40 @@ fn a_clean_policy_is_not_retrained() {
     .expect("repair");
     assert_eq!(rep.stop, Stop::NothingToRepair);
     assert!(rep.rounds.is_empty() && s.mixes.is_empty());
+}
+
+#[test]
+fn a_round_that_judges_worse_is_not_continued_from_and_the_best_round_is_kept() {
+    let (p, sim, piece) = setup();
+    let first = first(&p, &sim, &piece, Some(HOLE));
+    // round 2 widens the hole (more failing starts), round 3 keeps it wide
+    let wide = Some((0.10, 0.60));
+    let mut s = Scripted {
+        holes: vec![Some(HOLE), wide, wide],
+        now: Holed { hole: Some(HOLE) },
+        mixes: Vec::new(),
+        restarts: Vec::new(),
+    };
+    let rep = repair::repair(
+        &p,
+        &sim,
+        std::slice::from_ref(&piece),
+        &first,
+        &options(),
+        &mut s,
+        &mut |_| {},
+    )
+    .expect("repair");
+    assert_eq!(rep.stop, Stop::RoundCap);
+    let fails: Vec<usize> = rep.rounds.iter().map(|r| r.held_out.failures).collect();
+    assert_eq!(fails[0], 2, "{fails:?}");
+    assert!(fails[1] > fails[0] && fails[2] > fails[0], "{fails:?}");
+    // round 3 continued from round 1, and round 1's policy is the repaired
+    // one, made current again at the end
+    let from: Vec<usize> = rep.rounds.iter().map(|r| r.from_round).collect();
+    assert_eq!(from, vec![0, 1, 1]);
+    assert_eq!(s.restarts, vec![1, 1]);
+    assert_eq!(rep.chosen, Some(1));
+    assert_eq!(rep.repaired().map(|r| r.round), Some(1));
+    assert_eq!(s.now.hole, Some(HOLE));
 }

@@ -345,9 +345,24 @@ fn confirm_repairs_a_failing_mixture_in_rounds_judged_on_held_out_starts() {
         assert!((off - topocert::confirm::repair::offset(k + 1)).abs() < 1e-15);
         assert_eq!(round["held_out"]["starts"], 100);
     }
-    // the report confirms the last round's policy and shows the rounds
-    let last = rounds.last().expect("a round");
-    assert_eq!(rep["mupo"]["run"], last["training"]["run"]);
+    // the report confirms the chosen round's policy (the clean one, else
+    // the one that judged best) and shows the rounds
+    let chosen = repair["chosen"].as_u64().expect("chosen") as usize;
+    let best = rounds
+        .iter()
+        .map(|r| {
+            let h = &r["held_out"];
+            h["failures"].as_u64().expect("f") + h["switches_failing"].as_u64().expect("s")
+        })
+        .min()
+        .expect("rounds");
+    let c = &rounds[chosen - 1];
+    assert_eq!(
+        c["held_out"]["failures"].as_u64().expect("f")
+            + c["held_out"]["switches_failing"].as_u64().expect("s"),
+        best
+    );
+    assert_eq!(rep["mupo"]["run"], c["training"]["run"]);
     let md = std::fs::read_to_string(out.join("report.md")).expect("md");
     assert!(
         md.contains("## Repair") && md.contains("Before repair:"),

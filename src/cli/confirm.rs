@@ -780,6 +780,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
             problem: &p,
             dir: dir.join("repair"),
             from: best_dir(&mupo_dir),
+            origin: best_dir(&mupo_dir),
             current: load(&mupo_dir)?,
             seed: mupo.run.config.seed,
             threads: a.threads,
@@ -809,7 +810,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
             },
         )
         .map_err(bad)?;
-        if let Some(last) = rep.last() {
+        if let Some(last) = rep.repaired() {
             // the repaired policy is judged like the original, on the
             // confirmation's own grid, and by the proof below
             mupo_dir = PathBuf::from(&last.training.run);
@@ -817,7 +818,7 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
             before_repair = Some(std::mem::replace(&mut mres, ex(&mupo, &mupo_dir)?));
             finding = Finding::of(must_fail, r.verdict.as_str(), &mres, &bres, None);
             // a clean sweep of the grid the first round trained on does not
-            // overrule failures on the last round's held-out starts
+            // overrule failures on the chosen round's held-out starts
             if finding.confirmed() && !last.clean {
                 finding = Finding::of(must_fail, r.verdict.as_str(), &last.result, &bres, None);
             }

@@ -21,8 +21,11 @@ pub struct Rounds<'a> {
     pub problem: &'a Problem,
     /// `DIR/repair`.
     pub dir: PathBuf,
-    /// The run the first round starts from (its `best/` if it kept one).
+    /// The policy folder the next round starts from (at first the run's
+    /// `best/` if it kept one, else the run).
     pub from: PathBuf,
+    /// The policy folder repair started from.
+    pub origin: PathBuf,
     pub current: Loaded,
     pub seed: u64,
     pub threads: usize,
@@ -123,6 +126,18 @@ impl Retrain for Rounds<'_> {
             warm_start: self.current.run.config.warm_start.clone(),
             reused,
         })
+    }
+
+    fn restart_from(&mut self, k: usize) -> Result<(), String> {
+        let from = if k == 0 {
+            self.origin.clone()
+        } else {
+            self.round_dir(k)
+        };
+        eprintln!("repair: the next round continues from {}", from.display());
+        self.current = load_policy(&from, self.problem).map_err(|e| e.to_string())?;
+        self.from = from;
+        Ok(())
     }
 
     fn judge(

@@ -67,6 +67,10 @@ pub trait Retrain {
     /// episodes starting from `mix`; the trained policy becomes current.
     fn round(&mut self, round: usize, mix: &StartMix) -> Result<RoundTraining, String>;
 
+    /// Makes round `round`'s policy current again (0: the policy the
+    /// repair started from), for the next round to continue from.
+    fn restart_from(&mut self, round: usize) -> Result<(), String>;
+
     /// Calls `f` with the current policy.
     fn judge(
         &self,
@@ -95,6 +99,8 @@ pub struct HeldOut {
 #[derive(Debug, Clone, Serialize)]
 pub struct Round {
     pub round: usize,
+    /// The round whose policy it continued from (0: the policy as trained).
+    pub from_round: usize,
     /// Starts first added this round (from the previous judgement).
     pub added: Vec<Pt>,
     /// Every start the round trained near (the earlier rounds' too).
@@ -128,13 +134,23 @@ pub struct Repair {
     pub options: Options,
     pub rounds: Vec<Round>,
     pub stop: Stop,
+    /// The round whose policy is the repaired one: the clean one, else the
+    /// one with the fewest failures on its held-out grid (the later on
+    /// ties); None without rounds.
+    pub chosen: Option<usize>,
 }
 
 impl Repair {
-    /// The last round, whose policy is the repaired one.
-    pub fn last(&self) -> Option<&Round> {
-        self.rounds.last()
+    /// The round whose policy is the repaired one ([`Repair::chosen`]).
+    pub fn repaired(&self) -> Option<&Round> {
+        self.chosen.and_then(|k| self.rounds.get(k - 1))
     }
+}
+
+/// How much a judgement fails: its failing starts and failing mode
+/// switches (fewer is better).
+fn score(h: &HeldOut) -> usize {
+    h.failures + h.switches_failing
 }
 
 /// The offset, in grid steps, of round `k`'s judging grid: frac(k phi),
@@ -214,6 +230,7 @@ pub fn repair(
         options: opts.clone(),
         rounds: Vec::new(),
         stop: Stop::NothingToRepair,
+        chosen: None,
     };
     let mut added = focus_of(first, opts.radius);
     if first.all_ok() || added.is_empty() {
@@ -226,6 +243,10 @@ pub fn repair(
         ));
     }
     let mut focus: Vec<Pt> = Vec::new();
+    // the best round so far (round, score); a round that judges worse than
+    // it is not continued from
+    let mut best: Option<(usize, usize)> = None;
+    let mut from_round = 0;
     for k in 1..=opts.rounds {
         // what the cap leaves is what the round trains near and reports
         added.truncate(MAX_FOCUS - focus.len());
@@ -245,6 +266,7 @@ pub fn repair(
         let ok = result.all_ok();
         let round = Round {
             round: k,
+            from_round,
             added: std::mem::take(&mut added),
             focus: focus.len(),
             share: opts.share,
@@ -259,13 +281,33 @@ pub fn repair(
             .into_iter()
             .filter(|q| focus.iter().all(|f| dist(*f, *q) >= opts.radius / 4.0))
             .collect();
+        let s = score(&round.held_out);
         rep.rounds.push(round);
         if ok {
             rep.stop = Stop::Clean;
+            rep.chosen = Some(k);
             return Ok(rep);
         }
         added = next;
+        match best {
+            Some((b, bs)) if s > bs => {
+                // worse than the best so far: go on from that one
+                if k < opts.rounds {
+                    retrain.restart_from(b)?;
+                }
+                from_round = b;
+            }
+            _ => {
+                best = Some((k, s));
+                from_round = k;
+            }
+        }
     }
     rep.stop = Stop::RoundCap;
+    let b = best.map_or(opts.rounds, |(b, _)| b);
+    if b != opts.rounds {
+        retrain.restart_from(b)?;
+    }
+    rep.chosen = Some(b);
     Ok(rep)
 }

@@ -280,11 +280,12 @@ impl ConfirmReport<'_> {
             super::repair::Stop::RoundCap => "the round cap, not clean",
         };
         let mut t = format!(
-            "## Repair\n\n{} round(s) (cap {}), stopped at: {stop}. Each round trains {} iterations on from the previous policy, \
+            "## Repair\n\n{} round(s) (cap {}), stopped at: {stop}; the repaired policy is round {}'s. Each round trains {} iterations on from the best round so far (the policy as trained at first), \
              {:.0}% of its episodes starting within {} (arc length along X_init) of the starts listed, the rest over X_init as in training; \
              it is judged on the sweep grid of {} starts moved by frac(k phi) of a step, none of whose starts an earlier sweep rolled out.\n\n",
             rep.rounds.len(),
             o.rounds,
+            rep.chosen.unwrap_or(0),
             o.iterations,
             100.0 * o.share,
             o.radius,
@@ -296,7 +297,7 @@ impl ConfirmReport<'_> {
                 summary_lines("MUPO", b)
             ));
         }
-        t.push_str("| round | starts added | trained near | iterations | state | held-out offset | safe and at the goal | failing starts | switches failing | clean |\n|---|---|---:|---:|---|---:|---:|---:|---:|---|\n");
+        t.push_str("| round | from | starts added | trained near | iterations | state | held-out offset | safe and at the goal | failing starts | switches failing | clean |\n|---|---:|---|---:|---:|---|---:|---:|---:|---:|---|\n");
         for r in &rep.rounds {
             let added: Vec<String> = r
                 .added
@@ -312,8 +313,9 @@ impl ConfirmReport<'_> {
             };
             let h = &r.held_out;
             t.push_str(&format!(
-                "| {} | {}{} | {} | {}{} | {state} | {:.3} | {}/{} | {} | {}/{} | {} |\n",
+                "| {} | {} | {}{} | {} | {}{} | {state} | {:.3} | {}/{} | {} | {}/{} | {} |\n",
                 r.round,
+                r.from_round,
                 added.join(", "),
                 if more > 0 {
                     format!(" and {more} more")
