@@ -6,7 +6,7 @@ mod common;
 
 use common::{state_of, toward};
 use std::path::Path;
-use topocert::confirm::repair::{self, Options, Retrain, RoundTraining, Stop};
+use topocert::confirm::repair::{self, Options, RepairError, Retrain, RoundTraining, Stop};
 use topocert::confirm::{Examined, PolicyResult, examine};
 use topocert::falsify::Piece;
 use topocert::rl::starts::StartMix;
@@ -49,11 +49,16 @@ struct Scripted {
     mixes: Vec<StartMix>,
     /// The rounds it was told to continue from.
     restarts: Vec<usize>,
+    /// The round whose training diverges, if any.
+    diverge_at: Option<usize>,
 }
 
 impl Retrain for Scripted {
-    fn round(&mut self, round: usize, mix: &StartMix) -> Result<RoundTraining, String> {
+    fn round(&mut self, round: usize, mix: &StartMix) -> Result<RoundTraining, RepairError> {
         self.mixes.push(mix.clone());
+        if self.diverge_at == Some(round) {
+            return Err(RepairError::Diverged(format!("round {round} diverged")));
+        }
         self.now = Holed {
             hole: self.holes[round - 1],
         };
@@ -155,6 +160,7 @@ fn a_failing_start_is_trained_near_and_the_round_is_judged_on_starts_it_never_sw
         now: Holed { hole: Some(HOLE) },
         mixes: Vec::new(),
         restarts: Vec::new(),
+        diverge_at: None,
     };
     let mut heard = Vec::new();
     let rep = repair::repair(
@@ -219,6 +225,7 @@ fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
         now: Holed { hole: Some(HOLE) },
         mixes: Vec::new(),
         restarts: Vec::new(),
+        diverge_at: None,
     };
     let rep = repair::repair(
         &p,
@@ -265,7 +272,7 @@ fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
         &mut |_| {},
     )
     .expect_err("refused");
-    assert!(e.contains("1 to 10 rounds"), "{e}");
+    assert!(e.to_string().contains("1 to 10 rounds"), "{e}");
     // the first ten offsets are 0.055 of a step apart and from 0 and 1
     let all: Vec<f64> = (1..=repair::MAX_ROUNDS).map(repair::offset).collect();
     for (i, a) in all.iter().enumerate() {
@@ -286,6 +293,7 @@ fn a_clean_policy_is_not_retrained() {
         now: Holed { hole: None },
         mixes: Vec::new(),
         restarts: Vec::new(),
+        diverge_at: None,
     };
     let rep = repair::repair(
         &p,
@@ -312,6 +320,7 @@ fn a_round_that_judges_worse_is_not_continued_from_and_the_best_round_is_kept() 
         now: Holed { hole: Some(HOLE) },
         mixes: Vec::new(),
         restarts: Vec::new(),
+        diverge_at: None,
     };
     let rep = repair::repair(
         &p,
@@ -335,4 +344,29 @@ fn a_round_that_judges_worse_is_not_continued_from_and_the_best_round_is_kept() 
     assert_eq!(rep.chosen, Some(1));
     assert_eq!(rep.repaired().map(|r| r.round), Some(1));
     assert_eq!(s.now.hole, Some(HOLE));
+}
+
+#[test]
+fn a_diverged_round_ends_the_repair_as_a_divergence() {
+    let (p, sim, piece) = setup();
+    let first = first(&p, &sim, &piece, Some(HOLE));
+    let mut s = Scripted {
+        holes: vec![Some(HOLE); 3],
+        now: Holed { hole: Some(HOLE) },
+        mixes: Vec::new(),
+        restarts: Vec::new(),
+        diverge_at: Some(2),
+    };
+    let e = repair::repair(
+        &p,
+        &sim,
+        std::slice::from_ref(&piece),
+        &first,
+        &options(),
+        &mut s,
+        &mut |_| {},
+    )
+    .expect_err("diverged");
+    assert_eq!(e, RepairError::Diverged("round 2 diverged".into()));
+    assert_eq!(s.mixes.len(), 2);
 }

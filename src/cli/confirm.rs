@@ -809,7 +809,14 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
                 )
             },
         )
-        .map_err(bad)?;
+        .map_err(|e| match e {
+            // a diverged round is a result, as a diverged training is
+            topocert::confirm::repair::RepairError::Diverged(why) => {
+                eprintln!("error: {why}");
+                ConfirmExit::NotConfirmed
+            }
+            topocert::confirm::repair::RepairError::Failed(why) => bad(why),
+        })?;
         if let Some(last) = rep.repaired() {
             // the repaired policy is judged like the original, on the
             // confirmation's own grid, and by the proof below

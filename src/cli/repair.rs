@@ -7,7 +7,7 @@
 use indicatif::ProgressBar;
 use std::path::PathBuf;
 use std::time::Instant;
-use topocert::confirm::repair::{Retrain, RoundTraining};
+use topocert::confirm::repair::{RepairError, Retrain, RoundTraining};
 use topocert::confirm::{Examined, PolicyResult};
 use topocert::rl::starts::StartMix;
 use topocert::rl::train::{
@@ -43,7 +43,7 @@ impl Rounds<'_> {
         self.dir.join(format!("round-{k}"))
     }
 
-    fn train(&self, k: usize, mix: &StartMix) -> Result<(u64, bool), String> {
+    fn train(&self, k: usize, mix: &StartMix) -> Result<(u64, bool), RepairError> {
         let rd = self.round_dir(k);
         let _lock = topocert::files::lock_dir(&rd).map_err(|e| e.to_string())?;
         let from = checkpoint_dir(&self.from).map_err(|e| e.to_string())?;
@@ -64,11 +64,11 @@ impl Rounds<'_> {
                 && run.config.hyper.iterations == self.iterations
                 && run.config.seed == self.seed.wrapping_add(k as u64);
             if !same {
-                return Err(format!(
+                return Err(RepairError::Failed(format!(
                     "{} holds a repair round of another policy, other starts, another length or another seed; remove {} to repair again",
                     rd.display(),
                     self.dir.display()
-                ));
+                )));
             }
             if run.progress.iteration >= run.config.hyper.iterations {
                 eprintln!(
@@ -96,8 +96,10 @@ impl Rounds<'_> {
         let bar = ProgressBar::hidden();
         topocert::rl::run::run(&mut trainer, &rd, &mut |p| super::train::show(&bar, p)).map_err(
             |e| match e {
-                TrainError::NotFinite { .. } => format!("repair round {k}: {e}"),
-                e => e.to_string(),
+                TrainError::NotFinite { .. } => {
+                    RepairError::Diverged(format!("repair round {k}: {e}"))
+                }
+                e => RepairError::Failed(e.to_string()),
             },
         )?;
         Ok((trainer.iteration, false))
@@ -105,7 +107,7 @@ impl Rounds<'_> {
 }
 
 impl Retrain for Rounds<'_> {
-    fn round(&mut self, k: usize, mix: &StartMix) -> Result<RoundTraining, String> {
+    fn round(&mut self, k: usize, mix: &StartMix) -> Result<RoundTraining, RepairError> {
         let t0 = Instant::now();
         eprintln!(
             "repair round {k}: {} iterations from {}, {:.0}% of the episodes starting within {} of {} start(s)",

@@ -61,11 +61,35 @@ pub struct RoundTraining {
     pub reused: bool,
 }
 
+/// Why a repair stopped without a result.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RepairError {
+    /// A round's training diverged (a non-finite loss): a result about the
+    /// policy, like a diverged training, not bad input.
+    Diverged(String),
+    /// Anything else (files, the simulator, a round of other settings).
+    Failed(String),
+}
+
+impl From<String> for RepairError {
+    fn from(s: String) -> RepairError {
+        RepairError::Failed(s)
+    }
+}
+
+impl std::fmt::Display for RepairError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RepairError::Diverged(s) | RepairError::Failed(s) => f.write_str(s),
+        }
+    }
+}
+
 /// What trains a round, and the policy it leaves.
 pub trait Retrain {
     /// Trains round `round` (from 1) on from the current policy, with
     /// episodes starting from `mix`; the trained policy becomes current.
-    fn round(&mut self, round: usize, mix: &StartMix) -> Result<RoundTraining, String>;
+    fn round(&mut self, round: usize, mix: &StartMix) -> Result<RoundTraining, RepairError>;
 
     /// Makes round `round`'s policy current again (0: the policy the
     /// repair started from), for the next round to continue from.
@@ -225,7 +249,7 @@ pub fn repair(
     opts: &Options,
     retrain: &mut dyn Retrain,
     each: &mut dyn FnMut(&Round),
-) -> Result<Repair, String> {
+) -> Result<Repair, RepairError> {
     let mut rep = Repair {
         options: opts.clone(),
         rounds: Vec::new(),
@@ -237,10 +261,10 @@ pub fn repair(
         return Ok(rep);
     }
     if !(1..=MAX_ROUNDS).contains(&opts.rounds) {
-        return Err(format!(
+        return Err(RepairError::Failed(format!(
             "a repair has 1 to {MAX_ROUNDS} rounds, not {}",
             opts.rounds
-        ));
+        )));
     }
     let mut focus: Vec<Pt> = Vec::new();
     // the best round so far (round, score); a round that judges worse than
@@ -262,7 +286,7 @@ pub fn repair(
             .judge(&mut |policy| {
                 examine_held_out(p, sim, pieces, policy, opts.starts, off, opts.tol)
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| RepairError::Failed(e.to_string()))?;
         let ok = result.all_ok();
         let round = Round {
             round: k,
