@@ -24,10 +24,12 @@ for spec in $specs; do
     rm -rf "$out"
     "$bin" confirm "specs/$spec.toml" --preset quick --seed "$s" --threads 1 \
       --out "$out" > "$root/$spec-s$s.log" 2>&1
-    # keep the swept (best) policies, the curves and the report; drop the
-    # replay buffers and optimizer states (state.safetensors), ~14 MB a run
+    # keep the swept (best) policies, each repair round's policy, the curves
+    # and the report; drop the replay buffers and optimizer states
+    # (state.safetensors), ~14 MB a run, and the trained runs' last
+    # checkpoints (their best/ is what was swept)
     find "$out" -name state.safetensors -delete 2>/dev/null
-    find "$out" -type d -name checkpoint -exec rm -r {} + 2>/dev/null
+    rm -rf "$out"/mupo/checkpoint "$out"/sac/checkpoint "$out"/dsac/checkpoint
     rmdir "$out.lock"
   done
 done
