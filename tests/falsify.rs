@@ -4,14 +4,13 @@
 
 mod common;
 
-use common::{state_of, toward};
+use common::{pass_pillar as setup, state_of, toward};
 use std::path::Path;
 use topocert::confirm::{Examined, Finding, examine};
-use topocert::falsify::{self, Piece};
+use topocert::falsify;
 use topocert::rl::train::{
     Components, Controller, GateRule, TrainError, WithGate, mode_changes, rollouts,
 };
-use topocert::sim::Sim;
 
 /// Steers toward the lane y* = 2 side(y) and holds 1 m/s along x.
 struct Lane {
@@ -117,21 +116,6 @@ impl Controller for GatedLane {
             actions,
         }))
     }
-}
-
-fn setup() -> (topocert::spec::Problem, Sim, Piece) {
-    let p = topocert::spec::load(
-        Path::new("tests/data/pass-pillar.toml"),
-        &Default::default(),
-    )
-    .expect("spec");
-    let sim = Sim::from_problem(&p).expect("sim");
-    let piece = Piece {
-        points: vec![[0.0, -2.0], [0.0, 2.0]],
-        closed: false,
-        source: "init".into(),
-    };
-    (p, sim, piece)
 }
 
 #[test]

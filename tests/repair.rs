@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{state_of, toward};
+use common::{pass_pillar as setup, state_of, toward};
 use std::path::Path;
 use topocert::confirm::repair::{self, Options, RepairError, Retrain, RoundTraining, Stop};
 use topocert::confirm::{Examined, PolicyResult, examine};
@@ -99,19 +99,34 @@ impl Retrain for Scripted {
 
 const HOLE: (f64, f64) = (0.30, 0.355);
 
-fn setup() -> (topocert::spec::Problem, Sim, Piece) {
-    let p = topocert::spec::load(
-        Path::new("tests/data/pass-pillar.toml"),
-        &Default::default(),
+/// A scripted training with round k's hole `holes[k - 1]`, starting from
+/// the policy with [`HOLE`].
+fn scripted(holes: Vec<Option<(f64, f64)>>, diverge_at: Option<usize>) -> Scripted {
+    Scripted {
+        holes,
+        now: Holed { hole: Some(HOLE) },
+        mixes: Vec::new(),
+        restarts: Vec::new(),
+        diverge_at,
+    }
+}
+
+/// [`repair::repair`] of `first` on the pass-pillar piece with `opts`.
+fn run(
+    s: &mut Scripted,
+    first: &PolicyResult,
+    opts: &Options,
+) -> Result<repair::Repair, RepairError> {
+    let (p, sim, piece) = setup();
+    repair::repair(
+        &p,
+        &sim,
+        std::slice::from_ref(&piece),
+        first,
+        opts,
+        s,
+        &mut |_| {},
     )
-    .expect("spec");
-    let sim = Sim::from_problem(&p).expect("sim");
-    let piece = Piece {
-        points: vec![[0.0, -2.0], [0.0, 2.0]],
-        closed: false,
-        source: "init".into(),
-    };
-    (p, sim, piece)
 }
 
 /// The confirmation's examination of the holed controller: 101 starts,
@@ -155,13 +170,7 @@ fn a_failing_start_is_trained_near_and_the_round_is_judged_on_starts_it_never_sw
     assert!(!first.all_ok());
     assert_eq!(first.pieces[0].unsafe_starts, 1);
     // round 1 keeps the hole, round 2 closes it
-    let mut s = Scripted {
-        holes: vec![Some(HOLE), None, None],
-        now: Holed { hole: Some(HOLE) },
-        mixes: Vec::new(),
-        restarts: Vec::new(),
-        diverge_at: None,
-    };
+    let mut s = scripted(vec![Some(HOLE), None, None], None);
     let mut heard = Vec::new();
     let rep = repair::repair(
         &p,
@@ -220,23 +229,8 @@ fn a_failing_start_is_trained_near_and_the_round_is_judged_on_starts_it_never_sw
 fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
     let (p, sim, piece) = setup();
     let first = first(&p, &sim, &piece, Some(HOLE));
-    let mut s = Scripted {
-        holes: vec![Some(HOLE); 3],
-        now: Holed { hole: Some(HOLE) },
-        mixes: Vec::new(),
-        restarts: Vec::new(),
-        diverge_at: None,
-    };
-    let rep = repair::repair(
-        &p,
-        &sim,
-        std::slice::from_ref(&piece),
-        &first,
-        &options(),
-        &mut s,
-        &mut |_| {},
-    )
-    .expect("repair");
+    let mut s = scripted(vec![Some(HOLE); 3], None);
+    let rep = run(&mut s, &first, &options()).expect("repair");
     assert_eq!(rep.stop, Stop::RoundCap);
     assert_eq!(rep.rounds.len(), 3);
     assert_eq!(s.mixes.len(), 3);
@@ -262,16 +256,7 @@ fn the_rounds_stop_at_the_cap_when_the_policy_stays_broken() {
         rounds: repair::MAX_ROUNDS + 1,
         ..options()
     };
-    let e = repair::repair(
-        &p,
-        &sim,
-        std::slice::from_ref(&piece),
-        &first,
-        &too_many,
-        &mut s,
-        &mut |_| {},
-    )
-    .expect_err("refused");
+    let e = run(&mut s, &first, &too_many).expect_err("refused");
     assert!(e.to_string().contains("1 to 10 rounds"), "{e}");
     // the first ten offsets are 0.055 of a step apart and from 0 and 1
     let all: Vec<f64> = (1..=repair::MAX_ROUNDS).map(repair::offset).collect();
@@ -288,23 +273,8 @@ fn a_clean_policy_is_not_retrained() {
     let (p, sim, piece) = setup();
     let first = first(&p, &sim, &piece, None);
     assert!(first.all_ok());
-    let mut s = Scripted {
-        holes: vec![],
-        now: Holed { hole: None },
-        mixes: Vec::new(),
-        restarts: Vec::new(),
-        diverge_at: None,
-    };
-    let rep = repair::repair(
-        &p,
-        &sim,
-        std::slice::from_ref(&piece),
-        &first,
-        &options(),
-        &mut s,
-        &mut |_| {},
-    )
-    .expect("repair");
+    let mut s = scripted(vec![], None);
+    let rep = run(&mut s, &first, &options()).expect("repair");
     assert_eq!(rep.stop, Stop::NothingToRepair);
     assert!(rep.rounds.is_empty() && s.mixes.is_empty());
 }
@@ -315,23 +285,8 @@ fn a_round_that_judges_worse_is_not_continued_from_and_the_best_round_is_kept() 
     let first = first(&p, &sim, &piece, Some(HOLE));
     // round 2 widens the hole (more failing starts), round 3 keeps it wide
     let wide = Some((0.10, 0.60));
-    let mut s = Scripted {
-        holes: vec![Some(HOLE), wide, wide],
-        now: Holed { hole: Some(HOLE) },
-        mixes: Vec::new(),
-        restarts: Vec::new(),
-        diverge_at: None,
-    };
-    let rep = repair::repair(
-        &p,
-        &sim,
-        std::slice::from_ref(&piece),
-        &first,
-        &options(),
-        &mut s,
-        &mut |_| {},
-    )
-    .expect("repair");
+    let mut s = scripted(vec![Some(HOLE), wide, wide], None);
+    let rep = run(&mut s, &first, &options()).expect("repair");
     assert_eq!(rep.stop, Stop::RoundCap);
     let fails: Vec<usize> = rep.rounds.iter().map(|r| r.held_out.failures).collect();
     assert_eq!(fails[0], 2, "{fails:?}");
@@ -350,23 +305,8 @@ fn a_round_that_judges_worse_is_not_continued_from_and_the_best_round_is_kept() 
 fn a_diverged_round_ends_the_repair_as_a_divergence() {
     let (p, sim, piece) = setup();
     let first = first(&p, &sim, &piece, Some(HOLE));
-    let mut s = Scripted {
-        holes: vec![Some(HOLE); 3],
-        now: Holed { hole: Some(HOLE) },
-        mixes: Vec::new(),
-        restarts: Vec::new(),
-        diverge_at: Some(2),
-    };
-    let e = repair::repair(
-        &p,
-        &sim,
-        std::slice::from_ref(&piece),
-        &first,
-        &options(),
-        &mut s,
-        &mut |_| {},
-    )
-    .expect_err("diverged");
+    let mut s = scripted(vec![Some(HOLE); 3], Some(2));
+    let e = run(&mut s, &first, &options()).expect_err("diverged");
     assert_eq!(e, RepairError::Diverged("round 2 diverged".into()));
     assert_eq!(s.mixes.len(), 2);
 }

@@ -7,9 +7,7 @@
 //! (grid never calls topology).
 
 use super::{Cstr, cells_along};
-use crate::kernel::space3::{
-    Box3, box_is_free, box_is_free_among, box_violation, box_violation_among, touch_box,
-};
+use crate::kernel::space3::{Box3, box_is_free_among, box_violation_among, touch_box};
 use crate::spec::{Problem3, Third};
 use rayon::prelude::*;
 
@@ -177,36 +175,26 @@ fn layer_index(p: &Problem3, g: &Grid3, k: usize) -> Vec<Vec<u32>> {
 /// not with cells times obstacles; the predicates give the same answer
 /// with those obstacles as with all ([`box_is_free_among`]).
 pub fn rasterize3(p: &Problem3) -> Grid3 {
-    let mut g = unfilled(p);
-    let n = g.n;
+    let n = unfilled(p).n;
     let index: Vec<Vec<Vec<u32>>> = (0..n[2])
         .into_par_iter()
-        .map(|k| layer_index(p, &g, k))
+        .map(|k| layer_index(p, &unfilled(p), k))
         .collect();
     let tx = n[0].div_ceil(TILE);
-    let total = n[0] * n[1] * n[2];
-    g.cells = (0..total)
-        .into_par_iter()
-        .map(|c| {
-            let (i, j, k) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
-            let b = g.cell_box(i, j, k);
-            let near = &index[k][i / TILE + tx * (j / TILE)];
-            let obs = || near.iter().map(|&o| &p.obstacles[o as usize]);
-            if box_is_free_among(p, &b, obs()) {
-                Cstr::Free
-            } else if box_violation_among(p, &b, obs()).is_some() {
-                Cstr::Blocked
-            } else {
-                Cstr::Mixed
-            }
-        })
-        .collect();
-    g
+    fill(p, &|i, j, k| &index[k][i / TILE + tx * (j / TILE)])
 }
 
 /// [`rasterize3`] without the index: every obstacle for every cell (the
 /// oracle the index is tested against).
 pub fn rasterize3_plain(p: &Problem3) -> Grid3 {
+    let all: Vec<u32> = (0..p.obstacles.len() as u32).collect();
+    fill(p, &|_, _, _| &all)
+}
+
+/// The grid with each cell (i, j, k) decided by [`box_is_free_among`] and
+/// [`box_violation_among`] over the obstacles `near(i, j, k)` (indices into
+/// the spec's), in parallel over cells.
+fn fill<'a>(p: &Problem3, near: &(dyn Fn(usize, usize, usize) -> &'a [u32] + Sync)) -> Grid3 {
     let mut g = unfilled(p);
     let n = g.n;
     let total = n[0] * n[1] * n[2];
@@ -215,9 +203,11 @@ pub fn rasterize3_plain(p: &Problem3) -> Grid3 {
         .map(|c| {
             let (i, j, k) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
             let b = g.cell_box(i, j, k);
-            if box_is_free(p, &b) {
+            let ids = near(i, j, k);
+            let obs = || ids.iter().map(|&o| &p.obstacles[o as usize]);
+            if box_is_free_among(p, &b, obs()) {
                 Cstr::Free
-            } else if box_violation(p, &b).is_some() {
+            } else if box_violation_among(p, &b, obs()).is_some() {
                 Cstr::Blocked
             } else {
                 Cstr::Mixed

@@ -888,33 +888,14 @@ impl Trainer {
             &run.config.preset,
             run.config.gate.clone(),
         )?;
-        if (t.config.obs_dim, t.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
-            return Err(TrainError::Checkpoint(format!(
-                "{} has observations of {} and actions of {}; this spec's environment has {} and {}",
-                ck.display(),
-                run.config.obs_dim,
-                run.config.act_dim,
-                t.config.obs_dim,
-                t.config.act_dim
-            )));
-        }
-        load_networks(&mut t.agent, &ck, &run)?;
+        t.load_networks_of(&ck, &run)?;
         let p = &run.progress;
         t.agent.log_alpha = p.log_alpha;
         t.agent.mean_std = p.mean_std;
         let sp = ck.join("state.safetensors");
         let state_restored = sp.is_file();
         if state_restored {
-            verify_checksum(&sp, run.checksums.as_ref().map(|c| c.state.as_str()))?;
-            let state = candle_core::safetensors::load(&sp, t.agent.device())
-                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
-            t.agent
-                .policy_opt
-                .load("adam.policy", &state, p.policy_adam_step)?;
-            t.agent
-                .critic_opt
-                .load("adam.critic", &state, p.critic_adam_step)?;
-            t.replay.load(&state, p.replay_len, p.replay_pos)?;
+            t.load_state_of(&ck, &run)?;
             t.agent.alpha_m = p.alpha_m;
             t.agent.alpha_v = p.alpha_v;
         }
@@ -1106,6 +1087,44 @@ impl Trainer {
         Ok(())
     }
 
+    /// The networks of the checkpoint `ck` (with its run file `run`),
+    /// when its observation and action widths are this environment's.
+    fn load_networks_of(&mut self, ck: &Path, run: &RunFile) -> Result<(), TrainError> {
+        if (self.config.obs_dim, self.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
+            return Err(TrainError::Checkpoint(format!(
+                "{} declares observations of {} and actions of {}; this spec's environment has {} and {}",
+                ck.display(),
+                run.config.obs_dim,
+                run.config.act_dim,
+                self.config.obs_dim,
+                self.config.act_dim
+            )));
+        }
+        load_networks(&mut self.agent, ck, run)
+    }
+
+    /// The optimizer moments and the replay buffer of the checkpoint `ck`
+    /// (its `state.safetensors`, checked against `run`'s checksum); the
+    /// file's tensors for what else it holds (the behaviour policy).
+    fn load_state_of(
+        &mut self,
+        ck: &Path,
+        run: &RunFile,
+    ) -> Result<std::collections::HashMap<String, Tensor>, TrainError> {
+        let (sp, p) = (ck.join("state.safetensors"), &run.progress);
+        verify_checksum(&sp, run.checksums.as_ref().map(|c| c.state.as_str()))?;
+        let state = candle_core::safetensors::load(&sp, self.agent.device())
+            .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
+        self.agent
+            .policy_opt
+            .load("adam.policy", &state, p.policy_adam_step)?;
+        self.agent
+            .critic_opt
+            .load("adam.critic", &state, p.critic_adam_step)?;
+        self.replay.load(&state, p.replay_len, p.replay_pos)?;
+        Ok(state)
+    }
+
     /// Restores a run from `dir` (a run directory or its `checkpoint/`).
     pub fn resume(dir: &Path, problem: &Problem) -> Result<Trainer, TrainError> {
         let ck = checkpoint_dir(dir)?;
@@ -1131,29 +1150,10 @@ impl Trainer {
             t = t.with_starts(m.clone())?;
         }
         t.config.warm_start = run.config.warm_start.clone();
-        if (t.config.obs_dim, t.config.act_dim) != (run.config.obs_dim, run.config.act_dim) {
-            return Err(TrainError::Checkpoint(format!(
-                "{} declares observations of {} and actions of {}; this spec's environment has {} and {}",
-                ck.display(),
-                run.config.obs_dim,
-                run.config.act_dim,
-                t.config.obs_dim,
-                t.config.act_dim
-            )));
-        }
-        load_networks(&mut t.agent, &ck, &run)?;
+        t.load_networks_of(&ck, &run)?;
         let p = &run.progress;
         let sp = ck.join("state.safetensors");
-        verify_checksum(&sp, run.checksums.as_ref().map(|c| c.state.as_str()))?;
-        let state = candle_core::safetensors::load(&sp, t.agent.device())
-            .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;
-        t.agent
-            .policy_opt
-            .load("adam.policy", &state, p.policy_adam_step)?;
-        t.agent
-            .critic_opt
-            .load("adam.critic", &state, p.critic_adam_step)?;
-        t.replay.load(&state, p.replay_len, p.replay_pos)?;
+        let state = t.load_state_of(&ck, &run)?;
         if let Some((b, at)) = &mut t.behaviour {
             b.load("behaviour", &state)
                 .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", sp.display())))?;

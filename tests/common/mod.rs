@@ -295,3 +295,24 @@ pub fn toward(target: f64, y: f64, vx: f64, vy: f64) -> [f64; 2] {
     let ax = (1.0 - vx) * 2.0 / 2.0;
     [ax.clamp(-1.0, 1.0), ay.clamp(-1.0, 1.0)]
 }
+
+/// tests/data/pass-pillar.toml, its simulator, and its X_init as one piece
+/// (x = 0, y in [-2, 2]).
+pub fn pass_pillar() -> (
+    topocert::spec::Problem,
+    topocert::sim::Sim,
+    topocert::falsify::Piece,
+) {
+    let p = topocert::spec::load(
+        Path::new("tests/data/pass-pillar.toml"),
+        &Default::default(),
+    )
+    .expect("spec");
+    let sim = topocert::sim::Sim::from_problem(&p).expect("sim");
+    let piece = topocert::falsify::Piece {
+        points: vec![[0.0, -2.0], [0.0, 2.0]],
+        closed: false,
+        source: "init".into(),
+    };
+    (p, sim, piece)
+}
