@@ -8,6 +8,7 @@ use clap::Parser;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use topocert::analysis::{self, Analysis, Verdict};
+use topocert::confirm::repair::{Options as RepairOptions, Repair, RepairError};
 use topocert::confirm::report::{
     ConfirmReport, Drawn, gate_pictures, pictures, training_curves, verdict_line,
 };
@@ -135,7 +136,7 @@ pub struct ConfirmArgs {
     pub repair_rounds: usize,
     /// Iterations of each repair round [default: 5,000 for a paper-preset
     /// run, 20,000 for a quick one].
-    #[arg(long, value_name = "N", value_parser = parse_iterations)]
+    #[arg(long, value_name = "N", value_parser = super::budget_in::<1, 10_000_000>)]
     pub repair_iterations: Option<u64>,
     /// Share of a repair round's episodes that start near the failing
     /// starts and mode switches; the rest start over X_init as in training.
@@ -147,27 +148,28 @@ pub struct ConfirmArgs {
     pub repair_radius: Option<f64>,
 }
 
-fn parse_iterations(s: &str) -> Result<u64, String> {
-    match s.trim().parse::<u64>() {
-        Ok(v) if (1..=10_000_000).contains(&v) => Ok(v),
-        _ => Err(format!("expected 1 to 10,000,000 iterations, got {s:?}")),
+/// A number flag that `ok` accepts, else "expected `what`, got ...".
+fn number_where(s: &str, ok: fn(f64) -> bool, what: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if ok(v) => Ok(v),
+        _ => Err(format!("expected {what}, got {s:?}")),
     }
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
 }
 
 fn parse_share_of_episodes(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
-        _ => Err(format!(
-            "expected a share of the episodes in (0, 1] (--no-repair for none), got {s:?}"
-        )),
-    }
+    number_where(
+        s,
+        |v| v > 0.0 && v <= 1.0,
+        "a share of the episodes in (0, 1] (--no-repair for none)",
+    )
 }
 
 fn parse_radius(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("expected a positive radius, got {s:?}")),
-    }
+    number_where(s, positive, "a positive radius")
 }
 
 /// Iterations of a repair round of a run of `preset` (its run.json's
@@ -175,25 +177,22 @@ fn parse_radius(s: &str) -> Result<f64, String> {
 /// clean), three rounds of 1,000 left it at 637/1000 held out, two of
 /// 20,000 (about 50 s each on one core) made it clean and confirmed.
 fn repair_iterations(preset: &str) -> u64 {
-    if preset == Preset::Quick.name() {
-        20_000
-    } else {
-        5_000
+    match Preset::parse(preset) {
+        Ok(Preset::Quick) => 20_000,
+        _ => 5_000,
     }
 }
 
 fn parse_share(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
-        _ => Err(format!("expected a share of X_init in [0, 1], got {s:?}")),
-    }
+    number_where(
+        s,
+        |v| (0.0..=1.0).contains(&v),
+        "a share of X_init in [0, 1]",
+    )
 }
 
 fn parse_seconds(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("expected a positive number of seconds, got {s:?}")),
-    }
+    number_where(s, positive, "a positive number of seconds")
 }
 
 /// `prove` on the mixture confirm examined (its best policy), when the
@@ -672,6 +671,69 @@ fn run_dir(
     Ok(run_dir)
 }
 
+/// Repair rounds for the mixture `mupo` (in `mupo_dir`, examined as
+/// `mres`) in `dir/repair/`, with a line per round on stderr; the repair,
+/// and the repaired policy with its folder when a round was trained.
+#[allow(clippy::too_many_arguments)]
+fn repair_mixture(
+    a: &ConfirmArgs,
+    p: &Problem,
+    pieces: &[Piece],
+    dir: &Path,
+    mupo: &Loaded,
+    mupo_dir: &Path,
+    mres: &PolicyResult,
+    tol: f64,
+) -> Result<(Repair, Option<(Loaded, PathBuf)>), ConfirmExit> {
+    let bad = |e: String| {
+        eprintln!("error: {e}");
+        ConfirmExit::BadInput
+    };
+    let opts = RepairOptions {
+        rounds: a.repair_rounds,
+        iterations: a
+            .repair_iterations
+            .unwrap_or_else(|| repair_iterations(&mupo.run.config.preset)),
+        share: a.repair_share,
+        radius: a
+            .repair_radius
+            .unwrap_or_else(|| 0.01 * pieces.iter().map(Piece::length).sum::<f64>()),
+        starts: a.starts,
+        tol,
+    };
+    let from = best_dir(mupo_dir);
+    let mut rounds = super::repair::Rounds {
+        problem: p,
+        dir: dir.join("repair"),
+        from: from.clone(),
+        origin: from.clone(),
+        current: load_best(mupo_dir, p).map_err(bad)?,
+        seed: mupo.run.config.seed,
+        threads: a.threads,
+        iterations: opts.iterations,
+        gate: a.gate,
+    };
+    let rep = topocert::confirm::repair::repair(
+        p,
+        &mupo.sim,
+        pieces,
+        mres,
+        &opts,
+        &mut rounds,
+        &mut |round| eprintln!("{}", round.line()),
+    )
+    .map_err(|e| match e {
+        // a diverged round is a result, as a diverged training is
+        RepairError::Diverged(why) => {
+            eprintln!("error: {why}");
+            ConfirmExit::NotConfirmed
+        }
+        RepairError::Failed(why) => bad(why),
+    })?;
+    let repaired = rep.repaired().map(|c| PathBuf::from(&c.training.run));
+    Ok((rep, repaired.map(|d| (rounds.current, d))))
+}
+
 pub fn run_confirm(a: ConfirmArgs) -> ConfirmExit {
     match confirm(&a) {
         Ok(code) | Err(code) => code,
@@ -763,71 +825,17 @@ fn confirm(a: &ConfirmArgs) -> Result<ConfirmExit, ConfirmExit> {
     let mut before_repair = None;
     let repair = if must_fail && !mres.all_ok() && !a.no_repair {
         let t_repair = Instant::now();
-        let radius = a
-            .repair_radius
-            .unwrap_or_else(|| 0.01 * pieces.iter().map(Piece::length).sum::<f64>());
-        let opts = topocert::confirm::repair::Options {
-            rounds: a.repair_rounds,
-            iterations: a
-                .repair_iterations
-                .unwrap_or_else(|| repair_iterations(&mupo.run.config.preset)),
-            share: a.repair_share,
-            radius,
-            starts: a.starts,
-            tol,
-        };
-        let mut rounds = super::repair::Rounds {
-            problem: &p,
-            dir: dir.join("repair"),
-            from: best_dir(&mupo_dir),
-            origin: best_dir(&mupo_dir),
-            current: load(&mupo_dir)?,
-            seed: mupo.run.config.seed,
-            threads: a.threads,
-            iterations: opts.iterations,
-            gate: a.gate,
-        };
-        let rep = topocert::confirm::repair::repair(
-            &p,
-            &mupo.sim,
-            &pieces,
-            &mres,
-            &opts,
-            &mut rounds,
-            &mut |round| {
-                let h = &round.held_out;
-                eprintln!(
-                    "repair round {}: held-out sweep (grid offset {:.3}): {}/{} safe and at the goal, {} failing start(s), {} of {} mode switch(es) failing{}",
-                    round.round,
-                    h.offset,
-                    h.ok,
-                    h.starts,
-                    h.failures,
-                    h.switches_failing,
-                    h.switches,
-                    if round.clean { ": clean" } else { "" }
-                )
-            },
-        )
-        .map_err(|e| match e {
-            // a diverged round is a result, as a diverged training is
-            topocert::confirm::repair::RepairError::Diverged(why) => {
-                eprintln!("error: {why}");
-                ConfirmExit::NotConfirmed
-            }
-            topocert::confirm::repair::RepairError::Failed(why) => bad(why),
-        })?;
-        if let Some(last) = rep.repaired() {
+        let (rep, repaired) = repair_mixture(a, &p, &pieces, &dir, &mupo, &mupo_dir, &mres, tol)?;
+        if let (Some(chosen), Some((l, d))) = (rep.repaired(), repaired) {
             // the repaired policy is judged like the original, on the
             // confirmation's own grid, and by the proof below
-            mupo_dir = PathBuf::from(&last.training.run);
-            mupo = rounds.current;
+            (mupo, mupo_dir) = (l, d);
             before_repair = Some(std::mem::replace(&mut mres, ex(&mupo, &mupo_dir)?));
             finding = Finding::of(must_fail, r.verdict.as_str(), &mres, &bres, None);
             // a clean sweep of the grid the first round trained on does not
             // overrule failures on the chosen round's held-out starts
-            if finding.confirmed() && !last.clean {
-                finding = Finding::of(must_fail, r.verdict.as_str(), &last.result, &bres, None);
+            if finding.confirmed() && !chosen.clean {
+                finding = Finding::of(must_fail, r.verdict.as_str(), &chosen.result, &bres, None);
             }
         }
         repair_s = t_repair.elapsed().as_secs_f64();

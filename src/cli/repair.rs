@@ -136,7 +136,7 @@ impl Retrain for Rounds<'_> {
         } else {
             self.round_dir(k)
         };
-        eprintln!("repair: the next round continues from {}", from.display());
+        eprintln!("repair: back to {}, the best round so far", from.display());
         self.current = load_policy(&from, self.problem).map_err(|e| e.to_string())?;
         self.from = from;
         Ok(())

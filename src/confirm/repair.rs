@@ -140,6 +140,24 @@ pub struct Round {
     pub result: PolicyResult,
 }
 
+impl Round {
+    /// One line on how the round judged, for a terminal.
+    pub fn line(&self) -> String {
+        let h = &self.held_out;
+        format!(
+            "repair round {}: held-out sweep (grid offset {:.3}): {}/{} safe and at the goal, {} failing start(s), {} of {} mode switch(es) failing{}",
+            self.round,
+            h.offset,
+            h.ok,
+            h.starts,
+            h.failures,
+            h.switches_failing,
+            h.switches,
+            if self.clean { ": clean" } else { "" }
+        )
+    }
+}
+
 /// Why the repair stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]

@@ -175,10 +175,11 @@ fn layer_index(p: &Problem3, g: &Grid3, k: usize) -> Vec<Vec<u32>> {
 /// not with cells times obstacles; the predicates give the same answer
 /// with those obstacles as with all ([`box_is_free_among`]).
 pub fn rasterize3(p: &Problem3) -> Grid3 {
-    let n = unfilled(p).n;
+    let g = unfilled(p);
+    let n = g.n;
     let index: Vec<Vec<Vec<u32>>> = (0..n[2])
         .into_par_iter()
-        .map(|k| layer_index(p, &unfilled(p), k))
+        .map(|k| layer_index(p, &g, k))
         .collect();
     let tx = n[0].div_ceil(TILE);
     fill(p, &|i, j, k| &index[k][i / TILE + tx * (j / TILE)])

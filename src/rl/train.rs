@@ -903,11 +903,19 @@ impl Trainer {
         if let Some((b, _)) = &mut t.behaviour {
             *b = t.agent.policy.duplicate()?;
         }
-        let pp = ck.join("policy.safetensors");
+        // the checksum load_networks_of verified, else (a run file from
+        // before checksums) the file's own
+        let policy_sha256 = match &run.checksums {
+            Some(c) => c.policy.clone(),
+            None => {
+                let pp = ck.join("policy.safetensors");
+                crate::spec::sha256_hex(&std::fs::read(&pp).map_err(io(&pp))?)
+            }
+        };
         t.config.warm_start = Some(WarmStart {
             from: ck.display().to_string(),
             from_iteration: p.iteration,
-            policy_sha256: crate::spec::sha256_hex(&std::fs::read(&pp).map_err(io(&pp))?),
+            policy_sha256,
             state_restored,
             // the transitions collected before the first update
             warmup: t.config.hyper.warmup.saturating_sub(t.replay.len),
