@@ -319,3 +319,83 @@ fn the_render_shows_the_pruned_search() {
         "one class is cheapest throughout"
     );
 }
+
+/// The sweep with spans against the sweep that solves every sample's own
+/// programs: the same samples, the same outcome per class (bit-equal
+/// trajectories and costs), the same critical starts, every ray verified
+/// exactly with its own start's outer LP, and fewer programs.
+fn assert_spans_agree(p: &topocert::spec::Problem) -> (usize, usize) {
+    let d = p.dynamics.as_ref().expect("dynamics");
+    let g = topocert::grid::rasterize(p);
+    let bb = p.init.bbox();
+    let piece = StartPiece::across(bb.lo[0], bb.lo[1], bb.hi[1]);
+    let cl = classes::build(p, d, &g, bb.lo[0]);
+    let tol = g.h * 0.1;
+    let fast = classes::sweep(p, d, &g, cl.clone(), piece, 0.0, 21, tol);
+    let plain = classes::sweep_without_spans(p, d, &g, cl, piece, 0.0, 21, tol);
+    assert_eq!(fast.samples.len(), plain.samples.len(), "{}", p.name);
+    assert_eq!(fast.critical, plain.critical, "{}", p.name);
+    for (x, y) in fast.samples.iter().zip(&plain.samples) {
+        assert_eq!((x.p0, x.c0), (y.p0, y.c0));
+        for (i, (sx, sy)) in x.status.iter().zip(&y.status).enumerate() {
+            match (sx, sy) {
+                (Status::Feasible(a), Status::Feasible(b)) => assert_eq!(a, b),
+                (Status::Infeasible(ray), Status::Infeasible(_)) => {
+                    let (rows, bounds) = classes::outer_rows(
+                        p,
+                        d,
+                        x.p0,
+                        &fast.classes.walls,
+                        &fast.classes.chains,
+                        &fast.sides[i],
+                        x.c0,
+                        0.0,
+                    );
+                    classes::exact::verify_ray(&rows, ray, &bounds).expect("exact ray");
+                }
+                (Status::Undecided, Status::Undecided) => {}
+                (a, b) => panic!(
+                    "{}: start {} class {i}: spans {a:?}, plain {b:?}",
+                    p.name, x.c0
+                ),
+            }
+        }
+    }
+    assert!(
+        fast.solves < plain.solves,
+        "{}: {} >= {}",
+        p.name,
+        fast.solves,
+        plain.solves
+    );
+    (fast.solves, plain.solves)
+}
+
+#[test]
+fn spans_change_no_outcome_of_the_shipped_sweeps() {
+    let mut counts = Vec::new();
+    for name in ["bypass", "encounter", "pillar-point"] {
+        let p = topocert::spec::load(
+            &root().join(format!("specs/{name}.toml")),
+            &LoadOptions::default(),
+        )
+        .expect("spec");
+        counts.push(assert_spans_agree(&p));
+    }
+    // bypass: 80 programs with spans against 184 without
+    assert_eq!(counts[0], (80, 184));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 12, ..Default::default() })]
+
+    #[test]
+    fn spans_change_no_outcome_on_random_forests(
+        trees in proptest::collection::vec((2.0..9.0f64, -2.5..2.5f64, 0.2..0.6f64), 1..=3),
+    ) {
+        let text = forest_text(&trees);
+        let p = load_bytes(Path::new("f.toml"), text.as_bytes(), &LoadOptions::default())
+            .expect("spec");
+        assert_spans_agree(&p);
+    }
+}

@@ -535,14 +535,9 @@ pub fn prepare(
     Some(Prepared { corridor, goal })
 }
 
-pub(crate) fn inner_prepared(
-    p: &Problem,
-    d: &Dynamics,
-    cl: &Classes,
-    prep: &Prepared,
-    p0: f64,
-    c0: f64,
-) -> Option<Trajectory> {
+/// The inner program of one start and class as rows over
+/// (c_0..c_n, v_0..v_n, a_0..a_{n-1}); its first row is c_0 = c0.
+fn inner_rows(p: &Problem, d: &Dynamics, cl: &Classes, prep: &Prepared, c0: f64) -> Rows {
     let n = cl.steps;
     let corr = &prep.corridor;
     let (glo, ghi) = prep.goal;
@@ -604,6 +599,21 @@ pub(crate) fn inner_prepared(
     let gm = 2.0 * p.tolerance();
     r.le(vec![(ci(n), 1.0)], ghi - gm);
     r.le(vec![(ci(n), -1.0)], -(glo + gm));
+    r
+}
+
+pub(crate) fn inner_prepared(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    prep: &Prepared,
+    p0: f64,
+    c0: f64,
+) -> Option<Trajectory> {
+    let n = cl.steps;
+    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+    let ai = |k: usize| 2 * (n + 1) + k;
+    let r = inner_rows(p, d, cl, prep, c0);
     let (pd, q, _) = cost_terms(d, n);
     let Outcome::Solved(x) = lp::solve(&r, &pd, &q) else {
         return None;
@@ -782,6 +792,129 @@ struct Shared<'a> {
     piece: StartPiece,
     slack: f64,
     count: &'a AtomicUsize,
+    /// Per class, what its programs over the whole piece showed (empty:
+    /// nothing, every start solves its own programs).
+    spans: Vec<Span>,
+}
+
+/// What a class's programs over a range of starts show, on a piece across
+/// the control axis (every start at one progress, so one set of walls and
+/// one corridor). Both the outer LP and the inner program are linear in
+/// the start's c_0 jointly with the trajectory, so the starts from which
+/// each is feasible form an interval: one LP per end finds it, and one
+/// Farkas ray per side proves the outer LP infeasible from every start
+/// beyond it. The sweep's samples then skip the programs whose outcome the
+/// span already shows; a sample's own ray is the range's ray restricted to
+/// it ([`ray_at_start`]), verified exactly before it is used, and the
+/// spans' ends carry a margin, so a sample near an end solves its programs
+/// as before.
+#[derive(Debug, Clone, Default)]
+struct Span {
+    /// The outer LP is feasible from every start in this interval.
+    outer: Option<(f64, f64)>,
+    /// Ranges (lo, hi) of starts with no feasible outer LP, with a ray of
+    /// the range's rows ([`over_range`]) verified exactly.
+    rays: Vec<(f64, f64, Vec<f64>)>,
+    /// Outside this interval the inner program has no solution (the solver
+    /// found its LP infeasible there); `None`: not known.
+    inner: Option<(f64, f64)>,
+    /// The inner program's LP has no solution from any start of the piece.
+    inner_nowhere: bool,
+}
+
+/// A start range's version of a start's rows, whose first row is
+/// c_0 = c0: that row becomes the two rows c_0 <= hi and -c_0 <= -lo,
+/// appended last.
+fn over_range(mut r: Rows, lo: f64, hi: f64) -> Rows {
+    r.eq.remove(0);
+    r.le.push((vec![(0, 1.0)], hi));
+    r.le.push((vec![(0, -1.0)], -lo));
+    r
+}
+
+/// A ray `y` of [`over_range`]'s rows over [lo, hi], as a ray of the rows
+/// of one start c0 in [lo, hi]: the row c_0 = c0 takes y_hi - y_lo. A^T y is
+/// unchanged, and b^T y changes by (y_hi - y_lo) c0 - (y_hi hi - y_lo lo)
+/// <= 0 since y_hi, y_lo >= 0, so the ray still proves infeasibility.
+fn ray_at_start(y: &[f64]) -> Vec<f64> {
+    let m = y.len();
+    let mut out = Vec::with_capacity(m - 1);
+    out.push(y[m - 2] - y[m - 1]);
+    out.extend_from_slice(&y[..m - 2]);
+    out
+}
+
+/// The span of one class over the across piece [lo, hi] at progress p0.
+#[allow(clippy::too_many_arguments)]
+fn span_of(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    sides: &[bool],
+    prep: Option<&Prepared>,
+    p0: f64,
+    (lo, hi): (f64, f64),
+    count: &AtomicUsize,
+) -> Span {
+    // the ends' margin: far above the solver's tolerance on c_0, far below
+    // any bisection step
+    let e = 1e-6 * (hi - lo);
+    let far = if lo.abs() > hi.abs() { lo } else { hi };
+    let outer = |a: f64, b: f64| {
+        let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, sides, far, 0.0);
+        (over_range(rows, a, b), bounds)
+    };
+    // the least and the greatest c_0 of a range's rows (None: no solution)
+    let ends = |rows: &Rows| -> Result<(f64, f64), Option<Vec<f64>>> {
+        let mut q = vec![0.0; rows.n];
+        let mut at = [0.0; 2];
+        for (i, sign) in [1.0, -1.0].into_iter().enumerate() {
+            q[0] = sign;
+            count.fetch_add(1, Ordering::Relaxed);
+            match lp::solve(rows, &[], &q) {
+                Outcome::Solved(x) => at[i] = x[0],
+                Outcome::Infeasible(y) => return Err(Some(y)),
+                Outcome::Unknown(_) => return Err(None),
+            }
+        }
+        Ok((at[0], at[1]))
+    };
+    let mut span = Span::default();
+    let (rows, bounds) = outer(lo, hi);
+    match ends(&rows) {
+        Ok((olo, ohi)) => {
+            if ohi - olo > 2.0 * e {
+                span.outer = Some((olo + e, ohi - e));
+            }
+            for (a, b) in [(lo, olo - e), (ohi + e, hi)] {
+                if b - a > e {
+                    let (rows, bounds) = outer(a, b);
+                    count.fetch_add(1, Ordering::Relaxed);
+                    if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
+                        && exact::verify_ray(&rows, &y, &bounds).is_ok()
+                    {
+                        span.rays.push((a, b, y));
+                    }
+                }
+            }
+        }
+        Err(Some(y)) => {
+            if exact::verify_ray(&rows, &y, &bounds).is_ok() {
+                span.rays.push((lo, hi, y));
+            }
+            return span;
+        }
+        Err(None) => return span,
+    }
+    // the starts' corridor is the classes' own (as in `solve_start`)
+    if let Some(pr) = prep.filter(|_| p0 == cl.p0) {
+        match ends(&over_range(inner_rows(p, d, cl, pr, lo), lo, hi)) {
+            Ok((ilo, ihi)) => span.inner = Some((ilo - e, ihi + e)),
+            Err(Some(_)) => span.inner_nowhere = true,
+            Err(None) => {}
+        }
+    }
+    span
 }
 
 fn solve_start(
@@ -794,17 +927,36 @@ fn solve_start(
     u: f64,
 ) -> Sample {
     let (p0, c0) = sh.piece.at(u);
+    let none = Span::default();
     // the outer LP is cheap: when it proves a class impossible, skip the QP
     let status = sides
         .par_iter()
         .zip(prep.par_iter())
-        .map(|(s, pr)| {
-            let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, sh.slack);
-            sh.count.fetch_add(1, Ordering::Relaxed);
-            if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
-                && exact::verify_ray(&rows, &y, &bounds).is_ok()
-            {
-                return Status::Infeasible(y);
+        .enumerate()
+        .map(|(i, (s, pr))| {
+            let span = sh.spans.get(i).unwrap_or(&none);
+            let inside = |r: Option<(f64, f64)>| r.is_some_and(|(a, b)| a <= c0 && c0 <= b);
+            if !inside(span.outer) {
+                let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, sh.slack);
+                let from_range = span
+                    .rays
+                    .iter()
+                    .find(|r| r.0 <= c0 && c0 <= r.1)
+                    .map(|r| ray_at_start(&r.2))
+                    .filter(|y| exact::verify_ray(&rows, y, &bounds).is_ok());
+                if let Some(y) = from_range {
+                    return Status::Infeasible(y);
+                }
+                sh.count.fetch_add(1, Ordering::Relaxed);
+                if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
+                    && exact::verify_ray(&rows, &y, &bounds).is_ok()
+                {
+                    return Status::Infeasible(y);
+                }
+            }
+            // the inner program has no solution from this start
+            if span.inner_nowhere || span.inner.is_some_and(|_| !inside(span.inner)) {
+                return Status::Undecided;
             }
             // a start off the classes' own p0 (a slanted piece): the corridor
             // from its own steps
@@ -871,6 +1023,8 @@ pub fn sweep_pieces(
 /// Sweeps a straight start piece along its parameter (control values, or
 /// progress on a piece along the progress axis): a
 /// coarse sweep, then bisection wherever the outcome changes, down to `tol`.
+/// On a piece across the control axis, each class's [`Span`] first spares
+/// the samples the programs whose outcome it shows.
 #[allow(clippy::too_many_arguments)]
 pub fn sweep(
     p: &Problem,
@@ -882,22 +1036,65 @@ pub fn sweep(
     coarse: usize,
     tol: f64,
 ) -> Analysis {
+    sweep_with(p, d, g, cl, piece, slack, coarse, tol, true)
+}
+
+/// [`sweep`] with every sample solving its own programs (no spans): the
+/// oracle the spans are tested against.
+#[doc(hidden)]
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_without_spans(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: Classes,
+    piece: StartPiece,
+    slack: f64,
+    coarse: usize,
+    tol: f64,
+) -> Analysis {
+    sweep_with(p, d, g, cl, piece, slack, coarse, tol, false)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn sweep_with(
+    p: &Problem,
+    d: &Dynamics,
+    g: &Grid,
+    cl: Classes,
+    piece: StartPiece,
+    slack: f64,
+    coarse: usize,
+    tol: f64,
+    use_spans: bool,
+) -> Analysis {
     let (lo, hi) = piece.range();
     let u = |s: &Sample| piece.param(s.p0, s.c0);
     let sides = all_classes(&cl);
     let blocked = g.blocked_labels();
     let count = AtomicUsize::new(0);
+    let prep: Vec<Option<Prepared>> = sides
+        .iter()
+        .map(|s| prepare(p, d, g, &cl, blocked, s, cl.p0))
+        .collect();
+    let across = slack == 0.0 && !piece.is_slanted() && !piece.by_progress();
+    let spans = if use_spans && across && hi > lo {
+        sides
+            .par_iter()
+            .zip(prep.par_iter())
+            .map(|(s, pr)| span_of(p, d, &cl, s, pr.as_ref(), piece.a.0, (lo, hi), &count))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let sh = Shared {
         g,
         blocked,
         piece,
         slack,
         count: &count,
+        spans,
     };
-    let prep: Vec<Option<Prepared>> = sides
-        .iter()
-        .map(|s| prepare(p, d, g, &cl, blocked, s, cl.p0))
-        .collect();
     let n = coarse.max(2);
     let starts: Vec<f64> = if hi > lo {
         (0..n)
