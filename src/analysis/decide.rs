@@ -332,7 +332,7 @@ impl<'a> Ctx<'a> {
                 .map(|&i| cost(s, i))
                 .fold(f64::INFINITY, f64::min)
         };
-        let gap = everywhere
+        let gaps: Vec<Gap> = everywhere
             .iter()
             .map(|&i| {
                 let g: Vec<f64> = a.samples.iter().map(|s| cost(s, i) - best(s)).collect();
@@ -342,7 +342,19 @@ impl<'a> Ctx<'a> {
                     worst: g.iter().cloned().fold(0.0, f64::max),
                 }
             })
-            .min_by(|x, y| x.mean.total_cmp(&y.mean))
+            .collect();
+        // gaps closer than the costs' tie tolerance are a tie, which the
+        // first class wins (as in `Sample::optimal`)
+        let scale = a
+            .samples
+            .iter()
+            .map(best)
+            .filter(|c| c.is_finite())
+            .fold(1.0, f64::max);
+        let least = gaps.iter().map(|g| g.mean).fold(f64::INFINITY, f64::min);
+        let gap = gaps
+            .into_iter()
+            .find(|g| g.mean <= least + classes::COST_TIE * scale)
             .unwrap_or(Gap {
                 class: 0,
                 mean: 0.0,

@@ -66,6 +66,11 @@ pub fn solve(rows: &Rows, p_diag: &[f64], q: &[f64]) -> Outcome {
         .tol_gap_abs(1e-7)
         .tol_gap_rel(1e-7)
         .tol_feas(1e-7)
+        // no iterative refinement of the KKT solves: it was half of each
+        // program's time (symv and triangular solves), and what it buys is
+        // never trusted here: rays are verified exactly, trajectories are
+        // re-simulated and checked, and cost ties are ties (COST_TIE)
+        .iterative_refinement_enable(false)
         .build()
     {
         Ok(s) => s,

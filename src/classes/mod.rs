@@ -661,6 +661,13 @@ pub enum Status {
     Undecided,
 }
 
+/// Two costs of one start closer than this times the least of them (or
+/// than this, below cost 1) are equal for [`Sample::optimal`]: far above
+/// the rounding between two equal costs (4e-13 relative at Bypass's
+/// y0 = 0, where the scene's symmetry makes them equal), far below the
+/// closest distinct costs of the shipped specs (1.7e-7, bypass-far).
+pub const COST_TIE: f64 = 1e-9;
+
 /// One sampled start and its per-class results.
 #[derive(Debug, Clone)]
 pub struct Sample {
@@ -677,21 +684,24 @@ impl Sample {
             .filter(|&i| matches!(self.status[i], Status::Feasible(_)))
             .collect()
     }
-    /// The class of least cost among the feasible ones.
+    /// The class of least cost among the feasible ones. Costs within
+    /// [`COST_TIE`] of the least are a tie, which the lowest class index
+    /// wins: the solver's own tolerance cannot order them, and on a
+    /// symmetric scene (Bypass at y0 = 0) the order of two equal costs
+    /// would otherwise be the solver's rounding.
     pub fn optimal(&self) -> Option<usize> {
-        self.feasible().into_iter().min_by(|&a, &b| {
-            let ca = if let Status::Feasible(t) = &self.status[a] {
-                t.cost
-            } else {
-                f64::INFINITY
-            };
-            let cb = if let Status::Feasible(t) = &self.status[b] {
-                t.cost
-            } else {
-                f64::INFINITY
-            };
-            ca.total_cmp(&cb)
-        })
+        let cost = |i: usize| match &self.status[i] {
+            Status::Feasible(t) => t.cost,
+            _ => f64::INFINITY,
+        };
+        let feasible = self.feasible();
+        let least = feasible
+            .iter()
+            .map(|&i| cost(i))
+            .fold(f64::INFINITY, f64::min);
+        feasible
+            .into_iter()
+            .find(|&i| cost(i) <= least + COST_TIE * least.abs().max(1.0))
     }
     fn signature(&self) -> (Vec<u8>, Option<usize>) {
         let s = self
