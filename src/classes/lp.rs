@@ -41,57 +41,92 @@ pub enum Outcome {
 
 /// Minimizes 1/2 x^T diag(p) x + q^T x subject to the rows.
 pub fn solve(rows: &Rows, p_diag: &[f64], q: &[f64]) -> Outcome {
-    let n = rows.n;
-    let (a, b) = matrix(rows);
-    let pi: Vec<usize> = (0..n)
-        .filter(|&i| p_diag.get(i).is_some_and(|v| *v != 0.0))
-        .collect();
-    let p = CscMatrix::new_from_triplets(
-        n,
-        n,
-        pi.clone(),
-        pi.clone(),
-        pi.iter().map(|&i| p_diag[i]).collect(),
-    );
-    let mut qv = q.to_vec();
-    qv.resize(n, 0.0);
-    let cones = [
-        SupportedConeT::ZeroConeT(rows.eq.len()),
-        SupportedConeT::NonnegativeConeT(rows.le.len()),
-    ];
-    let settings = match DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .max_iter(200)
-        .tol_gap_abs(1e-7)
-        .tol_gap_rel(1e-7)
-        .tol_feas(1e-7)
-        // no iterative refinement of the KKT solves: it was half of each
-        // program's time (symv and triangular solves), and what it buys is
-        // never trusted here: rays are verified exactly, trajectories are
-        // re-simulated and checked, and cost ties are ties (COST_TIE)
-        .iterative_refinement_enable(false)
-        .build()
-    {
-        Ok(s) => s,
-        Err(e) => return Outcome::Unknown(format!("solver settings: {e:?}")),
-    };
-    let mut solver = match DefaultSolver::new(&p, &qv, &a, &b, &cones, settings) {
-        Ok(s) => s,
-        Err(e) => return Outcome::Unknown(format!("solver setup: {e:?}")),
-    };
-    solver.solve();
-    let sol = &solver.solution;
-    match sol.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Outcome::Solved(sol.x.clone()),
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            let mut y = sol.z.clone();
-            for v in y.iter_mut().skip(rows.eq.len()) {
-                *v = v.max(0.0);
-            }
-            Outcome::Infeasible(y)
+    match Program::new(rows, p_diag, q) {
+        Ok(mut pr) => pr.solve(),
+        Err(why) => Outcome::Unknown(why),
+    }
+}
+
+/// The right-hand side of `rows` in the solver's order (eq rows first).
+pub fn rhs(rows: &Rows) -> Vec<f64> {
+    rows.eq.iter().chain(rows.le.iter()).map(|r| r.1).collect()
+}
+
+/// One program set up for the solver, kept so that programs differing only
+/// in their right-hand side (one class's inner program from starts at one
+/// progress) share its set-up: the matrices, their ordering and symbolic
+/// factorization, and their equilibration, which depends on P and A only.
+pub struct Program {
+    solver: DefaultSolver<f64>,
+    eq: usize,
+}
+
+impl Program {
+    pub fn new(rows: &Rows, p_diag: &[f64], q: &[f64]) -> Result<Program, String> {
+        let n = rows.n;
+        let (a, b) = matrix(rows);
+        let pi: Vec<usize> = (0..n)
+            .filter(|&i| p_diag.get(i).is_some_and(|v| *v != 0.0))
+            .collect();
+        let p = CscMatrix::new_from_triplets(
+            n,
+            n,
+            pi.clone(),
+            pi.clone(),
+            pi.iter().map(|&i| p_diag[i]).collect(),
+        );
+        let mut qv = q.to_vec();
+        qv.resize(n, 0.0);
+        let cones = [
+            SupportedConeT::ZeroConeT(rows.eq.len()),
+            SupportedConeT::NonnegativeConeT(rows.le.len()),
+        ];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(200)
+            .tol_gap_abs(1e-7)
+            .tol_gap_rel(1e-7)
+            .tol_feas(1e-7)
+            // no iterative refinement of the KKT solves: it was half of each
+            // program's time (symv and triangular solves), and what it buys
+            // is never trusted here: rays are verified exactly, trajectories
+            // are re-simulated and checked, and cost ties are ties (COST_TIE)
+            .iterative_refinement_enable(false)
+            .build()
+            .map_err(|e| format!("solver settings: {e:?}"))?;
+        let solver = DefaultSolver::new(&p, &qv, &a, &b, &cones, settings)
+            .map_err(|e| format!("solver setup: {e:?}"))?;
+        Ok(Program {
+            solver,
+            eq: rows.eq.len(),
+        })
+    }
+
+    /// Solves the program with its right-hand side replaced by `b` (the
+    /// rows' order, as [`rhs`] gives it).
+    pub fn solve_with(&mut self, b: &[f64]) -> Outcome {
+        match self.solver.update_b(&b.to_vec()) {
+            Ok(()) => self.solve(),
+            Err(e) => Outcome::Unknown(format!("solver update: {e:?}")),
         }
-        other => Outcome::Unknown(format!("{other:?}")),
+    }
+
+    pub fn solve(&mut self) -> Outcome {
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Outcome::Solved(sol.x.clone()),
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                let mut y = sol.z.clone();
+                for v in y.iter_mut().skip(self.eq) {
+                    *v = v.max(0.0);
+                }
+                Outcome::Infeasible(y)
+            }
+            other => Outcome::Unknown(format!("{other:?}")),
+        }
     }
 }
 

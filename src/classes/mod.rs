@@ -610,15 +610,26 @@ pub(crate) fn inner_prepared(
     p0: f64,
     c0: f64,
 ) -> Option<Trajectory> {
-    let n = cl.steps;
-    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
-    let ai = |k: usize| 2 * (n + 1) + k;
     let r = inner_rows(p, d, cl, prep, c0);
-    let (pd, q, _) = cost_terms(d, n);
-    let Outcome::Solved(x) = lp::solve(&r, &pd, &q) else {
+    let (pd, q, _) = cost_terms(d, cl.steps);
+    inner_trajectory(p, d, cl.steps, p0, c0, lp::solve(&r, &pd, &q))
+}
+
+/// The inner program's trajectory from its solution: accelerations clamped
+/// to their bounds, re-simulated and checked against the spec.
+fn inner_trajectory(
+    p: &Problem,
+    d: &Dynamics,
+    n: usize,
+    p0: f64,
+    c0: f64,
+    solved: Outcome,
+) -> Option<Trajectory> {
+    let (lo, hi) = (d.accel_bounds[0], d.accel_bounds[1]);
+    let Outcome::Solved(x) = solved else {
         return None;
     };
-    let accel: Vec<f64> = (0..n).map(|k| x[ai(k)].clamp(lo, hi)).collect();
+    let accel: Vec<f64> = (0..n).map(|k| x[2 * (n + 1) + k].clamp(lo, hi)).collect();
     check_trajectory(p, d, p0, c0, &accel).ok()?;
     let (c, v) = simulate(d, c0, &accel);
     Some(Trajectory {
@@ -626,6 +637,52 @@ pub(crate) fn inner_prepared(
         cost: cost_of(d, &c, &v, &accel),
         accel,
     })
+}
+
+/// Set-up inner programs of each class, for starts at the classes' own
+/// progress, whose programs differ only in c_0's row (a pool per class, so
+/// each thread of a sweep takes its own).
+struct Pools(Vec<std::sync::Mutex<Vec<lp::Program>>>);
+
+impl Pools {
+    fn new(classes: usize) -> Pools {
+        Pools((0..classes).map(|_| Default::default()).collect())
+    }
+
+    /// Class `i`'s inner program from start c0, on a set-up program of the
+    /// pool when one is free.
+    #[allow(clippy::too_many_arguments)]
+    fn inner(
+        &self,
+        i: usize,
+        p: &Problem,
+        d: &Dynamics,
+        cl: &Classes,
+        prep: &Prepared,
+        p0: f64,
+        c0: f64,
+    ) -> Option<Trajectory> {
+        let rows = inner_rows(p, d, cl, prep, c0);
+        let pool = &self.0[i];
+        let taken = pool.lock().ok().and_then(|mut v| v.pop());
+        let mut program = match taken {
+            Some(pr) => pr,
+            None => {
+                let (pd, q, _) = cost_terms(d, cl.steps);
+                match lp::Program::new(&rows, &pd, &q) {
+                    Ok(pr) => pr,
+                    Err(why) => {
+                        return inner_trajectory(p, d, cl.steps, p0, c0, Outcome::Unknown(why));
+                    }
+                }
+            }
+        };
+        let solved = program.solve_with(&lp::rhs(&rows));
+        if let Ok(mut v) = pool.lock() {
+            v.push(program);
+        }
+        inner_trajectory(p, d, cl.steps, p0, c0, solved)
+    }
 }
 
 /// The inner programs' cost over (c_0..c_n, v_0..v_n, a_0..a_{n-1}) as
@@ -805,6 +862,7 @@ struct Shared<'a> {
     /// Per class, what its programs over the whole piece showed (empty:
     /// nothing, every start solves its own programs).
     spans: Vec<Span>,
+    pools: Pools,
 }
 
 /// What a class's programs over a range of starts show, on a piece across
@@ -981,8 +1039,12 @@ fn solve_start(
                 sh.count.fetch_add(1, Ordering::Relaxed);
             }
             // a safe trajectory counts for the class only on its side of every wall
-            match pr
-                .and_then(|pr| inner_prepared(p, d, cl, pr, p0, c0))
+            let solved = match pr {
+                Some(pr) if p0 == cl.p0 => sh.pools.inner(i, p, d, cl, pr, p0, c0),
+                Some(pr) => inner_prepared(p, d, cl, pr, p0, c0),
+                None => None,
+            };
+            match solved
                 .filter(|t| sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, s).is_ok())
             {
                 Some(t) => Status::Feasible(t),
@@ -1104,6 +1166,7 @@ fn sweep_with(
         slack,
         count: &count,
         spans,
+        pools: Pools::new(sides.len()),
     };
     let n = coarse.max(2);
     let starts: Vec<f64> = if hi > lo {
