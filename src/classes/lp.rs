@@ -156,4 +156,32 @@ mod tests {
             o => panic!("{o:?}"),
         }
     }
+
+    /// A program solved again with another right-hand side gives bit for
+    /// bit what a program set up with that right-hand side gives, feasible
+    /// and infeasible, and back.
+    #[test]
+    fn a_set_up_program_solves_a_new_right_hand_side_as_a_fresh_one() {
+        // x0 + x1 = c, x0 <= 0.2, x1 <= 0.9, minimize x1^2 + 0.1 x0^2
+        let rows = |c: f64| {
+            let mut r = Rows::new(2);
+            r.eq(vec![(0, 1.0), (1, 1.0)], c);
+            r.le(vec![(0, 1.0)], 0.2);
+            r.le(vec![(1, 1.0)], 0.9);
+            r
+        };
+        let (pd, q) = ([0.2, 2.0], [0.0, 0.0]);
+        let mut kept = Program::new(&rows(1.0), &pd, &q).expect("set up");
+        for c in [0.5, 3.0, 1.0, -2.0] {
+            let fresh = solve(&rows(c), &pd, &q);
+            let again = kept.solve_with(&rhs(&rows(c)));
+            assert_eq!(again, fresh, "c = {c}");
+            // c = 3 exceeds 0.2 + 0.9: infeasible
+            assert_eq!(
+                matches!(fresh, Outcome::Infeasible(_)),
+                c == 3.0,
+                "{fresh:?}"
+            );
+        }
+    }
 }
