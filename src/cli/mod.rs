@@ -224,6 +224,11 @@ pub fn run() -> ExitCode {
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
+    // the README test checks that a documented command parses, without
+    // running it (a paper training, a benchmark)
+    if std::env::var_os("TOPOCERT_PARSE_ONLY").is_some() {
+        return ExitCode::SUCCESS;
+    }
     let code: ExitCode = match cli.cmd {
         Cmd::Verify(a) => verify::run(a).into(),
         Cmd::Check(a) => check::run(a).into(),
