@@ -113,6 +113,15 @@ pub fn run_merge(a: MergeArgs) -> super::RenderExit {
 
 pub fn run(a: Args) -> ProveExit {
     set_threads(a.threads);
+    // with `--json -` stdout holds the document alone; the summary goes to stderr
+    let json_on_stdout = a.json.as_deref() == Some("-");
+    let say = |s: &str| {
+        if json_on_stdout {
+            eprint!("{s}");
+        } else {
+            out(s);
+        }
+    };
     let outputs: Vec<(&str, &Path)> = [
         (
             "--json",
@@ -170,7 +179,7 @@ pub fn run(a: Args) -> ProveExit {
     let secs = t0.elapsed().as_secs_f64();
     let fails_n = proof.count(Status::Fails);
     let und = proof.count(Status::Undecided);
-    out(&format!(
+    say(&format!(
         "{}: {} on {}: proved on {:.4}% of X_init ({:.6} of {:.6}, {}), {} pieces ({} bounded) in {:.2} s\n",
         problem.name,
         a.policy.display(),
@@ -217,7 +226,7 @@ pub fn run(a: Args) -> ProveExit {
                 j += 1;
             }
             let start = ps[i..=j].iter().find_map(|p| p.start);
-            out(&format!(
+            say(&format!(
                 "  {} from {:?} to {:?} (s in [{:.7}, {:.7}], {} pieces){}: {}\n",
                 label(ps[i].status),
                 first(&ps[i]),
@@ -242,7 +251,7 @@ pub fn run(a: Args) -> ProveExit {
         for p in left.iter().take(12) {
             let (a, b) = init.starts(p.depth, p.index).ends();
             let bx = [a[0], a[1], b[0], b[1]];
-            out(&format!(
+            say(&format!(
                 "  {} x in [{:.5}, {:.5}], y in [{:.5}, {:.5}]{}: {}\n",
                 label(p.status),
                 bx[0],
@@ -256,14 +265,14 @@ pub fn run(a: Args) -> ProveExit {
             ));
         }
         if left.len() > 12 {
-            out(&format!(
+            say(&format!(
                 "  ... and {} more pieces not proven\n",
                 left.len() - 12
             ));
         }
     }
     if proof.stopped_early {
-        out("  the time limit stopped the splitting early\n");
+        say("  the time limit stopped the splitting early\n");
     }
     if let Some(cp) = &a.cert
         && let Err(e) = prove::write_certificate(&problem, &a.spec, &proof, &pol, cp)
