@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     env = gym.make(a.env)
-    spec = env.unwrapped.spec_source
+    spec = env.unwrapped.spec_args  # {"text": ...} or {"spec": path}
     model = SAC("MlpPolicy", env, seed=a.seed, verbose=0, device="cpu")
     t0 = time.time()
     model.learn(total_timesteps=a.steps, progress_bar=False)
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     ret, goal, safe = evaluate(a.env, predict, 10, 1000 + a.seed)
     print(f"evaluation from 10 random starts: return {ret:.2f}, goal {goal:.0%}, safe {safe:.0%}")
 
-    r = topocert.falsify(spec, predict, starts=a.starts)
+    r = topocert.falsify(policy=predict, starts=a.starts, **spec)
     print(f"verdict: {r['verdict']}")
     found = []
     for piece in r["policy"]["pieces"]:

@@ -93,7 +93,7 @@ def run_task(task: dict) -> dict:
             if job == "verify":
                 doc["report"] = json.loads(p.stdout)
             elif job == "prove":
-                doc["report"] = json.loads(p.stdout[p.stdout.index("\n{") + 1:])
+                doc["report"] = json.loads(p.stdout)  # prove --json -: the document alone
                 doc["cert"] = json.loads(part_cert.read_text())
             elif job == "train":
                 doc["report"] = train_summary(out)

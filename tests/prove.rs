@@ -29,12 +29,12 @@ fn prove_json(run: &str, extra: &[&str]) -> (i32, serde_json::Value) {
     let mut args = vec!["prove", SPEC, "--policy", run, "--json", "-"];
     args.extend_from_slice(extra);
     let r = topocert(&args);
-    let json = r
-        .stdout
-        .find("\n{")
-        .map(|i| &r.stdout[i + 1..])
-        .expect("a document");
-    (r.code, serde_json::from_str(json).expect("json"))
+    // with `--json -` stdout is the document alone; the summary goes to stderr
+    assert!(r.stderr.contains("proved on"), "{}", r.stderr);
+    (
+        r.code,
+        serde_json::from_str(&r.stdout).expect("stdout is one JSON document"),
+    )
 }
 
 #[test]

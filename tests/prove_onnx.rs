@@ -52,7 +52,7 @@ fn the_pytorch_mlp_is_proven_where_safe_and_fails_where_tract_fails() {
     // a continuous policy on a class-disjoint spec: it fails somewhere
     assert_eq!(r.code, 1, "{}{}", r.stdout, r.stderr);
     let doc: serde_json::Value =
-        serde_json::from_str(&r.stdout[r.stdout.find("\n{").expect("doc") + 1..]).expect("json");
+        serde_json::from_str(&r.stdout).expect("stdout is one JSON document");
     let fraction = doc["fraction"].as_f64().expect("fraction");
     assert!(fraction > 0.99 && fraction < 1.0, "{fraction}");
     let pieces = doc["pieces"].as_array().expect("pieces");

@@ -179,7 +179,7 @@ fn the_region_certificate_checks_and_its_lies_are_caught() {
     ]);
     assert!(r.code == 1 || r.code == 3, "{}{}", r.stdout, r.stderr);
     let doc: serde_json::Value =
-        serde_json::from_str(&r.stdout[r.stdout.find("\n{").expect("doc") + 1..]).expect("json");
+        serde_json::from_str(&r.stdout).expect("stdout is one JSON document");
     assert_eq!(doc["measure"], "area");
     let f = doc["fraction"].as_f64().expect("fraction");
     // (96.5% at this depth, 99.59% at depth 16)

@@ -26,7 +26,7 @@ def cli_doc(policy, depth):
         capture_output=True,
         text=True,
     )
-    return r.returncode, json.loads(r.stdout[r.stdout.index("\n{") + 1 :])
+    return r.returncode, json.loads(r.stdout)
 
 
 def test_prove_is_the_cli_document_and_its_certificate_checks(tmp_path):

@@ -5,18 +5,22 @@ can solve a constrained control task, and check the certificate.
     >>> topocert.verify("specs/ring.toml")["verdict"]
     'continuous-infeasible'
 
-``spec`` arguments are a path (``str`` or ``os.PathLike``) or TOML text (a
-``str`` with a newline in it; paths have none). Text specs resolve relative
-paths (a ``[map] image``) against the current directory.
+A spec is a path (``spec=``, a ``str`` or ``os.PathLike``) or TOML text
+(``text=``). Text specs resolve relative paths (a ``[map] image``) against
+the current directory. (Text given as ``spec``, told apart by a newline,
+still works but is deprecated.) The documents returned are typed
+(:mod:`topocert.documents`).
 """
 
 from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, Optional, Union
+import warnings
+from typing import Any, Dict, List, Optional, Tuple, Union, cast
 
 from . import _native
+from .documents import CheckDocument, FalsifyDocument, ProveDocument, Report
 
 __version__ = _native.__version__
 __all__ = [
@@ -29,6 +33,10 @@ __all__ = [
     "make_env",
     "make_vec_env",
     "shipped_specs",
+    "Report",
+    "CheckDocument",
+    "FalsifyDocument",
+    "ProveDocument",
     "__version__",
 ]
 
@@ -48,23 +56,35 @@ class SpecError(ValueError):
         self.problems = problems
 
 
-def _source(spec: Spec):
-    """(path, text): a file, or TOML text named ``<text>``."""
+def _source(spec: Optional[Spec], text: Optional[str] = None) -> Tuple[str, Optional[str]]:
+    """(path, text): a file, or TOML text named ``<text>.toml``."""
+    if text is not None:
+        if spec is not None:
+            raise TypeError("give a spec path or text=, not both")
+        return "<text>.toml", text
+    if spec is None:
+        raise TypeError("give a spec path, or its TOML as text=")
     if isinstance(spec, str) and "\n" in spec:
+        warnings.warn(
+            "TOML text as the spec argument is deprecated: pass it as text=",
+            DeprecationWarning,
+            stacklevel=3,
+        )
         return "<text>.toml", spec
     return os.fspath(spec), None
 
 
 def _result(ok: bool, payload: str) -> Dict[str, Any]:
-    data = json.loads(payload)
+    data: Dict[str, Any] = json.loads(payload)
     if not ok:
         raise SpecError(data["message"], data["problems"])
     return data
 
 
 def load_spec(
-    spec: Spec,
+    spec: Optional[Spec] = None,
     *,
+    text: Optional[str] = None,
     cell: Optional[float] = None,
     max_cells: Optional[int] = None,
     max_vertices: Optional[int] = None,
@@ -73,13 +93,14 @@ def load_spec(
     """Loads and validates a spec; returns its summary (name, axes, bounds,
     obstacles, the kinds of X_init and X_goal, whether it has ``[dynamics]``
     and ``[train]``, its sha256). Raises :class:`SpecError`."""
-    path, text = _source(spec)
+    path, text = _source(spec, text)
     return _result(*_native.load_spec(path, text, cell, max_cells, max_vertices, max_steps))
 
 
 def verify(
-    spec: Spec,
+    spec: Optional[Spec] = None,
     *,
+    text: Optional[str] = None,
     cert: Optional[Union[str, "os.PathLike[str]"]] = None,
     cell: Optional[float] = None,
     max_cells: Optional[int] = None,
@@ -87,21 +108,21 @@ def verify(
     max_steps: Optional[int] = None,
     max_classes: int = 64,
     starts: int = 21,
-) -> Dict[str, Any]:
+) -> Report:
     """Verifies a spec, as ``topocert verify --json`` does; returns the report
     (DESIGN.md's JSON contract) as a dict. With ``cert``, writes the
     certificate there. Raises :class:`SpecError` for a spec that does not
     load or is ``invalid-spec``."""
-    path, text = _source(spec)
+    path, text = _source(spec, text)
     cert_path = None if cert is None else os.fspath(cert)
-    return _result(
+    return cast(Report, _result(
         *_native.verify(
             path, text, cell, max_cells, max_vertices, max_steps, max_classes, starts, cert_path
         )
-    )
+    ))
 
 
-def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
+def check(cert: Union[str, "os.PathLike[str]"]) -> CheckDocument:
     """Re-verifies a certificate file from its spec with exact geometry, as
     ``topocert check --json`` does, and returns that document:
     ``{"certificate", "valid", "verdict", "verdict_verified", "claims":
@@ -113,10 +134,18 @@ def check(cert: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     ``continuous-suboptimal``, ``inconclusive``) is not a proof. Raises
     ``OSError`` when the certificate or its spec cannot be read,
     ``ValueError`` when it is not a certificate this version reads."""
-    return json.loads(_native.check(os.fspath(cert)))
+    return cast(CheckDocument, json.loads(_native.check(os.fspath(cert))))
 
 
-def falsify(spec: Spec, policy, *, starts: int = 1001, tol: float = 1e-9, modes: int = 1) -> Dict[str, Any]:
+def falsify(
+    spec: Optional[Spec] = None,
+    policy: Any = None,
+    *,
+    text: Optional[str] = None,
+    starts: int = 1001,
+    tol: float = 1e-9,
+    modes: int = 1,
+) -> FalsifyDocument:
     """Sweeps X_init with a policy trained anywhere and bisects to the starts
     where it fails, as ``topocert falsify --json`` does.
 
@@ -137,8 +166,10 @@ def falsify(spec: Spec, policy, *, starts: int = 1001, tol: float = 1e-9, modes:
     Ctrl-C), SystemExit and GeneratorExit propagate unchanged, any other
     exception becomes a ``ValueError`` ("the policy failed: ...") whose
     ``__cause__`` is the policy's exception."""
-    path, text = _source(spec)
-    return _result(*_native.falsify(path, text, policy, starts, tol, modes))
+    if policy is None:
+        raise TypeError("falsify needs a policy")
+    path, text = _source(spec, text)
+    return cast(FalsifyDocument, _result(*_native.falsify(path, text, policy, starts, tol, modes)))
 
 
 def prove(
@@ -149,7 +180,7 @@ def prove(
     time_limit: Optional[float] = None,
     cert: Optional[Union[str, "os.PathLike[str]"]] = None,
     pieces: Optional[str] = None,
-) -> Dict[str, Any]:
+) -> ProveDocument:
     """Proves a trained policy (a run directory of ``topocert train``, or an
     ONNX MLP ``*.onnx`` of Gemm, MatMul, Add, Relu, Tanh and Clip nodes) safe
     and at the goal from every start of the spec's X_init, piece by piece,
@@ -164,25 +195,40 @@ def prove(
     (``topocert prove``, with tract) tells ``fails`` apart. Raises
     ``ValueError`` for a spec or policy it cannot read or bound."""
     cert_path = None if cert is None else os.fspath(cert)
-    return json.loads(
-        _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path, pieces)
+    return cast(
+        ProveDocument,
+        json.loads(
+            _native.prove(os.fspath(spec), os.fspath(policy), max_depth, time_limit, cert_path, pieces)
+        ),
     )
 
 
-def make_env(spec: Spec, render_mode: Optional[str] = None, reward_mode: str = "train"):
+def make_env(
+    spec: Optional[Spec] = None,
+    render_mode: Optional[str] = None,
+    reward_mode: str = "train",
+    *,
+    text: Optional[str] = None,
+) -> Any:
     """A ``gymnasium.Env`` from a spec with a ``[train]`` section
     (:mod:`topocert.envs`; needs ``gymnasium``)."""
     from .envs import make_env as make
 
-    return make(spec, render_mode=render_mode, reward_mode=reward_mode)
+    return make(spec, render_mode=render_mode, reward_mode=reward_mode, text=text)
 
 
-def make_vec_env(spec: Spec, num_envs: int, reward_mode: str = "train"):
+def make_vec_env(
+    spec: Optional[Spec] = None,
+    num_envs: int = 1,
+    reward_mode: str = "train",
+    *,
+    text: Optional[str] = None,
+) -> Any:
     """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` environments of a spec,
     stepped together in Rust (:mod:`topocert.envs`; needs ``gymnasium``)."""
     from .envs import make_vec_env as make
 
-    return make(spec, num_envs, reward_mode=reward_mode)
+    return make(spec, num_envs, reward_mode=reward_mode, text=text)
 
 
 def shipped_specs() -> Dict[str, str]:
@@ -205,7 +251,7 @@ def _register_shipped() -> None:
         stem = os.path.basename(path)[: -len(".toml")]
         env_id = "topocert/" + "".join(w.capitalize() for w in stem.split("-")) + "-v0"
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point="topocert.envs:TopocertEnv", kwargs={"spec": text})
+            gymnasium.register(id=env_id, entry_point="topocert.envs:TopocertEnv", kwargs={"text": text})
 
 
 _register_shipped()

@@ -68,13 +68,24 @@ class TopocertEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, spec, render_mode: Optional[str] = None, reward_mode: str = "train"):
-        self.spec_summary = load_spec(spec)  # raises SpecError with every problem
+    def __init__(
+        self,
+        spec=None,
+        render_mode: Optional[str] = None,
+        reward_mode: str = "train",
+        *,
+        text: Optional[str] = None,
+    ):
+        path, text = _source(spec, text)
+        if text is not None:
+            path = None
+        # raises SpecError with every problem
+        self.spec_summary = load_spec(path, text=text)
         if not self.spec_summary["train"]:
             raise ValueError(f"{self.spec_summary['path']}: the spec has no [train] section")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        path, text = _source(spec)
+        path, text = _source(path, text)
         self._path, self._text = path, text
         self._sim = _native.VecSim(path, text, 1, reward_mode)
         self.observation_space, self.action_space = _spaces(self._sim)
@@ -115,10 +126,16 @@ class TopocertEnv(gym.Env):
 
     @property
     def spec_source(self) -> str:
-        """The spec this environment was made from (its TOML text, or its
-        path), as :func:`topocert.falsify` and :func:`topocert.verify` take
-        it: ``topocert.falsify(env.unwrapped.spec_source, policy)``."""
+        """The spec this environment was made from: its TOML text, or its
+        path (see :attr:`spec_args`)."""
         return self._text if self._text is not None else self._path
+
+    @property
+    def spec_args(self) -> Dict[str, Any]:
+        """The spec as keyword arguments of :func:`topocert.falsify` and
+        :func:`topocert.verify`: ``topocert.falsify(policy=p,
+        **env.unwrapped.spec_args)``."""
+        return {"text": self._text} if self._text is not None else {"spec": self._path}
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -133,11 +150,14 @@ class TopocertVectorEnv(gym.vector.VectorEnv):
     one in the same step (``AutoresetMode.SAME_STEP``): its last
     observation is in ``info["final_obs"]`` where ``info["_final_obs"]``."""
 
-    def __init__(self, spec, num_envs: int, reward_mode: str = "train"):
-        summary = load_spec(spec)
+    def __init__(self, spec=None, num_envs: int = 1, reward_mode: str = "train", *, text: Optional[str] = None):
+        path, text = _source(spec, text)
+        if text is not None:
+            path = None
+        summary = load_spec(path, text=text)
         if not summary["train"]:
             raise ValueError(f"{summary['path']}: the spec has no [train] section")
-        path, text = _source(spec)
+        path, text = _source(path, text)
         self._sim = _native.VecSim(path, text, int(num_envs), reward_mode)
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = _spaces(self._sim)
@@ -188,11 +208,15 @@ class TopocertVectorEnv(gym.vector.VectorEnv):
         return obs, reward, term, trunc, info
 
 
-def make_env(spec, render_mode: Optional[str] = None, reward_mode: str = "train") -> TopocertEnv:
+def make_env(
+    spec=None, render_mode: Optional[str] = None, reward_mode: str = "train", *, text: Optional[str] = None
+) -> TopocertEnv:
     """A ``gymnasium.Env`` for a spec with a ``[train]`` section."""
-    return TopocertEnv(spec, render_mode=render_mode, reward_mode=reward_mode)
+    return TopocertEnv(spec, render_mode=render_mode, reward_mode=reward_mode, text=text)
 
 
-def make_vec_env(spec, num_envs: int, reward_mode: str = "train") -> TopocertVectorEnv:
+def make_vec_env(
+    spec=None, num_envs: int = 1, reward_mode: str = "train", *, text: Optional[str] = None
+) -> TopocertVectorEnv:
     """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` environments."""
-    return TopocertVectorEnv(spec, num_envs, reward_mode=reward_mode)
+    return TopocertVectorEnv(spec, num_envs, reward_mode=reward_mode, text=text)
