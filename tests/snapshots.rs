@@ -141,3 +141,39 @@ fn one_json_document_per_command() {
     ]);
     insta::assert_snapshot!("prove-json-shape", pretty(&shape(&prove)));
 }
+
+/// The report of a spec that does not load: every problem with its line
+/// and key, and one without a location (a file that is not TOML at all).
+#[test]
+fn the_json_report_of_a_spec_that_does_not_load() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let ring = std::fs::read_to_string(root().join("specs/ring.toml")).expect("ring");
+    let bad = ring.replacen("radius = ", "radius = -", 1).replacen(
+        "kind = \"rect\"",
+        "kind = \"blob\"",
+        1,
+    );
+    assert_ne!(bad, ring);
+    std::fs::write(dir.path().join("bad.toml"), bad).expect("write");
+    std::fs::write(dir.path().join("not-toml.toml"), "this is [not toml").expect("write");
+    for name in ["bad", "not-toml"] {
+        let r = topocert_in(
+            dir.path(),
+            &["verify", &format!("{name}.toml"), "--json", "-"],
+        );
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        let v: Value = serde_json::from_str(&r.stdout).expect("json");
+        insta::assert_snapshot!(format!("verify-json-{name}"), pretty(&v));
+        // the typed report reads it back
+        let typed: topocert::analysis::SpecErrorReport =
+            serde_json::from_str(&r.stdout).expect("a spec-error report");
+        assert_eq!(typed.verdict, topocert::analysis::Verdict::InvalidSpec);
+        assert_eq!(typed.reasons.len(), if name == "bad" { 2 } else { 1 });
+        assert!(
+            typed
+                .reasons
+                .iter()
+                .all(|x| x.line.is_some() && x.key.is_some())
+        );
+    }
+}

@@ -15,8 +15,8 @@ mod stage;
 
 pub use decide::decide_classes;
 pub use report::{
-    ClassRow, ClassStats, Gap, GraphStats, Reason, ReasonKind, Report, SetReport, TopologyReport,
-    Verdict, WitnessReport,
+    ClassRow, ClassStats, Gap, GraphStats, Reason, ReasonKind, Report, SetReport, SpecErrorKind,
+    SpecErrorReason, SpecErrorReport, TopologyReport, Verdict, WitnessReport,
 };
 pub use sets::{TopologyDecision, contractibility, decide_topology};
 pub use stage::{Slice, init_slices};

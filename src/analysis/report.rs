@@ -1,7 +1,7 @@
 //! The JSON report (DESIGN.md contract) and the human summary.
 
 use crate::geometry::Pt;
-use crate::spec::Problem;
+use crate::spec::{Problem, SpecError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -282,6 +282,85 @@ impl SetReport {
                 None => "NOT contractible".into(),
             },
             None => format!("undecided: {}", self.undecided.as_deref().unwrap_or("")),
+        }
+    }
+}
+
+/// The one reason kind of a spec that does not load. It is not a
+/// [`ReasonKind`]: no certificate is written for a spec that does not
+/// load, so no certificate may name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpecErrorKind {
+    SpecError,
+}
+
+/// One problem of a spec that does not load: the CLI's line, and where it
+/// is when the problem is located.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpecErrorReason {
+    pub detail: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<String>,
+    pub kind: SpecErrorKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line: Option<usize>,
+}
+
+/// The report of a spec that does not load (`invalid-spec` before any
+/// analysis): the contract's fields with no topology, sets or classes, and
+/// a `spec-error` reason per problem. Fields in the order this report has
+/// always been written (alphabetical).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpecErrorReport {
+    pub certificate: Option<String>,
+    pub classes: Vec<ClassRow>,
+    pub critical_states: Vec<Pt>,
+    pub goal: Option<SetReport>,
+    pub init: Option<SetReport>,
+    pub reasons: Vec<SpecErrorReason>,
+    pub required_modes: Option<u32>,
+    pub spec: String,
+    pub timings_ms: BTreeMap<String, f64>,
+    pub topology: Option<TopologyReport>,
+    pub verdict: Verdict,
+    pub version: u32,
+}
+
+impl SpecErrorReport {
+    /// The report of the spec at `spec` (as given) that failed with `e`.
+    pub fn of(spec: &std::path::Path, e: &SpecError) -> SpecErrorReport {
+        let reasons = if e.problems().is_empty() {
+            vec![SpecErrorReason {
+                detail: e.to_string(),
+                key: None,
+                kind: SpecErrorKind::SpecError,
+                line: None,
+            }]
+        } else {
+            e.problems()
+                .iter()
+                .map(|p| SpecErrorReason {
+                    detail: p.to_string(),
+                    key: Some(p.key.clone()),
+                    kind: SpecErrorKind::SpecError,
+                    line: Some(p.line),
+                })
+                .collect()
+        };
+        SpecErrorReport {
+            certificate: None,
+            classes: vec![],
+            critical_states: vec![],
+            goal: None,
+            init: None,
+            reasons,
+            required_modes: None,
+            spec: spec.display().to_string(),
+            timings_ms: BTreeMap::new(),
+            topology: None,
+            verdict: Verdict::InvalidSpec,
+            version: 1,
         }
     }
 }

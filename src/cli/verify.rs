@@ -127,25 +127,6 @@ fn json_stdout(a: &Args) -> bool {
     a.json.as_deref() == Some("-")
 }
 
-fn spec_error_json(path: &std::path::Path, e: &spec::SpecError) -> serde_json::Value {
-    let reasons: Vec<serde_json::Value> = if e.problems().is_empty() {
-        vec![serde_json::json!({"kind": "spec-error", "detail": e.to_string()})]
-    } else {
-        e.problems()
-            .iter()
-            .map(|p| serde_json::json!({"kind": "spec-error", "detail": p.to_string(), "line": p.line, "key": p.key}))
-            .collect()
-    };
-    serde_json::json!({
-        "version": 1,
-        "spec": path.display().to_string(),
-        "verdict": "invalid-spec",
-        "reasons": reasons,
-        "topology": null, "init": null, "goal": null, "classes": [], "critical_states": [],
-        "required_modes": null, "certificate": null, "timings_ms": {}
-    })
-}
-
 /// How far the work on one spec got.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Stage {
@@ -165,7 +146,7 @@ pub(super) enum Stage {
 pub(super) enum Doc {
     Plane(Box<analysis::Report>),
     Space(Box<analysis::space3::Report3>),
-    SpecError(serde_json::Value),
+    SpecError(Box<analysis::SpecErrorReport>),
 }
 
 impl Doc {
@@ -276,7 +257,7 @@ pub(super) fn verify_one(
         Ok(spec::AnyProblem::Plane(p)) => verify_plane(a, path, &p, cert, render),
         Ok(spec::AnyProblem::Space(p3)) => verify_space(path, &p3, cert, render),
         Err(e) => (
-            Doc::SpecError(spec_error_json(path, &e)),
+            Doc::SpecError(Box::new(analysis::SpecErrorReport::of(path, &e))),
             Some(e),
             None,
             None,
