@@ -71,6 +71,119 @@ pub fn hull_polygon(pts: &[Pt]) -> Option<Shape> {
     Some(Shape::Polygon(Region::new(ring, vec![])))
 }
 
+/// The greatest `n . x` over the shape's points, for a unit `n` (an upper
+/// bound where rounding enters; `None` for a shape without one here).
+fn support(shape: &Shape, n: Pt) -> Option<f64> {
+    let dot = |q: &Pt| n[0] * q[0] + n[1] * q[1];
+    let most = |pts: &[Pt]| pts.iter().map(dot).fold(f64::NEG_INFINITY, f64::max);
+    match shape {
+        Shape::Point(q) => Some(dot(q)),
+        Shape::Segment(a, b) => Some(dot(a).max(dot(b))),
+        Shape::Polyline(pts) | Shape::Loop(pts) => Some(most(pts)),
+        Shape::Rect { region, .. } | Shape::Polygon(region) => Some(most(&region.outer)),
+        Shape::Disc { center, radius } => Some(dot(center) + radius),
+        Shape::Capsule { a, b, radius } => Some(dot(a).max(dot(b)) + radius),
+        Shape::Annulus { center, outer, .. } => Some(dot(center) + outer),
+        Shape::Union(parts) => parts
+            .iter()
+            .map(|x| support(x, n))
+            .try_fold(f64::NEG_INFINITY, |m, v| v.map(|v| m.max(v))),
+    }
+}
+
+/// Are the shape and the convex hull of `pts` certainly more than `gap`
+/// apart? On some unit line their projections lie more than `gap` apart,
+/// which bounds their distance from below; the lines tried are the axes,
+/// the normals of the shape's polygon edges and of the hull's candidate
+/// edges (`normals_of`, the footprint piece's at this heading), and the
+/// line between the two centres. By a margin of 1e-9 of the coordinates'
+/// size, far above the rounding of either side.
+fn separated(shape: &Shape, pts: &[Pt], normals_of: &[Pt], gap: f64) -> bool {
+    let bb = shape.bbox();
+    let (mut plo, mut phi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for q in pts {
+        for a in 0..2 {
+            plo[a] = plo[a].min(q[a]);
+            phi[a] = phi[a].max(q[a]);
+        }
+    }
+    let size = [bb.lo, bb.hi, plo, phi]
+        .iter()
+        .flatten()
+        .fold(1.0f64, |m, v| m.max(v.abs()));
+    if !size.is_finite() {
+        return false;
+    }
+    let need = gap + 1e-9 * size;
+    // the axes first: the boxes' gap, with no division
+    if (0..2).any(|a| plo[a] - bb.hi[a] > need || bb.lo[a] - phi[a] > need) {
+        return true;
+    }
+    let apart = |n: Pt| -> bool {
+        let len = (n[0] * n[0] + n[1] * n[1]).sqrt();
+        if len.is_nan() || len <= 0.0 || !len.is_finite() {
+            return false;
+        }
+        let n = [n[0] / len, n[1] / len];
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for q in pts {
+            let d = n[0] * q[0] + n[1] * q[1];
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+        match (support(shape, n), support(shape, [-n[0], -n[1]])) {
+            (Some(top), Some(bottom)) => lo - top > need || -bottom - hi > need,
+            _ => false,
+        }
+    };
+    let normal = |ring: &[Pt], i: usize| {
+        let (a, b) = (ring[i], ring[(i + 1) % ring.len()]);
+        [b[1] - a[1], a[0] - b[0]]
+    };
+    let own: &[Pt] = match shape {
+        Shape::Rect { region, .. } => &region.outer,
+        Shape::Polygon(region) if region.outer.len() <= 16 => &region.outer,
+        _ => &[],
+    };
+    let k = pts.len() as f64;
+    let centres = [
+        pts.iter().map(|q| q[0]).sum::<f64>() / k - 0.5 * (bb.lo[0] + bb.hi[0]),
+        pts.iter().map(|q| q[1]).sum::<f64>() / k - 0.5 * (bb.lo[1] + bb.hi[1]),
+    ];
+    (0..own.len()).any(|i| apart(normal(own, i)))
+        || (0..normals_of.len()).any(|i| apart(normal(normals_of, i)))
+        || apart(centres)
+}
+
+/// Is `q` inside the rectangle by more than `depth` plus 1e-9 of the
+/// coordinates' size (far above the rounding of the frame change)? The
+/// frame is the rectangle's own first edge, so no trigonometry. Other
+/// shapes: not known here, false.
+fn deep_inside(shape: &Shape, q: Pt, depth: f64) -> bool {
+    let Shape::Rect {
+        center,
+        size,
+        region,
+        ..
+    } = shape
+    else {
+        return false;
+    };
+    let o = &region.outer;
+    if o.len() != 4 || size[0].is_nan() || size[0] <= 0.0 {
+        return false;
+    }
+    let (cs, sn) = ((o[1][0] - o[0][0]) / size[0], (o[1][1] - o[0][1]) / size[0]);
+    let (dx, dy) = (q[0] - center[0], q[1] - center[1]);
+    let (u, v) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+    let m = depth
+        + 1e-9
+            * [q[0], q[1], center[0], center[1], size[0], size[1]]
+                .iter()
+                .fold(1.0f64, |a, x| a.max(x.abs()));
+    u.abs() < 0.5 * size[0] - m && v.abs() < 0.5 * size[1] - m
+}
+
 /// The heading interval a box sweeps, as (middle, half width); none on a
 /// time axis or for a footprint that does not rotate.
 fn turn(p: &Problem3, b: &Box3) -> (f64, f64) {
@@ -160,6 +273,18 @@ pub fn box_is_free_among<'a>(
                         all.push([c[0] + w[0], c[1] + w[1]]);
                     }
                 }
+                // far apart along the line between their centres: that gap
+                // is at most their distance, so the exact distance below
+                // would clear it too (the margin covers its rounding)
+                let turned: Vec<Pt> = piece.iter().map(|v| rot(*v, mid)).collect();
+                if separated(&ob.shape, &all, &turned, sweep + tol) {
+                    return true;
+                }
+                // a footprint corner deep inside the obstacle: distance 0,
+                // which the exact distance below would find too
+                if all.iter().any(|q| deep_inside(&ob.shape, *q, 0.0)) {
+                    return false;
+                }
                 match hull_polygon(&all) {
                     Some(h) => ob.shape.dist_shape(&h) > sweep + tol,
                     None => false,
@@ -189,6 +314,11 @@ pub fn box_violation_among<'a>(
 ) -> Option<String> {
     let tol = p.tolerance();
     let (mid, half) = turn(p, b);
+    // the footprint's probe points are the box's, whichever obstacle
+    let probe_pts = match &p.footprint {
+        Footprint3::Polygon { pts, .. } => probes(pts),
+        _ => vec![],
+    };
     for ob in obs {
         let t = times(p, b);
         if let Some([a, c]) = t
@@ -198,10 +328,11 @@ pub fn box_violation_among<'a>(
         }
         // `relative` widens by tol; containment wants the exact set
         let rel = relative(ob, b, t, 0.0);
+        let bbox = ob.shape.bbox();
         let inside = match &p.footprint {
             Footprint3::Point => ob.shape.contains_box(&rel, 0.0, tol),
             Footprint3::Disc(r) => ob.shape.contains_box(&rel, *r, tol),
-            Footprint3::Polygon { pts, .. } => probes(pts).iter().any(|v| {
+            Footprint3::Polygon { .. } => probe_pts.iter().any(|v| {
                 let w = rot(*v, mid);
                 let d = v[0].hypot(v[1]) * half;
                 let moved = Aabb::new(
@@ -209,7 +340,15 @@ pub fn box_violation_among<'a>(
                     [rel.hi[0] + w[0], rel.hi[1] + w[1]],
                 )
                 .inflate(d);
-                ob.shape.contains_box(&moved, 0.0, tol)
+                // a box the shape contains lies in the shape's box; a box
+                // whose corners are deeper than tol in a rectangle is
+                // inside it by tol everywhere (the rectangle is convex)
+                bbox.contains_box(&moved)
+                    && (moved
+                        .corners()
+                        .iter()
+                        .all(|c| deep_inside(&ob.shape, *c, tol))
+                        || ob.shape.contains_box(&moved, 0.0, tol))
             }),
         };
         if inside {
@@ -741,4 +880,72 @@ pub fn check_lift(p: &Problem3, t1: f64) -> Result<(), String> {
     };
     cover_free(p, &p.init.shape, [t0, t1]).map_err(|e| format!("the tube: {e}"))?;
     cover_free(p, &cover, [t1, t1]).map_err(|e| format!("the convex cover at t = {t1}: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The shortcuts of the cell predicates imply what the exact tests
+    /// they skip would say, so the cells are the same: on random
+    /// rectangles and random footprint hulls around them,
+    /// - `separated` only when the exact distance exceeds the gap;
+    /// - `deep_inside` only for points the rectangle's region holds (the
+    ///   exact distance to any hull through them is 0);
+    /// - corners `deep_inside` by tol only for boxes `contains_box` holds;
+    /// - `contains_box` only for boxes inside the shape's box.
+    #[test]
+    fn the_shortcuts_imply_the_exact_answers() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut seps, mut deeps, mut boxes) = (0, 0, 0);
+        for _ in 0..4000 {
+            let ob = Shape::rect(
+                [rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0)],
+                [rng.random_range(0.5..5.0), rng.random_range(0.5..3.0)],
+                rng.random_range(-3.2..3.2),
+            );
+            // a rotated 4.4 x 1.8 footprint at the corners of a small box
+            let a = rng.random_range(-3.2..3.2);
+            let piece = [[-2.2, -0.9], [2.2, -0.9], [2.2, 0.9], [-2.2, 0.9]];
+            let turned: Vec<Pt> = piece.iter().map(|v| rot(*v, a)).collect();
+            let c = [rng.random_range(-9.0..9.0), rng.random_range(-9.0..9.0)];
+            let h = rng.random_range(0.01..0.3);
+            let cell = Aabb::new(c, [c[0] + h, c[1] + h]);
+            let mut all = Vec::new();
+            for k in cell.corners() {
+                for w in &turned {
+                    all.push([k[0] + w[0], k[1] + w[1]]);
+                }
+            }
+            let gap = rng.random_range(0.0..0.5);
+            let hull = hull_polygon(&all).expect("a hull");
+            let exact = ob.dist_shape(&hull);
+            if separated(&ob, &all, &turned, gap) {
+                seps += 1;
+                assert!(
+                    exact > gap,
+                    "separated, but the distance is {exact} <= {gap}"
+                );
+            }
+            if all.iter().any(|q| deep_inside(&ob, *q, 0.0)) {
+                deeps += 1;
+                assert_eq!(exact, 0.0);
+            }
+            let tol = 1e-9 * 10.0;
+            let probe = Aabb::new(c, [c[0] + h, c[1] + h]);
+            if probe.corners().iter().all(|k| deep_inside(&ob, *k, tol)) {
+                boxes += 1;
+                assert!(ob.contains_box(&probe, 0.0, tol));
+            }
+            if ob.contains_box(&probe, 0.0, tol) {
+                assert!(ob.bbox().contains_box(&probe));
+            }
+        }
+        // each shortcut was taken, and left the exact test to some cases
+        assert!(seps > 500 && seps < 4000, "{seps}");
+        assert!(deeps > 100 && deeps < 4000, "{deeps}");
+        assert!(boxes > 10, "{boxes}");
+    }
 }
