@@ -241,6 +241,19 @@ pub fn box_is_free_among<'a>(
     }
     let (mid, half) = turn(p, b);
     let reach = p.footprint.reach();
+    // per footprint piece, its vertices turned to the box's mid heading and
+    // how far they move over its heading interval: the same for every
+    // obstacle, so made once per box
+    let turned: Vec<(Vec<Pt>, f64)> = match &p.footprint {
+        Footprint3::Polygon { pieces, .. } => pieces
+            .iter()
+            .map(|piece| {
+                let sweep = piece.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max) * half;
+                (piece.iter().map(|v| rot(*v, mid)).collect(), sweep)
+            })
+            .collect(),
+        _ => vec![],
+    };
     for ob in obs {
         let t = match times(p, b) {
             Some([a, c]) => match ob.alive(a, c) {
@@ -262,22 +275,20 @@ pub fn box_is_free_among<'a>(
         let clear = match &p.footprint {
             Footprint3::Point => ob.shape.dist_box(&rel) > tol,
             Footprint3::Disc(r) => ob.shape.dist_box(&rel) > r + tol,
-            Footprint3::Polygon { pieces, .. } => pieces.iter().all(|piece| {
+            Footprint3::Polygon { .. } => turned.iter().all(|(turned, sweep)| {
                 // the piece turns about the reference point: its points
                 // move by at most their distance times the half width
-                let sweep = piece.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max) * half;
-                let mut all = Vec::with_capacity(4 * piece.len());
+                let sweep = *sweep;
+                let mut all = Vec::with_capacity(4 * turned.len());
                 for c in rel.corners() {
-                    for v in piece {
-                        let w = rot(*v, mid);
+                    for w in turned {
                         all.push([c[0] + w[0], c[1] + w[1]]);
                     }
                 }
-                // far apart along the line between their centres: that gap
-                // is at most their distance, so the exact distance below
-                // would clear it too (the margin covers its rounding)
-                let turned: Vec<Pt> = piece.iter().map(|v| rot(*v, mid)).collect();
-                if separated(&ob.shape, &all, &turned, sweep + tol) {
+                // far apart on some line: that gap is at most their
+                // distance, so the exact distance below would clear it too
+                // (the margin covers its rounding)
+                if separated(&ob.shape, &all, turned, sweep + tol) {
                     return true;
                 }
                 // a footprint corner deep inside the obstacle: distance 0,
@@ -314,11 +325,9 @@ pub fn box_violation_among<'a>(
 ) -> Option<String> {
     let tol = p.tolerance();
     let (mid, half) = turn(p, b);
-    // the footprint's probe points are the box's, whichever obstacle
-    let probe_pts = match &p.footprint {
-        Footprint3::Polygon { pts, .. } => probes(pts),
-        _ => vec![],
-    };
+    // the footprint's probe points are the box's, whichever obstacle: made
+    // once, when an obstacle first needs them
+    let probe_pts: std::cell::OnceCell<Vec<Pt>> = std::cell::OnceCell::new();
     for ob in obs {
         let t = times(p, b);
         if let Some([a, c]) = t
@@ -332,24 +341,26 @@ pub fn box_violation_among<'a>(
         let inside = match &p.footprint {
             Footprint3::Point => ob.shape.contains_box(&rel, 0.0, tol),
             Footprint3::Disc(r) => ob.shape.contains_box(&rel, *r, tol),
-            Footprint3::Polygon { .. } => probe_pts.iter().any(|v| {
-                let w = rot(*v, mid);
-                let d = v[0].hypot(v[1]) * half;
-                let moved = Aabb::new(
-                    [rel.lo[0] + w[0], rel.lo[1] + w[1]],
-                    [rel.hi[0] + w[0], rel.hi[1] + w[1]],
-                )
-                .inflate(d);
-                // a box the shape contains lies in the shape's box; a box
-                // whose corners are deeper than tol in a rectangle is
-                // inside it by tol everywhere (the rectangle is convex)
-                bbox.contains_box(&moved)
-                    && (moved
-                        .corners()
-                        .iter()
-                        .all(|c| deep_inside(&ob.shape, *c, tol))
-                        || ob.shape.contains_box(&moved, 0.0, tol))
-            }),
+            Footprint3::Polygon { pts, .. } => {
+                probe_pts.get_or_init(|| probes(pts)).iter().any(|v| {
+                    let w = rot(*v, mid);
+                    let d = v[0].hypot(v[1]) * half;
+                    let moved = Aabb::new(
+                        [rel.lo[0] + w[0], rel.lo[1] + w[1]],
+                        [rel.hi[0] + w[0], rel.hi[1] + w[1]],
+                    )
+                    .inflate(d);
+                    // a box the shape contains lies in the shape's box; a box
+                    // whose corners are deeper than tol in a rectangle is
+                    // inside it by tol everywhere (the rectangle is convex)
+                    bbox.contains_box(&moved)
+                        && (moved
+                            .corners()
+                            .iter()
+                            .all(|c| deep_inside(&ob.shape, *c, tol))
+                            || ob.shape.contains_box(&moved, 0.0, tol))
+                })
+            }
         };
         if inside {
             return Some(ob.name.clone());
