@@ -174,6 +174,11 @@ fn deep_inside(shape: &Shape, q: Pt, depth: f64) -> bool {
         return false;
     }
     let (cs, sn) = ((o[1][0] - o[0][0]) / size[0], (o[1][1] - o[0][1]) / size[0]);
+    // the first edge is the rectangle's first side (as `Shape::rect` makes
+    // it): a unit direction, else no frame to judge by
+    if (cs * cs + sn * sn - 1.0).abs() > 1e-9 {
+        return false;
+    }
     let (dx, dy) = (q[0] - center[0], q[1] - center[1]);
     let (u, v) = (cs * dx + sn * dy, -sn * dx + cs * dy);
     let m = depth
