@@ -332,7 +332,7 @@ fn assert_spans_agree(p: &topocert::spec::Problem) -> (usize, usize) {
     let cl = classes::build(p, d, &g, bb.lo[0]);
     let tol = g.h * 0.1;
     let fast = classes::sweep(p, d, &g, cl.clone(), piece, 0.0, 21, tol);
-    let plain = classes::sweep_without_spans(p, d, &g, cl, piece, 0.0, 21, tol);
+    let plain = classes::sweep_with(p, d, &g, cl, piece, 0.0, 21, tol, false);
     assert_eq!(fast.samples.len(), plain.samples.len(), "{}", p.name);
     assert_eq!(fast.critical, plain.critical, "{}", p.name);
     for (x, y) in fast.samples.iter().zip(&plain.samples) {

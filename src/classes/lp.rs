@@ -106,8 +106,8 @@ impl Program {
 
     /// Solves the program with its right-hand side replaced by `b` (the
     /// rows' order, as [`rhs`] gives it).
-    pub fn solve_with(&mut self, b: &[f64]) -> Outcome {
-        match self.solver.update_b(&b.to_vec()) {
+    pub fn solve_with(&mut self, b: Vec<f64>) -> Outcome {
+        match self.solver.update_b(&b) {
             Ok(()) => self.solve(),
             Err(e) => Outcome::Unknown(format!("solver update: {e:?}")),
         }
@@ -174,7 +174,7 @@ mod tests {
         let mut kept = Program::new(&rows(1.0), &pd, &q).expect("set up");
         for c in [0.5, 3.0, 1.0, -2.0] {
             let fresh = solve(&rows(c), &pd, &q);
-            let again = kept.solve_with(&rhs(&rows(c)));
+            let again = kept.solve_with(rhs(&rows(c)));
             assert_eq!(again, fresh, "c = {c}");
             // c = 3 exceeds 0.2 + 0.9: infeasible
             assert_eq!(

@@ -642,7 +642,15 @@ fn inner_trajectory(
 /// Set-up inner programs of each class, for starts at the classes' own
 /// progress, whose programs differ only in c_0's row (a pool per class, so
 /// each thread of a sweep takes its own).
-struct Pools(Vec<std::sync::Mutex<Vec<lp::Program>>>);
+struct Pools(Vec<std::sync::Mutex<Pool>>);
+
+/// One class's set-up programs, and the right-hand side they share but for
+/// its first entry, c_0's row (made with the first program).
+#[derive(Default)]
+struct Pool {
+    rhs: Option<Vec<f64>>,
+    free: Vec<lp::Program>,
+}
 
 impl Pools {
     fn new(classes: usize) -> Pools {
@@ -662,24 +670,35 @@ impl Pools {
         p0: f64,
         c0: f64,
     ) -> Option<Trajectory> {
-        let rows = inner_rows(p, d, cl, prep, c0);
         let pool = &self.0[i];
-        let taken = pool.lock().ok().and_then(|mut v| v.pop());
-        let mut program = match taken {
-            Some(pr) => pr,
+        let kept = pool
+            .lock()
+            .ok()
+            .and_then(|mut x| Some((x.free.pop()?, x.rhs.clone()?)));
+        let (mut program, mut b) = match kept {
+            Some(x) => x,
             None => {
+                let rows = inner_rows(p, d, cl, prep, c0);
                 let (pd, q, _) = cost_terms(d, cl.steps);
                 match lp::Program::new(&rows, &pd, &q) {
-                    Ok(pr) => pr,
+                    Ok(pr) => {
+                        let b = lp::rhs(&rows);
+                        if let Ok(mut x) = pool.lock() {
+                            x.rhs.get_or_insert_with(|| b.clone());
+                        }
+                        (pr, b)
+                    }
                     Err(why) => {
                         return inner_trajectory(p, d, cl.steps, p0, c0, Outcome::Unknown(why));
                     }
                 }
             }
         };
-        let solved = program.solve_with(&lp::rhs(&rows));
-        if let Ok(mut v) = pool.lock() {
-            v.push(program);
+        // the rows' first entry is c_0 = c0 (`inner_rows`)
+        b[0] = c0;
+        let solved = program.solve_with(b);
+        if let Ok(mut x) = pool.lock() {
+            x.free.push(program);
         }
         inner_trajectory(p, d, cl.steps, p0, c0, solved)
     }
@@ -1111,25 +1130,11 @@ pub fn sweep(
     sweep_with(p, d, g, cl, piece, slack, coarse, tol, true)
 }
 
-/// [`sweep`] with every sample solving its own programs (no spans): the
-/// oracle the spans are tested against.
+/// [`sweep`], with `use_spans` false: every sample solves its own programs
+/// (the oracle the spans are tested against).
 #[doc(hidden)]
 #[allow(clippy::too_many_arguments)]
-pub fn sweep_without_spans(
-    p: &Problem,
-    d: &Dynamics,
-    g: &Grid,
-    cl: Classes,
-    piece: StartPiece,
-    slack: f64,
-    coarse: usize,
-    tol: f64,
-) -> Analysis {
-    sweep_with(p, d, g, cl, piece, slack, coarse, tol, false)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn sweep_with(
+pub fn sweep_with(
     p: &Problem,
     d: &Dynamics,
     g: &Grid,
