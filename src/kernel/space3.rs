@@ -71,23 +71,22 @@ pub fn hull_polygon(pts: &[Pt]) -> Option<Shape> {
     Some(Shape::Polygon(Region::new(ring, vec![])))
 }
 
-/// The greatest `n . x` over the shape's points, for a unit `n` (an upper
-/// bound where rounding enters; `None` for a shape without one here).
-fn support(shape: &Shape, n: Pt) -> Option<f64> {
+/// The greatest `n . x` over the shape's points, for a unit `n`.
+fn support(shape: &Shape, n: Pt) -> f64 {
     let dot = |q: &Pt| n[0] * q[0] + n[1] * q[1];
     let most = |pts: &[Pt]| pts.iter().map(dot).fold(f64::NEG_INFINITY, f64::max);
     match shape {
-        Shape::Point(q) => Some(dot(q)),
-        Shape::Segment(a, b) => Some(dot(a).max(dot(b))),
-        Shape::Polyline(pts) | Shape::Loop(pts) => Some(most(pts)),
-        Shape::Rect { region, .. } | Shape::Polygon(region) => Some(most(&region.outer)),
-        Shape::Disc { center, radius } => Some(dot(center) + radius),
-        Shape::Capsule { a, b, radius } => Some(dot(a).max(dot(b)) + radius),
-        Shape::Annulus { center, outer, .. } => Some(dot(center) + outer),
+        Shape::Point(q) => dot(q),
+        Shape::Segment(a, b) => dot(a).max(dot(b)),
+        Shape::Polyline(pts) | Shape::Loop(pts) => most(pts),
+        Shape::Rect { region, .. } | Shape::Polygon(region) => most(&region.outer),
+        Shape::Disc { center, radius } => dot(center) + radius,
+        Shape::Capsule { a, b, radius } => dot(a).max(dot(b)) + radius,
+        Shape::Annulus { center, outer, .. } => dot(center) + outer,
         Shape::Union(parts) => parts
             .iter()
             .map(|x| support(x, n))
-            .try_fold(f64::NEG_INFINITY, |m, v| v.map(|v| m.max(v))),
+            .fold(f64::NEG_INFINITY, f64::max),
     }
 }
 
@@ -121,7 +120,7 @@ fn separated(shape: &Shape, pts: &[Pt], normals_of: &[Pt], gap: f64) -> bool {
     }
     let apart = |n: Pt| -> bool {
         let len = (n[0] * n[0] + n[1] * n[1]).sqrt();
-        if len.is_nan() || len <= 0.0 || !len.is_finite() {
+        if !len.is_finite() || len <= 0.0 {
             return false;
         }
         let n = [n[0] / len, n[1] / len];
@@ -131,10 +130,8 @@ fn separated(shape: &Shape, pts: &[Pt], normals_of: &[Pt], gap: f64) -> bool {
             lo = lo.min(d);
             hi = hi.max(d);
         }
-        match (support(shape, n), support(shape, [-n[0], -n[1]])) {
-            (Some(top), Some(bottom)) => lo - top > need || -bottom - hi > need,
-            _ => false,
-        }
+        let (top, bottom) = (support(shape, n), support(shape, [-n[0], -n[1]]));
+        lo - top > need || -bottom - hi > need
     };
     let normal = |ring: &[Pt], i: usize| {
         let (a, b) = (ring[i], ring[(i + 1) % ring.len()]);
