@@ -233,7 +233,9 @@ proptest::proptest! {
         let d = p.dynamics.as_ref().expect("dynamics");
         let piece = StartPiece::across(0.0, -2.0, 2.0);
         let coarse = prefix::sample_starts(&[piece], 21);
-        let s = prefix::search(&p, d, cl.classes.clone(), &[piece], 0.0, 21, 1_000_000);
+        let s = prefix::search(
+            &p, d, cl.classes.clone(), &[piece], 0.0, 21, 1_000_000, usize::MAX, |_| vec![],
+        );
         let refuted = |i: usize| cl.samples.iter().any(|x| {
             coarse.contains(&(x.p0, x.c0)) && matches!(x.status[i], Status::Infeasible(_))
         });
@@ -261,9 +263,32 @@ proptest::proptest! {
         // those shown feasible, as the enumeration does (equal costs: the
         // same inner program per class; ties may name either class)
         let g = topocert::grid::rasterize(&p);
+        let mut witness: Vec<Option<Vec<bool>>> = vec![None; coarse.len()];
+        let mut cost: Vec<Option<f64>> = vec![None; coarse.len()];
+        let mut prev: Option<Vec<bool>> = None;
         for x in cl.samples.iter().filter(|x| coarse.contains(&(x.p0, x.c0))) {
             let o = prefix::optimum(&p, d, &g, &cl.classes, x.p0, x.c0, 0.0, 1_000_000, None);
             proptest::prop_assert!(o.certain);
+            // seeded with the previous start's cheapest class (as the
+            // search seeds it), the same cost
+            if let Some(prev) = &prev {
+                let seeded = prefix::optimum(
+                    &p, d, &g, &cl.classes, x.p0, x.c0, 0.0, 1_000_000, Some(prev),
+                );
+                proptest::prop_assert!(seeded.certain);
+                let (a, b) = (o.best.as_ref().map(|b| b.1.cost), seeded.best.as_ref().map(|b| b.1.cost));
+                proptest::prop_assert_eq!(a.is_some(), b.is_some(), "start {}", x.c0);
+                if let (Some(a), Some(b)) = (a, b) {
+                    proptest::prop_assert!(
+                        (a - b).abs() <= 1e-6 * a.abs().max(1.0),
+                        "start {}: unseeded {a}, seeded {b}", x.c0
+                    );
+                }
+            }
+            let at = coarse.iter().position(|c| *c == (x.p0, x.c0)).expect("a coarse start");
+            witness[at] = o.best.as_ref().map(|b| b.0.clone());
+            cost[at] = o.best.as_ref().map(|b| b.1.cost);
+            prev = witness[at].clone().or(prev);
             let want = x.optimal().and_then(|i| match &x.status[i] {
                 Status::Feasible(t) => Some(t.cost),
                 _ => None,
@@ -275,6 +300,63 @@ proptest::proptest! {
                     "start {}: enumeration {w}, branch and bound {g}", x.c0
                 ),
                 (w, g) => proptest::prop_assert_eq!(w.is_some(), g.is_some(), "start {}", x.c0),
+            }
+        }
+        // with each start's cheapest class as its witness, the search ends
+        // alike, with no more programs; where every prefix closes, it closes
+        // the same prefixes (in another order: it goes first where most
+        // witnesses go; a search left open stops at its first open class,
+        // so what it closed before depends on the order)
+        let all_closed = s.ended == prefix::Ended::AllClosed;
+        let cut = |x: &prefix::PrefixSearch| {
+            let mut v: Vec<Vec<bool>> = x.closed.iter().map(|c| c.sides.clone()).collect();
+            v.sort();
+            (all_closed, if all_closed { v } else { vec![] })
+        };
+        let same_end = |x: &prefix::PrefixSearch| {
+            std::mem::discriminant(&x.ended) == std::mem::discriminant(&s.ended)
+        };
+        {
+            let w = prefix::search(
+                &p, d, cl.classes.clone(), &[piece], 0.0, 21, 1_000_000, 0, |_| witness.clone(),
+            );
+            proptest::prop_assert_eq!(cut(&w), cut(&s));
+            proptest::prop_assert!(same_end(&w), "{:?} against {:?}", w.ended, s.ended);
+            proptest::prop_assert!(w.solves <= s.solves, "{} > {}", w.solves, s.solves);
+        }
+        // the whole prefix path (first classes as witnesses, then the
+        // optima with the memo's certified bounds across starts): the same
+        // search, and where a class stays open, each start's cheapest cost
+        let all = prefix::search_and_optimize(
+            &p, d, &g, cl.classes.clone(), &[piece], 0.0, 21, 1_000_000, 1_000_000,
+        );
+        // the witnesses change the order of the walk (the prefixes closed
+        // are the same set: a prefix is closed when some start refutes it,
+        // whatever the order), and a search left open may end at another
+        // class no start refutes
+        proptest::prop_assert_eq!(cut(&all), cut(&s));
+        proptest::prop_assert!(same_end(&all), "{:?} against {:?}", all.ended, s.ended);
+        if let prefix::Ended::Open(sides) = &all.ended {
+            let order = topocert::kernel::walls::chain_order(&cl.classes.walls, &cl.classes.chains);
+            let mut class = vec![false; sides.len()];
+            for (k, &j) in order.iter().enumerate() {
+                class[j] = sides[k];
+            }
+            let i = cl.sides.iter().position(|x| *x == class).expect("a class");
+            proptest::prop_assert!(!refuted(i));
+        }
+        if matches!(all.ended, prefix::Ended::Open(_)) {
+            proptest::prop_assert_eq!(all.optima.len(), coarse.len());
+            for (o, want) in all.optima.iter().zip(&cost) {
+                proptest::prop_assert!(o.certain);
+                let got = o.best.as_ref().map(|b| b.1.cost);
+                proptest::prop_assert_eq!(got.is_some(), want.is_some(), "start {}", o.c0);
+                if let (Some(a), Some(b)) = (got, want) {
+                    proptest::prop_assert!(
+                        (a - b).abs() <= 1e-6 * b.abs().max(1.0),
+                        "start {}: with the memo {a}, alone {b}", o.c0
+                    );
+                }
             }
         }
         let _ = classes::steps(d);

@@ -995,13 +995,44 @@ fn span_of(
     }
     // the starts' corridor is the classes' own (as in `solve_start`)
     if let Some(pr) = prep.filter(|_| p0 == cl.p0) {
-        match ends(&over_range(inner_rows(p, d, cl, pr, lo), lo, hi)) {
-            Ok((ilo, ihi)) => span.inner = Some((ilo - e, ihi + e)),
-            Err(Some(_)) => span.inner_nowhere = true,
-            Err(None) => {}
+        let (range, solves) = inner_range(p, d, cl, pr, (lo, hi));
+        count.fetch_add(solves, Ordering::Relaxed);
+        match range {
+            Some(Some(r)) => span.inner = Some(r),
+            Some(None) => span.inner_nowhere = true,
+            None => {}
         }
     }
     span
+}
+
+/// Where the inner program of a class (prepared at its own progress) can
+/// succeed from starts in [lo, hi]: two LPs over the range's rows give the
+/// least and the greatest c_0 of its constraints, widened by 1e-6 of the
+/// range. `Some(None)`: from no start of the range; `None`: no answer.
+/// Also the LPs solved. Nothing rests on it but which inner programs are
+/// solved: a start outside the range is left undecided, as a failed inner
+/// program leaves it.
+fn inner_range(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    pr: &Prepared,
+    (lo, hi): (f64, f64),
+) -> (Option<Option<(f64, f64)>>, usize) {
+    let e = 1e-6 * (hi - lo);
+    let rows = over_range(inner_rows(p, d, cl, pr, lo), lo, hi);
+    let mut q = vec![0.0; rows.n];
+    let mut at = [0.0; 2];
+    for (i, sign) in [1.0, -1.0].into_iter().enumerate() {
+        q[0] = sign;
+        match lp::solve(&rows, &[], &q) {
+            Outcome::Solved(x) => at[i] = x[0],
+            Outcome::Infeasible(_) => return (Some(None), i + 1),
+            Outcome::Unknown(_) => return (None, i + 1),
+        }
+    }
+    (Some(Some((at[0] - e, at[1] + e))), 2)
 }
 
 fn solve_start(
