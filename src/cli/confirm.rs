@@ -78,7 +78,8 @@ pub struct ConfirmArgs {
     /// The continuous baseline to train: sac or dsac.
     #[arg(long, default_value = "sac")]
     pub baseline_algo: String,
-    /// Preset for the runs trained here: paper or quick.
+    /// Preset for the runs trained here: paper, quick, or wide (quick with
+    /// 3x128 networks).
     #[arg(long, default_value = "paper", value_parser = Preset::parse)]
     pub preset: Preset,
     /// Iteration budget of the runs trained here; each stops early once
@@ -175,10 +176,11 @@ fn parse_radius(s: &str) -> Result<f64, String> {
 /// Iterations of a repair round of a run of `preset` (its run.json's
 /// word). Quick: on the quick Bypass MUPO of seed 0 (754/1006 swept starts
 /// clean), three rounds of 1,000 left it at 637/1000 held out, two of
-/// 20,000 (about 50 s each on one core) made it clean and confirmed.
+/// 20,000 (about 50 s each on one core) made it clean and confirmed. Wide
+/// has quick's schedule.
 fn repair_iterations(preset: &str) -> u64 {
     match Preset::parse(preset) {
-        Ok(Preset::Quick) => 20_000,
+        Ok(Preset::Quick | Preset::Wide) => 20_000,
         _ => 5_000,
     }
 }

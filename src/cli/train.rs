@@ -37,7 +37,8 @@ pub struct Args {
     /// Continue the run saved in this directory.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
-    /// Hyper-parameter preset: paper (the paper's table) or quick (small nets, short run).
+    /// Hyper-parameter preset: paper (the paper's table), quick (small nets, short run), or
+    /// wide (quick with 3x128 nets).
     #[arg(long, default_value = "paper", value_parser = Preset::parse)]
     pub preset: Preset,
     /// Mixture components for mupo [default: 2].

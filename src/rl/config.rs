@@ -57,16 +57,21 @@ pub enum FwdKl {
 pub enum Preset {
     Paper,
     Quick,
+    /// Quick's schedule with 3 x 128 networks, for policies the quick
+    /// 2 x 64 ones cannot hold clean at a mode switch (the point-mass
+    /// Bypass, specs/bypass-point.toml: docs/results.md gives the seeds).
+    Wide,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Quick];
+    pub const ALL: [Preset; 3] = [Preset::Paper, Preset::Quick, Preset::Wide];
 
     /// The name `--preset` takes and run.json records.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",
             Preset::Quick => "quick",
+            Preset::Wide => "wide",
         }
     }
 
@@ -75,7 +80,7 @@ impl Preset {
         Preset::ALL
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| format!("expected paper or quick, got {s:?}"))
+            .ok_or_else(|| format!("expected paper, quick or wide, got {s:?}"))
     }
 }
 
@@ -275,40 +280,46 @@ impl Hyper {
             stop_after_ok_evals: 0,
             keep_best: false,
         };
+        // Small networks and a short schedule: minutes on 2 cores.
+        let quick = Hyper {
+            iterations: 3_000,
+            envs: 16,
+            batch: 128,
+            buffer: 50_000,
+            warmup: 2_000,
+            warmup_policy: false,
+            sync_every: 1,
+            hidden: 64,
+            layers: 2,
+            lr: 3e-3,
+            lr_final: 3e-4,
+            lr_final_baseline: None,
+            alpha_lr: 3e-3,
+            alpha_lr_decays: true,
+            log_std_max: 2.0,
+            mixture_entropy: false,
+            mode_blend: None,
+            critic_split: false,
+            actor_first: false,
+            sac_half_mse: true,
+            physical_actions: false,
+            lipschitz_mean_only: false,
+            dsac_mean_scale: 1.0,
+            init_alpha: 0.2,
+            eval_every: 500,
+            checkpoint_every: 1_000,
+            // measured on specs/pillar-point.toml (16,000 iterations):
+            // without it 0 of 2 seeds bifurcate, with it 3 of 4
+            component_spread: 1.0,
+            ..paper.clone()
+        };
         match p {
             Preset::Paper => paper,
-            // Small networks and a short schedule: minutes on 2 cores.
-            Preset::Quick => Hyper {
-                iterations: 3_000,
-                envs: 16,
-                batch: 128,
-                buffer: 50_000,
-                warmup: 2_000,
-                warmup_policy: false,
-                sync_every: 1,
-                hidden: 64,
-                layers: 2,
-                lr: 3e-3,
-                lr_final: 3e-4,
-                lr_final_baseline: None,
-                alpha_lr: 3e-3,
-                alpha_lr_decays: true,
-                log_std_max: 2.0,
-                mixture_entropy: false,
-                mode_blend: None,
-                critic_split: false,
-                actor_first: false,
-                sac_half_mse: true,
-                physical_actions: false,
-                lipschitz_mean_only: false,
-                dsac_mean_scale: 1.0,
-                init_alpha: 0.2,
-                eval_every: 500,
-                checkpoint_every: 1_000,
-                // measured on specs/pillar-point.toml (16,000 iterations):
-                // without it 0 of 2 seeds bifurcate, with it 3 of 4
-                component_spread: 1.0,
-                ..paper
+            Preset::Quick => quick,
+            Preset::Wide => Hyper {
+                hidden: 128,
+                layers: 3,
+                ..quick
             },
         }
     }
@@ -515,7 +526,7 @@ mod tests {
 
     #[test]
     fn new_runs_flush_denormals_and_old_run_files_do_not() {
-        for p in [Preset::Paper, Preset::Quick] {
+        for p in Preset::ALL {
             assert!(Hyper::preset(p).flush_denormals);
         }
         // a run file written before the option has no key: it resumes as it ran
@@ -526,8 +537,26 @@ mod tests {
     }
 
     #[test]
+    fn the_wide_preset_is_quick_with_three_layers_of_128() {
+        let (q, w) = (Hyper::preset(Preset::Quick), Hyper::preset(Preset::Wide));
+        assert_eq!((w.hidden, w.layers), (128, 3));
+        assert_eq!((q.hidden, q.layers), (64, 2));
+        assert_eq!(
+            Hyper {
+                hidden: 128,
+                layers: 3,
+                ..q
+            },
+            w
+        );
+        assert_eq!(Preset::parse("wide"), Ok(Preset::Wide));
+        let e = Preset::parse("huge").expect_err("not a preset");
+        assert!(e.contains("paper, quick or wide"), "{e}");
+    }
+
+    #[test]
     fn the_constraint_margin_is_the_published_one_unless_set() {
-        for p in [Preset::Paper, Preset::Quick] {
+        for p in Preset::ALL {
             assert_eq!(Hyper::preset(p).constraint_margin, 0.1);
         }
         // a run file written before the option reads the margin it trained with
