@@ -424,6 +424,19 @@ impl Memo {
         self.piece.is_some_and(|pc| pc.0 == p0)
     }
 
+    /// Does the memo show the inner program of the full class `prefix`
+    /// (prepared at progress `own`) failing from (p0, c0)?
+    fn fails(&self, prefix: &[bool], p0: f64, c0: f64, own: f64) -> bool {
+        if !(self.keeps(p0) && p0 == own) {
+            return false;
+        }
+        match self.inner.get(prefix) {
+            Some(Some(None)) => true,
+            Some(Some(Some((a, b)))) => c0 < *a || c0 > *b,
+            _ => false,
+        }
+    }
+
     /// The best bound the kept lines give `prefix` at (p0, c0).
     fn bound(&self, prefix: &[bool], p0: f64, c0: f64) -> f64 {
         if !self.keeps(p0) {
@@ -563,12 +576,8 @@ fn leaf(
     memo: &mut Memo,
 ) -> (Option<super::Trajectory>, usize) {
     let keeps = memo.keeps(p0) && p0 == cl.p0;
-    if keeps {
-        match memo.inner.get(prefix) {
-            Some(Some(None)) => return (None, 0),
-            Some(Some(Some((a, b)))) if c0 < *a || c0 > *b => return (None, 0),
-            _ => {}
-        }
+    if memo.fails(prefix, p0, c0, cl.p0) {
+        return (None, 0);
     }
     let t = inner_class(p, d, g, cl, order, prefix, p0, c0);
     let mut solves = 1;
@@ -782,6 +791,13 @@ pub fn optimum_from(
             // earlier starts' certified bounds first
             let kept = memo.bound(&child, p0, c0).max(lb);
             if above(kept, ub(&best)) {
+                continue;
+            }
+            // a full class whose inner program the memo shows failing from
+            // here is undecided whatever its own bound: counted with the
+            // bound known (at most one too many), no program solved
+            if k + 1 == m && memo.fails(&child, p0, c0, cl.p0) {
+                open_bounds.push(kept);
                 continue;
             }
             solves += 1;
