@@ -3,8 +3,8 @@
 //! rayon's threads from 256 environments on) with numpy arrays in and out.
 //! The Python `gymnasium` classes wrap it.
 
+use crate::InputError;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -112,7 +112,7 @@ impl VecSim {
         reward_mode: &str,
     ) -> PyResult<Self> {
         if !(1..=1 << 20).contains(&num_envs) {
-            return Err(PyValueError::new_err(format!(
+            return Err(InputError::new_err(format!(
                 "num_envs must be in 1..=1048576, got {num_envs}"
             )));
         }
@@ -120,15 +120,15 @@ impl VecSim {
             "train" => Mode::Train,
             "eval" => Mode::Eval,
             other => {
-                return Err(PyValueError::new_err(format!(
+                return Err(InputError::new_err(format!(
                     "reward_mode must be train or eval, got {other:?}"
                 )));
             }
         };
         let opts = topocert::spec::LoadOptions::default();
         let p = crate::load(&path, text.as_deref(), &opts)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let sim = Sim::from_problem(&p).map_err(|e| PyValueError::new_err(e.to_string()))?;
+            .map_err(|e| InputError::new_err(e.to_string()))?;
+        let sim = Sim::from_problem(&p).map_err(|e| InputError::new_err(e.to_string()))?;
         let rngs: Vec<ChaCha8Rng> = (0..num_envs).map(|i| rng_for(0, i)).collect();
         let mut v = VecSim {
             states: vec![sim.reset([0.0, 0.0]); num_envs],
@@ -196,12 +196,12 @@ impl VecSim {
         let which: Vec<usize> = match i {
             Some(i) if i < n => vec![i],
             Some(i) => {
-                return Err(PyValueError::new_err(format!("environment {i} of {n}")));
+                return Err(InputError::new_err(format!("environment {i} of {n}")));
             }
             None => (0..n).collect(),
         };
         if let Some(why) = start.and_then(|s| self.refusal(s, off_init)) {
-            return Err(PyValueError::new_err(why));
+            return Err(InputError::new_err(why));
         }
         let mut out = Vec::with_capacity(which.len() * self.sim.obs_dim());
         for &j in &which {
@@ -231,13 +231,13 @@ impl VecSim {
         let view = actions.as_array();
         let shape = view.shape();
         if shape != [n, ad] {
-            return Err(PyValueError::new_err(format!(
+            return Err(InputError::new_err(format!(
                 "actions must have shape ({n}, {ad}), got {shape:?}"
             )));
         }
         let acts: Vec<f64> = view.iter().copied().collect();
         if acts.iter().any(|a| !a.is_finite()) {
-            return Err(PyValueError::new_err("actions must be finite"));
+            return Err(InputError::new_err("actions must be finite"));
         }
         let mut obs = vec![0.0f32; n * od];
         let (sim, mode) = (&self.sim, self.mode);

@@ -2,8 +2,9 @@
 //! policy given as a Python callable (batched observations in, actions out,
 //! numpy both ways), so a policy trained anywhere can be swept.
 
+use crate::InputError;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, PoisonError};
@@ -45,18 +46,18 @@ impl PyPolicy {
             let np = py.import("numpy")?;
             let acts = np.call_method1("asarray", (acts, "float64"))?;
             let acts: PyReadonlyArray2<'_, f64> = acts.extract().map_err(|_| {
-                PyValueError::new_err(format!("the policy must return an array of shape ({n}, 2)"))
+                InputError::new_err(format!("the policy must return an array of shape ({n}, 2)"))
             })?;
             let view = acts.as_array();
             if view.shape() != [n, 2] {
-                return Err(PyValueError::new_err(format!(
+                return Err(InputError::new_err(format!(
                     "the policy returned actions of shape {:?} for {n} observations; expected ({n}, 2)",
                     view.shape()
                 )));
             }
             let a: Vec<[f64; 2]> = view.rows().into_iter().map(|r| [r[0], r[1]]).collect();
             if a.iter().flatten().any(|x| !x.is_finite()) {
-                return Err(PyValueError::new_err(
+                return Err(InputError::new_err(
                     "the policy returned a non-finite action",
                 ));
             }
@@ -67,14 +68,14 @@ impl PyPolicy {
                     let m: PyReadonlyArray1<'_, i64> = m.extract()?;
                     let m: Vec<i64> = m.as_array().iter().copied().collect();
                     if m.len() != n {
-                        return Err(PyValueError::new_err(format!(
+                        return Err(InputError::new_err(format!(
                             "the policy returned {} modes for {n} observations",
                             m.len()
                         )));
                     }
                     let k = self.modes;
                     if let Some(bad) = m.iter().find(|&&v| v < 0 || v as u64 >= k as u64) {
-                        return Err(PyValueError::new_err(format!(
+                        return Err(InputError::new_err(format!(
                             "the policy returned the mode {bad}; with modes={k} a mode is an integer from 0 to {}",
                             k - 1
                         )));
@@ -100,7 +101,7 @@ fn policy_error(orig: PyErr) -> PyErr {
         if !orig.is_instance_of::<PyException>(py) {
             return orig;
         }
-        let err = PyValueError::new_err(TrainError::Policy(orig.to_string()).to_string());
+        let err = InputError::new_err(TrainError::Policy(orig.to_string()).to_string());
         err.set_cause(py, Some(orig));
         err
     })
@@ -143,19 +144,19 @@ pub fn falsify(
         None => 1,
         Some((_, Ok(k))) if (1..=MAX_MODES).contains(&k) => k as usize,
         Some((m, _)) => {
-            return Err(PyValueError::new_err(format!(
+            return Err(InputError::new_err(format!(
                 "modes must be in 1..={MAX_MODES} (the CLI's limit, topocert falsify --modes), got {}",
                 m.repr()?
             )));
         }
     };
     if !(2..=100_000).contains(&starts) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "starts must be in 2..=100000, got {starts}"
         )));
     }
     if !(tol > 0.0 && tol < 1.0) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "tol must be in (0, 1), got {tol}"
         )));
     }
@@ -163,7 +164,7 @@ pub fn falsify(
         Ok(p) => p,
         Err(e) => return Ok((false, crate::spec_error(&path, &e))),
     };
-    let sim = Sim::from_problem(&p).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let sim = Sim::from_problem(&p).map_err(|e| InputError::new_err(e.to_string()))?;
     let ctrl = PyPolicy {
         f: policy,
         obs_dim: sim.obs_dim(),
@@ -176,7 +177,7 @@ pub fn falsify(
         if a.report.verdict == Verdict::InvalidSpec {
             return Ok((false, crate::invalid_spec(&p, &a)));
         }
-        let pieces = topocert::falsify::pieces(&p, &a.report).map_err(PyValueError::new_err)?;
+        let pieces = topocert::falsify::pieces(&p, &a.report).map_err(InputError::new_err)?;
         let who = Examined {
             ctrl: &ctrl,
             modes,
@@ -196,7 +197,7 @@ pub fn falsify(
         let raised = ctrl.raised().take();
         let r = match (r, raised) {
             (Ok(r), None) => r,
-            (Err(e), None) => return Err(PyValueError::new_err(e.to_string())),
+            (Err(e), None) => return Err(InputError::new_err(e.to_string())),
             (_, Some(orig)) => return Err(policy_error(orig)),
         };
         let doc = topocert::falsify::document(&path, &a.report, &r, t0.elapsed().as_secs_f64());

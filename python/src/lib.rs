@@ -11,8 +11,22 @@ mod shipped {
     include!(concat!(env!("OUT_DIR"), "/shipped.rs"));
 }
 
+use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
+
+create_exception!(
+    topocert,
+    InputError,
+    PyValueError,
+    "Input topocert cannot use: an argument out of range, a certificate or policy that does not read, a spec that does not load (topocert.SpecError, a subclass, carries its problems)."
+);
+create_exception!(
+    topocert,
+    FileError,
+    PyOSError,
+    "A file topocert could not read or write (a certificate, a policy, an output)."
+);
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use topocert::analysis::{self, Verdict};
@@ -41,14 +55,14 @@ fn options(
     let within = |name: &str, v: Option<u64>, default: u64, max: u64| match v {
         None => Ok(default),
         Some(n) if (1..=max).contains(&n) => Ok(n),
-        Some(n) => Err(PyValueError::new_err(format!(
+        Some(n) => Err(InputError::new_err(format!(
             "{name} must be in 1..={max} (the CLI's limit), got {n}"
         ))),
     };
     if let Some(c) = cell
         && !(c.is_finite() && c > 0.0)
     {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "cell must be a finite number > 0, got {c}"
         )));
     }
@@ -153,12 +167,12 @@ fn verify(
     cert: Option<PathBuf>,
 ) -> PyResult<(bool, String)> {
     if !(1..=65_536).contains(&max_classes) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "max_classes must be in 1..=65536, got {max_classes}"
         )));
     }
     if !(2..=10_000).contains(&starts) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "starts must be in 2..=10000, got {starts}"
         )));
     }
@@ -166,7 +180,7 @@ fn verify(
     // before any work, as the CLI: a symlink, device, FIFO or folder at the
     // certificate's path is not replaced
     if let Some(c) = &cert {
-        files::check_outputs(&[("cert", c)]).map_err(PyValueError::new_err)?;
+        files::check_outputs(&[("cert", c)]).map_err(InputError::new_err)?;
     }
     py.detach(|| {
         let loaded = match text.as_deref() {
@@ -191,7 +205,7 @@ fn verify(
             write_certificate(&p, &mut a, c)?;
         }
         let report = serde_json::to_string(&a.report)
-            .map_err(|e| PyValueError::new_err(format!("cannot serialize the report: {e}")))?;
+            .map_err(|e| InputError::new_err(format!("cannot serialize the report: {e}")))?;
         Ok((true, report))
     })
 }
@@ -206,13 +220,13 @@ fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> 
     if let Some(path) = cert {
         a.certificate.spec.path = certificate::spec_path_for(&p.source.path, path);
         let text = serde_json::to_string_pretty(&a.certificate)
-            .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
+            .map_err(|e| InputError::new_err(format!("cannot serialize the certificate: {e}")))?
             + "\n";
         write_atomic(path, &text)?;
         a.report.certificate = Some(path.display().to_string());
     }
     let report = serde_json::to_string(&a.report)
-        .map_err(|e| PyValueError::new_err(format!("cannot serialize the report: {e}")))?;
+        .map_err(|e| InputError::new_err(format!("cannot serialize the report: {e}")))?;
     Ok((true, report))
 }
 
@@ -221,7 +235,7 @@ fn verify3(p: &spec::Problem3, cert: Option<&Path>) -> PyResult<(bool, String)> 
 fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> PyResult<()> {
     a.certificate.spec.path = certificate::spec_path_for(&p.source.path, path);
     let text = serde_json::to_string_pretty(&a.certificate)
-        .map_err(|e| PyValueError::new_err(format!("cannot serialize the certificate: {e}")))?
+        .map_err(|e| InputError::new_err(format!("cannot serialize the certificate: {e}")))?
         + "\n";
     write_atomic(path, &text)?;
     a.report.certificate = Some(path.display().to_string());
@@ -232,7 +246,7 @@ fn write_certificate(p: &Problem, a: &mut analysis::Analysis, path: &Path) -> Py
 /// (the CLI's [`files::write_atomic`]).
 fn write_atomic(path: &Path, text: &str) -> PyResult<()> {
     files::write_atomic(path, text.as_bytes())
-        .map_err(|e| PyOSError::new_err(format!("cannot write {}: {e}", path.display())))
+        .map_err(|e| FileError::new_err(format!("cannot write {}: {e}", path.display())))
 }
 
 /// `topocert check`: `{"valid": true, "claims": n}` or `{"valid": false,
@@ -240,9 +254,9 @@ fn write_atomic(path: &Path, text: &str) -> PyResult<()> {
 #[pyfunction]
 fn check(py: Python<'_>, cert: PathBuf) -> PyResult<String> {
     py.detach(|| match certificate::check_report(&cert) {
-        Ok(r) => serde_json::to_string(&r).map_err(|e| PyValueError::new_err(e.to_string())),
-        Err(e @ CheckError::Io { .. }) => Err(PyOSError::new_err(e.to_string())),
-        Err(e) => Err(PyValueError::new_err(e.to_string())),
+        Ok(r) => serde_json::to_string(&r).map_err(|e| InputError::new_err(e.to_string())),
+        Err(e @ CheckError::Io { .. }) => Err(FileError::new_err(e.to_string())),
+        Err(e) => Err(InputError::new_err(e.to_string())),
     })
 }
 
@@ -263,13 +277,13 @@ fn prove(
 ) -> PyResult<String> {
     use topocert::prove::{self, Options, RunPolicy};
     if !(4..=prove::MAX_DEPTH).contains(&max_depth) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "max_depth {max_depth} is outside 4..={}",
             prove::MAX_DEPTH
         )));
     }
     if time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
-        return Err(PyValueError::new_err(
+        return Err(InputError::new_err(
             "time_limit must be a positive number of seconds",
         ));
     }
@@ -277,22 +291,22 @@ fn prove(
         .as_deref()
         .map(prove::parse_part)
         .transpose()
-        .map_err(PyValueError::new_err)?;
+        .map_err(InputError::new_err)?;
     py.detach(|| {
         let p = spec::load(&path, &LoadOptions::default())
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let pol = RunPolicy::read(&policy).map_err(PyValueError::new_err)?;
+            .map_err(|e| InputError::new_err(e.to_string()))?;
+        let pol = RunPolicy::read(&policy).map_err(InputError::new_err)?;
         let opts = Options {
             max_depth,
             time_limit,
             part,
             ..Options::default()
         };
-        let proof = prove::prove_run(&p, &pol, &opts, &|_, _| {}).map_err(PyValueError::new_err)?;
+        let proof = prove::prove_run(&p, &pol, &opts, &|_, _| {}).map_err(InputError::new_err)?;
         if let Some(c) = &cert {
-            prove::write_certificate(&p, &path, &proof, &pol, c).map_err(PyOSError::new_err)?;
+            prove::write_certificate(&p, &path, &proof, &pol, c).map_err(FileError::new_err)?;
         }
-        serde_json::to_string(&proof).map_err(|e| PyValueError::new_err(e.to_string()))
+        serde_json::to_string(&proof).map_err(|e| InputError::new_err(e.to_string()))
     })
 }
 
@@ -309,12 +323,12 @@ fn scene_rgb<'py>(
 ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
     use numpy::PyArrayMethods;
     if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "frame size {w} x {h} is outside 16..=4096"
         )));
     }
     let p = load(&path, text.as_deref(), &LoadOptions::default())
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        .map_err(|e| InputError::new_err(e.to_string()))?;
     let pts: Vec<[f64; 2]> = trail
         .as_array()
         .rows()
@@ -324,7 +338,7 @@ fn scene_rgb<'py>(
         .collect();
     let rgb = py
         .detach(|| topocert::render::sweep::scene_rgb(&p, &pts, w, h))
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        .map_err(|e| InputError::new_err(e.to_string()))?;
     numpy::PyArray1::from_vec(py, rgb).reshape([h as usize, w as usize, 3])
 }
 
@@ -344,6 +358,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_specs, m)?)?;
     m.add_function(wrap_pyfunction!(falsify::falsify, m)?)?;
+    m.add("InputError", m.py().get_type::<InputError>())?;
+    m.add("FileError", m.py().get_type::<FileError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -81,11 +81,18 @@ def test_the_certificate_written_from_python_checks_and_a_lie_is_caught(tmp_path
     assert not bad["valid"] and bad["failure"]["claim"] == "verdict", bad
     assert bad["verdict_verified"] is False
     assert cli("check", lie).returncode == 1
-    with pytest.raises(OSError):
+    # topocert's own exceptions, under the built-in ones the contract names
+    with pytest.raises(topocert.FileError) as missing:
         topocert.check(tmp_path / "missing.cert.json")
+    assert isinstance(missing.value, OSError)
+    assert "missing.cert.json" in str(missing.value)
     (tmp_path / "junk.cert.json").write_text("{}")
-    with pytest.raises(ValueError):
+    with pytest.raises(topocert.InputError) as junk:
         topocert.check(tmp_path / "junk.cert.json")
+    assert isinstance(junk.value, ValueError)
+    assert not isinstance(junk.value, OSError)
+    assert topocert.InputError.__module__ == "topocert"
+    assert issubclass(topocert.SpecError, topocert.InputError)
 
 
 BAD = """version = 1

@@ -140,7 +140,8 @@ def test_an_ordinary_exception_of_the_policy_stays_a_value_error_caused_by_it():
     calls = []
     with pytest.raises(ValueError) as e:
         topocert.falsify(SPEC, raising(exc, calls), starts=11)
-    assert type(e.value) is ValueError
+    # topocert's ValueError, not the policy's exception re-raised
+    assert type(e.value) is topocert.InputError
     assert str(e.value) == "the policy failed: RuntimeError: boom"
     assert e.value.__cause__ is exc
     assert calls == [11]
@@ -185,8 +186,9 @@ def test_a_policy_mode_outside_0_to_modes_is_refused(modes, bad):
 
     with pytest.raises(ValueError) as e:
         topocert.falsify(SPEC, policy, starts=11, modes=modes)
+    # the check of what the policy returned raised topocert's InputError
     assert str(e.value) == (
-        f"the policy failed: ValueError: the policy returned the mode {bad}; "
+        f"the policy failed: InputError: the policy returned the mode {bad}; "
         f"with modes={modes} a mode is an integer from 0 to {modes - 1}"
     )
 

@@ -25,6 +25,8 @@ from .documents import CheckDocument, FalsifyDocument, ProveDocument, Report
 __version__ = _native.__version__
 __all__ = [
     "SpecError",
+    "InputError",
+    "FileError",
     "verify",
     "check",
     "load_spec",
@@ -42,8 +44,15 @@ __all__ = [
 
 Spec = Union[str, "os.PathLike[str]"]
 
+InputError = _native.InputError
+"""Input topocert cannot use (a ``ValueError``): an argument out of range, a
+certificate or policy that does not read; :class:`SpecError` is one."""
 
-class SpecError(ValueError):
+FileError = _native.FileError
+"""A file topocert could not read or write (an ``OSError``)."""
+
+
+class SpecError(_native.InputError):
     """A spec that cannot be analyzed: it does not load, or X_init or X_goal
     leaves the constraint set (verdict ``invalid-spec``).
 

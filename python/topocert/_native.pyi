@@ -10,6 +10,9 @@ import numpy.typing as npt
 
 __version__: str
 
+class InputError(ValueError): ...
+class FileError(OSError): ...
+
 def load_spec(
     path: str,
     text: Optional[str] = None,
