@@ -86,8 +86,42 @@ pub fn dual_bound(
     boxes: &[(f64, f64)],
     (row, var): (usize, usize),
 ) -> Option<(f64, f64, f64)> {
+    if row >= rows.eq.len() || var >= rows.n {
+        return None;
+    }
+    let (value, r) = lagrangian(rows, p_diag, q, z, boxes)?;
+    // with x_var's box [b_row, b_row], the bound at b_row + t is the bound
+    // at b_row plus (p_var b_row + r_var - z_row) t + p_var t^2 / 2
+    let b_row = rows.eq[row].1;
+    if boxes[var] != (b_row, b_row) {
+        return None;
+    }
+    let pv = p_diag.get(var).copied().unwrap_or(0.0);
+    let slope = pv * b_row + r[var] - z[row];
+    slope.is_finite().then_some((value, slope, pv))
+}
+
+/// [`dual_bound`]'s value alone, for rows with no such row.
+pub fn dual_value(
+    rows: &Rows,
+    p_diag: &[f64],
+    q: &[f64],
+    z: &[f64],
+    boxes: &[(f64, f64)],
+) -> Option<f64> {
+    lagrangian(rows, p_diag, q, z, boxes).map(|(v, _)| v)
+}
+
+/// The Lagrangian bound of [`dual_bound`], and q + A^T z.
+fn lagrangian(
+    rows: &Rows,
+    p_diag: &[f64],
+    q: &[f64],
+    z: &[f64],
+    boxes: &[(f64, f64)],
+) -> Option<(f64, Vec<f64>)> {
     let n = rows.n;
-    if z.len() != rows.m() || boxes.len() != n || row >= rows.eq.len() || var >= n {
+    if z.len() != rows.m() || boxes.len() != n {
         return None;
     }
     let mut r: Vec<f64> = (0..n).map(|i| q.get(i).copied().unwrap_or(0.0)).collect();
@@ -127,15 +161,7 @@ pub fn dual_bound(
         size += m.abs() + (r[i] * lo).abs().max((r[i] * hi).abs());
     }
     let value = value - 1e-12 * size;
-    // with x_var's box [b_row, b_row], the bound at b_row + t is the bound
-    // at b_row plus (p_var b_row + r_var - z_row) t + p_var t^2 / 2
-    let b_row = rows.eq[row].1;
-    if boxes[var] != (b_row, b_row) {
-        return None;
-    }
-    let pv = p_diag.get(var).copied().unwrap_or(0.0);
-    let slope = pv * b_row + r[var] - z[row];
-    (value.is_finite() && slope.is_finite()).then_some((value, slope, pv))
+    value.is_finite().then_some((value, r))
 }
 
 /// The right-hand side of `rows` in the solver's order (eq rows first).
@@ -273,6 +299,7 @@ mod tests {
         let (b, slope, curv) =
             dual_bound(&rows(0.3), &pd, &q, &z, &boxes(0.3), (0, 0)).expect("a bound");
         assert!(b <= v(0.3) + 1e-12, "{b} > {}", v(0.3));
+        assert_eq!(dual_value(&rows(0.3), &pd, &q, &z, &boxes(0.3)), Some(b));
         assert!(b >= v(0.3) - 1e-6, "{b} far below {}", v(0.3));
         // dV/dc = -2 (1 - c) = -1.4 at 0.3
         assert!((slope + 1.4).abs() < 1e-5, "slope {slope}");

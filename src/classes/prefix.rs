@@ -488,23 +488,31 @@ fn lower_bound(
         _ => return Some(none),
     };
     let boxes = bound_box(p, d, n, c0, slack);
+    let xs = x[..=n].to_vec();
+    if slack > 0.0 {
+        // c_0 within the slack: no row fixes it, the bound is this start's
+        return Some(match lp::dual_value(&rows, &pd, &q, &z, &boxes) {
+            Some(v) => Bound {
+                value: v + constant,
+                xs,
+                line: None,
+            },
+            None => none,
+        });
+    }
     // the row c_0 = c0 is the first (no slack: `outer_rows`)
-    let certified = lp::dual_bound(&rows, &pd, &q, &z, &boxes, (0, 0));
-    let value = match certified {
-        Some((v, ..)) => v + constant,
-        None => return Some(none),
-    };
-    Some(Bound {
-        value,
-        xs: x[..=n].to_vec(),
-        line: certified
-            .filter(|_| slack == 0.0)
-            .map(|(v, slope, curvature)| Line {
+    Some(match lp::dual_bound(&rows, &pd, &q, &z, &boxes, (0, 0)) {
+        Some((v, slope, curvature)) => Bound {
+            value: v + constant,
+            xs,
+            line: Some(Line {
                 c0,
                 value: v + constant,
                 slope,
                 curvature,
             }),
+        },
+        None => none,
     })
 }
 
