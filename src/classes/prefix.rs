@@ -241,33 +241,23 @@ pub fn search_and_optimize(
     budget: usize,
     per_start: usize,
 ) -> PrefixSearch {
-    use rayon::prelude::*;
     let starts = sample_starts(pieces, coarse);
-    let half = starts.len().div_ceil(2).max(1);
     // each start's first class, in two halves in parallel, each start
     // seeded with its neighbour's (neighbours mostly share it); made once
     // the search has solved three LPs per start, so that a search that
     // closes every prefix near the root pays nothing for them
     let firsts_of = |cl: &Classes| -> Vec<First> {
-        starts
-            .par_chunks(half)
-            .map(|chunk| {
-                let mut seed: Option<Vec<bool>> = None;
-                chunk
-                    .iter()
-                    .map(|&(p0, c0)| {
-                        let f = first_class(p, d, g, cl, p0, c0, slack, seed.as_deref());
-                        if let Some(b) = &f.best {
-                            seed = Some(b.0.clone());
-                        }
-                        f
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .flatten()
-            .collect()
+        in_halves(
+            &starts,
+            || None::<Vec<bool>>,
+            |seed, &(p0, c0)| {
+                let f = first_class(p, d, g, cl, p0, c0, slack, seed.as_deref());
+                if let Some(b) = &f.best {
+                    *seed = Some(b.0.clone());
+                }
+                f
+            },
+        )
     };
     let mut made: Option<Vec<First>> = None;
     let mut s = search(
@@ -300,42 +290,56 @@ pub fn search_and_optimize(
         // in the same halves, each start given its neighbour's cheapest
         // class too, where that differs from its first and is cheaper
         let jobs: Vec<((f64, f64), First)> = starts.iter().copied().zip(firsts).collect();
-        s.optima = jobs
-            .par_chunks(half)
-            .map(|chunk| {
-                let mut seed: Option<Vec<bool>> = None;
-                let mut memo = Memo::for_pieces(pieces, slack);
-                chunk
-                    .iter()
-                    .map(|((p0, c0), f)| {
-                        let mut f = f.clone();
-                        if let Some(sd) = seed.as_ref().filter(|sd| {
-                            f.root.is_some() && f.best.as_ref().is_none_or(|b| &b.0 != *sd)
-                        }) {
-                            f.solves += 1;
-                            if let Some(t) = inner_class(p, d, g, cl, &order, sd, *p0, *c0)
-                                && f.best.as_ref().is_none_or(|b| t.cost < b.1.cost)
-                            {
-                                f.best = Some((sd.clone(), t));
-                            }
-                        }
-                        let o = optimum_from(p, d, g, cl, *p0, *c0, slack, per_start, f, &mut memo);
-                        if let Some(b) = &o.best {
-                            seed = Some(b.0.clone());
-                        }
-                        o
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .flatten()
-            .collect();
+        s.optima = in_halves(
+            &jobs,
+            || (None::<Vec<bool>>, Memo::for_pieces(pieces, slack)),
+            |(seed, memo), ((p0, c0), f)| {
+                let mut f = f.clone();
+                if let Some(sd) = seed
+                    .as_ref()
+                    .filter(|sd| f.root.is_some() && f.best.as_ref().is_none_or(|b| &b.0 != *sd))
+                {
+                    f.solves += 1;
+                    if let Some(t) = inner_class(p, d, g, cl, &order, sd, *p0, *c0)
+                        && f.best.as_ref().is_none_or(|b| t.cost < b.1.cost)
+                    {
+                        f.best = Some((sd.clone(), t));
+                    }
+                }
+                let o = optimum_from(p, d, g, cl, *p0, *c0, slack, per_start, f, memo);
+                if let Some(b) = &o.best {
+                    *seed = Some(b.0.clone());
+                }
+                o
+            },
+        );
         s.solves += s.optima.iter().map(|o| o.solves).sum::<usize>();
     } else {
         s.solves += made.iter().flatten().map(|f| f.solves).sum::<usize>();
     }
     s
+}
+
+/// `f` over `items` in two halves in parallel, each half in order with its
+/// own state (`state` makes it), so that the results do not depend on the
+/// threads.
+fn in_halves<T: Sync, S, R: Send>(
+    items: &[T],
+    state: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, &T) -> R + Sync,
+) -> Vec<R> {
+    use rayon::prelude::*;
+    let half = items.len().div_ceil(2).max(1);
+    items
+        .par_chunks(half)
+        .map(|chunk| {
+            let mut st = state();
+            chunk.iter().map(|x| f(&mut st, x)).collect::<Vec<_>>()
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// The cheapest class from one start, found by branch and bound.
