@@ -252,10 +252,7 @@ proptest::proptest! {
         // refute from any coarse start
         if let prefix::Ended::Open(sides) = &s.ended {
             let order = topocert::kernel::walls::chain_order(&cl.classes.walls, &cl.classes.chains);
-            let mut class = vec![false; sides.len()];
-            for (k, &j) in order.iter().enumerate() {
-                class[j] = sides[k];
-            }
+            let class = prefix::by_chain(&order, sides).expect("a full class");
             let i = cl.sides.iter().position(|x| *x == class).expect("a class");
             proptest::prop_assert!(!refuted(i));
         }
@@ -338,10 +335,7 @@ proptest::proptest! {
         proptest::prop_assert!(same_end(&all), "{:?} against {:?}", all.ended, s.ended);
         if let prefix::Ended::Open(sides) = &all.ended {
             let order = topocert::kernel::walls::chain_order(&cl.classes.walls, &cl.classes.chains);
-            let mut class = vec![false; sides.len()];
-            for (k, &j) in order.iter().enumerate() {
-                class[j] = sides[k];
-            }
+            let class = prefix::by_chain(&order, sides).expect("a full class");
             let i = cl.sides.iter().position(|x| *x == class).expect("a class");
             proptest::prop_assert!(!refuted(i));
         }

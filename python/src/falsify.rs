@@ -94,8 +94,9 @@ impl PyPolicy {
 
 /// The error `falsify` raises when the policy raised `orig`: a
 /// KeyboardInterrupt, SystemExit or GeneratorExit (a BaseException that is
-/// not an Exception) unchanged; any other error as the ValueError it has
-/// always been ("the policy failed: RuntimeError: ..."), caused by `orig`.
+/// not an Exception) unchanged; any other error as topocert's InputError,
+/// a ValueError as it has always been ("the policy failed: RuntimeError:
+/// ..."), caused by `orig`.
 fn policy_error(orig: PyErr) -> PyErr {
     Python::attach(|py| {
         if !orig.is_instance_of::<PyException>(py) {

@@ -547,6 +547,35 @@ fn bound_box(p: &Problem, d: &Dynamics, n: usize, c0: f64, slack: f64) -> Vec<(f
     b
 }
 
+/// A full class's sides by chain index, from its sides in the kernel's
+/// chain order `order` (`None` when the lengths differ).
+pub fn by_chain(order: &[usize], in_order: &[bool]) -> Option<Vec<bool>> {
+    if in_order.len() != order.len() {
+        return None;
+    }
+    let mut sides = vec![false; order.len()];
+    for (&j, &side) in order.iter().zip(in_order) {
+        *sides.get_mut(j)? = side;
+    }
+    Some(sides)
+}
+
+/// The inner program of the class `sides` (by chain index), prepared as
+/// `pr`, from (p0, c0), its trajectory checked against the class's walls.
+#[allow(clippy::too_many_arguments)]
+fn inner_of(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    pr: &super::Prepared,
+    sides: &[bool],
+    p0: f64,
+    c0: f64,
+) -> Option<super::Trajectory> {
+    super::inner_prepared(p, d, cl, pr, p0, c0)
+        .filter(|t| super::sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, sides).is_ok())
+}
+
 /// The inner program of the full class `prefix` (sides in the kernel's
 /// chain order `order`) from (p0, c0), its trajectory checked against the
 /// class's walls.
@@ -561,15 +590,9 @@ fn inner_class(
     p0: f64,
     c0: f64,
 ) -> Option<super::Trajectory> {
-    let mut sides = vec![false; cl.chains.len()];
-    for (i, &j) in order.iter().enumerate() {
-        sides[j] = *prefix.get(i)?;
-    }
-    super::prepare(p, d, g, cl, g.blocked_labels(), &sides, p0).and_then(|pr| {
-        super::inner_prepared(p, d, cl, &pr, p0, c0).filter(|t| {
-            super::sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, &sides).is_ok()
-        })
-    })
+    let sides = by_chain(order, prefix)?;
+    let pr = super::prepare(p, d, g, cl, g.blocked_labels(), &sides, p0)?;
+    inner_of(p, d, cl, &pr, &sides, p0, c0)
 }
 
 /// The full class `prefix`'s inner program from (p0, c0), and the programs
@@ -587,25 +610,29 @@ fn leaf(
     c0: f64,
     memo: &mut Memo,
 ) -> (Option<super::Trajectory>, usize) {
-    let keeps = memo.keeps(p0) && p0 == cl.p0;
     if memo.fails(prefix, p0, c0, cl.p0) {
         return (None, 0);
     }
-    let t = inner_class(p, d, g, cl, order, prefix, p0, c0);
+    let Some(sides) = by_chain(order, prefix) else {
+        return (None, 0);
+    };
+    // prepared once, for the inner program and, at its first failure on
+    // the memo's piece, for the range where it can succeed
+    let pr = super::prepare(p, d, g, cl, g.blocked_labels(), &sides, p0);
+    let t = pr
+        .as_ref()
+        .and_then(|pr| inner_of(p, d, cl, pr, &sides, p0, c0));
     let mut solves = 1;
     if t.is_none()
-        && keeps
+        && memo.keeps(p0)
+        && p0 == cl.p0
         && !memo.inner.contains_key(prefix)
         && let Some((_, lo, hi)) = memo.piece
     {
-        let mut sides = vec![false; cl.chains.len()];
-        for (i, &j) in order.iter().enumerate() {
-            sides[j] = prefix[i];
-        }
-        let known = match super::prepare(p, d, g, cl, g.blocked_labels(), &sides, p0) {
+        let known = match &pr {
             None => Some(None),
             Some(pr) => {
-                let (range, n) = super::inner_range(p, d, cl, &pr, (lo, hi));
+                let (range, n) = super::inner_range(p, d, cl, pr, (lo, hi));
                 solves += n;
                 range
             }
