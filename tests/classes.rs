@@ -522,6 +522,7 @@ fn assert_gate_closed_form(
                 decided[1] += 1;
             }
             Status::Undecided => {}
+            Status::Dominated(_) => panic!("a dominated pair where the optimum changes"),
         }
         match &s.status[above] {
             Status::Feasible(_) => {
@@ -537,6 +538,7 @@ fn assert_gate_closed_form(
                 decided[3] += 1;
             }
             Status::Undecided => {}
+            Status::Dominated(_) => panic!("a dominated pair where the optimum changes"),
         }
     }
     assert!(decided.iter().all(|&n| n >= 3), "{decided:?}");

@@ -407,8 +407,18 @@ fn assert_spans_agree(p: &topocert::spec::Problem) -> (usize, usize) {
     let piece = StartPiece::across(bb.lo[0], bb.lo[1], bb.hi[1]);
     let cl = classes::build(p, d, &g, bb.lo[0]);
     let tol = g.h * 0.1;
-    let fast = classes::sweep(p, d, &g, cl.clone(), piece, 0.0, 21, tol);
-    let plain = classes::sweep_with(p, d, &g, cl, piece, 0.0, 21, tol, false);
+    let fast = classes::sweep_with(
+        p,
+        d,
+        &g,
+        cl.clone(),
+        piece,
+        0.0,
+        21,
+        tol,
+        classes::Shortcuts::Spans,
+    );
+    let plain = classes::sweep_with(p, d, &g, cl, piece, 0.0, 21, tol, classes::Shortcuts::Plain);
     assert_eq!(fast.samples.len(), plain.samples.len(), "{}", p.name);
     assert_eq!(fast.critical, plain.critical, "{}", p.name);
     for (x, y) in fast.samples.iter().zip(&plain.samples) {
@@ -473,5 +483,100 @@ proptest::proptest! {
         let p = load_bytes(Path::new("f.toml"), text.as_bytes(), &LoadOptions::default())
             .expect("spec");
         assert_spans_agree(&p);
+    }
+}
+
+/// The sweep with cost bounds against the sweep with spans only, which
+/// solves every inner program. At every start of both, the same optimal
+/// class. Each dominated pair's bound lies below what its inner program
+/// found there (a feasible class's cost) and above the start's optimum,
+/// and every other pair has the same outcome (bit-equal trajectories).
+/// Where the optimum changes, the two sweeps are the same. Returns the
+/// programs of both and the dominated pairs.
+fn assert_bounds_agree(p: &topocert::spec::Problem) -> (usize, usize, usize) {
+    let d = p.dynamics.as_ref().expect("dynamics");
+    let g = topocert::grid::rasterize(p);
+    let bb = p.init.bbox();
+    let piece = StartPiece::across(bb.lo[0], bb.lo[1], bb.hi[1]);
+    let cl = classes::build(p, d, &g, bb.lo[0]);
+    let tol = g.h * 0.1;
+    let fast = classes::sweep(p, d, &g, cl.clone(), piece, 0.0, 21, tol);
+    let full = classes::sweep_with(p, d, &g, cl, piece, 0.0, 21, tol, classes::Shortcuts::Spans);
+    let kind = |s: &Status| std::mem::discriminant(s);
+    let changes = full
+        .samples
+        .windows(2)
+        .any(|w| w[0].optimal() != w[1].optimal());
+    let mut dominated = 0;
+    let mut shared = 0;
+    for x in &fast.samples {
+        let Some(y) = full.samples.iter().find(|y| (y.p0, y.c0) == (x.p0, x.c0)) else {
+            assert!(!changes, "{}: a sample only the bounds have", p.name);
+            continue;
+        };
+        shared += 1;
+        assert_eq!(x.optimal(), y.optimal(), "{}: start {}", p.name, x.c0);
+        let least = y.optimal().map(|i| match &y.status[i] {
+            Status::Feasible(t) => t.cost,
+            _ => unreachable!("the optimum is feasible"),
+        });
+        for (i, (sx, sy)) in x.status.iter().zip(&y.status).enumerate() {
+            match (sx, sy) {
+                (Status::Dominated(lb), _) => {
+                    dominated += 1;
+                    let least = least.expect("a dominated pair beside a feasible class");
+                    assert!(*lb > least, "{}: start {} class {i}", p.name, x.c0);
+                    if let Status::Feasible(t) = sy {
+                        assert!(
+                            *lb <= t.cost + 1e-9 * t.cost.abs().max(1.0),
+                            "{}: start {} class {i}: bound {lb} above the cost {}",
+                            p.name,
+                            x.c0,
+                            t.cost
+                        );
+                    }
+                }
+                (Status::Feasible(a), Status::Feasible(b)) => assert_eq!(a, b),
+                (a, b) => assert_eq!(kind(a), kind(b), "{}: start {} class {i}", p.name, x.c0),
+            }
+        }
+    }
+    assert!(shared > 0, "{}", p.name);
+    if changes {
+        assert_eq!(fast.samples, full.samples, "{}", p.name);
+        assert_eq!(fast.critical, full.critical, "{}", p.name);
+        assert_eq!(dominated, 0, "{}", p.name);
+    }
+    (fast.solves, full.solves, dominated)
+}
+
+#[test]
+fn cost_bounds_change_no_optimum_of_the_shipped_sweeps() {
+    let mut counts = Vec::new();
+    for name in ["slalom", "bypass", "bypass-far", "pillar-point"] {
+        let p = topocert::spec::load(
+            &root().join(format!("specs/{name}.toml")),
+            &LoadOptions::default(),
+        )
+        .expect("spec");
+        counts.push(assert_bounds_agree(&p));
+    }
+    // the slalom, one class cheapest throughout: 54 programs against 308
+    assert_eq!(counts[0], (54, 308, 183));
+    // bypass: two classes, so no bounds: the same 80 programs
+    assert_eq!(counts[1], (80, 80, 0));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 12, ..Default::default() })]
+
+    #[test]
+    fn cost_bounds_change_no_optimum_on_random_forests(
+        trees in proptest::collection::vec((2.0..9.0f64, -2.5..2.5f64, 0.2..0.6f64), 1..=3),
+    ) {
+        let text = forest_text(&trees);
+        let p = load_bytes(Path::new("f.toml"), text.as_bytes(), &LoadOptions::default())
+            .expect("spec");
+        assert_bounds_agree(&p);
     }
 }

@@ -49,7 +49,7 @@ class SetReport(_SetReportRequired, total=False):
     lift_time: float
 
 
-class ClassRow(TypedDict):
+class _ClassRowRequired(TypedDict):
     id: int
     label: str
     sides: List[bool]
@@ -58,6 +58,12 @@ class ClassRow(TypedDict):
     infeasible: int
     undecided: int
     optimal: int
+
+
+class ClassRow(_ClassRowRequired, total=False):
+    # starts whose inner program of this class was not solved: its
+    # certified cost bound there lies above the start's optimum (absent: 0)
+    dominated: int
 
 
 # the best single class and what it costs over the per-start optimum

@@ -109,6 +109,7 @@ impl<'a> Ctx<'a> {
                     feasible: count(&|x| matches!(x, Status::Feasible(_))),
                     infeasible: count(&|x| matches!(x, Status::Infeasible(_))),
                     undecided: count(&|x| matches!(x, Status::Undecided)),
+                    dominated: count(&|x| matches!(x, Status::Dominated(_))),
                     optimal: a.samples.iter().filter(|s| s.optimal() == Some(i)).count(),
                     homotopy_classes,
                 }
@@ -407,8 +408,22 @@ impl<'a> Ctx<'a> {
             .flat_map(|s| &s.status)
             .filter(|x| matches!(x, Status::Undecided))
             .count();
+        let dominated = self
+            .a
+            .samples
+            .iter()
+            .flat_map(|s| &s.status)
+            .filter(|x| matches!(x, Status::Dominated(_)))
+            .count();
+        let bounded = if dominated > 0 {
+            format!(
+                "; {dominated} pairs left unsolved, their certified cost bounds above the start's optimum"
+            )
+        } else {
+            String::new()
+        };
         let detail = format!(
-            "class `{}` is feasible from every sampled start and optimal among the classes shown feasible there ({}; {undecided} pairs undecided): a continuous policy is not ruled out",
+            "class `{}` is feasible from every sampled start and optimal among the classes shown feasible there ({}; {undecided} pairs undecided{bounded}): a continuous policy is not ruled out",
             self.labels[best],
             self.solves()
         );

@@ -27,6 +27,10 @@ impl Reason {
 /// key order.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassRow {
+    /// Starts it was not solved from: its certified cost bound there lies
+    /// above a feasible class's cost, so it is not their optimum.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub dominated: usize,
     pub feasible: usize,
     /// The interval graph's homotopy classes it stands for, where the graph
     /// was built.
@@ -189,8 +193,16 @@ impl Report {
     fn classes_human(&self) -> String {
         let mut s = String::new();
         for c in &self.classes {
+            let bounded = if c.dominated > 0 {
+                format!(
+                    ", not optimal (cost bound above the optimum) at {}",
+                    c.dominated
+                )
+            } else {
+                String::new()
+            };
             s.push_str(&format!(
-                "class {}: `{}`: feasible from {}, impossible from {}, undecided at {}, optimal at {} of the sampled starts\n",
+                "class {}: `{}`: feasible from {}, impossible from {}, undecided at {}{bounded}, optimal at {} of the sampled starts\n",
                 c.id, c.label, c.feasible, c.infeasible, c.undecided, c.optimal
             ));
         }
@@ -363,4 +375,8 @@ impl SpecErrorReport {
             version: 1,
         }
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }

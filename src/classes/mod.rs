@@ -639,6 +639,27 @@ fn inner_trajectory(
     })
 }
 
+impl Shared<'_> {
+    /// [`Span::find_inner`] for the classes marked in `which`, in parallel.
+    fn find_inner(
+        &mut self,
+        p: &Problem,
+        d: &Dynamics,
+        cl: &Classes,
+        prep: &[Option<Prepared>],
+        which: &[bool],
+    ) {
+        let (p0, range) = (self.piece.a.0, self.piece.range());
+        let count = self.count;
+        self.spans
+            .par_iter_mut()
+            .zip(prep.par_iter())
+            .zip(which.par_iter())
+            .filter(|(_, w)| **w)
+            .for_each(|((span, pr), _)| span.find_inner(p, d, cl, pr.as_ref(), p0, range, count));
+    }
+}
+
 /// Set-up inner programs of each class, for starts at the classes' own
 /// progress, whose programs differ only in c_0's row (a pool per class, so
 /// each thread of a sweep takes its own).
@@ -735,6 +756,13 @@ pub enum Status {
     Feasible(Trajectory),
     Infeasible(Vec<f64>),
     Undecided,
+    /// Its inner program was not solved: a certified lower bound on the
+    /// cost of every trajectory of the class from this start (the value,
+    /// [`prefix::lower_bound`]) lies above the cost of a class feasible
+    /// from it, so the class is not this start's optimum, whether it is
+    /// feasible or not. Only where every sample has one optimal class
+    /// ([`sweep`]).
+    Dominated(f64),
 }
 
 /// Two costs of one start closer than this times the least of them (or
@@ -745,7 +773,7 @@ pub enum Status {
 pub const COST_TIE: f64 = 1e-9;
 
 /// One sampled start and its per-class results.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
     /// The start's progress (the piece's p0, or on a slanted piece its
     /// progress at c0) and control value.
@@ -787,6 +815,10 @@ impl Sample {
                 Status::Feasible(_) => 0u8,
                 Status::Infeasible(_) => 1,
                 Status::Undecided => 2,
+                // not shown infeasible, and not the optimum: as a feasible
+                // class is for the bisection (it looks for changes of the
+                // optimum and of what is proven infeasible)
+                Status::Dominated(_) => 0,
             })
             .collect();
         (s, self.optimal())
@@ -907,6 +939,29 @@ struct Span {
     inner: Option<(f64, f64)>,
     /// The inner program's LP has no solution from any start of the piece.
     inner_nowhere: bool,
+    /// The outer LPs over the range found its ends.
+    solved: bool,
+    /// `inner` and `inner_nowhere` were looked for ([`Span::find_inner`]).
+    ranged: bool,
+    /// A certified lower bound on the class's cost from every start of the
+    /// piece, from one program in the middle of `outer` (only where the
+    /// sweep bounds classes, [`Shortcuts::Bounds`]).
+    bound: Option<prefix::Line>,
+}
+
+/// What a sweep spares its samples ([`sweep_with`]).
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shortcuts {
+    /// Every sample solves every class's programs (the oracle).
+    Plain,
+    /// Each class's [`Span`] shows some programs' outcome for every sample.
+    Spans,
+    /// The spans, and a certified lower bound per class over the piece: a
+    /// sample leaves a class [`Status::Dominated`] instead of solving its
+    /// inner program when the bound lies above a feasible class's cost,
+    /// as long as every sample has one optimal class.
+    Bounds,
 }
 
 /// A start range's version of a start's rows, whose first row is
@@ -942,6 +997,7 @@ fn span_of(
     p0: f64,
     (lo, hi): (f64, f64),
     count: &AtomicUsize,
+    with_bound: bool,
 ) -> Span {
     // the ends' margin: far above the solver's tolerance on c_0, far below
     // any bisection step
@@ -993,17 +1049,54 @@ fn span_of(
         }
         Err(None) => return span,
     }
-    // the starts' corridor is the classes' own (as in `solve_start`)
-    if let Some(pr) = prep.filter(|_| p0 == cl.p0) {
-        let (range, solves) = inner_range(p, d, cl, pr, (lo, hi));
-        count.fetch_add(solves, Ordering::Relaxed);
-        match range {
-            Some(Some(r)) => span.inner = Some(r),
-            Some(None) => span.inner_nowhere = true,
-            None => {}
-        }
+    // the class's cost bound, certified by the dual point and valid from
+    // every start of the piece, from a start inside the outer span
+    if let Some((a, b)) = span.outer.filter(|_| with_bound) {
+        count.fetch_add(1, Ordering::Relaxed);
+        span.bound = prefix::lower_bound(p, d, cl, &cl.chains, sides, p0, 0.5 * (a + b), 0.0)
+            .and_then(|b| b.line);
+    }
+    span.solved = true;
+    if !with_bound {
+        span.find_inner(p, d, cl, prep, p0, (lo, hi), count);
     }
     span
+}
+
+impl Span {
+    /// Does the span show the inner program with no solution from c0?
+    fn inner_fails(&self, c0: f64) -> bool {
+        self.inner_nowhere || self.inner.is_some_and(|(a, b)| c0 < a || c0 > b)
+    }
+
+    /// Where the class's inner program can succeed ([`inner_range`]), for
+    /// a span whose outer LPs were solved, at the classes' own progress
+    /// (the starts' corridor is the classes' own, as in [`solve_start`]).
+    #[allow(clippy::too_many_arguments)]
+    fn find_inner(
+        &mut self,
+        p: &Problem,
+        d: &Dynamics,
+        cl: &Classes,
+        prep: Option<&Prepared>,
+        p0: f64,
+        (lo, hi): (f64, f64),
+        count: &AtomicUsize,
+    ) {
+        if self.ranged {
+            return;
+        }
+        self.ranged = true;
+        if let Some(pr) = prep.filter(|_| self.solved && p0 == cl.p0) {
+            let (range, solves) = inner_range(p, d, cl, pr, (lo, hi));
+            count.fetch_add(solves, Ordering::Relaxed);
+            match range {
+                Some(Some(r)) => self.inner = Some(r),
+                Some(None) => self.inner_nowhere = true,
+                None => {}
+            }
+        }
+    }
 }
 
 /// Where the inner program of a class (prepared at its own progress) can
@@ -1035,6 +1128,102 @@ fn inner_range(
     (Some(Some((at[0] - e, at[1] + e))), 2)
 }
 
+/// The status of class `i` from (p0, c0) that the spans and the outer LP
+/// settle without its inner program (`None`: the inner program decides).
+/// With `bounded`, only what costs no program: the range's verified ray;
+/// the bound and then the outer LP come next ([`solve_start`]).
+#[allow(clippy::too_many_arguments)]
+fn settled(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    s: &Sides,
+    sh: &Shared,
+    i: usize,
+    (p0, c0): (f64, f64),
+    bounded: bool,
+) -> Option<Status> {
+    let none = Span::default();
+    let span = sh.spans.get(i).unwrap_or(&none);
+    let inside = |r: Option<(f64, f64)>| r.is_some_and(|(a, b)| a <= c0 && c0 <= b);
+    if !inside(span.outer) {
+        let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, sh.slack);
+        let from_range = span
+            .rays
+            .iter()
+            .find(|r| r.0 <= c0 && c0 <= r.1)
+            .map(|r| ray_at_start(&r.2))
+            .filter(|y| exact::verify_ray(&rows, y, &bounds).is_ok());
+        if let Some(y) = from_range {
+            return Some(Status::Infeasible(y));
+        }
+        if bounded {
+            return None;
+        }
+        // the outer LP is cheap: when it proves a class impossible, skip the QP
+        if let Some(y) = outer_ray(sh, &rows, &bounds) {
+            return Some(Status::Infeasible(y));
+        }
+    }
+    if span.inner_fails(c0) {
+        return Some(Status::Undecided);
+    }
+    None
+}
+
+/// The outer LP's ray, verified exactly, where it is infeasible.
+fn outer_ray(sh: &Shared, rows: &Rows, bounds: &[f64]) -> Option<Vec<f64>> {
+    sh.count.fetch_add(1, Ordering::Relaxed);
+    match lp::solve(rows, &[], &[]) {
+        Outcome::Infeasible(y) if exact::verify_ray(rows, &y, bounds).is_ok() => Some(y),
+        _ => None,
+    }
+}
+
+/// Class `i`'s inner program from (p0, c0): feasible when its trajectory
+/// holds, else undecided.
+#[allow(clippy::too_many_arguments)]
+fn inner_status(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    s: &Sides,
+    pr: Option<&Prepared>,
+    sh: &Shared,
+    i: usize,
+    (p0, c0): (f64, f64),
+) -> Status {
+    // a start off the classes' own p0 (a slanted piece): the corridor
+    // from its own steps
+    let own;
+    let pr = if p0 == cl.p0 {
+        pr
+    } else {
+        own = prepare(p, d, sh.g, cl, sh.blocked, s, p0);
+        own.as_ref()
+    };
+    if pr.is_some() {
+        sh.count.fetch_add(1, Ordering::Relaxed);
+    }
+    // a safe trajectory counts for the class only on its side of every wall
+    let solved = match pr {
+        Some(pr) if p0 == cl.p0 => sh.pools.inner(i, p, d, cl, pr, p0, c0),
+        Some(pr) => inner_prepared(p, d, cl, pr, p0, c0),
+        None => None,
+    };
+    match solved.filter(|t| sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, s).is_ok()) {
+        Some(t) => Status::Feasible(t),
+        None => Status::Undecided,
+    }
+}
+
+/// Is `lb` above the cost `ub`, by a margin far above the solver's
+/// tolerance (1e-6 relative, as the prefix search prunes)?
+fn above(lb: f64, ub: f64) -> bool {
+    lb > ub + 1e-6 * ub.abs().max(1.0)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn solve_start(
     p: &Problem,
     d: &Dynamics,
@@ -1043,66 +1232,94 @@ fn solve_start(
     prep: &[Option<Prepared>],
     sh: &Shared,
     u: f64,
+    bounded: bool,
 ) -> Sample {
-    let (p0, c0) = sh.piece.at(u);
-    let none = Span::default();
-    // the outer LP is cheap: when it proves a class impossible, skip the QP
-    let status = sides
+    let at = sh.piece.at(u);
+    let (p0, c0) = at;
+    let pre: Vec<Option<Status>> = sides
         .par_iter()
-        .zip(prep.par_iter())
         .enumerate()
-        .map(|(i, (s, pr))| {
-            let span = sh.spans.get(i).unwrap_or(&none);
-            let inside = |r: Option<(f64, f64)>| r.is_some_and(|(a, b)| a <= c0 && c0 <= b);
-            if !inside(span.outer) {
-                let (rows, bounds) = outer_rows(p, d, p0, &cl.walls, &cl.chains, s, c0, sh.slack);
-                let from_range = span
-                    .rays
-                    .iter()
-                    .find(|r| r.0 <= c0 && c0 <= r.1)
-                    .map(|r| ray_at_start(&r.2))
-                    .filter(|y| exact::verify_ray(&rows, y, &bounds).is_ok());
-                if let Some(y) = from_range {
-                    return Status::Infeasible(y);
-                }
-                sh.count.fetch_add(1, Ordering::Relaxed);
-                if let Outcome::Infeasible(y) = lp::solve(&rows, &[], &[])
-                    && exact::verify_ray(&rows, &y, &bounds).is_ok()
-                {
-                    return Status::Infeasible(y);
-                }
-            }
-            // the inner program has no solution from this start
-            if span.inner_nowhere || span.inner.is_some_and(|_| !inside(span.inner)) {
-                return Status::Undecided;
-            }
-            // a start off the classes' own p0 (a slanted piece): the corridor
-            // from its own steps
-            let own;
-            let pr = if p0 == cl.p0 {
-                pr.as_ref()
-            } else {
-                own = prepare(p, d, sh.g, cl, sh.blocked, s, p0);
-                own.as_ref()
-            };
-            if pr.is_some() {
-                sh.count.fetch_add(1, Ordering::Relaxed);
-            }
-            // a safe trajectory counts for the class only on its side of every wall
-            let solved = match pr {
-                Some(pr) if p0 == cl.p0 => sh.pools.inner(i, p, d, cl, pr, p0, c0),
-                Some(pr) => inner_prepared(p, d, cl, pr, p0, c0),
-                None => None,
-            };
-            match solved
-                .filter(|t| sides_hold(d, p0, c0, &t.accel, &cl.walls, &cl.chains, s).is_ok())
-            {
-                Some(t) => Status::Feasible(t),
-                None => Status::Undecided,
-            }
-        })
+        .map(|(i, s)| settled(p, d, cl, s, sh, i, at, bounded))
+        .collect();
+    if !bounded {
+        let status = pre
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, x)| {
+                x.unwrap_or_else(|| inner_status(p, d, cl, &sides[i], prep[i].as_ref(), sh, i, at))
+            })
+            .collect();
+        return Sample { p0, c0, status };
+    }
+    // the classes by their bound here, least first: a class whose bound
+    // lies above the least cost found is dominated, with no program
+    // solved; the others' outer LP (outside their span) and inner program
+    // are solved as without bounds, so the start's optimum is the one
+    // solving all of them gives
+    let bound = |i: usize| {
+        sh.spans
+            .get(i)
+            .and_then(|x| x.bound)
+            .map_or(f64::NEG_INFINITY, |l| l.at(c0))
+    };
+    let mut open: Vec<usize> = (0..sides.len()).filter(|&i| pre[i].is_none()).collect();
+    open.sort_by(|&a, &b| bound(a).total_cmp(&bound(b)).then(a.cmp(&b)));
+    let mut status = pre;
+    let mut least = f64::INFINITY;
+    for i in open {
+        let lb = bound(i);
+        let inside = sh.spans[i].outer.is_some_and(|(a, b)| a <= c0 && c0 <= b);
+        let st = if above(lb, least) {
+            Status::Dominated(lb)
+        } else if let Some(y) = (!inside)
+            .then(|| outer_rows(p, d, p0, &cl.walls, &cl.chains, &sides[i], c0, sh.slack))
+            .and_then(|(rows, bounds)| outer_ray(sh, &rows, &bounds))
+        {
+            Status::Infeasible(y)
+        } else if sh.spans[i].inner_fails(c0) {
+            Status::Undecided
+        } else {
+            inner_status(p, d, cl, &sides[i], prep[i].as_ref(), sh, i, at)
+        };
+        if let Status::Feasible(t) = &st {
+            least = least.min(t.cost);
+        }
+        status[i] = Some(st);
+    }
+    let status = status
+        .into_iter()
+        .map(|x| x.unwrap_or(Status::Undecided))
         .collect();
     Sample { p0, c0, status }
+}
+
+/// Solves every dominated pair of `samples` as a sweep without bounds
+/// does (the outer LP, the inner range, the inner program), so that they
+/// are what that sweep finds.
+fn fill_dominated(
+    p: &Problem,
+    d: &Dynamics,
+    cl: &Classes,
+    sides: &[Sides],
+    prep: &[Option<Prepared>],
+    sh: &Shared,
+    samples: &mut [Sample],
+) {
+    samples.par_iter_mut().for_each(|s| {
+        let at = (s.p0, s.c0);
+        for (i, st) in s.status.iter_mut().enumerate() {
+            if let Status::Dominated(_) = st {
+                *st = settled(p, d, cl, &sides[i], sh, i, at, false).unwrap_or_else(|| {
+                    inner_status(p, d, cl, &sides[i], prep[i].as_ref(), sh, i, at)
+                });
+            }
+        }
+    });
+}
+
+/// Do all samples have the same optimal class?
+fn one_optimum(samples: &[Sample]) -> bool {
+    samples.windows(2).all(|w| w[0].optimal() == w[1].optimal())
 }
 
 /// Sweeps straight start pieces one after the other with the same classes
@@ -1142,11 +1359,74 @@ pub fn sweep_pieces(
     })
 }
 
+/// What the bisection of a sweep works with.
+struct Run<'a> {
+    p: &'a Problem,
+    d: &'a Dynamics,
+    cl: &'a Classes,
+    sides: &'a [Sides],
+    prep: &'a [Option<Prepared>],
+    piece: StartPiece,
+    tol: f64,
+}
+
+impl Run<'_> {
+    /// Bisects every bracket of `samples` whose ends differ (brackets in
+    /// parallel); a bracket can hide several changes, so this repeats until
+    /// every change is within `tol`. The samples come back sorted.
+    fn bisect(&self, sh: &Shared, mut samples: Vec<Sample>, bounded: bool) -> Vec<Sample> {
+        let u = |s: &Sample| self.piece.param(s.p0, s.c0);
+        let start = |c: f64| {
+            solve_start(
+                self.p, self.d, self.cl, self.sides, self.prep, sh, c, bounded,
+            )
+        };
+        for _round in 0..8 {
+            samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
+            let brackets: Vec<(Sample, Sample)> = samples
+                .windows(2)
+                .filter(|w| u(&w[1]) - u(&w[0]) > self.tol && w[0].signature() != w[1].signature())
+                .map(|w| (w[0].clone(), w[1].clone()))
+                .collect();
+            if brackets.is_empty() {
+                break;
+            }
+            let refined: Vec<Vec<Sample>> = brackets
+                .into_par_iter()
+                .map(|(mut a, mut b)| {
+                    let mut extra = Vec::new();
+                    while u(&b) - u(&a) > self.tol {
+                        let m = start(0.5 * (u(&a) + u(&b)));
+                        if m.signature() == a.signature() {
+                            a = m.clone();
+                        } else {
+                            b = m.clone();
+                        }
+                        extra.push(m);
+                    }
+                    extra
+                })
+                .collect();
+            for extra in refined {
+                samples.extend(extra);
+            }
+        }
+        samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
+        samples
+    }
+}
+
 /// Sweeps a straight start piece along its parameter (control values, or
 /// progress on a piece along the progress axis): a
 /// coarse sweep, then bisection wherever the outcome changes, down to `tol`.
 /// On a piece across the control axis, each class's [`Span`] first spares
-/// the samples the programs whose outcome it shows.
+/// the samples the programs whose outcome it shows, and each class's
+/// certified cost bound spares them the inner programs of classes that
+/// cannot be their optimum ([`Status::Dominated`]) while every sample has
+/// the same optimal class. Where the optimum changes, the sweep is the one
+/// without bounds: the coarse samples' dominated pairs are solved and the
+/// bisection starts again from them, so every cost of a class switch's
+/// report is an inner program's.
 #[allow(clippy::too_many_arguments)]
 pub fn sweep(
     p: &Problem,
@@ -1158,11 +1438,12 @@ pub fn sweep(
     coarse: usize,
     tol: f64,
 ) -> Analysis {
-    sweep_with(p, d, g, cl, piece, slack, coarse, tol, true)
+    sweep_with(p, d, g, cl, piece, slack, coarse, tol, Shortcuts::Bounds)
 }
 
-/// [`sweep`], with `use_spans` false: every sample solves its own programs
-/// (the oracle the spans are tested against).
+/// [`sweep`] with the `shortcuts` given: [`Shortcuts::Plain`] is the
+/// oracle the spans are tested against, [`Shortcuts::Spans`] the one the
+/// bounds are.
 #[doc(hidden)]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_with(
@@ -1174,7 +1455,7 @@ pub fn sweep_with(
     slack: f64,
     coarse: usize,
     tol: f64,
-    use_spans: bool,
+    shortcuts: Shortcuts,
 ) -> Analysis {
     let (lo, hi) = piece.range();
     let u = |s: &Sample| piece.param(s.p0, s.c0);
@@ -1186,16 +1467,32 @@ pub fn sweep_with(
         .map(|s| prepare(p, d, g, &cl, blocked, s, cl.p0))
         .collect();
     let across = slack == 0.0 && !piece.is_slanted() && !piece.by_progress();
-    let spans = if use_spans && across && hi > lo {
+    let use_spans = shortcuts != Shortcuts::Plain && across && hi > lo;
+    // with two classes a bound spares at most one program per start, and
+    // costs two (the bounds) plus the inner ranges found late: not worth it
+    let bounded = use_spans && shortcuts == Shortcuts::Bounds && sides.len() > 2;
+    let spans = if use_spans {
         sides
             .par_iter()
             .zip(prep.par_iter())
-            .map(|(s, pr)| span_of(p, d, &cl, s, pr.as_ref(), piece.a.0, (lo, hi), &count))
+            .map(|(s, pr)| {
+                span_of(
+                    p,
+                    d,
+                    &cl,
+                    s,
+                    pr.as_ref(),
+                    piece.a.0,
+                    (lo, hi),
+                    &count,
+                    bounded,
+                )
+            })
             .collect()
     } else {
         Vec::new()
     };
-    let sh = Shared {
+    let mut sh = Shared {
         g,
         blocked,
         piece,
@@ -1218,44 +1515,52 @@ pub fn sweep_with(
     } else {
         vec![lo]
     };
-    let mut samples: Vec<Sample> = starts
-        .par_iter()
-        .map(|&c| solve_start(p, d, &cl, &sides, &prep, &sh, c))
-        .collect();
-    // bisect every bracket whose ends differ (brackets in parallel); a bracket
-    // can hide several changes, so repeat until every change is within `tol`
-    let mut critical = Vec::new();
-    for _round in 0..8 {
-        samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
-        let brackets: Vec<(Sample, Sample)> = samples
-            .windows(2)
-            .filter(|w| u(&w[1]) - u(&w[0]) > tol && w[0].signature() != w[1].signature())
-            .map(|w| (w[0].clone(), w[1].clone()))
+    let run = Run {
+        p,
+        d,
+        cl: &cl,
+        sides: &sides,
+        prep: &prep,
+        piece,
+        tol,
+    };
+    let mut coarse: Vec<Sample> = Vec::with_capacity(starts.len());
+    if bounded {
+        // the first start alone: where the inner program of each class
+        // that failed there can succeed, before the other starts try it
+        let first = solve_start(p, d, &cl, &sides, &prep, &sh, starts[0], true);
+        let failed: Vec<bool> = first
+            .status
+            .iter()
+            .map(|x| matches!(x, Status::Undecided))
             .collect();
-        if brackets.is_empty() {
-            break;
-        }
-        let refined: Vec<Vec<Sample>> = brackets
-            .into_par_iter()
-            .map(|(mut a, mut b)| {
-                let mut extra = Vec::new();
-                while u(&b) - u(&a) > tol {
-                    let m = solve_start(p, d, &cl, &sides, &prep, &sh, 0.5 * (u(&a) + u(&b)));
-                    if m.signature() == a.signature() {
-                        a = m.clone();
-                    } else {
-                        b = m.clone();
-                    }
-                    extra.push(m);
-                }
-                extra
-            })
-            .collect();
-        for extra in refined {
-            samples.extend(extra);
-        }
+        sh.find_inner(p, d, &cl, &prep, &failed);
+        coarse.push(first);
     }
-    samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
+    let rest = &starts[coarse.len()..];
+    coarse.extend(
+        rest.par_iter()
+            .map(|&c| solve_start(p, d, &cl, &sides, &prep, &sh, c, bounded))
+            .collect::<Vec<_>>(),
+    );
+    let kept = bounded && one_optimum(&coarse);
+    let mut samples = if kept {
+        run.bisect(&sh, coarse.clone(), true)
+    } else {
+        Vec::new()
+    };
+    if !(kept && one_optimum(&samples)) {
+        // the optimum changes: the sweep without bounds, from the coarse
+        // samples with their dominated pairs solved and the spans' inner
+        // ranges found
+        if bounded {
+            sh.find_inner(p, d, &cl, &prep, &vec![true; sides.len()]);
+        }
+        let mut full = coarse;
+        fill_dominated(p, d, &cl, &sides, &prep, &sh, &mut full);
+        samples = run.bisect(&sh, full, false);
+    }
+    let mut critical = Vec::new();
     for w in samples.windows(2) {
         if w[0].signature() != w[1].signature() {
             critical.push(piece.at(0.5 * (u(&w[0]) + u(&w[1]))));

@@ -364,7 +364,7 @@ pub struct Optimum {
 /// A lower bound on a prefix's cost from every start at one progress:
 /// value + slope t + curvature t^2 / 2 at c_0 = c0 + t.
 #[derive(Debug, Clone, Copy)]
-struct Line {
+pub(crate) struct Line {
     c0: f64,
     value: f64,
     slope: f64,
@@ -372,7 +372,7 @@ struct Line {
 }
 
 impl Line {
-    fn at(&self, c0: f64) -> f64 {
+    pub(crate) fn at(&self, c0: f64) -> f64 {
         let t = c0 - self.c0;
         self.value + self.slope * t + 0.5 * self.curvature * t * t
     }
@@ -380,7 +380,7 @@ impl Line {
 
 /// A prefix's lower bound from one start.
 #[derive(Debug, Clone)]
-struct Bound {
+pub(crate) struct Bound {
     /// Below the cost of every trajectory of the prefix from the start.
     value: f64,
     /// Positions c_0..c_N of the program's minimizer (empty: no answer).
@@ -388,7 +388,7 @@ struct Bound {
     /// The bound as a function of the start's c_0, valid for every start
     /// at the same progress: (c0, value there, slope, curvature). Only for
     /// starts on an across piece (no slack).
-    line: Option<Line>,
+    pub(crate) line: Option<Line>,
 }
 
 /// What the branch and bound from one start leaves for the next starts on
@@ -463,7 +463,7 @@ impl Memo {
 /// accelerations allow, the acceleration bounds). `None` when the prefix
 /// is infeasible; a value of -inf when the solver gives no answer.
 #[allow(clippy::too_many_arguments)]
-fn lower_bound(
+pub(crate) fn lower_bound(
     p: &Problem,
     d: &Dynamics,
     cl: &Classes,
