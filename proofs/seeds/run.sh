@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs `topocert confirm SPEC --preset quick --seed S` (the defaults
+# Runs `topocert confirm SPEC --preset P --seed S` (P is $PRESET, quick by
+# default; the defaults
 # otherwise: 101 evaluation starts, early stop after 10 clean evaluations,
 # best checkpoint, a 60,000-iteration budget) for each spec and seed, one
 # training thread, into proofs/seeds/<spec>-s<S>/, skipping those already
@@ -8,7 +9,7 @@
 # run is claimed with a lock folder first. A run left without report.json
 # (an interrupted session) is started again from scratch.
 # usage: proofs/seeds/run.sh [BIN] [SPEC...]   (seeds: SEEDS="0 1 2 3 4";
-# the folder: OUT=proofs/seeds by default)
+# the folder: OUT=proofs/seeds by default; the preset: PRESET=quick)
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 bin=${1:-target/release/topocert}
@@ -22,7 +23,7 @@ for spec in $specs; do
     [ -f "$out/report.json" ] && continue
     mkdir "$out.lock" 2>/dev/null || continue
     rm -rf "$out"
-    "$bin" confirm "specs/$spec.toml" --preset quick --seed "$s" --threads 1 \
+    "$bin" confirm "specs/$spec.toml" --preset "${PRESET:-quick}" --seed "$s" --threads 1 \
       --out "$out" > "$root/$spec-s$s.log" 2>&1
     # keep the swept (best) policies, each repair round's policy, the curves
     # and the report; drop the replay buffers and optimizer states
