@@ -20,22 +20,100 @@ pub(super) fn validate(
     opts: &LoadOptions,
 ) -> Result<AnyProblem, SpecError> {
     let mut probs = Problems::new(path, &text);
-    let raw: RawSpec = match toml::from_str(&text) {
-        Ok(r) => r,
+    let Some(raw) = parse(&text, &mut probs) else {
+        return Err(probs.into_error(path));
+    };
+    header(&raw, &mut probs);
+    if raw.space.get_ref().axes.get_ref().len() == 3 {
+        return super::space3::validate3(path, text, sha256, opts, raw, probs)
+            .map(|p| AnyProblem::Space(Box::new(p)));
+    }
+    plane_only_keys(&raw, &mut probs);
+    let space = raw.space.get_ref();
+    let axes2 = plane_axes(space, &mut probs);
+    let (bounds, bounds_ok) = plane_bounds(space, &mut probs);
+    let cell = plane_cell(space, opts, bounds_ok.then_some(&bounds), &mut probs);
+    let footprint_radius = footprint_radius(raw.footprint.as_ref(), &mut probs);
+    if over_vertex_budget(&raw, opts, &mut probs) {
+        return Err(probs.into_error(path));
+    }
+    let inside = bounds_ok.then_some(&bounds);
+    let (obstacles, obstacle_spans) =
+        plane_obstacles(raw.obstacles, inside, footprint_radius, &mut probs);
+    let MapPart {
+        map,
+        path: map_path,
+        sha256: map_sha256,
+    } = raw.map.as_ref().map_or_else(MapPart::default, |m| {
+        map_part(m.get_ref(), path, &mut probs)
+    });
+    let (init_span, goal_span) = (raw.init.span(), raw.goal.span());
+    let (init, goal) = plane_sets((&raw.init, &raw.goal), inside, &mut probs);
+    let dynamics = raw.dynamics.as_ref().and_then(|d| {
+        dynamics(
+            d.get_ref(),
+            &axes2,
+            goal.as_ref(),
+            opts.step_budget,
+            &mut probs,
+        )
+    });
+    let train = raw.train.as_ref().map(|t| train(t, &mut probs));
+    if !probs.is_empty() {
+        return Err(probs.into_error(path));
+    }
+    let (Some(init), Some(goal)) = (init, goal) else {
+        return Err(probs.into_error(path));
+    };
+    Ok(AnyProblem::Plane(Box::new(Problem {
+        name: raw.name.get_ref().clone(),
+        description: raw.description.map(|d| d.into_inner()),
+        axes: axes2,
+        bounds,
+        cell,
+        footprint_radius,
+        obstacles,
+        map,
+        init,
+        goal,
+        dynamics,
+        train,
+        source: Source {
+            path: path.to_path_buf(),
+            text,
+            sha256,
+            map_path,
+            map_sha256,
+            init_span,
+            goal_span,
+            obstacle_spans,
+            cell_span: space.cell.span(),
+        },
+    })))
+}
+
+/// The raw, spanned TOML, or `None` with the located syntax or schema error
+/// in `probs`.
+fn parse(text: &str, probs: &mut Problems) -> Option<RawSpec> {
+    match toml::from_str(text) {
+        Ok(r) => Some(r),
         Err(e) => {
             let span = e.span().unwrap_or(0..0);
             let msg = e.message().to_string();
-            let key = key_of_error(&text, &span, &msg);
+            let key = key_of_error(text, &span, &msg);
             let help = if msg.contains("unknown field") {
                 Some("SPEC-FORMAT.md lists every key a version-1 spec may use".to_string())
             } else {
                 None
             };
             probs.push(span, &key, msg, help);
-            return Err(probs.into_error(path));
+            None
         }
-    };
+    }
+}
 
+/// `version` and `name`, shared by two and three axes.
+fn header(raw: &RawSpec, probs: &mut Problems) {
     if *raw.version.get_ref() != 1 {
         probs.push(
             raw.version.span(),
@@ -57,15 +135,10 @@ pub(super) fn validate(
             Some("it is used for output file names".into()),
         );
     }
+}
 
-    if raw.space.get_ref().axes.get_ref().len() == 3 {
-        return super::space3::validate3(path, text, sha256, opts, raw, probs)
-            .map(|p| AnyProblem::Space(Box::new(p)));
-    }
-    plane_only_keys(&raw, &mut probs);
-
-    // [space]
-    let space = raw.space.get_ref();
+/// `space.axes` of a two-axis space (placeholder names where they are bad).
+fn plane_axes(space: &super::raw::RawSpace, probs: &mut Problems) -> [String; 2] {
     let axes: Vec<String> = space
         .axes
         .get_ref()
@@ -79,10 +152,15 @@ pub(super) fn validate(
             "axes must be two (or three) distinct, non-empty names",
         );
     }
-    let axes2 = [
+    [
         axes.first().cloned().unwrap_or_else(|| "a0".into()),
         axes.get(1).cloned().unwrap_or_else(|| "a1".into()),
-    ];
+    ]
+}
+
+/// `space.bounds` of a two-axis space, and whether they are good (else a
+/// unit box stands in).
+fn plane_bounds(space: &super::raw::RawSpace, probs: &mut Problems) -> (Aabb, bool) {
     let bb = space.bounds.get_ref();
     let mut bounds_ok = bb.len() == 2;
     if !bounds_ok {
@@ -117,6 +195,17 @@ pub(super) fn validate(
         probs.add(space.bounds.span(), "space.bounds", why);
         bounds_ok = false;
     }
+    (bounds, bounds_ok)
+}
+
+/// `space.cell` (or `--cell`) of a two-axis space, checked against the cell
+/// budget over the `bounds` when they are good.
+fn plane_cell(
+    space: &super::raw::RawSpace,
+    opts: &LoadOptions,
+    bounds: Option<&Aabb>,
+    probs: &mut Problems,
+) -> f64 {
     let cell = match (opts.cell, space.cell.get_ref()) {
         (Some(c), _) => c,
         (None, RawCell::One(c)) => *c,
@@ -135,7 +224,7 @@ pub(super) fn validate(
             "space.cell",
             format!("cell must be a finite number > 0, got {cell}"),
         );
-    } else if bounds_ok {
+    } else if let Some(bounds) = bounds {
         let nx = ((bounds.hi[0] - bounds.lo[0]) / cell).ceil();
         let ny = ((bounds.hi[1] - bounds.lo[1]) / cell).ceil();
         let cells = nx * ny;
@@ -158,9 +247,16 @@ pub(super) fn validate(
         }
     }
 
-    // [footprint]
+    cell
+}
+
+/// `[footprint]` of a two-axis space: its radius (0 for a point).
+fn footprint_radius(
+    footprint: Option<&Spanned<super::raw::RawFootprint>>,
+    probs: &mut Problems,
+) -> f64 {
     let mut footprint_radius = 0.0;
-    if let Some(fp) = &raw.footprint {
+    if let Some(fp) = footprint {
         let fp = fp.get_ref();
         match fp.kind.get_ref().as_str() {
             "point" => {
@@ -196,7 +292,12 @@ pub(super) fn validate(
         }
     }
 
-    // the vertex budget, before any shape is built
+    footprint_radius
+}
+
+/// The vertex budget, checked before any shape is built: true (with the
+/// located error) when the shapes exceed it.
+fn over_vertex_budget(raw: &RawSpec, opts: &LoadOptions, probs: &mut Problems) -> bool {
     let mut counts: Vec<(usize, std::ops::Range<usize>, String)> = raw
         .obstacles
         .iter()
@@ -233,14 +334,23 @@ pub(super) fn validate(
                 super::MAX_VERTEX_BUDGET
             )),
         );
-        return Err(probs.into_error(path));
+        return true;
     }
+    false
+}
 
-    // [[obstacles]]
+/// `[[obstacles]]` of a two-axis space, with their spans; each checked
+/// against the `bounds` when they are good.
+fn plane_obstacles(
+    raw: Vec<Spanned<super::raw::RawObstacle>>,
+    bounds: Option<&Aabb>,
+    footprint_radius: f64,
+    probs: &mut Problems,
+) -> (Vec<Obstacle>, Vec<std::ops::Range<usize>>) {
     let mut obstacles = Vec::new();
     let mut obstacle_spans = Vec::new();
     let mut names: Vec<(String, std::ops::Range<usize>)> = Vec::new();
-    for (i, ob) in raw.obstacles.into_iter().enumerate() {
+    for (i, ob) in raw.into_iter().enumerate() {
         let span = ob.span();
         let (oname, shape_raw) = ob.into_inner().into_shape();
         let key = format!("obstacles[{i}]");
@@ -267,11 +377,15 @@ pub(super) fn validate(
             }
             None => format!("obstacle-{}", i + 1),
         };
-        if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
-            if bounds_ok && let Some(why) = too_far(&shape.bbox(), &bounds, "the obstacle") {
+        if let Some(shape) = shape(&shape_raw, &key, probs) {
+            if let Some(bounds) = bounds
+                && let Some(why) = too_far(&shape.bbox(), bounds, "the obstacle")
+            {
                 probs.add(span.clone(), &key, why);
             }
-            if bounds_ok && !shape.bbox().inflate(footprint_radius).intersects(&bounds) {
+            if let Some(bounds) = bounds
+                && !shape.bbox().inflate(footprint_radius).intersects(bounds)
+            {
                 probs.add(
                     span.clone(),
                     &key,
@@ -283,12 +397,23 @@ pub(super) fn validate(
         }
     }
 
-    // [map]
+    (obstacles, obstacle_spans)
+}
+
+/// What `[map]` gives: the occupancy map, its image's path and sha256.
+#[derive(Default)]
+struct MapPart {
+    map: Option<OccupancyMap>,
+    path: Option<std::path::PathBuf>,
+    sha256: Option<String>,
+}
+
+/// `[map]`: its keys, and the image read relative to the spec's `path`.
+fn map_part(m: &super::raw::RawMap, path: &Path, probs: &mut Problems) -> MapPart {
     let mut map = None;
     let mut map_path = None;
     let mut map_sha256 = None;
-    if let Some(m) = &raw.map {
-        let m = m.get_ref();
+    {
         let res = *m.resolution.get_ref();
         if !(res.is_finite() && res > 0.0) {
             probs.add(
@@ -374,70 +499,39 @@ pub(super) fn validate(
         }
     }
 
-    // [init], [goal]
-    let init_span = raw.init.span();
-    let goal_span = raw.goal.span();
-    let init = shape(raw.init.get_ref(), "init", &mut probs);
-    let goal = shape(raw.goal.get_ref(), "goal", &mut probs);
-    for (s, key, span) in [(&init, "init", &init_span), (&goal, "goal", &goal_span)] {
+    MapPart {
+        map,
+        path: map_path,
+        sha256: map_sha256,
+    }
+}
+
+/// `[init]` and `[goal]` of a two-axis space, each inside the `bounds`
+/// when they are good.
+fn plane_sets(
+    (init_raw, goal_raw): (&Spanned<RawShape>, &Spanned<RawShape>),
+    bounds: Option<&Aabb>,
+    probs: &mut Problems,
+) -> (Option<Shape>, Option<Shape>) {
+    let init = shape(init_raw.get_ref(), "init", probs);
+    let goal = shape(goal_raw.get_ref(), "goal", probs);
+    for (s, key, span) in [
+        (&init, "init", init_raw.span()),
+        (&goal, "goal", goal_raw.span()),
+    ] {
         if let Some(s) = s
-            && bounds_ok
+            && let Some(bounds) = bounds
             && !bounds.contains_box(&s.bbox())
         {
             probs.push(
-                span.clone(),
+                span,
                 key,
                 format!("[{key}] is not inside space.bounds"),
                 Some("X_init and X_goal must lie in the box".into()),
             );
         }
     }
-
-    // [dynamics]
-    let dynamics = raw.dynamics.as_ref().and_then(|d| {
-        dynamics(
-            d.get_ref(),
-            &axes2,
-            goal.as_ref(),
-            opts.step_budget,
-            &mut probs,
-        )
-    });
-
-    // [train]
-    let train = raw.train.as_ref().map(|t| train(t, &mut probs));
-
-    if !probs.is_empty() {
-        return Err(probs.into_error(path));
-    }
-    let (Some(init), Some(goal)) = (init, goal) else {
-        return Err(probs.into_error(path));
-    };
-    Ok(AnyProblem::Plane(Box::new(Problem {
-        name,
-        description: raw.description.map(|d| d.into_inner()),
-        axes: axes2,
-        bounds,
-        cell,
-        footprint_radius,
-        obstacles,
-        map,
-        init,
-        goal,
-        dynamics,
-        train,
-        source: Source {
-            path: path.to_path_buf(),
-            text,
-            sha256,
-            map_path,
-            map_sha256,
-            init_span,
-            goal_span,
-            obstacle_spans,
-            cell_span: space.cell.span(),
-        },
-    })))
+    (init, goal)
 }
 
 /// The keys of a three-axis spec, each a located error in a two-axis one.
