@@ -868,6 +868,62 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
         );
         return None;
     };
+    if !keys_fit(r, key, kind, (required, optional), probs) {
+        return None;
+    }
+    let k = |f: &str| format!("{key}.{f}");
+    let s = match kind {
+        "point" => Shape::Point(finite_pt(r.at.as_ref()?, &k("at"), probs)?),
+        "segment" => {
+            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
+            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
+            Shape::Segment(a?, b?)
+        }
+        "polyline" => Shape::Polyline(finite_pts(r.points.as_ref()?, &k("points"), 2, probs)?),
+        "loop" => {
+            let p = r.points.as_ref()?;
+            let pts = finite_pts(p, &k("points"), 3, probs)?;
+            if !ring_ok(&pts, p.span(), &k("points"), "loop", probs) {
+                return None;
+            }
+            Shape::Loop(pts)
+        }
+        "rect" => rect(r, &k, probs)?,
+        "disc" => {
+            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
+            Shape::Disc {
+                center: c?,
+                radius: rad?,
+            }
+        }
+        "capsule" => {
+            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
+            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
+            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
+            Shape::Capsule {
+                a: a?,
+                b: b?,
+                radius: rad?,
+            }
+        }
+        "polygon" => polygon(r, &k, probs)?,
+        "annulus" => annulus(r, &k, probs)?,
+        "union" => union(r, key, &k, probs)?,
+        _ => return None,
+    };
+    Some(s)
+}
+
+/// Are the keys present in `r` those a `kind` takes, with every one it
+/// needs? Each stray or missing key is a located error.
+fn keys_fit(
+    r: &RawShape,
+    key: &str,
+    kind: &str,
+    (required, optional): (&[&str], &[&str]),
+    probs: &mut Problems,
+) -> bool {
     let present = present_keys(r);
     let mut ok = true;
     for (k, span) in &present {
@@ -893,159 +949,129 @@ pub(crate) fn shape(r: &RawShape, key: &str, probs: &mut Problems) -> Option<Sha
             ok = false;
         }
     }
-    if !ok {
+    ok
+}
+
+/// A rect's center, size and angle (`k` names a key of the shape).
+fn rect(r: &RawShape, k: &dyn Fn(&str) -> String, probs: &mut Problems) -> Option<Shape> {
+    let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+    let sz = r.size.as_ref()?;
+    let size = sz.get_ref().0;
+    let size_ok = size.iter().all(|v| v.is_finite() && *v > 0.0);
+    if !size_ok {
+        probs.add(
+            sz.span(),
+            &k("size"),
+            format!(
+                "size must be finite and > 0, got [{}, {}]",
+                size[0], size[1]
+            ),
+        );
+    }
+    let angle = match &r.angle {
+        Some(a) if !a.get_ref().is_finite() => {
+            probs.add(a.span(), &k("angle"), "angle must be finite");
+            return None;
+        }
+        Some(a) => *a.get_ref(),
+        None => 0.0,
+    };
+    if !size_ok {
         return None;
     }
-    let k = |f: &str| format!("{key}.{f}");
-    let s = match kind {
-        "point" => Shape::Point(finite_pt(r.at.as_ref()?, &k("at"), probs)?),
-        "segment" => {
-            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
-            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
-            Shape::Segment(a?, b?)
-        }
-        "polyline" => Shape::Polyline(finite_pts(r.points.as_ref()?, &k("points"), 2, probs)?),
-        "loop" => {
-            let p = r.points.as_ref()?;
-            let pts = finite_pts(p, &k("points"), 3, probs)?;
-            if !ring_ok(&pts, p.span(), &k("points"), "loop", probs) {
-                return None;
-            }
-            Shape::Loop(pts)
-        }
-        "rect" => {
-            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
-            let sz = r.size.as_ref()?;
-            let size = sz.get_ref().0;
-            let size_ok = size.iter().all(|v| v.is_finite() && *v > 0.0);
-            if !size_ok {
+    Some(Shape::rect(c?, size, angle))
+}
+
+/// A polygon's outline and holes, valid as geo sees them.
+fn polygon(r: &RawShape, k: &dyn Fn(&str) -> String, probs: &mut Problems) -> Option<Shape> {
+    let p = r.points.as_ref()?;
+    let outer = finite_pts(p, &k("points"), 3, probs)?;
+    let mut holes = Vec::new();
+    if let Some(h) = &r.holes {
+        for (i, hole) in h.get_ref().iter().enumerate() {
+            if hole.len() < 3 || !hole.iter().flat_map(|a| a.0).all(|x| x.is_finite()) {
                 probs.add(
-                    sz.span(),
-                    &k("size"),
-                    format!(
-                        "size must be finite and > 0, got [{}, {}]",
-                        size[0], size[1]
-                    ),
-                );
-            }
-            let angle = match &r.angle {
-                Some(a) if !a.get_ref().is_finite() => {
-                    probs.add(a.span(), &k("angle"), "angle must be finite");
-                    return None;
-                }
-                Some(a) => *a.get_ref(),
-                None => 0.0,
-            };
-            if !size_ok {
-                return None;
-            }
-            Shape::rect(c?, size, angle)
-        }
-        "disc" => {
-            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
-            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
-            Shape::Disc {
-                center: c?,
-                radius: rad?,
-            }
-        }
-        "capsule" => {
-            let a = finite_pt(r.from.as_ref()?, &k("from"), probs);
-            let b = finite_pt(r.to.as_ref()?, &k("to"), probs);
-            let rad = positive(r.radius.as_ref()?, &k("radius"), probs);
-            Shape::Capsule {
-                a: a?,
-                b: b?,
-                radius: rad?,
-            }
-        }
-        "polygon" => {
-            let p = r.points.as_ref()?;
-            let outer = finite_pts(p, &k("points"), 3, probs)?;
-            let mut holes = Vec::new();
-            if let Some(h) = &r.holes {
-                for (i, hole) in h.get_ref().iter().enumerate() {
-                    if hole.len() < 3 || !hole.iter().flat_map(|a| a.0).all(|x| x.is_finite()) {
-                        probs.add(
-                            h.span(),
-                            &k(&format!("holes[{i}]")),
-                            "a hole needs at least 3 finite points",
-                        );
-                        return None;
-                    }
-                    holes.push(hole.iter().map(|a| a.0).collect());
-                }
-            }
-            let region = Region::new(outer, holes);
-            let errs = region.geo().validation_errors();
-            if let Some(e) = errs.first() {
-                probs.push(
-                    p.span(),
-                    &k("points"),
-                    format!("invalid polygon: {e}"),
-                    Some(
-                        "the outline must be simple and holes must lie inside it without crossing"
-                            .into(),
-                    ),
+                    h.span(),
+                    &k(&format!("holes[{i}]")),
+                    "a hole needs at least 3 finite points",
                 );
                 return None;
             }
-            Shape::Polygon(region)
+            holes.push(hole.iter().map(|a| a.0).collect());
         }
-        "annulus" => {
-            let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
-            let inner = positive(r.inner.as_ref()?, &k("inner"), probs);
-            let outer = positive(r.outer.as_ref()?, &k("outer"), probs);
-            let (inner, outer) = (inner?, outer?);
-            if inner >= outer {
+    }
+    let region = Region::new(outer, holes);
+    let errs = region.geo().validation_errors();
+    if let Some(e) = errs.first() {
+        probs.push(
+            p.span(),
+            &k("points"),
+            format!("invalid polygon: {e}"),
+            Some("the outline must be simple and holes must lie inside it without crossing".into()),
+        );
+        return None;
+    }
+    Some(Shape::Polygon(region))
+}
+
+/// An annulus's center and radii, the inner below the outer.
+fn annulus(r: &RawShape, k: &dyn Fn(&str) -> String, probs: &mut Problems) -> Option<Shape> {
+    let c = finite_pt(r.center.as_ref()?, &k("center"), probs);
+    let inner = positive(r.inner.as_ref()?, &k("inner"), probs);
+    let outer = positive(r.outer.as_ref()?, &k("outer"), probs);
+    let (inner, outer) = (inner?, outer?);
+    if inner >= outer {
+        probs.add(
+            r.inner.as_ref()?.span(),
+            &k("inner"),
+            format!("inner radius {inner} must be smaller than outer radius {outer}"),
+        );
+        return None;
+    }
+    Some(Shape::Annulus {
+        center: c?,
+        inner,
+        outer,
+    })
+}
+
+/// A union's parts, each a shape of its own (no heading or time on a part).
+fn union(
+    r: &RawShape,
+    key: &str,
+    k: &dyn Fn(&str) -> String,
+    probs: &mut Problems,
+) -> Option<Shape> {
+    let parts = r.parts.as_ref()?;
+    if parts.get_ref().is_empty() {
+        probs.add(parts.span(), &k("parts"), "a union needs at least one part");
+        return None;
+    }
+    let mut out = Vec::new();
+    let mut all = true;
+    for (i, p) in parts.get_ref().iter().enumerate() {
+        let part = p.get_ref();
+        for (k2, sp) in [
+            ("at_time", part.at_time.as_ref().map(|t| t.span())),
+            ("heading", part.heading.as_ref().map(|h| h.span())),
+        ] {
+            if let Some(sp) = sp {
                 probs.add(
-                    r.inner.as_ref()?.span(),
-                    &k("inner"),
-                    format!("inner radius {inner} must be smaller than outer radius {outer}"),
+                    sp,
+                    &format!("{key}.parts[{i}].{k2}"),
+                    format!("`{k2}` belongs on the [init] / [goal] table, not on a part"),
                 );
-                return None;
-            }
-            Shape::Annulus {
-                center: c?,
-                inner,
-                outer,
             }
         }
-        "union" => {
-            let parts = r.parts.as_ref()?;
-            if parts.get_ref().is_empty() {
-                probs.add(parts.span(), &k("parts"), "a union needs at least one part");
-                return None;
-            }
-            let mut out = Vec::new();
-            let mut all = true;
-            for (i, p) in parts.get_ref().iter().enumerate() {
-                let part = p.get_ref();
-                for (k2, sp) in [
-                    ("at_time", part.at_time.as_ref().map(|t| t.span())),
-                    ("heading", part.heading.as_ref().map(|h| h.span())),
-                ] {
-                    if let Some(sp) = sp {
-                        probs.add(
-                            sp,
-                            &format!("{key}.parts[{i}].{k2}"),
-                            format!("`{k2}` belongs on the [init] / [goal] table, not on a part"),
-                        );
-                    }
-                }
-                match shape(p.get_ref(), &format!("{key}.parts[{i}]"), probs) {
-                    Some(s) => out.push(s),
-                    None => all = false,
-                }
-            }
-            if !all {
-                return None;
-            }
-            Shape::Union(out)
+        match shape(p.get_ref(), &format!("{key}.parts[{i}]"), probs) {
+            Some(s) => out.push(s),
+            None => all = false,
         }
-        _ => return None,
-    };
-    Some(s)
+    }
+    if !all {
+        return None;
+    }
+    Some(Shape::Union(out))
 }
 
 fn dynamics(
@@ -1055,6 +1081,62 @@ fn dynamics(
     step_budget: u64,
     probs: &mut Problems,
 ) -> Option<Dynamics> {
+    let (p, c, mut ok) = dynamics_axes(d, axes, probs);
+    let rate = positive(&d.progress_rate, "dynamics.progress_rate", probs);
+    let dt = positive(&d.dt, "dynamics.dt", probs);
+    let horizon = positive(&d.horizon, "dynamics.horizon", probs);
+    if let (Some(dt), Some(h)) = (dt, horizon) {
+        ok &= steps_fit(d, dt, h, step_budget, probs);
+    }
+    let (accel, vel) = motion_bounds(d, &mut ok, probs);
+    let v0 = finite_or_absent(&d.initial_velocity, "dynamics.initial_velocity", probs);
+    let reference = finite_or_absent(&d.reference, "dynamics.reference", probs);
+    let speed_ref = finite_or_absent(&d.speed_reference, "dynamics.speed_reference", probs);
+    if let (Some(Some(v)), Some(b)) = (v0, vel)
+        && (v < b[0] || v > b[1])
+    {
+        if let Some(s) = &d.initial_velocity {
+            probs.add(
+                s.span(),
+                "dynamics.initial_velocity",
+                format!("initial velocity {v} is outside velocity_bounds"),
+            );
+        }
+        ok = false;
+    }
+    let cost = cost_weights(d, &mut ok, probs);
+    let (p, c) = (p?, c?);
+    let v0 = v0?.unwrap_or(0.0);
+    let reference = match reference? {
+        Some(r) => r,
+        None => goal?.bbox().center()[c],
+    };
+    if !ok {
+        return None;
+    }
+    Some(Dynamics {
+        progress_axis: p,
+        progress_rate: rate?,
+        initial_velocity: v0,
+        velocity_bounds: vel?,
+        accel_bounds: accel?,
+        // the step that makes T exactly N steps (it differs from the spec's
+        // dt by at most 1e-9 of it): every stage places the goal at N dt = T
+        dt: horizon? / whole_steps(horizon?, dt?)? as f64,
+        horizon: horizon?,
+        reference,
+        speed_reference: speed_ref?.unwrap_or(v0),
+        cost,
+    })
+}
+
+/// The model and the progress and control axes (indices into `axes`), and
+/// whether the model and the axes' pairing are good.
+fn dynamics_axes(
+    d: &super::raw::RawDynamics,
+    axes: &[String; 2],
+    probs: &mut Problems,
+) -> (Option<usize>, Option<usize>, bool) {
     let mut ok = true;
     if d.model.get_ref() != "double-integrator" {
         probs.push(
@@ -1088,49 +1170,66 @@ fn dynamics(
         );
         ok = false;
     }
-    let rate = positive(&d.progress_rate, "dynamics.progress_rate", probs);
-    let dt = positive(&d.dt, "dynamics.dt", probs);
-    let horizon = positive(&d.horizon, "dynamics.horizon", probs);
-    if let (Some(dt), Some(h)) = (dt, horizon) {
-        if h < dt {
-            probs.add(
-                d.horizon.span(),
-                "dynamics.horizon",
-                format!("horizon {h} is shorter than one step dt = {dt}"),
-            );
-            ok = false;
-        } else if h / dt > step_budget as f64 {
-            probs.push(
-                d.horizon.span(),
-                "dynamics.horizon",
-                format!(
-                    "horizon {h} / dt {dt} = {:.0} steps, above the budget of {step_budget} steps",
-                    h / dt
-                ),
-                Some(format!(
-                    "use a horizon of at most {} or a larger dt, or raise the budget with --max-steps (at most {})",
-                    fmt_num(step_budget as f64 * dt),
-                    super::MAX_STEP_BUDGET
-                )),
-            );
-            ok = false;
-        } else if whole_steps(h, dt).is_none() {
-            // the goal holds at t = T: a partial last step would put it (and
-            // the walls) at N dt instead
-            let q = h / dt;
-            let (lo, hi) = (q.floor().max(1.0), q.ceil());
-            probs.add(
-                d.horizon.span(),
-                "dynamics.horizon",
-                format!(
-                    "horizon {h} is not a whole number of steps dt = {dt} ({q:.4} steps); use horizon = {} or {}, or a dt that divides it",
-                    fmt_num(lo * dt),
-                    fmt_num(hi * dt)
-                ),
-            );
-            ok = false;
-        }
+    (p, c, ok)
+}
+
+/// Is the horizon `h` a whole number of steps `dt`, at least one and
+/// within the step budget? Each failure is a located error.
+fn steps_fit(
+    d: &super::raw::RawDynamics,
+    dt: f64,
+    h: f64,
+    step_budget: u64,
+    probs: &mut Problems,
+) -> bool {
+    if h < dt {
+        probs.add(
+            d.horizon.span(),
+            "dynamics.horizon",
+            format!("horizon {h} is shorter than one step dt = {dt}"),
+        );
+        return false;
+    } else if h / dt > step_budget as f64 {
+        probs.push(
+            d.horizon.span(),
+            "dynamics.horizon",
+            format!(
+                "horizon {h} / dt {dt} = {:.0} steps, above the budget of {step_budget} steps",
+                h / dt
+            ),
+            Some(format!(
+                "use a horizon of at most {} or a larger dt, or raise the budget with --max-steps (at most {})",
+                fmt_num(step_budget as f64 * dt),
+                super::MAX_STEP_BUDGET
+            )),
+        );
+        return false;
+    } else if whole_steps(h, dt).is_none() {
+        // the goal holds at t = T: a partial last step would put it (and
+        // the walls) at N dt instead
+        let q = h / dt;
+        let (lo, hi) = (q.floor().max(1.0), q.ceil());
+        probs.add(
+            d.horizon.span(),
+            "dynamics.horizon",
+            format!(
+                "horizon {h} is not a whole number of steps dt = {dt} ({q:.4} steps); use horizon = {} or {}, or a dt that divides it",
+                fmt_num(lo * dt),
+                fmt_num(hi * dt)
+            ),
+        );
+        return false;
     }
+    true
+}
+
+/// The acceleration and velocity bounds (velocity unbounded when absent);
+/// `ok` turns false where the acceleration's are not finite.
+fn motion_bounds(
+    d: &super::raw::RawDynamics,
+    ok: &mut bool,
+    probs: &mut Problems,
+) -> (Option<[f64; 2]>, Option<[f64; 2]>) {
     let pair = |v: &Spanned<Arr<f64, 2>>, key: &str, probs: &mut Problems| -> Option<[f64; 2]> {
         let x = v.get_ref().0;
         if !x.iter().all(|a| a.is_finite()) || x[0] >= x[1] {
@@ -1156,42 +1255,39 @@ fn dynamics(
             "dynamics.accel_bounds",
             "acceleration bounds must be finite",
         );
-        ok = false;
+        *ok = false;
     }
     let vel = match &d.velocity_bounds {
         Some(v) => pair(v, "dynamics.velocity_bounds", probs),
         None => Some([f64::NEG_INFINITY, f64::INFINITY]),
     };
-    let finite_opt =
-        |v: &Option<Spanned<f64>>, key: &str, probs: &mut Problems| -> Option<Option<f64>> {
-            match v {
-                Some(x) if !x.get_ref().is_finite() => {
-                    probs.add(
-                        x.span(),
-                        key,
-                        format!("must be finite, got {}", x.get_ref()),
-                    );
-                    None
-                }
-                Some(x) => Some(Some(*x.get_ref())),
-                None => Some(None),
-            }
-        };
-    let v0 = finite_opt(&d.initial_velocity, "dynamics.initial_velocity", probs);
-    let reference = finite_opt(&d.reference, "dynamics.reference", probs);
-    let speed_ref = finite_opt(&d.speed_reference, "dynamics.speed_reference", probs);
-    if let (Some(Some(v)), Some(b)) = (v0, vel)
-        && (v < b[0] || v > b[1])
-    {
-        if let Some(s) = &d.initial_velocity {
+    (accel, vel)
+}
+
+/// An optional number: `Some(None)` when absent, `None` (a located error)
+/// when not finite.
+fn finite_or_absent(
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    probs: &mut Problems,
+) -> Option<Option<f64>> {
+    match v {
+        Some(x) if !x.get_ref().is_finite() => {
             probs.add(
-                s.span(),
-                "dynamics.initial_velocity",
-                format!("initial velocity {v} is outside velocity_bounds"),
+                x.span(),
+                key,
+                format!("must be finite, got {}", x.get_ref()),
             );
+            None
         }
-        ok = false;
+        Some(x) => Some(Some(*x.get_ref())),
+        None => Some(None),
     }
+}
+
+/// `[dynamics.cost]`'s weights over the defaults (track 1, speed 0,
+/// effort 0.1); `ok` turns false at a weight that is not finite and >= 0.
+fn cost_weights(d: &super::raw::RawDynamics, ok: &mut bool, probs: &mut Problems) -> Cost {
     let mut cost = Cost {
         track: 1.0,
         speed: 0.0,
@@ -1214,34 +1310,12 @@ fn dynamics(
                         key,
                         format!("cost weight must be finite and >= 0, got {val}"),
                     );
-                    ok = false;
+                    *ok = false;
                 }
             }
         }
     }
-    let (p, c) = (p?, c?);
-    let v0 = v0?.unwrap_or(0.0);
-    let reference = match reference? {
-        Some(r) => r,
-        None => goal?.bbox().center()[c],
-    };
-    if !ok {
-        return None;
-    }
-    Some(Dynamics {
-        progress_axis: p,
-        progress_rate: rate?,
-        initial_velocity: v0,
-        velocity_bounds: vel?,
-        accel_bounds: accel?,
-        // the step that makes T exactly N steps (it differs from the spec's
-        // dt by at most 1e-9 of it): every stage places the goal at N dt = T
-        dt: horizon? / whole_steps(horizon?, dt?)? as f64,
-        horizon: horizon?,
-        reference,
-        speed_reference: speed_ref?.unwrap_or(v0),
-        cost,
-    })
+    cost
 }
 
 /// Trainer keys this version knows, with their kind (integer or number).
