@@ -6,7 +6,9 @@
 //! plane's does.
 
 use super::error::Problems;
-use super::raw::{RawCell, RawHeading, RawSpec};
+use super::raw::{
+    Arr, RawCell, RawFootprint, RawHeading, RawObstacle, RawShape, RawSpace, RawSpec,
+};
 use super::validate::{finite_pt, finite_pts, positive, shape, vertices};
 use super::{LoadOptions, SpecError};
 use crate::geometry::{Aabb, Pt, Region, Shape};
@@ -250,6 +252,110 @@ pub(super) fn validate3(
     // `validate` checked the version and the name before branching here
     let name = raw.name.get_ref().clone();
     let space = raw.space.get_ref();
+    let axes3 = space_axes3(space, &mut probs);
+    let (lo, hi, bounds_ok) = space_bounds3(space, &mut probs);
+    let third_kind = third_axis(space, &axes3, (lo, hi, bounds_ok), &mut probs);
+    let cell = cells3(space, opts, (lo, hi, bounds_ok), &mut probs);
+    let mut warnings = Vec::new();
+    let footprint = raw.footprint.as_ref().map_or(Footprint3::Point, |fp| {
+        footprint3(fp.get_ref(), third_kind, &mut warnings, &mut probs)
+    });
+    if let Some(m) = &raw.map {
+        probs.push(
+            m.span(),
+            "map",
+            "occupancy maps are read in two-axis specs only",
+            Some("give the obstacles as shapes".into()),
+        );
+    }
+    if over_vertex_budget3(&raw, opts, &mut probs) {
+        return Err(probs.into_error(path));
+    }
+    let frame = frame3(
+        &raw,
+        (lo, hi, bounds_ok),
+        third_kind,
+        &footprint,
+        &mut probs,
+    );
+    let mut obstacles = Vec::new();
+    let mut names: Vec<String> = Vec::new();
+    for (i, ob) in raw.obstacles.into_iter().enumerate() {
+        if let Some(o) = obstacle3(i, ob, &mut names, &frame, &mut probs) {
+            obstacles.push(o);
+        }
+    }
+    let (init_span, goal_span) = (raw.init.span(), raw.goal.span());
+    let init = set3("init", raw.init.get_ref(), &init_span, &frame, &mut probs);
+    let goal = set3("goal", raw.goal.get_ref(), &goal_span, &frame, &mut probs);
+    if let Some(t) = &raw.train {
+        train_ignored(t, &mut warnings, &mut probs);
+    }
+    if !probs.is_empty() {
+        return Err(probs.into_error(path));
+    }
+    let (Some(init), Some(goal)) = (init, goal) else {
+        return Err(probs.into_error(path));
+    };
+    Ok(Problem3 {
+        name,
+        description: raw.description.map(|d| d.into_inner()),
+        axes: axes3,
+        lo,
+        hi,
+        cell: cell.unwrap_or([1.0; 3]),
+        third: third_kind,
+        footprint,
+        obstacles,
+        init,
+        goal,
+        has_dynamics: raw.dynamics.is_some(),
+        warnings,
+        source: Source3 {
+            path: path.to_path_buf(),
+            text,
+            sha256,
+            init_span,
+            goal_span,
+            axes_span: space.axes.span(),
+        },
+    })
+}
+
+/// What the obstacles and sets are checked against, once the plane's and
+/// the footprint's bounds are checked to be near (every operand bounded).
+fn frame3(
+    raw: &RawSpec,
+    (lo, hi, mut bounds_ok): Bounds3,
+    third_kind: Third,
+    footprint: &Footprint3,
+    probs: &mut Problems,
+) -> Frame {
+    let space = raw.space.get_ref();
+    let plane = Aabb::new([lo[0], lo[1]], [hi[0], hi[1]]);
+    if bounds_ok {
+        bounds_ok = axes_near(space, &plane, (lo, hi), probs);
+    }
+    // every operand of the geometry is bounded, not only what it computes
+    // (THEOREMS.md §7, "Rounding"): the footprint's size too
+    if bounds_ok && let Some(fp) = &raw.footprint {
+        footprint_near(fp, footprint, &plane, probs);
+    }
+    Frame {
+        lo,
+        hi,
+        plane,
+        bounds_ok,
+        third: third_kind,
+        reach: footprint.reach(),
+    }
+}
+
+/// The box of a three-axis space, and whether its bounds were good.
+type Bounds3 = ([f64; 3], [f64; 3], bool);
+
+/// `space.axes` of a three-axis space.
+fn space_axes3(space: &RawSpace, probs: &mut Problems) -> [String; 3] {
     let axes: Vec<String> = space
         .axes
         .get_ref()
@@ -264,9 +370,11 @@ pub(super) fn validate3(
             "the three axes must be distinct, non-empty names",
         );
     }
-    let axes3 = [axes[0].clone(), axes[1].clone(), axes[2].clone()];
+    [axes[0].clone(), axes[1].clone(), axes[2].clone()]
+}
 
-    // bounds
+/// `space.bounds` of a three-axis space (a unit box where they are bad).
+fn space_bounds3(space: &RawSpace, probs: &mut Problems) -> Bounds3 {
     let bb = space.bounds.get_ref();
     let mut lo = [0.0, 0.0, 0.0];
     let mut hi = [1.0, 1.0, 1.0];
@@ -299,7 +407,16 @@ pub(super) fn validate3(
         }
     }
 
-    // the third axis: a heading (periodic) or a time
+    (lo, hi, bounds_ok)
+}
+
+/// The third axis: a heading (`periodic`) or a time (`time_axis`).
+fn third_axis(
+    space: &RawSpace,
+    axes: &[String; 3],
+    (lo, hi, bounds_ok): Bounds3,
+    probs: &mut Problems,
+) -> Third {
     let mut third = None;
     if let Some(per) = &space.periodic {
         let v = per.get_ref();
@@ -371,9 +488,16 @@ pub(super) fn validate3(
             Some("SPEC-FORMAT.md, \"Three axes\"".into()),
         );
     }
-    let third_kind = third.unwrap_or(Third::Time);
+    third.unwrap_or(Third::Time)
+}
 
-    // cells
+/// `space.cell` (or `--cell`): one edge or three, within the cell budget.
+fn cells3(
+    space: &RawSpace,
+    opts: &LoadOptions,
+    (lo, hi, bounds_ok): Bounds3,
+    probs: &mut Problems,
+) -> Option<[f64; 3]> {
     let cell = match (opts.cell, space.cell.get_ref()) {
         (Some(c), _) => Some([c; 3]),
         (None, RawCell::One(c)) => Some([*c; 3]),
@@ -411,132 +535,148 @@ pub(super) fn validate3(
         }
     }
 
-    // the footprint
-    let mut footprint = Footprint3::Point;
-    let mut warnings = Vec::new();
-    if let Some(fp) = &raw.footprint {
-        let fp = fp.get_ref();
-        let kind = fp.kind.get_ref().as_str();
-        let stray = |probs: &mut Problems, k: &str, sp: Option<Range<usize>>| {
-            if let Some(sp) = sp {
-                probs.add(
-                    sp,
-                    &format!("footprint.{k}"),
-                    format!("a {kind} footprint takes no `{k}`"),
-                );
-            }
-        };
-        match kind {
-            "point" => {
-                stray(&mut probs, "radius", fp.radius.as_ref().map(|r| r.span()));
-                stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
-                stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
-            }
-            "disc" => {
-                stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
-                stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
-                match &fp.radius {
-                    Some(r) => {
-                        if let Some(r) = positive(r, "footprint.radius", &mut probs) {
-                            footprint = Footprint3::Disc(r);
-                        }
-                    }
-                    None => probs.add(
-                        fp.kind.span(),
-                        "footprint.radius",
-                        "a disc footprint needs `radius`",
-                    ),
-                }
-            }
-            "rect" | "polygon" => {
-                stray(&mut probs, "radius", fp.radius.as_ref().map(|r| r.span()));
-                let pts = if kind == "rect" {
-                    stray(&mut probs, "points", fp.points.as_ref().map(|r| r.span()));
-                    match &fp.size {
-                        None => {
-                            probs.add(
-                                fp.kind.span(),
-                                "footprint.size",
-                                "a rect footprint needs `size`",
-                            );
-                            None
-                        }
-                        Some(s) => {
-                            let v = s.get_ref().0;
-                            if v.iter().all(|x| x.is_finite() && *x > 0.0) {
-                                let (a, b) = (0.5 * v[0], 0.5 * v[1]);
-                                Some(vec![[-a, -b], [a, -b], [a, b], [-a, b]])
-                            } else {
-                                probs.add(
-                                    s.span(),
-                                    "footprint.size",
-                                    format!("size must be finite and > 0, got {v:?}"),
-                                );
-                                None
-                            }
-                        }
-                    }
-                } else {
-                    stray(&mut probs, "size", fp.size.as_ref().map(|r| r.span()));
-                    match &fp.points {
-                        None => {
-                            probs.add(
-                                fp.kind.span(),
-                                "footprint.points",
-                                "a polygon footprint needs `points`",
-                            );
-                            None
-                        }
-                        Some(p) => finite_pts(p, "footprint.points", 3, &mut probs).and_then(|v| {
-                            let r = Region::new(v.clone(), vec![]);
-                            match r.geo().validation_errors().first() {
-                                Some(e) => {
-                                    probs.add(
-                                        p.span(),
-                                        "footprint.points",
-                                        format!("invalid polygon: {e}"),
-                                    );
-                                    None
-                                }
-                                None => Some(v),
-                            }
-                        }),
-                    }
-                };
-                if let Some(pts) = pts {
-                    let rotates = third_kind == Third::Heading;
-                    if !rotates {
-                        warnings.push(format!(
-                            "the {kind} footprint does not rotate: the space has no heading axis, so it keeps heading 0"
-                        ));
-                    }
-                    let pieces = Region::new(pts.clone(), vec![]).convex_pieces();
-                    footprint = Footprint3::Polygon {
-                        pts,
-                        rotates,
-                        pieces,
-                    };
-                }
-            }
-            other => probs.push(
-                fp.kind.span(),
-                "footprint.kind",
-                format!("unknown footprint kind {other:?}"),
-                Some("expected \"point\", \"disc\", \"rect\" or \"polygon\"".into()),
-            ),
-        }
-    }
+    cell
+}
 
-    if let Some(m) = &raw.map {
-        probs.push(
-            m.span(),
-            "map",
-            "occupancy maps are read in two-axis specs only",
-            Some("give the obstacles as shapes".into()),
+/// A key that a footprint of `kind` does not take, where present.
+fn stray(probs: &mut Problems, kind: &str, k: &str, sp: Option<Range<usize>>) {
+    if let Some(sp) = sp {
+        probs.add(
+            sp,
+            &format!("footprint.{k}"),
+            format!("a {kind} footprint takes no `{k}`"),
         );
     }
+}
 
-    // the vertex budget
+/// `[footprint]` of a three-axis space (a point where it is bad).
+fn footprint3(
+    fp: &RawFootprint,
+    third_kind: Third,
+    warnings: &mut Vec<String>,
+    probs: &mut Problems,
+) -> Footprint3 {
+    let mut footprint = Footprint3::Point;
+    let kind = fp.kind.get_ref().as_str();
+    match kind {
+        "point" => {
+            stray(probs, kind, "radius", fp.radius.as_ref().map(|r| r.span()));
+            stray(probs, kind, "size", fp.size.as_ref().map(|r| r.span()));
+            stray(probs, kind, "points", fp.points.as_ref().map(|r| r.span()));
+        }
+        "disc" => {
+            stray(probs, kind, "size", fp.size.as_ref().map(|r| r.span()));
+            stray(probs, kind, "points", fp.points.as_ref().map(|r| r.span()));
+            match &fp.radius {
+                Some(r) => {
+                    if let Some(r) = positive(r, "footprint.radius", probs) {
+                        footprint = Footprint3::Disc(r);
+                    }
+                }
+                None => probs.add(
+                    fp.kind.span(),
+                    "footprint.radius",
+                    "a disc footprint needs `radius`",
+                ),
+            }
+        }
+        "rect" | "polygon" => {
+            if let Some(f) = polygon_footprint(fp, kind, third_kind, warnings, probs) {
+                footprint = f;
+            }
+        }
+        other => probs.push(
+            fp.kind.span(),
+            "footprint.kind",
+            format!("unknown footprint kind {other:?}"),
+            Some("expected \"point\", \"disc\", \"rect\" or \"polygon\"".into()),
+        ),
+    }
+    footprint
+}
+
+/// A rect or polygon footprint, turning with a heading axis.
+fn polygon_footprint(
+    fp: &RawFootprint,
+    kind: &str,
+    third_kind: Third,
+    warnings: &mut Vec<String>,
+    probs: &mut Problems,
+) -> Option<Footprint3> {
+    stray(probs, kind, "radius", fp.radius.as_ref().map(|r| r.span()));
+    let pts = if kind == "rect" {
+        stray(probs, kind, "points", fp.points.as_ref().map(|r| r.span()));
+        match &fp.size {
+            None => {
+                probs.add(
+                    fp.kind.span(),
+                    "footprint.size",
+                    "a rect footprint needs `size`",
+                );
+                None
+            }
+            Some(s) => {
+                let v = s.get_ref().0;
+                if v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                    let (a, b) = (0.5 * v[0], 0.5 * v[1]);
+                    Some(vec![[-a, -b], [a, -b], [a, b], [-a, b]])
+                } else {
+                    probs.add(
+                        s.span(),
+                        "footprint.size",
+                        format!("size must be finite and > 0, got {v:?}"),
+                    );
+                    None
+                }
+            }
+        }
+    } else {
+        stray(probs, kind, "size", fp.size.as_ref().map(|r| r.span()));
+        match &fp.points {
+            None => {
+                probs.add(
+                    fp.kind.span(),
+                    "footprint.points",
+                    "a polygon footprint needs `points`",
+                );
+                None
+            }
+            Some(p) => finite_pts(p, "footprint.points", 3, probs).and_then(|v| {
+                let r = Region::new(v.clone(), vec![]);
+                match r.geo().validation_errors().first() {
+                    Some(e) => {
+                        probs.add(
+                            p.span(),
+                            "footprint.points",
+                            format!("invalid polygon: {e}"),
+                        );
+                        None
+                    }
+                    None => Some(v),
+                }
+            }),
+        }
+    };
+    if let Some(pts) = pts {
+        let rotates = third_kind == Third::Heading;
+        if !rotates {
+            warnings.push(format!(
+                "the {kind} footprint does not rotate: the space has no heading axis, so it keeps heading 0"
+            ));
+        }
+        let pieces = Region::new(pts.clone(), vec![]).convex_pieces();
+        return Some(Footprint3::Polygon {
+            pts,
+            rotates,
+            pieces,
+        });
+    }
+    None
+}
+
+/// The vertex budget: true (with the located error) when the shapes,
+/// motion waypoints and footprint exceed it.
+fn over_vertex_budget3(raw: &RawSpec, opts: &LoadOptions, probs: &mut Problems) -> bool {
     let total: usize = raw
         .obstacles
         .iter()
@@ -570,282 +710,328 @@ pub(super) fn validate3(
             ),
             Some("simplify the shapes, or raise the budget with --max-vertices".into()),
         );
-        return Err(probs.into_error(path));
+        return true;
     }
+    false
+}
 
-    // obstacles
-    let plane = Aabb::new([lo[0], lo[1]], [hi[0], hi[1]]);
-    if bounds_ok {
-        // the third axis against its own span (a heading's is 2 pi)
-        let third = Aabb::new([lo[2], lo[2]], [hi[2], hi[2]]);
-        for why in [
-            super::too_far(&plane, &plane, "space.bounds"),
-            super::too_far(&third, &third, "the third axis's bounds"),
-        ]
-        .into_iter()
-        .flatten()
-        {
-            probs.add(space.bounds.span(), "space.bounds", why);
-            bounds_ok = false;
-        }
+/// Are the plane's and the third axis's bounds near enough to themselves
+/// (every operand bounded)? Each failure is a located error.
+fn axes_near(
+    space: &RawSpace,
+    plane: &Aabb,
+    (lo, hi): ([f64; 3], [f64; 3]),
+    probs: &mut Problems,
+) -> bool {
+    let mut bounds_ok = true;
+    // the third axis against its own span (a heading's is 2 pi)
+    let third = Aabb::new([lo[2], lo[2]], [hi[2], hi[2]]);
+    for why in [
+        super::too_far(plane, plane, "space.bounds"),
+        super::too_far(&third, &third, "the third axis's bounds"),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        probs.add(space.bounds.span(), "space.bounds", why);
+        bounds_ok = false;
     }
-    // every operand of the geometry is bounded, not only what it computes
-    // (THEOREMS.md §7, "Rounding"): the footprint's size too
-    if bounds_ok && let Some(fp) = &raw.footprint {
-        let r = footprint.reach();
-        if let Some(why) = super::too_far(&Aabb::new([-r, -r], [r, r]), &plane, "the footprint") {
-            let f = fp.get_ref();
-            let (span, key) = match (&f.radius, &f.size, &f.points) {
-                (Some(r), _, _) => (r.span(), "footprint.radius"),
-                (_, Some(s), _) => (s.span(), "footprint.size"),
-                (_, _, Some(p)) => (p.span(), "footprint.points"),
-                _ => (fp.span(), "footprint"),
-            };
-            probs.add(span, key, why);
-        }
-    }
-    let mut obstacles = Vec::new();
-    let mut names: Vec<String> = Vec::new();
-    for (i, ob) in raw.obstacles.into_iter().enumerate() {
-        let span = ob.span();
-        let mut ob = ob.into_inner();
-        let key = format!("obstacles[{i}]");
-        let motion_raw = ob.motion.take();
-        let exists_raw = ob.exists.take();
-        let (oname, shape_raw) = ob.into_shape();
-        let name = match &oname {
-            Some(n) => {
-                let s = n.get_ref().clone();
-                if s.is_empty() || names.contains(&s) {
-                    probs.add(
-                        n.span(),
-                        &format!("{key}.name"),
-                        format!("obstacle name {s:?} is empty or already used"),
-                    );
-                }
-                s
-            }
-            None => format!("obstacle-{}", i + 1),
+    bounds_ok
+}
+
+/// The footprint's reach against the plane (every operand bounded).
+fn footprint_near(
+    fp: &Spanned<RawFootprint>,
+    footprint: &Footprint3,
+    plane: &Aabb,
+    probs: &mut Problems,
+) {
+    let r = footprint.reach();
+    if let Some(why) = super::too_far(&Aabb::new([-r, -r], [r, r]), plane, "the footprint") {
+        let f = fp.get_ref();
+        let (span, key) = match (&f.radius, &f.size, &f.points) {
+            (Some(r), _, _) => (r.span(), "footprint.radius"),
+            (_, Some(s), _) => (s.span(), "footprint.size"),
+            (_, _, Some(p)) => (p.span(), "footprint.points"),
+            _ => (fp.span(), "footprint"),
         };
-        names.push(name.clone());
-        let motion = match &motion_raw {
-            None => Motion::Fixed,
-            Some(m) if third_kind != Third::Time => {
-                probs.push(
-                    m.span(),
-                    &format!("{key}.motion"),
-                    "`motion` needs a time axis",
-                    Some("name the time axis with space.time_axis".into()),
+        probs.add(span, key, why);
+    }
+}
+
+/// What every obstacle and set of a three-axis space is checked against.
+struct Frame {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    plane: Aabb,
+    bounds_ok: bool,
+    third: Third,
+    /// The footprint's reach.
+    reach: f64,
+}
+
+/// Obstacle `i` of a three-axis space, its name added to `names`.
+fn obstacle3(
+    i: usize,
+    ob: Spanned<RawObstacle>,
+    names: &mut Vec<String>,
+    frame: &Frame,
+    probs: &mut Problems,
+) -> Option<Obstacle3> {
+    let Frame {
+        lo,
+        hi,
+        plane,
+        bounds_ok,
+        third: third_kind,
+        reach: r,
+    } = frame;
+    let (lo, hi, bounds_ok, third_kind, r) = (*lo, *hi, *bounds_ok, *third_kind, *r);
+    let span = ob.span();
+    let mut ob = ob.into_inner();
+    let key = format!("obstacles[{i}]");
+    let motion_raw = ob.motion.take();
+    let exists_raw = ob.exists.take();
+    let (oname, shape_raw) = ob.into_shape();
+    let name = match &oname {
+        Some(n) => {
+            let s = n.get_ref().clone();
+            if s.is_empty() || names.contains(&s) {
+                probs.add(
+                    n.span(),
+                    &format!("{key}.name"),
+                    format!("obstacle name {s:?} is empty or already used"),
                 );
-                Motion::Fixed
             }
-            Some(m) => {
-                let mv = motion(m, &key, &mut probs);
-                if bounds_ok && let Motion::Waypoints(w) = &mv {
-                    let mut bb = Aabb::empty();
-                    w.iter().for_each(|q| bb.add([q[1], q[2]]));
-                    let kw = format!("{key}.motion.waypoints");
-                    let times: Vec<f64> = w.iter().map(|q| q[0]).collect();
-                    for why in [
-                        super::too_far(&bb, &plane, "a waypoint"),
-                        time_too_far(&times, [lo[2], hi[2]], "a waypoint's time"),
-                    ]
-                    .into_iter()
-                    .flatten()
-                    {
-                        probs.add(m.span(), &kw, why);
-                    }
-                }
-                mv
-            }
+            s
+        }
+        None => format!("obstacle-{}", i + 1),
+    };
+    names.push(name.clone());
+    let motion = motion_of(motion_raw.as_ref(), &key, frame, probs);
+    let exists = exists_of(exists_raw.as_ref(), &key, frame, probs);
+    if let Some(shape) = shape(&shape_raw, &key, probs) {
+        // where it is written, and everywhere it moves to within the
+        // time bounds
+        let bb = shape.bbox();
+        let off = if third_kind == Third::Time {
+            motion.offset_box(lo[2], hi[2])
+        } else {
+            Aabb::new([0.0, 0.0], [0.0, 0.0])
         };
-        let exists = match &exists_raw {
-            None => None,
-            Some(e) if third_kind != Third::Time => {
+        let moved = Aabb::new(
+            [bb.lo[0] + off.lo[0], bb.lo[1] + off.lo[1]],
+            [bb.hi[0] + off.hi[0], bb.hi[1] + off.hi[1]],
+        );
+        if bounds_ok
+            && let Some(why) = super::too_far(&bb, plane, "the obstacle")
+                .or_else(|| super::too_far(&moved, plane, "the obstacle's motion"))
+        {
+            probs.add(span.clone(), &key, why);
+        }
+        if bounds_ok && motion == Motion::Fixed && !shape.bbox().inflate(r).intersects(plane) {
+            probs.add(span, &key, "obstacle lies entirely outside space.bounds");
+        }
+        return Some(Obstacle3 {
+            name,
+            shape,
+            motion,
+            exists,
+        });
+    }
+    None
+}
+
+/// An obstacle's `motion` (fixed where absent or bad), its waypoints near
+/// the space.
+fn motion_of(
+    motion_raw: Option<&Spanned<super::raw::RawMotion>>,
+    key: &str,
+    frame: &Frame,
+    probs: &mut Problems,
+) -> Motion {
+    let (lo, hi, plane, bounds_ok, third_kind) = (
+        frame.lo,
+        frame.hi,
+        &frame.plane,
+        frame.bounds_ok,
+        frame.third,
+    );
+    match motion_raw {
+        None => Motion::Fixed,
+        Some(m) if third_kind != Third::Time => {
+            probs.push(
+                m.span(),
+                &format!("{key}.motion"),
+                "`motion` needs a time axis",
+                Some("name the time axis with space.time_axis".into()),
+            );
+            Motion::Fixed
+        }
+        Some(m) => {
+            let mv = motion(m, key, probs);
+            if bounds_ok && let Motion::Waypoints(w) = &mv {
+                let mut bb = Aabb::empty();
+                w.iter().for_each(|q| bb.add([q[1], q[2]]));
+                let kw = format!("{key}.motion.waypoints");
+                let times: Vec<f64> = w.iter().map(|q| q[0]).collect();
+                for why in [
+                    super::too_far(&bb, plane, "a waypoint"),
+                    time_too_far(&times, [lo[2], hi[2]], "a waypoint's time"),
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    probs.add(m.span(), &kw, why);
+                }
+            }
+            mv
+        }
+    }
+}
+
+/// An obstacle's `exists` interval, on a time axis and near it.
+fn exists_of(
+    exists_raw: Option<&Spanned<Arr<f64, 2>>>,
+    key: &str,
+    frame: &Frame,
+    probs: &mut Problems,
+) -> Option<[f64; 2]> {
+    let (lo, hi, bounds_ok, third_kind) = (frame.lo, frame.hi, frame.bounds_ok, frame.third);
+    match exists_raw {
+        None => None,
+        Some(e) if third_kind != Third::Time => {
+            probs.add(
+                e.span(),
+                &format!("{key}.exists"),
+                "`exists` needs a time axis",
+            );
+            None
+        }
+        Some(e) => {
+            let [a, b] = e.get_ref().0;
+            let far = bounds_ok
+                .then(|| time_too_far(&[a, b], [lo[2], hi[2]], "`exists`"))
+                .flatten();
+            if let Some(why) = far {
+                probs.add(e.span(), &format!("{key}.exists"), why);
+                None
+            } else if a.is_finite() && b.is_finite() && a <= b {
+                Some([a, b])
+            } else {
                 probs.add(
                     e.span(),
                     &format!("{key}.exists"),
-                    "`exists` needs a time axis",
+                    format!("exists must be finite [t0, t1] with t0 <= t1, got [{a}, {b}]"),
                 );
                 None
             }
-            Some(e) => {
-                let [a, b] = e.get_ref().0;
-                let far = bounds_ok
-                    .then(|| time_too_far(&[a, b], [lo[2], hi[2]], "`exists`"))
-                    .flatten();
-                if let Some(why) = far {
-                    probs.add(e.span(), &format!("{key}.exists"), why);
-                    None
-                } else if a.is_finite() && b.is_finite() && a <= b {
-                    Some([a, b])
-                } else {
-                    probs.add(
-                        e.span(),
-                        &format!("{key}.exists"),
-                        format!("exists must be finite [t0, t1] with t0 <= t1, got [{a}, {b}]"),
-                    );
-                    None
-                }
-            }
-        };
-        if let Some(shape) = shape(&shape_raw, &key, &mut probs) {
-            let r = footprint.reach();
-            // where it is written, and everywhere it moves to within the
-            // time bounds
-            let bb = shape.bbox();
-            let off = if third_kind == Third::Time {
-                motion.offset_box(lo[2], hi[2])
-            } else {
-                Aabb::new([0.0, 0.0], [0.0, 0.0])
-            };
-            let moved = Aabb::new(
-                [bb.lo[0] + off.lo[0], bb.lo[1] + off.lo[1]],
-                [bb.hi[0] + off.hi[0], bb.hi[1] + off.hi[1]],
-            );
-            if bounds_ok
-                && let Some(why) = super::too_far(&bb, &plane, "the obstacle")
-                    .or_else(|| super::too_far(&moved, &plane, "the obstacle's motion"))
-            {
-                probs.add(span.clone(), &key, why);
-            }
-            if bounds_ok && motion == Motion::Fixed && !shape.bbox().inflate(r).intersects(&plane) {
-                probs.add(span, &key, "obstacle lies entirely outside space.bounds");
-            }
-            obstacles.push(Obstacle3 {
-                name,
-                shape,
-                motion,
-                exists,
-            });
         }
     }
+}
 
-    // X_init, X_goal
-    let init_span = raw.init.span();
-    let goal_span = raw.goal.span();
-    let mut sets = Vec::new();
-    for (key, r) in [("init", raw.init.get_ref()), ("goal", raw.goal.get_ref())] {
-        let s = shape(r, key, &mut probs);
-        if let Some(s) = &s
-            && bounds_ok
-            && !plane.contains_box(&s.bbox())
-        {
-            probs.push(
-                if key == "init" {
-                    init_span.clone()
-                } else {
-                    goal_span.clone()
-                },
-                key,
-                format!("[{key}] is not inside space.bounds"),
-                Some("X_init and X_goal must lie in the box".into()),
+/// `[init]` or `[goal]` (`key`) of a three-axis space, with its extent
+/// along the third axis.
+fn set3(
+    key: &str,
+    r: &RawShape,
+    span: &Range<usize>,
+    frame: &Frame,
+    probs: &mut Problems,
+) -> Option<Set3> {
+    let (plane, bounds_ok) = (&frame.plane, frame.bounds_ok);
+    let s = shape(r, key, probs);
+    if let Some(s) = &s
+        && bounds_ok
+        && !plane.contains_box(&s.bbox())
+    {
+        probs.push(
+            span.clone(),
+            key,
+            format!("[{key}] is not inside space.bounds"),
+            Some("X_init and X_goal must lie in the box".into()),
+        );
+    }
+    let extent = extent_of(key, r, frame, probs);
+    s.map(|shape| Set3 { shape, extent })
+}
+
+/// A set's extent along the third axis: `at_time` on a time axis,
+/// `heading` on a heading axis, else all of it.
+fn extent_of(key: &str, r: &RawShape, frame: &Frame, probs: &mut Problems) -> Extent {
+    let (lo, hi, third_kind) = (frame.lo, frame.hi, frame.third);
+    let mut extent = Extent::Whole;
+    if let Some(t) = &r.at_time {
+        let v = *t.get_ref();
+        if third_kind != Third::Time {
+            probs.add(
+                t.span(),
+                &format!("{key}.at_time"),
+                "`at_time` needs a time axis",
             );
+        } else if !(v.is_finite() && lo[2] <= v && v <= hi[2]) {
+            probs.add(
+                t.span(),
+                &format!("{key}.at_time"),
+                format!(
+                    "at_time {v} is outside the time bounds [{}, {}]",
+                    lo[2], hi[2]
+                ),
+            );
+        } else {
+            extent = Extent::At(v);
         }
-        let mut extent = Extent::Whole;
-        if let Some(t) = &r.at_time {
-            let v = *t.get_ref();
-            if third_kind != Third::Time {
-                probs.add(
-                    t.span(),
-                    &format!("{key}.at_time"),
-                    "`at_time` needs a time axis",
-                );
-            } else if !(v.is_finite() && lo[2] <= v && v <= hi[2]) {
-                probs.add(
-                    t.span(),
-                    &format!("{key}.at_time"),
-                    format!(
-                        "at_time {v} is outside the time bounds [{}, {}]",
-                        lo[2], hi[2]
-                    ),
-                );
-            } else {
-                extent = Extent::At(v);
-            }
-        }
-        if let Some(h) = &r.heading {
-            let k = format!("{key}.heading");
-            if third_kind != Third::Heading {
-                probs.push(
+    }
+    if let Some(h) = &r.heading {
+        let k = format!("{key}.heading");
+        if third_kind != Third::Heading {
+            probs.push(
+                h.span(),
+                &k,
+                "`heading` needs a heading axis",
+                Some("make the third axis periodic".into()),
+            );
+        } else {
+            match h.get_ref() {
+                RawHeading::Word(w) if w == "any" => extent = Extent::Whole,
+                RawHeading::Word(w) => probs.push(
                     h.span(),
                     &k,
-                    "`heading` needs a heading axis",
-                    Some("make the third axis periodic".into()),
-                );
-            } else {
-                match h.get_ref() {
-                    RawHeading::Word(w) if w == "any" => extent = Extent::Whole,
-                    RawHeading::Word(w) => probs.push(
-                        h.span(),
-                        &k,
-                        format!("unknown heading {w:?}"),
-                        Some("expected \"any\" or [lo, hi]".into()),
-                    ),
-                    RawHeading::Interval(iv) => {
-                        let [a, b] = iv.0;
-                        if a.is_finite() && b.is_finite() && lo[2] <= a && a < b && b <= hi[2] {
-                            extent = Extent::Interval([a, b]);
-                        } else {
-                            probs.add(
-                                h.span(),
-                                &k,
-                                format!(
-                                    "heading interval [{a}, {b}] must have lo < hi inside the axis bounds [{}, {}]",
-                                    lo[2], hi[2]
-                                ),
-                            );
-                        }
+                    format!("unknown heading {w:?}"),
+                    Some("expected \"any\" or [lo, hi]".into()),
+                ),
+                RawHeading::Interval(iv) => {
+                    let [a, b] = iv.0;
+                    if a.is_finite() && b.is_finite() && lo[2] <= a && a < b && b <= hi[2] {
+                        extent = Extent::Interval([a, b]);
+                    } else {
+                        probs.add(
+                            h.span(),
+                            &k,
+                            format!(
+                                "heading interval [{a}, {b}] must have lo < hi inside the axis bounds [{}, {}]",
+                                lo[2], hi[2]
+                            ),
+                        );
                     }
                 }
             }
         }
-        sets.push(s.map(|shape| Set3 { shape, extent }));
     }
+    extent
+}
 
-    if let Some(t) = &raw.train {
-        // checked as in the plane, so a bad value is an error here too,
-        // then ignored
-        let tr = super::validate::train(t, &mut probs);
-        warnings.push("[train] is ignored: the trainers read two-axis specs only".to_string());
-        if !tr.unknown.is_empty() {
-            warnings.push(format!(
-                "[train] has unknown keys: {}",
-                tr.unknown.join(", ")
-            ));
-        }
+/// `[train]` in a three-axis space: checked as in the plane, so a bad value
+/// is an error here too, then ignored (a warning).
+fn train_ignored(t: &Spanned<toml::Table>, warnings: &mut Vec<String>, probs: &mut Problems) {
+    let tr = super::validate::train(t, probs);
+    warnings.push("[train] is ignored: the trainers read two-axis specs only".to_string());
+    if !tr.unknown.is_empty() {
+        warnings.push(format!(
+            "[train] has unknown keys: {}",
+            tr.unknown.join(", ")
+        ));
     }
-    if !probs.is_empty() {
-        return Err(probs.into_error(path));
-    }
-    let goal = sets.pop().flatten();
-    let init = sets.pop().flatten();
-    let (Some(init), Some(goal)) = (init, goal) else {
-        return Err(probs.into_error(path));
-    };
-    Ok(Problem3 {
-        name,
-        description: raw.description.map(|d| d.into_inner()),
-        axes: axes3,
-        lo,
-        hi,
-        cell: cell.unwrap_or([1.0; 3]),
-        third: third_kind,
-        footprint,
-        obstacles,
-        init,
-        goal,
-        has_dynamics: raw.dynamics.is_some(),
-        warnings,
-        source: Source3 {
-            path: path.to_path_buf(),
-            text,
-            sha256,
-            init_span,
-            goal_span,
-            axes_span: space.axes.span(),
-        },
-    })
 }
 
 /// Is a time farther than [`super::MAX_WIDTHS`] spans of the time axis

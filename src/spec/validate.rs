@@ -426,46 +426,7 @@ fn map_part(m: &super::raw::RawMap, path: &Path, probs: &mut Problems) -> MapPar
         if !origin.iter().all(|v| v.is_finite()) {
             probs.add(m.origin.span(), "map.origin", "origin must be finite");
         }
-        let occ = m
-            .occupied_thresh
-            .as_ref()
-            .map(|s| *s.get_ref())
-            .unwrap_or(0.65);
-        let free = m
-            .free_thresh
-            .as_ref()
-            .map(|s| *s.get_ref())
-            .unwrap_or(0.196);
-        for (val, sp, key) in [
-            (
-                occ,
-                m.occupied_thresh.as_ref().map(|s| s.span()),
-                "map.occupied_thresh",
-            ),
-            (
-                free,
-                m.free_thresh.as_ref().map(|s| s.span()),
-                "map.free_thresh",
-            ),
-        ] {
-            if !(0.0..=1.0).contains(&val) {
-                probs.add(
-                    sp.unwrap_or(m.image.span()),
-                    key,
-                    format!("threshold must be in [0, 1], got {val}"),
-                );
-            }
-        }
-        if free > occ {
-            probs.add(
-                m.free_thresh
-                    .as_ref()
-                    .map(|s| s.span())
-                    .unwrap_or(m.image.span()),
-                "map.free_thresh",
-                format!("free_thresh {free} exceeds occupied_thresh {occ}"),
-            );
-        }
+        let (occ, free) = thresholds(m, probs);
         let negate = m.negate.as_ref().map(|s| *s.get_ref()).unwrap_or(false);
         let img = path
             .parent()
@@ -504,6 +465,52 @@ fn map_part(m: &super::raw::RawMap, path: &Path, probs: &mut Problems) -> MapPar
         path: map_path,
         sha256: map_sha256,
     }
+}
+
+/// `[map]`'s occupied and free thresholds (0.65 and 0.196 where absent),
+/// each in [0, 1], the free one not above the occupied one.
+fn thresholds(m: &super::raw::RawMap, probs: &mut Problems) -> (f64, f64) {
+    let occ = m
+        .occupied_thresh
+        .as_ref()
+        .map(|s| *s.get_ref())
+        .unwrap_or(0.65);
+    let free = m
+        .free_thresh
+        .as_ref()
+        .map(|s| *s.get_ref())
+        .unwrap_or(0.196);
+    for (val, sp, key) in [
+        (
+            occ,
+            m.occupied_thresh.as_ref().map(|s| s.span()),
+            "map.occupied_thresh",
+        ),
+        (
+            free,
+            m.free_thresh.as_ref().map(|s| s.span()),
+            "map.free_thresh",
+        ),
+    ] {
+        if !(0.0..=1.0).contains(&val) {
+            probs.add(
+                sp.unwrap_or(m.image.span()),
+                key,
+                format!("threshold must be in [0, 1], got {val}"),
+            );
+        }
+    }
+    if free > occ {
+        probs.add(
+            m.free_thresh
+                .as_ref()
+                .map(|s| s.span())
+                .unwrap_or(m.image.span()),
+            "map.free_thresh",
+            format!("free_thresh {free} exceeds occupied_thresh {occ}"),
+        );
+    }
+    (occ, free)
 }
 
 /// `[init]` and `[goal]` of a two-axis space, each inside the `bounds`
