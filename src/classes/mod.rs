@@ -1223,17 +1223,10 @@ fn above(lb: f64, ub: f64) -> bool {
     lb > ub + 1e-6 * ub.abs().max(1.0)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn solve_start(
-    p: &Problem,
-    d: &Dynamics,
-    cl: &Classes,
-    sides: &[Sides],
-    prep: &[Option<Prepared>],
-    sh: &Shared,
-    u: f64,
-    bounded: bool,
-) -> Sample {
+/// One start's sample at parameter `u` of the piece, with the classes'
+/// bounds where `bounded` ([`Shortcuts::Bounds`]).
+fn solve_start(run: &Run, sh: &Shared, u: f64, bounded: bool) -> Sample {
+    let (p, d, cl, sides, prep) = (run.p, run.d, run.cl, run.sides, run.prep);
     let at = sh.piece.at(u);
     let (p0, c0) = at;
     let pre: Vec<Option<Status>> = sides
@@ -1296,15 +1289,8 @@ fn solve_start(
 /// Solves every dominated pair of `samples` as a sweep without bounds
 /// does (the outer LP, the inner range, the inner program), so that they
 /// are what that sweep finds.
-fn fill_dominated(
-    p: &Problem,
-    d: &Dynamics,
-    cl: &Classes,
-    sides: &[Sides],
-    prep: &[Option<Prepared>],
-    sh: &Shared,
-    samples: &mut [Sample],
-) {
+fn fill_dominated(run: &Run, sh: &Shared, samples: &mut [Sample]) {
+    let (p, d, cl, sides, prep) = (run.p, run.d, run.cl, run.sides, run.prep);
     samples.par_iter_mut().for_each(|s| {
         let at = (s.p0, s.c0);
         for (i, st) in s.status.iter_mut().enumerate() {
@@ -1376,11 +1362,7 @@ impl Run<'_> {
     /// every change is within `tol`. The samples come back sorted.
     fn bisect(&self, sh: &Shared, mut samples: Vec<Sample>, bounded: bool) -> Vec<Sample> {
         let u = |s: &Sample| self.piece.param(s.p0, s.c0);
-        let start = |c: f64| {
-            solve_start(
-                self.p, self.d, self.cl, self.sides, self.prep, sh, c, bounded,
-            )
-        };
+        let start = |c: f64| solve_start(self, sh, c, bounded);
         for _round in 0..8 {
             samples.sort_by(|x, y| u(x).total_cmp(&u(y)));
             let brackets: Vec<(Sample, Sample)> = samples
@@ -1528,7 +1510,7 @@ pub fn sweep_with(
     if bounded {
         // the first start alone: where the inner program of each class
         // that failed there can succeed, before the other starts try it
-        let first = solve_start(p, d, &cl, &sides, &prep, &sh, starts[0], true);
+        let first = solve_start(&run, &sh, starts[0], true);
         let failed: Vec<bool> = first
             .status
             .iter()
@@ -1540,7 +1522,7 @@ pub fn sweep_with(
     let rest = &starts[coarse.len()..];
     coarse.extend(
         rest.par_iter()
-            .map(|&c| solve_start(p, d, &cl, &sides, &prep, &sh, c, bounded))
+            .map(|&c| solve_start(&run, &sh, c, bounded))
             .collect::<Vec<_>>(),
     );
     let kept = bounded && one_optimum(&coarse);
@@ -1557,7 +1539,7 @@ pub fn sweep_with(
             sh.find_inner(p, d, &cl, &prep, &vec![true; sides.len()]);
         }
         let mut full = coarse;
-        fill_dominated(p, d, &cl, &sides, &prep, &sh, &mut full);
+        fill_dominated(&run, &sh, &mut full);
         samples = run.bisect(&sh, full, false);
     }
     let mut critical = Vec::new();
