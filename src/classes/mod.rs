@@ -1218,8 +1218,9 @@ fn inner_status(
 }
 
 /// Is `lb` above the cost `ub`, by a margin far above the solver's
-/// tolerance (1e-6 relative, as the prefix search prunes)?
-fn above(lb: f64, ub: f64) -> bool {
+/// tolerance (1e-6 relative)? The sweep's bounds and the prefix search
+/// prune by it.
+pub(crate) fn above(lb: f64, ub: f64) -> bool {
     lb > ub + 1e-6 * ub.abs().max(1.0)
 }
 

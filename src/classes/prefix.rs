@@ -790,7 +790,7 @@ pub fn optimum_from(
     let ub = |best: &Option<(Vec<bool>, super::Trajectory)>| {
         best.as_ref().map_or(f64::INFINITY, |b| b.1.cost)
     };
-    let above = |lb: f64, ub: f64| lb > ub + 1e-6 * ub.abs().max(1.0);
+    let above = super::above;
     let mut stack: Vec<(Vec<bool>, f64)> = vec![(vec![], root)];
     while let Some((prefix, lb)) = stack.pop() {
         if above(lb, ub(&best)) {
